@@ -1,0 +1,19 @@
+//! `jphmm` commands (in progress).
+
+/// Arguments (in progress).
+#[derive(Debug, clap::Args)]
+pub struct ActorArgs {}
+
+/// Runs the command (in progress).
+pub fn run(_args: ActorArgs) -> anyhow::Result<()> {
+    anyhow::bail!("not implemented yet")
+}
+
+/// Arguments (in progress).
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {}
+
+/// Runs the command (in progress).
+pub fn bench(_args: BenchArgs) -> anyhow::Result<()> {
+    anyhow::bail!("not implemented yet")
+}

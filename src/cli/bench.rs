@@ -1,0 +1,36 @@
+//! `jphmm bench …`: the speed benchmarks whose numbers go in the README.
+//! Each stage's benchmark lives beside its commands; this module dispatches.
+
+use clap::Subcommand;
+
+/// Benchmarks (run with a release build: `cargo run --release -- bench …`).
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(Debug, Subcommand)]
+enum What {
+    /// Actor rendering and full-length parameterisation speed.
+    Actor(super::actor::BenchArgs),
+    /// AAM build and render speed, reconstruction PSNR.
+    Aam(super::aam::BenchArgs),
+    /// Gaussian HMM EM iteration speed on the paper's workloads.
+    Hmm(super::hmm::BenchArgs),
+    /// Model training and generation speed.
+    Models(super::models::BenchArgs),
+    /// Stimulus pool generation speed.
+    Pools(super::stimuli::BenchArgs),
+}
+
+/// Runs one benchmark.
+pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    match args.what {
+        What::Actor(a) => super::actor::bench(a),
+        What::Aam(a) => super::aam::bench(a),
+        What::Hmm(a) => super::hmm::bench(a),
+        What::Models(a) => super::models::bench(a),
+        What::Pools(a) => super::stimuli::bench(a),
+    }
+}

@@ -1,0 +1,89 @@
+//! The one error type of the library.
+//!
+//! Every error that a user can cause names the file (and line, where there is
+//! one) and says what is wrong, so that the command line can print it as a single
+//! line: `error: <file>:<line>: <what is wrong>`.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Errors raised by jphmm's library code.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An operating-system error on a named file or directory.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory concerned.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The contents of a named file are wrong.
+    #[error("{}{}: {msg}", path.display(), Line(*line))]
+    Parse {
+        /// The file concerned.
+        path: PathBuf,
+        /// 1-based line number, where there is one.
+        line: Option<usize>,
+        /// What is wrong, in words a user can act on.
+        msg: String,
+    },
+    /// Invalid arguments or data not tied to one file.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+struct Line(Option<usize>);
+impl fmt::Display for Line {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0 {
+            Some(l) => write!(f, ":{l}"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Result alias used throughout the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+    /// A content error in `path` (no line number).
+    pub fn parse(path: impl AsRef<Path>, msg: impl Into<String>) -> Self {
+        Error::Parse {
+            path: path.as_ref().to_path_buf(),
+            line: None,
+            msg: msg.into(),
+        }
+    }
+    /// A content error at a 1-based `line` of `path`.
+    pub fn at_line(path: impl AsRef<Path>, line: usize, msg: impl Into<String>) -> Self {
+        Error::Parse {
+            path: path.as_ref().to_path_buf(),
+            line: Some(line),
+            msg: msg.into(),
+        }
+    }
+    /// An error not tied to a file.
+    pub fn invalid(msg: impl Into<String>) -> Self {
+        Error::Invalid(msg.into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn messages_name_file_and_line() {
+        let e = Error::at_line("a/b.csv", 7, "expected 3 numbers, found 2");
+        assert_eq!(e.to_string(), "a/b.csv:7: expected 3 numbers, found 2");
+        let e = Error::parse("m.json", "transmat row 2 sums to 0.5, not 1");
+        assert_eq!(e.to_string(), "m.json: transmat row 2 sums to 0.5, not 1");
+    }
+}

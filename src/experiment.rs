@@ -1,0 +1,572 @@
+//! Experiment protocol files (`experiments/*.toml`): everything about an
+//! experiment — the protocol of the paper's section 6.3, the data source and
+//! the model options — lives in one TOML file, so that nothing about an
+//! experiment is hard-coded.
+//!
+//! Section 6.3 of the paper: "For each comparison both sequences were played
+//! simultaneously for 10 seconds. The subject then had 5 seconds to choose the
+//! most realistic sequence […] 3 practice comparisons, 2 minute break for
+//! questions, first batch of 20 recorded comparisons, 2 minute rest, second batch
+//! of 20 recorded comparisons. A pool of 46 examples of each type of sequence was
+//! used". `experiments/bmvc2003.toml` holds exactly that protocol;
+//! `experiments/quick.toml` is a short version for tests and quick looks.
+//! Every key is documented in `experiments/README.md`.
+//!
+//! ```toml
+//! name = "bmvc2003"
+//! fps = 25.0
+//! stimulus_seconds = 10.0
+//! response_seconds = 5.0
+//! neutral_seconds = 1.0
+//! reference = "jphmm"
+//! comparisons = ["original", "appearance_hmm", "pathlet_hmm", "smoothed_pathlet_hmm"]
+//! practice_trials = 3
+//! break_seconds = 120.0
+//! blocks = [20, 20]
+//! rest_seconds = 120.0
+//! subjects = 20
+//! instructions = "…"
+//!
+//! [pool]
+//! size = 46
+//! seed = 2003
+//!
+//! [source]
+//! actor_seed = 1
+//! actor_seconds = 3600.0
+//!
+//! [aam]
+//! frames = 400
+//! variance = 0.98
+//!
+//! [models]
+//! jphmm_states = 80
+//! appearance_hmm_states = 300
+//! pathlet_hmm_states = 200
+//! pathlet_length = 10
+//! pathlet_variance = 0.99
+//! holdout = 0.1
+//! seed = 7
+//! ```
+//!
+//! Unknown keys are errors naming the key and its line (serde
+//! `deny_unknown_fields`); impossible values (negative times, a pool smaller
+//! than a session needs when repeats are disallowed, unknown model names, …)
+//! are errors naming the key. The experiment's identity is the SHA-256 of the
+//! file's bytes ([`Experiment::hash`]); a stimulus pool records it, and a
+//! session refuses a pool built for a different file.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The snake_case model (stimulus type) names an experiment may use.
+pub const KNOWN_MODELS: [&str; 5] = [
+    "jphmm",
+    "original",
+    "appearance_hmm",
+    "pathlet_hmm",
+    "smoothed_pathlet_hmm",
+];
+
+fn default_neutral() -> f64 {
+    1.0
+}
+fn default_break_message() -> String {
+    "Break for questions".to_string()
+}
+
+/// A parsed and validated experiment file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Experiment {
+    /// Experiment name: letters, digits, `_` and `-`; names the pool directory
+    /// `stimuli/<name>/` and the results directory `results/<name>/`.
+    pub name: String,
+    /// Free-text description (optional).
+    #[serde(default)]
+    pub description: String,
+    /// Frame rate of every stimulus and of playback, frames per second (paper: 25).
+    pub fps: f64,
+    /// Duration of each stimulus, seconds (paper: 10).
+    pub stimulus_seconds: f64,
+    /// Time the subject has to respond after playback ends, seconds (paper: 5).
+    pub response_seconds: f64,
+    /// Neutral (blank) interval before each trial's playback, seconds (default 1).
+    #[serde(default = "default_neutral")]
+    pub neutral_seconds: f64,
+    /// The reference model shown in every trial (paper: `jphmm`).
+    pub reference: String,
+    /// The comparison types, drawn with equal probability for each trial.
+    pub comparisons: Vec<String>,
+    /// Number of practice comparisons (recorded as `practice`, excluded from analysis; paper: 3).
+    pub practice_trials: u32,
+    /// Break after the practice trials, seconds (paper: 120, "for questions").
+    pub break_seconds: f64,
+    /// Text shown during the break after practice (default "Break for questions").
+    #[serde(default = "default_break_message")]
+    pub break_message: String,
+    /// Number of recorded trials in each block (paper: `[20, 20]`).
+    pub blocks: Vec<u32>,
+    /// Rest between blocks, seconds (paper: 120).
+    pub rest_seconds: f64,
+    /// Number of subjects planned (paper: 20).
+    pub subjects: u32,
+    /// The written instructions shown to the subject before the practice trials.
+    pub instructions: String,
+    /// The stimulus pool.
+    pub pool: PoolOptions,
+    /// Where the training behaviour comes from.
+    pub source: SourceOptions,
+    /// Active Appearance Model options.
+    pub aam: AamOptions,
+    /// Model training options.
+    pub models: ModelOptions,
+    /// Path the experiment was read from (not a key of the file).
+    #[serde(skip)]
+    pub path: PathBuf,
+    /// SHA-256 of the file's bytes (not a key of the file).
+    #[serde(skip)]
+    pub hash: String,
+}
+
+/// `[pool]`: the stimulus pool of each type.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PoolOptions {
+    /// Stimuli per type (paper: 46).
+    pub size: u32,
+    /// Seed from which every stimulus's own seed is derived.
+    pub seed: u64,
+    /// Whether a session may show a stimulus twice once its type's pool is
+    /// exhausted (default false: then `size` must cover a whole session).
+    #[serde(default)]
+    pub allow_repeats: bool,
+}
+
+/// `[source]`: the training data — the synthetic actor, or a video directory.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SourceOptions {
+    /// Seed of the synthetic actor (used when `video` is absent).
+    #[serde(default)]
+    pub actor_seed: Option<u64>,
+    /// Length of the synthetic actor's video, seconds (paper: about an hour).
+    #[serde(default)]
+    pub actor_seconds: Option<f64>,
+    /// A video directory (actor dir or image sequence with landmarks) instead of
+    /// the synthetic actor; relative paths are relative to the experiment file.
+    #[serde(default)]
+    pub video: Option<PathBuf>,
+}
+
+/// `[aam]`: the Active Appearance Model.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AamOptions {
+    /// Number of frames (sampled evenly over the video) the AAM is built from.
+    pub frames: u32,
+    /// Fraction of the total model variance retained (paper: 0.98, 53 dimensions).
+    pub variance: f64,
+}
+
+/// `[models]`: the generative models (paper sections 5 and 6.3).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ModelOptions {
+    /// Hidden states of the JPHMM (paper: 80).
+    pub jphmm_states: u32,
+    /// Hidden states of the appearance HMM (paper: 300).
+    pub appearance_hmm_states: u32,
+    /// Hidden states of the (smoothed) pathlet HMM (paper: 200).
+    pub pathlet_hmm_states: u32,
+    /// Pathlet length in samples (paper: 10).
+    pub pathlet_length: u32,
+    /// Fraction of the pathlet variance retained by the pathlet PCA (paper: 0.99).
+    pub pathlet_variance: f64,
+    /// Fraction of the track held out from training, for validation.
+    pub holdout: f64,
+    /// Seed of model training.
+    pub seed: u64,
+}
+
+/// Where an experiment's training data comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DataSource {
+    /// The embedded synthetic actor.
+    Actor {
+        /// Actor seed.
+        seed: u64,
+        /// Video length, seconds.
+        seconds: f64,
+    },
+    /// A video directory (absolute, or relative to the current directory).
+    Video(PathBuf),
+}
+
+impl Experiment {
+    /// Reads and validates an experiment file.
+    pub fn load(path: &Path) -> Result<Experiment> {
+        let text = crate::io::read_to_string(path)?;
+        Experiment::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates experiment TOML; `path` is recorded and used in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Experiment> {
+        let mut e: Experiment = toml::from_str(text).map_err(|err| {
+            let msg = err.message().trim().to_string();
+            match err.span() {
+                Some(span) => {
+                    let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+                    Error::at_line(path, line, msg)
+                }
+                None => Error::parse(path, msg),
+            }
+        })?;
+        e.path = path.to_path_buf();
+        e.hash = crate::io::sha256_hex(text.as_bytes());
+        e.validate()?;
+        Ok(e)
+    }
+
+    fn bad(&self, key: &str, msg: impl std::fmt::Display) -> Error {
+        Error::parse(&self.path, format!("key `{key}`: {msg}"))
+    }
+
+    /// Checks every value; errors name the key.
+    pub fn validate(&self) -> Result<()> {
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            || self.name.starts_with('-')
+        {
+            return Err(self.bad(
+                "name",
+                format!(
+                    "{:?} must be non-empty letters, digits, `_` or `-`",
+                    self.name
+                ),
+            ));
+        }
+        let positive = |key: &str, v: f64| -> Result<()> {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(self.bad(key, format!("{v} must be a positive number")));
+            }
+            Ok(())
+        };
+        let non_negative = |key: &str, v: f64| -> Result<()> {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(self.bad(key, format!("{v} must be zero or positive")));
+            }
+            Ok(())
+        };
+        positive("fps", self.fps)?;
+        if self.fps > 240.0 {
+            return Err(self.bad(
+                "fps",
+                format!("{} is above 240 frames per second", self.fps),
+            ));
+        }
+        positive("stimulus_seconds", self.stimulus_seconds)?;
+        positive("response_seconds", self.response_seconds)?;
+        non_negative("neutral_seconds", self.neutral_seconds)?;
+        non_negative("break_seconds", self.break_seconds)?;
+        non_negative("rest_seconds", self.rest_seconds)?;
+        let frames = self.stimulus_seconds * self.fps;
+        if (frames - frames.round()).abs() > 1e-6 {
+            return Err(self.bad(
+                "stimulus_seconds",
+                format!(
+                    "{} s at {} fps is {frames} frames, not a whole number",
+                    self.stimulus_seconds, self.fps
+                ),
+            ));
+        }
+        if !KNOWN_MODELS.contains(&self.reference.as_str()) {
+            return Err(self.bad(
+                "reference",
+                format!(
+                    "unknown model {:?}; known: {}",
+                    self.reference,
+                    KNOWN_MODELS.join(", ")
+                ),
+            ));
+        }
+        if self.comparisons.is_empty() {
+            return Err(self.bad("comparisons", "must list at least one comparison type"));
+        }
+        for (i, c) in self.comparisons.iter().enumerate() {
+            if !KNOWN_MODELS.contains(&c.as_str()) {
+                return Err(self.bad(
+                    "comparisons",
+                    format!("unknown model {c:?}; known: {}", KNOWN_MODELS.join(", ")),
+                ));
+            }
+            if c == &self.reference {
+                return Err(self.bad("comparisons", format!("{c:?} is the reference model")));
+            }
+            if self.comparisons[..i].contains(c) {
+                return Err(self.bad("comparisons", format!("{c:?} is listed twice")));
+            }
+        }
+        if self.blocks.is_empty() {
+            return Err(self.bad("blocks", "must list at least one block"));
+        }
+        if let Some(i) = self.blocks.iter().position(|&b| b == 0) {
+            return Err(self.bad("blocks", format!("block {} has no trials", i + 1)));
+        }
+        if self.subjects == 0 {
+            return Err(self.bad("subjects", "must be at least 1"));
+        }
+        if self.instructions.trim().is_empty() {
+            return Err(self.bad("instructions", "the written instructions are empty"));
+        }
+        if self.pool.size == 0 {
+            return Err(self.bad("pool.size", "must be at least 1"));
+        }
+        let need = self.total_trials();
+        if !self.pool.allow_repeats && (self.pool.size as u64) < need as u64 {
+            return Err(self.bad(
+                "pool.size",
+                format!(
+                    "{} stimuli per type cannot cover a session of {need} trials without repeats \
+                     (every trial shows the reference, and any comparison type may be drawn for every trial); \
+                     raise `pool.size` to {need} or set `pool.allow_repeats = true`",
+                    self.pool.size
+                ),
+            ));
+        }
+        match (
+            &self.source.video,
+            self.source.actor_seed,
+            self.source.actor_seconds,
+        ) {
+            (Some(_), None, None) => {}
+            (Some(_), _, _) => {
+                return Err(self.bad(
+                    "source.video",
+                    "give either `video` or `actor_seed`/`actor_seconds`, not both",
+                ))
+            }
+            (None, None, _) => {
+                return Err(self.bad("source.actor_seed", "missing (or give `source.video`)"))
+            }
+            (None, _, None) => {
+                return Err(self.bad("source.actor_seconds", "missing (or give `source.video`)"))
+            }
+            (None, Some(_), Some(s)) => positive("source.actor_seconds", s)?,
+        }
+        if self.aam.frames < 2 {
+            return Err(self.bad("aam.frames", "needs at least 2 frames"));
+        }
+        let fraction = |key: &str, v: f64| -> Result<()> {
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return Err(self.bad(key, format!("{v} must be a fraction in (0, 1]")));
+            }
+            Ok(())
+        };
+        fraction("aam.variance", self.aam.variance)?;
+        fraction("models.pathlet_variance", self.models.pathlet_variance)?;
+        if !(self.models.holdout.is_finite() && (0.0..1.0).contains(&self.models.holdout)) {
+            return Err(self.bad(
+                "models.holdout",
+                format!("{} must be a fraction in [0, 1)", self.models.holdout),
+            ));
+        }
+        for (key, v) in [
+            ("models.jphmm_states", self.models.jphmm_states),
+            (
+                "models.appearance_hmm_states",
+                self.models.appearance_hmm_states,
+            ),
+            ("models.pathlet_hmm_states", self.models.pathlet_hmm_states),
+        ] {
+            if v == 0 {
+                return Err(self.bad(key, "must be at least 1"));
+            }
+        }
+        if self.models.pathlet_length < 1 {
+            return Err(self.bad("models.pathlet_length", "must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// Frames per stimulus: `stimulus_seconds × fps`.
+    pub fn stimulus_frames(&self) -> usize {
+        (self.stimulus_seconds * self.fps).round() as usize
+    }
+
+    /// Recorded (non-practice) trials per session: the sum of `blocks`.
+    pub fn recorded_trials(&self) -> u32 {
+        self.blocks.iter().sum()
+    }
+
+    /// All trials of a session, practice included.
+    pub fn total_trials(&self) -> u32 {
+        self.practice_trials + self.recorded_trials()
+    }
+
+    /// Every model a pool for this experiment must contain: the reference, then the comparisons.
+    pub fn models_needed(&self) -> Vec<&str> {
+        std::iter::once(self.reference.as_str())
+            .chain(self.comparisons.iter().map(|s| s.as_str()))
+            .collect()
+    }
+
+    /// The pool directory under a stimuli root: `<root>/<name>`.
+    pub fn pool_dir(&self, stimuli_root: &Path) -> PathBuf {
+        stimuli_root.join(&self.name)
+    }
+
+    /// The results directory under a results root: `<root>/<name>`.
+    pub fn results_dir(&self, results_root: &Path) -> PathBuf {
+        results_root.join(&self.name)
+    }
+
+    /// The data source, with a relative `video` path resolved against the
+    /// experiment file's directory.
+    pub fn data_source(&self) -> DataSource {
+        match &self.source.video {
+            Some(v) => {
+                let base = self.path.parent().unwrap_or(Path::new(""));
+                DataSource::Video(if v.is_absolute() {
+                    v.clone()
+                } else {
+                    base.join(v)
+                })
+            }
+            None => DataSource::Actor {
+                seed: self.source.actor_seed.unwrap_or_default(),
+                seconds: self.source.actor_seconds.unwrap_or_default(),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo_file(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("experiments")
+            .join(name)
+    }
+
+    #[test]
+    fn shipped_files_load() {
+        let e = Experiment::load(&repo_file("bmvc2003.toml")).unwrap();
+        assert_eq!(e.name, "bmvc2003");
+        assert_eq!(
+            (e.fps, e.stimulus_seconds, e.response_seconds),
+            (25.0, 10.0, 5.0)
+        );
+        assert_eq!(e.pool.size, 46);
+        assert_eq!(e.reference, "jphmm");
+        assert_eq!(
+            e.comparisons,
+            [
+                "original",
+                "appearance_hmm",
+                "pathlet_hmm",
+                "smoothed_pathlet_hmm"
+            ]
+        );
+        assert_eq!(
+            (e.practice_trials, e.break_seconds, e.rest_seconds),
+            (3, 120.0, 120.0)
+        );
+        assert_eq!(e.blocks, [20, 20]);
+        assert_eq!(e.subjects, 20);
+        assert_eq!(e.total_trials(), 43);
+        assert_eq!(e.stimulus_frames(), 250);
+        assert_eq!(
+            (
+                e.models.jphmm_states,
+                e.models.appearance_hmm_states,
+                e.models.pathlet_hmm_states
+            ),
+            (80, 300, 200)
+        );
+        assert_eq!(
+            (
+                e.models.pathlet_length,
+                e.models.pathlet_variance,
+                e.models.holdout
+            ),
+            (10, 0.99, 0.1)
+        );
+        assert_eq!(e.aam.variance, 0.98);
+        assert_eq!(
+            e.data_source(),
+            DataSource::Actor {
+                seed: 1,
+                seconds: 3600.0
+            }
+        );
+        assert_eq!(e.hash.len(), 64);
+        let q = Experiment::load(&repo_file("quick.toml")).unwrap();
+        assert_eq!(q.name, "quick");
+        assert_eq!(q.blocks, [4, 4]);
+        assert_eq!(q.stimulus_seconds, 2.0);
+        assert_eq!(q.practice_trials, 1);
+    }
+
+    fn base() -> String {
+        std::fs::read_to_string(repo_file("quick.toml")).unwrap()
+    }
+
+    fn err(text: &str) -> String {
+        Experiment::from_toml_str(text, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn unknown_keys_are_named_with_line() {
+        let t = base().replacen("fps =", "fsp = 3\nfps =", 1);
+        let e = err(&t);
+        assert!(
+            e.contains("unknown field `fsp`") && e.starts_with("x.toml:"),
+            "{e}"
+        );
+        let t = base().replacen("[aam]", "[aam]\ncolour = true", 1);
+        let e = err(&t);
+        assert!(e.contains("unknown field `colour`"), "{e}");
+    }
+
+    #[test]
+    fn impossible_values_name_the_key() {
+        let replace = |from: &str, to: &str| {
+            let b = base();
+            assert!(b.contains(from), "{from}");
+            err(&b.replacen(from, to, 1))
+        };
+        let e = replace("rest_seconds = ", "rest_seconds = -");
+        assert!(
+            e.contains("`rest_seconds`") && e.contains("zero or positive"),
+            "{e}"
+        );
+        let e = replace("allow_repeats = true", "allow_repeats = false");
+        assert!(e.contains("`pool.size`"), "{e}");
+        let e = replace("blocks = [4, 4]", "blocks = [4, 0]");
+        assert!(e.contains("`blocks`"), "{e}");
+        let e = replace("reference = \"jphmm\"", "reference = \"jphm\"");
+        assert!(e.contains("`reference`"), "{e}");
+        let e = replace("\"original\",", "\"jphmm\",");
+        assert!(e.contains("`comparisons`"), "{e}");
+        let e = replace("variance = 0.98", "variance = 1.5");
+        assert!(e.contains("`aam.variance`"), "{e}");
+        let e = replace("name = \"quick\"", "name = \"../x\"");
+        assert!(e.contains("`name`"), "{e}");
+        let e = replace("stimulus_seconds = 2.0", "stimulus_seconds = 2.01");
+        assert!(e.contains("`stimulus_seconds`"), "{e}");
+        let e = replace("actor_seed = ", "video = \"v\"\nactor_seed = ");
+        assert!(e.contains("`source.video`"), "{e}");
+        // A missing required key is named too.
+        let e = replace("response_seconds = 3.0\n", "");
+        assert!(e.contains("response_seconds"), "{e}");
+    }
+}

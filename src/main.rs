@@ -1,0 +1,72 @@
+//! The `jphmm` binary: parses arguments and dispatches to [`jphmm::cli`].
+
+use clap::{Parser, Subcommand};
+use jphmm::cli;
+
+/// jphmm — generative models of talking-head behaviour (the BMVC 2003 Joint Pathlet HMM)
+/// and a forced-choice psychophysics harness.
+#[derive(Parser)]
+#[command(name = "jphmm", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Synthesise the default talking-head actor (the embedded default video).
+    Actor(cli::actor::ActorArgs),
+    /// Active Appearance Model: build, project frames to parameters, render parameters to frames.
+    Aam(cli::aam::AamArgs),
+    /// Behaviour tracks: export to CSV.
+    Track(cli::aam::TrackArgs),
+    /// Gaussian HMM engine: fit, score, decode, sample.
+    Hmm(cli::hmm::HmmArgs),
+    /// Train the JPHMM and the baseline models on a behaviour track.
+    Train(cli::models::TrainArgs),
+    /// Generate a new behaviour track from a trained model.
+    Generate(cli::models::GenerateArgs),
+    /// Draw the paper's figures 1(a), 3(a) and 3(b).
+    Figures(cli::models::FiguresArgs),
+    /// Generate the stimulus pools of an experiment.
+    Pools(cli::stimuli::PoolsArgs),
+    /// Export a stimulus as GIF, PNG frames or MP4.
+    Export(cli::stimuli::ExportArgs),
+    /// From nothing to a ready experiment on the embedded default data.
+    Demo(cli::demo::DemoArgs),
+    /// Run a subject through a timed forced-choice session (opens a window).
+    Session(cli::session::SessionArgs),
+    /// Run simulated observers through the whole experiment.
+    Pilot(cli::pilot::PilotArgs),
+    /// Objective realism measures per model type.
+    Realism(cli::pilot::RealismArgs),
+    /// Analyse session results: the paper's Table 1.
+    Analyse(cli::analyse::AnalyseArgs),
+    /// Speed benchmarks.
+    Bench(cli::bench::BenchArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Actor(a) => cli::actor::run(a),
+        Command::Aam(a) => cli::aam::run(a),
+        Command::Track(a) => cli::aam::run_track(a),
+        Command::Hmm(a) => cli::hmm::run(a),
+        Command::Train(a) => cli::models::train(a),
+        Command::Generate(a) => cli::models::generate(a),
+        Command::Figures(a) => cli::models::figures(a),
+        Command::Pools(a) => cli::stimuli::pools(a),
+        Command::Export(a) => cli::stimuli::export(a),
+        Command::Demo(a) => cli::demo::run(a),
+        Command::Session(a) => cli::session::run(a),
+        Command::Pilot(a) => cli::pilot::pilot(a),
+        Command::Realism(a) => cli::pilot::realism(a),
+        Command::Analyse(a) => cli::analyse::run(a),
+        Command::Bench(a) => cli::bench::run(a),
+    };
+    if let Err(e) = r {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

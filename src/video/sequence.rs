@@ -1,0 +1,1 @@
+//! Imported image sequences with landmark files (in progress).
