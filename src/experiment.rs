@@ -95,7 +95,8 @@ pub struct Experiment {
     /// Neutral (blank) interval before each trial's playback, seconds (default 1).
     #[serde(default = "default_neutral")]
     pub neutral_seconds: f64,
-    /// The reference model shown in every trial (paper: `jphmm`).
+    /// The reference model shown in every trial; must be `jphmm` (the results
+    /// schema records `jphmm_side`).
     pub reference: String,
     /// The comparison types, drawn with equal probability for each trial.
     pub comparisons: Vec<String>,
@@ -291,6 +292,15 @@ impl Experiment {
                     "unknown model {:?}; known: {}",
                     self.reference,
                     KNOWN_MODELS.join(", ")
+                ),
+            ));
+        }
+        if self.reference != "jphmm" {
+            return Err(self.bad(
+                "reference",
+                format!(
+                    "{:?}: the reference must be \"jphmm\" (results record the JPHMM's side, `jphmm_side`)",
+                    self.reference
                 ),
             ));
         }
@@ -555,6 +565,8 @@ mod tests {
         assert!(e.contains("`blocks`"), "{e}");
         let e = replace("reference = \"jphmm\"", "reference = \"jphm\"");
         assert!(e.contains("`reference`"), "{e}");
+        let e = replace("reference = \"jphmm\"", "reference = \"pathlet_hmm\"");
+        assert!(e.contains("`reference`") && e.contains("must be"), "{e}");
         let e = replace("\"original\",", "\"jphmm\",");
         assert!(e.contains("`comparisons`"), "{e}");
         let e = replace("variance = 0.98", "variance = 1.5");

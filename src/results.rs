@@ -511,6 +511,19 @@ fn parse_rows(path: &Path, bytes: &[u8]) -> Result<Vec<ParsedRow>> {
             record: parsed.map_err(|m| Error::at_line(path, line, m)),
         });
     }
+    // A bad last line without a newline is most likely torn by a crash: say so.
+    if !bytes.ends_with(b"\n") {
+        if let Some(ParsedRow {
+            record: Err(Error::Parse { msg, .. }),
+            ..
+        }) = out.last_mut()
+        {
+            msg.push_str(
+                "; it is the file's unterminated last line, probably torn by a crash \
+                 (`jphmm session --resume` drops it)",
+            );
+        }
+    }
     Ok(out)
 }
 
@@ -882,6 +895,15 @@ mod tests {
                 rec(1, Side::Left, Some(Side::Right)),
                 rec(2, Side::Left, None)
             ]
+        );
+        // A reader names a torn line as such.
+        let mut f = std::fs::OpenOptions::new().append(true).open(&p).unwrap();
+        f.write_all(b"paper,s01").unwrap();
+        drop(f);
+        let e = read_session_csv(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("s.csv:4: expected 17 fields, found 2") && e.contains("torn by a crash"),
+            "{e}"
         );
         // A torn header only.
         std::fs::write(&p, b"experiment,subj").unwrap();

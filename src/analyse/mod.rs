@@ -1,1 +1,74 @@
-//! (in progress)
+//! Table 1 of the paper and its statistics, from session result files.
+//!
+//! [`analyse_dir`] reads every session CSV under a directory (recursively;
+//! schema in [`crate::results`]), validates each row, drops practice trials
+//! and timeouts (counting both), and per experiment builds the paper's Table 1
+//! — Comparison, Total Comparisons, % JPHMM, χ², Significance, in the row
+//! order Original Sequences, Appearance HMM, Pathlet HMM, Smoothed Pathlet
+//! HMM — plus the extras reviewers ask for (exact binomial test, Wilson
+//! interval, uncorrected χ², Holm correction, position bias, response times,
+//! per-subject rows, a homogeneity test across subjects).
+//!
+//! The paper's conventions (worked out from its published numbers, see
+//! [`stats`]): χ² is Pearson's goodness-of-fit statistic against "no
+//! preference" (50 %) on 1 df **with Yates' continuity correction**, and
+//! "Significance" is **1 − p**.
+//!
+//! Files from several experiments under one directory are analysed per
+//! experiment: one report (one headed table) each. Nothing is ever written
+//! into the directory.
+
+pub mod format;
+pub mod load;
+pub mod plot;
+pub mod report;
+pub mod stats;
+
+pub use report::{ComparisonRow, Counts, ExperimentReport, SideBias};
+
+use crate::error::Result;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The analysis of a results directory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Analysis {
+    /// The directory analysed.
+    pub dir: PathBuf,
+    /// Session files found (sorted).
+    pub files: Vec<PathBuf>,
+    /// Whether practice trials were analysed (`--include-practice`).
+    pub include_practice: bool,
+    /// One report per experiment, sorted by experiment name.
+    pub experiments: Vec<ExperimentReport>,
+    /// Files excluded by `--skip-bad`, one message each.
+    pub excluded_files: Vec<String>,
+    /// Rows excluded by `--skip-bad`, one `file:line: reason` each.
+    pub excluded_rows: Vec<String>,
+}
+
+/// Reads and analyses every session CSV under `dir` (see the module docs).
+/// With `skip_bad`, bad files and rows are excluded and listed instead of
+/// being errors.
+pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result<Analysis> {
+    let loaded = load::load_dir(dir, skip_bad)?;
+    let mut by_exp: BTreeMap<&str, Vec<crate::results::TrialRecord>> = BTreeMap::new();
+    for r in &loaded.trials {
+        by_exp
+            .entry(r.experiment.as_str())
+            .or_default()
+            .push(r.clone());
+    }
+    let experiments = by_exp
+        .iter()
+        .map(|(e, rows)| report::analyse_experiment(e, rows, include_practice))
+        .collect();
+    Ok(Analysis {
+        dir: dir.to_path_buf(),
+        files: loaded.files.clone(),
+        include_practice,
+        experiments,
+        excluded_files: loaded.excluded_files,
+        excluded_rows: loaded.excluded_rows,
+    })
+}

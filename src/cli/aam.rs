@@ -1,28 +1,448 @@
-//! `jphmm` commands (in progress).
+//! `jphmm aam build|project|render|export`, `jphmm track export` and
+//! `jphmm bench aam`.
 
-/// Arguments (in progress).
+use crate::aam::{Aam, BuildOptions};
+use crate::track::Track;
+use anyhow::Context;
+use clap::Subcommand;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Active Appearance Model commands.
 #[derive(Debug, clap::Args)]
-pub struct AamArgs {}
-
-/// Runs the command (in progress).
-pub fn run(_args: AamArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub struct AamArgs {
+    #[command(subcommand)]
+    cmd: AamCmd,
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct TrackArgs {}
-
-/// Runs the command (in progress).
-pub fn run_track(_args: TrackArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+#[derive(Debug, Subcommand)]
+enum AamCmd {
+    /// Build an AAM from a landmarked video (actor or image-sequence directory).
+    Build(BuildArgs),
+    /// Project every frame of a video to a behaviour vector (a track).
+    Project(ProjectArgs),
+    /// Render frames from a behaviour track (PNG frames and/or a GIF).
+    Render(RenderArgs),
+    /// Export a model's matrices as CSV files plus header.json (for Python/R).
+    Export(ExportArgs),
 }
 
-/// Arguments (in progress).
 #[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+struct BuildArgs {
+    /// Video directory: an actor directory or an image sequence with landmarks.
+    #[arg(long)]
+    video: PathBuf,
+    /// Output model directory (gets aam.aam and build.json).
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of build frames, spread over the video.
+    #[arg(long, default_value_t = 1000)]
+    frames: usize,
+    /// Fraction of the combined variance to retain.
+    #[arg(long, default_value_t = 0.98)]
+    variance: f64,
+    /// Texture reference width in pixels (default: natural face width, at most 110).
+    #[arg(long)]
+    texture_width: Option<u32>,
+    /// Held-out frames used to measure the reconstruction PSNR.
+    #[arg(long, default_value_t = 50)]
+    held_out: usize,
+    /// Frame rate of an image sequence (else read from video.json).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
 
-/// Runs the command (in progress).
-pub fn bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+#[derive(Debug, clap::Args)]
+struct ProjectArgs {
+    /// Model directory (or aam.aam file).
+    #[arg(long)]
+    aam: PathBuf,
+    /// Video directory.
+    #[arg(long)]
+    video: PathBuf,
+    /// Output track file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frame rate of an image sequence (else read from video.json).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct RenderArgs {
+    /// Model directory (or aam.aam file).
+    #[arg(long)]
+    aam: PathBuf,
+    /// Behaviour track made with this model.
+    #[arg(long)]
+    track: PathBuf,
+    /// Output directory for PNG frames (frame_000000.png, …).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// First frame (0-based, inclusive).
+    #[arg(long, default_value_t = 0)]
+    from: usize,
+    /// Last frame (exclusive; default: the end of the track).
+    #[arg(long)]
+    to: Option<usize>,
+    /// Also write an animated GIF of the frames.
+    #[arg(long)]
+    gif: Option<PathBuf>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct ExportArgs {
+    /// Model directory (or aam.aam file).
+    #[arg(long)]
+    aam: PathBuf,
+    /// Output directory for the CSV files.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `jphmm aam …`.
+pub fn run(args: AamArgs) -> anyhow::Result<()> {
+    match args.cmd {
+        AamCmd::Build(a) => build(a),
+        AamCmd::Project(a) => project(a),
+        AamCmd::Render(a) => render(a),
+        AamCmd::Export(a) => {
+            let aam = Aam::load(&a.aam)?;
+            crate::aam::format::export(&aam, &a.out)?;
+            println!("exported AAM {} to {}", &aam.id()[..12], a.out.display());
+            Ok(())
+        }
+    }
+}
+
+fn build(a: BuildArgs) -> anyhow::Result<()> {
+    let video = super::open_video(&a.video, a.fps)?;
+    let opts = BuildOptions {
+        frames: a.frames,
+        variance: a.variance,
+        sub_variance: None,
+        texture_width: a.texture_width,
+        held_out: a.held_out,
+    };
+    let pb = super::progress(opts.work(video.as_ref()), "aam build");
+    let (aam, report) = Aam::build(video.as_ref(), &opts, &|n| pb.inc(n))?;
+    pb.finish_and_clear();
+    aam.save(&a.out)?;
+    let mut summary = serde_json::to_value(&report)?;
+    summary["aam_id"] = aam.id().into();
+    summary["model"] = crate::aam::format::model_path(&a.out).display().to_string().into();
+    crate::io::write_json(&a.out.join("build.json"), &summary)?;
+    if a.json {
+        super::print_json(&summary);
+    } else {
+        println!(
+            "AAM {} built from {} frames of {}",
+            &aam.id()[..12],
+            report.build_frames,
+            video.describe()
+        );
+        println!(
+            "  {} appearance modes ({:.1} % of the variance; {} shape, {} texture modes), {} texels ({}×{} reference)",
+            report.modes,
+            100.0 * report.variance_retained,
+            report.shape_modes,
+            report.texture_modes,
+            report.texels,
+            report.reference_size.0,
+            report.reference_size.1
+        );
+        match report.reconstruction_psnr_db {
+            Some(p) => println!(
+                "  reconstruction PSNR on {} held-out frames: {p:.2} dB (face), {:.2} dB (whole image)",
+                report.held_out_frames,
+                report.reconstruction_psnr_full_db.unwrap_or(f64::NAN)
+            ),
+            None => println!("  no held-out frames (every frame was used to build)"),
+        }
+        println!("  built in {:.1} s; written to {}", report.build_seconds, a.out.display());
+    }
+    Ok(())
+}
+
+fn project(a: ProjectArgs) -> anyhow::Result<()> {
+    let aam = Aam::load(&a.aam)?;
+    let video = super::open_video(&a.video, a.fps)?;
+    let t0 = Instant::now();
+    let pb = super::progress(video.len() as u64, "aam project");
+    let track = aam.project(video.as_ref(), &|n| pb.inc(n))?;
+    pb.finish_and_clear();
+    track.write(&a.out)?;
+    let secs = t0.elapsed().as_secs_f64();
+    if a.json {
+        super::print_json(&serde_json::json!({
+            "frames": track.frames(), "dims": track.dims(), "fps": track.fps,
+            "aam_id": track.aam_id, "seconds": secs, "out": a.out.display().to_string(),
+        }));
+    } else {
+        println!(
+            "projected {} frames to {} dims in {secs:.1} s: {}",
+            track.frames(),
+            track.dims(),
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn render(a: RenderArgs) -> anyhow::Result<()> {
+    if a.out.is_none() && a.gif.is_none() {
+        anyhow::bail!("nothing to write: give --out DIR and/or --gif FILE");
+    }
+    let aam = Aam::load(&a.aam)?;
+    let track = Track::read(&a.track)?;
+    track.require_aam(aam.id(), &a.track)?;
+    if track.dims() != aam.behaviour_dims() {
+        return Err(crate::Error::parse(
+            &a.track,
+            format!("has {} dims but the AAM's behaviour vectors have {}", track.dims(), aam.behaviour_dims()),
+        )
+        .into());
+    }
+    let to = a.to.unwrap_or(track.frames());
+    if a.from >= to || to > track.frames() {
+        anyhow::bail!("--from {} --to {to} is not a range of the track's {} frames", a.from, track.frames());
+    }
+    let pb = super::progress((to - a.from) as u64, "aam render");
+    let frames: Vec<image::RgbImage> = (a.from..to)
+        .into_par_iter()
+        .map(|i| {
+            let img = aam.render(track.frame(i));
+            pb.inc(1);
+            img
+        })
+        .collect();
+    pb.finish_and_clear();
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create directory", dir.display()))?;
+        frames.par_iter().enumerate().try_for_each(|(k, img)| -> crate::Result<()> {
+            let p = dir.join(format!("frame_{:06}.png", a.from + k));
+            write_png(&p, img)
+        })?;
+    }
+    if let Some(g) = &a.gif {
+        write_gif(g, &frames, track.fps)?;
+    }
+    if a.json {
+        super::print_json(&serde_json::json!({
+            "frames": frames.len(), "from": a.from, "to": to,
+            "out": a.out.as_ref().map(|p| p.display().to_string()),
+            "gif": a.gif.as_ref().map(|p| p.display().to_string()),
+        }));
+    } else {
+        println!("rendered frames {}..{to}", a.from);
+    }
+    Ok(())
+}
+
+/// Writes a PNG atomically.
+pub fn write_png(path: &Path, img: &image::RgbImage) -> crate::Result<()> {
+    let mut buf = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut buf), image::ImageFormat::Png)
+        .map_err(|e| crate::Error::parse(path, format!("cannot encode PNG: {e}")))?;
+    crate::io::write_bytes_atomic(path, &buf)
+}
+
+/// Writes an animated GIF atomically (frame delay 1/fps, looping).
+pub fn write_gif(path: &Path, frames: &[image::RgbImage], fps: f64) -> crate::Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut buf = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut buf, 10);
+        let err = |e: image::ImageError| crate::Error::parse(path, format!("cannot encode GIF: {e}"));
+        enc.set_repeat(Repeat::Infinite).map_err(err)?;
+        let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(10.0) as u32, 1);
+        for f in frames {
+            let rgba = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
+            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay)).map_err(err)?;
+        }
+    }
+    crate::io::write_bytes_atomic(path, &buf)
+}
+
+/// Behaviour-track commands.
+#[derive(Debug, clap::Args)]
+pub struct TrackArgs {
+    #[command(subcommand)]
+    cmd: TrackCmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum TrackCmd {
+    /// Export a track to CSV: a header row `frame,<columns…>`, one row per frame.
+    Export {
+        /// The track file.
+        track: PathBuf,
+        /// Output CSV file.
+        #[arg(long)]
+        csv: PathBuf,
+    },
+}
+
+/// Runs `jphmm track …`.
+pub fn run_track(args: TrackArgs) -> anyhow::Result<()> {
+    match args.cmd {
+        TrackCmd::Export { track, csv } => {
+            let t = Track::read(&track)?;
+            t.write_csv(&csv)?;
+            println!("wrote {} frames × {} columns to {}", t.frames(), t.dims(), csv.display());
+            Ok(())
+        }
+    }
+}
+
+/// `jphmm bench aam`: build time, render and projection speed, PSNR.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Build frames.
+    #[arg(long, default_value_t = 1000)]
+    frames: usize,
+    /// Length of the actor video the build frames are drawn from (s).
+    #[arg(long, default_value_t = 600.0)]
+    seconds: f64,
+    /// Image size (square).
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Repetitions of each measurement (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Frames rendered per render measurement.
+    #[arg(long, default_value_t = 2000)]
+    render_frames: usize,
+    /// Also parameterise a full actor of this many seconds (actor render + project), e.g. 3600.
+    #[arg(long)]
+    full: Option<f64>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Runs `jphmm bench aam`.
+pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
+    use crate::actor::{ActorParams, ActorVideo};
+    use crate::video::VideoSource;
+    let runs = a.runs.max(1);
+    let params = ActorParams { seed: 1, seconds: a.seconds, fps: 25.0, width: a.size, height: a.size };
+    params.validate().map_err(anyhow::Error::msg)?;
+    let actor = ActorVideo::new(params);
+    let opts = BuildOptions { frames: a.frames, ..Default::default() };
+    let mut build_times = Vec::new();
+    let mut total_times = Vec::new();
+    let mut last = None;
+    for r in 0..runs {
+        eprintln!("build run {}/{runs} …", r + 1);
+        let t0 = Instant::now();
+        let (aam, rep) = Aam::build(&actor, &opts, &|_| {})?;
+        // build proper (the report's time) and with the PSNR measurement
+        build_times.push(rep.build_seconds);
+        total_times.push(t0.elapsed().as_secs_f64());
+        last = Some((aam, rep));
+    }
+    let (aam, rep) = last.expect("at least one run");
+    // behaviour vectors of real frames, cycled
+    let n = actor.len();
+    let sample: Vec<usize> = (0..200).map(|i| (i * n) / 200).collect();
+    let behaviours: Vec<Vec<f64>> = sample
+        .par_iter()
+        .map(|&i| aam.project_frame(&actor.image(i)?, &actor.landmarks(i)?))
+        .collect::<crate::Result<_>>()?;
+    let (w, h) = aam.image_size();
+    let mut single = Vec::new();
+    let mut parallel = Vec::new();
+    for _ in 0..runs {
+        let mut img = image::RgbImage::new(w, h);
+        let m = a.render_frames.min(500);
+        let t0 = Instant::now();
+        for i in 0..m {
+            aam.render_into(&behaviours[i % behaviours.len()], &mut img);
+        }
+        single.push(m as f64 / t0.elapsed().as_secs_f64());
+        let t0 = Instant::now();
+        (0..a.render_frames).into_par_iter().for_each_init(
+            || image::RgbImage::new(w, h),
+            |img, i| aam.render_into(&behaviours[i % behaviours.len()], img),
+        );
+        parallel.push(a.render_frames as f64 / t0.elapsed().as_secs_f64());
+    }
+    // projection speed (actor render + project), on 500 frames
+    let mut proj = Vec::new();
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        let idx: Vec<usize> = (0..500.min(n)).map(|i| (i * n) / 500.min(n)).collect();
+        idx.par_iter().try_for_each(|&i| -> crate::Result<()> {
+            aam.project_frame(&actor.image(i)?, &actor.landmarks(i)?).map(|_| ())
+        })?;
+        proj.push(idx.len() as f64 / t0.elapsed().as_secs_f64());
+    }
+    let t0 = Instant::now();
+    let dir = tempfile::tempdir()?;
+    aam.save(dir.path())?;
+    let save_s = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let loaded = Aam::load(dir.path())?;
+    let load_s = t0.elapsed().as_secs_f64();
+    anyhow::ensure!(loaded.id() == aam.id(), "reloaded model has a different id");
+    let model_bytes = std::fs::metadata(crate::aam::format::model_path(dir.path()))?.len();
+
+    let mut full = serde_json::Value::Null;
+    if let Some(secs) = a.full {
+        let p = ActorParams { seconds: secs, ..params };
+        p.validate().map_err(anyhow::Error::msg)?;
+        let t0 = Instant::now();
+        let long = ActorVideo::new(p);
+        let setup = t0.elapsed().as_secs_f64();
+        let pb = super::progress(long.len() as u64, "parameterise");
+        let track = aam.project(&long, &|k| pb.inc(k))?;
+        pb.finish_and_clear();
+        let total = t0.elapsed().as_secs_f64();
+        full = serde_json::json!({"seconds_of_video": secs, "frames": track.frames(), "actor_setup_s": setup, "total_s": total});
+    }
+    let summary = serde_json::json!({
+        "image_size": [w, h],
+        "build_frames": rep.build_frames,
+        "build_s_median": median(build_times.clone()),
+        "build_s_runs": build_times,
+        "build_with_psnr_s_median": median(total_times),
+        "modes": rep.modes,
+        "behaviour_dims": aam.behaviour_dims(),
+        "variance_retained": rep.variance_retained,
+        "shape_modes": rep.shape_modes,
+        "texture_modes": rep.texture_modes,
+        "texels": rep.texels,
+        "reconstruction_psnr_db": rep.reconstruction_psnr_db,
+        "reconstruction_psnr_full_db": rep.reconstruction_psnr_full_db,
+        "train_psnr_db": rep.train_psnr_db,
+        "render_fps_single_thread_median": median(single),
+        "render_fps_parallel_median": median(parallel),
+        "project_fps_median_incl_actor_render": median(proj),
+        "model_bytes": model_bytes,
+        "save_s": save_s,
+        "load_s": load_s,
+        "full_parameterisation": full,
+    });
+    if a.json {
+        super::print_json(&summary);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
 }

@@ -1,19 +1,289 @@
-//! `jphmm` commands (in progress).
+//! `jphmm actor` (synthesise the default talking-head actor) and
+//! `jphmm bench actor` (rendering speed).
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct ActorArgs {}
+use crate::actor::{ActorParams, ActorVideo};
+use crate::video::VideoSource;
+use anyhow::Context;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
-/// Runs the command (in progress).
-pub fn run(_args: ActorArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// A half-open frame range `FROM..TO` (frames FROM, FROM+1, …, TO−1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameRange {
+    /// First frame.
+    pub from: usize,
+    /// One past the last frame.
+    pub to: usize,
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+impl std::str::FromStr for FrameRange {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (a, b) = s
+            .split_once("..")
+            .ok_or_else(|| format!("expected FROM..TO (e.g. 0..100), got {s:?}"))?;
+        let from: usize = a.trim().parse().map_err(|_| format!("FROM in {s:?} is not a frame number"))?;
+        let to: usize = b.trim().parse().map_err(|_| format!("TO in {s:?} is not a frame number"))?;
+        if to <= from {
+            return Err(format!("empty range {s:?}: TO must be greater than FROM"));
+        }
+        Ok(FrameRange { from, to })
+    }
+}
 
-/// Runs the command (in progress).
-pub fn bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// Synthesise the actor: writes DIR/actor.json, landmarks.csv, events.csv and
+/// signals.csv; optionally PNG frames and a GIF preview.
+#[derive(Debug, clap::Args)]
+pub struct ActorArgs {
+    /// Length in seconds (default: an hour, the paper's scale).
+    #[arg(long, default_value_t = 3600.0)]
+    pub seconds: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Frames per second.
+    #[arg(long, default_value_t = 25.0)]
+    pub fps: f64,
+    /// Image width and height in pixels.
+    #[arg(long, default_value_t = 256)]
+    pub size: u32,
+    /// Also write frames FROM..TO (TO exclusive) as DIR/frames/frame_NNNNNN.png.
+    #[arg(long, value_name = "FROM..TO")]
+    pub png_frames: Option<FrameRange>,
+    /// Also write a GIF preview of --gif-frames to this file.
+    #[arg(long, value_name = "FILE")]
+    pub gif: Option<PathBuf>,
+    /// Frames of the GIF preview (default 0..250, ten seconds at 25 fps).
+    #[arg(long, value_name = "FROM..TO")]
+    pub gif_frames: Option<FrameRange>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm actor`.
+pub fn run(args: ActorArgs) -> anyhow::Result<()> {
+    let params = ActorParams {
+        seed: args.seed,
+        seconds: args.seconds,
+        fps: args.fps,
+        width: args.size,
+        height: args.size,
+    };
+    params.validate().map_err(|m| anyhow::anyhow!("invalid actor parameters: {m}"))?;
+    if args.gif_frames.is_some() && args.gif.is_none() {
+        anyhow::bail!("--gif-frames needs --gif FILE");
+    }
+    let actor = ActorVideo::new(params);
+    let n = actor.len();
+    let check = |r: FrameRange, flag: &str| -> anyhow::Result<()> {
+        if r.to > n {
+            anyhow::bail!("{flag} {}..{}: the actor has only {n} frames (0..{n})", r.from, r.to);
+        }
+        Ok(())
+    };
+    if let Some(r) = args.png_frames {
+        check(r, "--png-frames")?;
+    }
+    let gif_range = args.gif.as_ref().map(|_| args.gif_frames.unwrap_or(FrameRange { from: 0, to: n.min(250) }));
+    if let Some(r) = gif_range {
+        check(r, "--gif-frames")?;
+    }
+
+    let pb = super::progress(n as u64, "landmarks");
+    actor.write_with_progress(&args.out, &|k| pb.inc(k))?;
+    pb.finish_and_clear();
+
+    let mut pngs = 0;
+    if let Some(r) = args.png_frames {
+        pngs = write_pngs(&actor, r, &args.out.join("frames"))?;
+    }
+    if let (Some(path), Some(r)) = (&args.gif, gif_range) {
+        write_gif(&actor, r, path)?;
+    }
+
+    let s = actor.summary();
+    if args.json {
+        let mut v = serde_json::to_value(&s)?;
+        let o = v.as_object_mut().expect("summary is an object");
+        o.insert("seed".into(), args.seed.into());
+        o.insert("width".into(), args.size.into());
+        o.insert("height".into(), args.size.into());
+        o.insert("events".into(), actor.events().len().into());
+        o.insert("out".into(), args.out.display().to_string().into());
+        o.insert("png_frames".into(), pngs.into());
+        o.insert("gif".into(), args.gif.as_ref().map(|p| p.display().to_string()).into());
+        super::print_json(&v);
+    } else {
+        println!(
+            "actor: {} frames ({:.1} s at {} fps, {}x{}) written to {}",
+            s.frames,
+            s.seconds,
+            s.fps,
+            args.size,
+            args.size,
+            args.out.display()
+        );
+        println!(
+            "  speaking {:.0}%, listening {:.0}%, pauses {:.0}%, laughing {:.0}% ({} turns)",
+            100.0 * s.speaking_fraction,
+            100.0 * s.listening_fraction,
+            100.0 * s.pause_fraction,
+            100.0 * s.laughing_fraction,
+            s.turns
+        );
+        println!(
+            "  {:.1} blinks/min, {:.2} syllables/s in speech, {:.1} nods/min, {:.1} gaze shifts/min",
+            s.blinks_per_min, s.syllable_rate_hz, s.nods_per_min, s.gaze_shifts_per_min
+        );
+        if pngs > 0 {
+            println!("  {pngs} PNG frames in {}", args.out.join("frames").display());
+        }
+        if let Some(p) = &args.gif {
+            println!("  GIF preview {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+/// Renders frames `r` to `dir/frame_NNNNNN.png` (in parallel); returns how many.
+pub fn write_pngs(actor: &ActorVideo, r: FrameRange, dir: &Path) -> anyhow::Result<usize> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create directory", dir.display()))?;
+    let pb = super::progress((r.to - r.from) as u64, "png frames");
+    (r.from..r.to).into_par_iter().try_for_each(|i| -> anyhow::Result<()> {
+        let img = actor.image(i)?;
+        let path = dir.join(format!("frame_{i:06}.png"));
+        let mut bytes = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+            .with_context(|| format!("{}: cannot encode PNG", path.display()))?;
+        crate::io::write_bytes_atomic(&path, &bytes)?;
+        pb.inc(1);
+        Ok(())
+    })?;
+    pb.finish_and_clear();
+    Ok(r.to - r.from)
+}
+
+/// Writes frames `r` as an animated GIF at the actor's frame rate.
+pub fn write_gif(actor: &ActorVideo, r: FrameRange, path: &Path) -> anyhow::Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    use image::{Delay, Frame};
+    let pb = super::progress((r.to - r.from) as u64, "gif");
+    let frames: Vec<image::RgbaImage> = (r.from..r.to)
+        .into_par_iter()
+        .map(|i| actor.image(i).map(|im| image::DynamicImage::ImageRgb8(im).to_rgba8()))
+        .collect::<crate::Result<_>>()?;
+    let delay = Delay::from_numer_denom_ms(1000, actor.fps().round().max(1.0) as u32);
+    crate::io::write_atomic(path, |w| {
+        let mut enc = GifEncoder::new_with_speed(w, 10);
+        enc.set_repeat(Repeat::Infinite).map_err(std::io::Error::other)?;
+        for f in frames {
+            enc.encode_frame(Frame::from_parts(f, 0, 0, delay)).map_err(std::io::Error::other)?;
+            pb.inc(1);
+        }
+        Ok(())
+    })?;
+    pb.finish_and_clear();
+    Ok(())
+}
+
+/// Benchmark the actor: single-threaded and parallel rendering, landmarks, timeline.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Frames rendered per run.
+    #[arg(long, default_value_t = 2000)]
+    pub frames: usize,
+    /// Number of runs (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Image size.
+    #[arg(long, default_value_t = 256)]
+    pub size: u32,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Runs `jphmm bench actor`.
+pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    if args.frames == 0 || args.runs == 0 {
+        anyhow::bail!("--frames and --runs must be positive");
+    }
+    let fps = 25.0;
+    let t = Instant::now();
+    let full = ActorVideo::new(ActorParams {
+        seed: 1,
+        seconds: 3600.0,
+        fps,
+        width: args.size,
+        height: args.size,
+    });
+    let timeline_s = t.elapsed().as_secs_f64();
+    let n = args.frames.min(full.len());
+    let step = full.len() / n;
+    let idx: Vec<usize> = (0..n).map(|k| k * step).collect();
+    let mut par = Vec::new();
+    let mut single = Vec::new();
+    let mut lms = Vec::new();
+    let pb = super::progress(args.runs as u64, "bench actor");
+    for _ in 0..args.runs {
+        let t = Instant::now();
+        let sum: u64 = idx
+            .par_iter()
+            .map(|&i| full.image(i).map(|im| im.as_raw()[0] as u64))
+            .collect::<crate::Result<Vec<_>>>()?
+            .iter()
+            .sum();
+        std::hint::black_box(sum);
+        par.push(n as f64 / t.elapsed().as_secs_f64());
+        let m = (n / 4).max(1);
+        let t = Instant::now();
+        for &i in &idx[..m] {
+            std::hint::black_box(full.image(i)?);
+        }
+        single.push(t.elapsed().as_secs_f64() * 1000.0 / m as f64);
+        let t = Instant::now();
+        for &i in &idx {
+            std::hint::black_box(full.landmarks(i)?);
+        }
+        lms.push(n as f64 / t.elapsed().as_secs_f64());
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let (par, single, lms) = (median(par), median(single), median(lms));
+    let threads = rayon::current_num_threads();
+    if args.json {
+        super::print_json(&serde_json::json!({
+            "size": args.size,
+            "frames_per_run": n,
+            "runs": args.runs,
+            "threads": threads,
+            "render_fps_parallel": par,
+            "render_ms_single_thread": single,
+            "landmarks_fps_single_thread": lms,
+            "timeline_3600s_seconds": timeline_s,
+            "target_render_fps": 500.0,
+        }));
+    } else {
+        println!("actor benchmark ({}x{}, {n} frames/run, median of {} runs, {threads} threads)", args.size, args.size, args.runs);
+        println!("  rendering, parallel:      {par:.0} frames/s (target >= 500)");
+        println!("  rendering, one thread:    {single:.3} ms/frame");
+        println!("  landmarks, one thread:    {lms:.0} frames/s");
+        println!("  timeline for 3600 s:      {timeline_s:.2} s");
+    }
+    Ok(())
 }

@@ -1,4 +1,4 @@
-//! `jphmm` commands (in progress).
+//! `jphmm demo` (in progress).
 
 /// Arguments (in progress).
 #[derive(Debug, clap::Args)]

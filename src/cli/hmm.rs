@@ -1,19 +1,429 @@
-//! `jphmm` commands (in progress).
+//! `jphmm hmm fit|score|decode|sample` (the Gaussian HMM tool) and
+//! `jphmm bench hmm` (EM iteration speed on the paper's workloads).
+//!
+//! File formats are described in [`crate::hmm::io`] and `docs/hmm.md`.
 
-/// Arguments (in progress).
+use crate::hmm::{FitOptions, GaussianHmm, Sequences};
+use anyhow::Context;
+use clap::Subcommand;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Gaussian HMM engine: fit, score, decode, sample.
 #[derive(Debug, clap::Args)]
-pub struct HmmArgs {}
-
-/// Runs the command (in progress).
-pub fn run(_args: HmmArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub struct HmmArgs {
+    #[command(subcommand)]
+    cmd: Cmd,
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Fit a full-covariance Gaussian HMM by Baum–Welch (k-means++ initialisation).
+    Fit(FitArgs),
+    /// Forward log-likelihood of data under a model.
+    Score(ScoreArgs),
+    /// Most probable state sequence (Viterbi), one 0-based state per line.
+    Decode(DecodeArgs),
+    /// Sample one sequence of observations from a model.
+    Sample(SampleArgs),
+}
 
-/// Runs the command (in progress).
-pub fn bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// Data arguments shared by the subcommands.
+#[derive(Debug, clap::Args)]
+struct DataArgs {
+    /// Observations: CSV, one row per observation, no header.
+    #[arg(long)]
+    data: PathBuf,
+    /// Sequence lengths: one positive integer per line, summing to the row count
+    /// (default: the whole file is one sequence).
+    #[arg(long)]
+    lengths: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+struct FitArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// Number of hidden states K.
+    #[arg(long)]
+    states: usize,
+    /// Maximum number of EM iterations.
+    #[arg(long, default_value_t = 20)]
+    iters: usize,
+    /// Convergence threshold on the log-likelihood gain per iteration.
+    #[arg(long, default_value_t = 1e-2)]
+    tol: f64,
+    /// Added to the diagonal of every covariance (floor).
+    #[arg(long, default_value_t = 1e-3)]
+    min_covar: f64,
+    /// Seed of the k-means++ initialisation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output model JSON.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct ScoreArgs {
+    /// Model JSON (hmmlearn key names).
+    #[arg(long)]
+    model: PathBuf,
+    #[command(flatten)]
+    data: DataArgs,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct DecodeArgs {
+    /// Model JSON (hmmlearn key names).
+    #[arg(long)]
+    model: PathBuf,
+    #[command(flatten)]
+    data: DataArgs,
+    /// Output: one 0-based state index per line.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct SampleArgs {
+    /// Model JSON (hmmlearn key names).
+    #[arg(long)]
+    model: PathBuf,
+    /// Number of observations.
+    #[arg(long)]
+    n: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output CSV, one observation per row.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the hidden states, one 0-based index per line.
+    #[arg(long)]
+    states_out: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `jphmm hmm …`.
+pub fn run(args: HmmArgs) -> anyhow::Result<()> {
+    match args.cmd {
+        Cmd::Fit(a) => fit(a),
+        Cmd::Score(a) => score(a),
+        Cmd::Decode(a) => decode(a),
+        Cmd::Sample(a) => sample(a),
+    }
+}
+
+/// Loaded observations.
+struct Loaded {
+    data: Vec<f64>,
+    dim: usize,
+    lengths: Vec<usize>,
+}
+
+impl Loaded {
+    fn seqs(&self) -> Sequences<'_> {
+        Sequences { data: &self.data, dim: self.dim, lengths: &self.lengths }
+    }
+}
+
+fn load_data(a: &DataArgs) -> crate::Result<Loaded> {
+    let (rows, dim, data) = crate::hmm::read_data(&a.data)?;
+    let lengths = match &a.lengths {
+        Some(p) => crate::hmm::read_lengths(p, rows, &a.data)?,
+        None => vec![rows],
+    };
+    Ok(Loaded { data, dim, lengths })
+}
+
+fn check_dim(model: &GaussianHmm, model_path: &Path, d: &Loaded, data_path: &Path) -> crate::Result<()> {
+    if model.dim() != d.dim {
+        return Err(crate::Error::parse(
+            data_path,
+            format!("rows have {} numbers but the model {} has {} dimensions", d.dim, model_path.display(), model.dim()),
+        ));
+    }
+    Ok(())
+}
+
+fn fit(a: FitArgs) -> anyhow::Result<()> {
+    let d = load_data(&a.data)?;
+    let opts = FitOptions { n_states: a.states, n_iter: a.iters, tol: a.tol, min_covar: a.min_covar, seed: a.seed };
+    let pb = super::progress(a.iters as u64, "EM");
+    let mut cb = |it: usize, ll: f64| {
+        pb.set_position(it as u64 + 1);
+        pb.set_message(format!("LL {ll:.6e}"));
+    };
+    let (model, rep) = GaussianHmm::fit(&d.seqs(), &opts, &mut cb)?;
+    pb.finish_and_clear();
+    model.save_json(&a.out)?;
+    let ll = rep.log_likelihoods.last().copied().unwrap_or(f64::NAN);
+    let em_seconds = rep.seconds - rep.init_seconds;
+    let spi = if rep.iterations > 0 { em_seconds / rep.iterations as f64 } else { 0.0 };
+    if a.json {
+        super::print_json(&json!({
+            "log_likelihood": ll,
+            "iterations": rep.iterations,
+            "seconds": rep.seconds,
+            "seconds_per_iteration": spi,
+            "init_seconds": rep.init_seconds,
+            "converged": rep.converged,
+            "log_likelihoods": rep.log_likelihoods,
+            "observations": d.seqs().n_obs(),
+            "sequences": d.lengths.len(),
+            "n_states": model.n_states(),
+            "n_features": model.dim(),
+            "model": a.out,
+        }));
+    } else {
+        println!(
+            "fitted {} states on {} observations × {} dims in {} iterations ({}; log-likelihood {ll:.6}, {spi:.3} s/iteration); wrote {}",
+            model.n_states(),
+            d.seqs().n_obs(),
+            d.dim,
+            rep.iterations,
+            if rep.converged { "converged" } else { "not converged" },
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn score(a: ScoreArgs) -> anyhow::Result<()> {
+    let model = GaussianHmm::load_json(&a.model)?;
+    let d = load_data(&a.data)?;
+    check_dim(&model, &a.model, &d, &a.data.data)?;
+    let ll = model.score(&d.seqs()).with_context(|| format!("scoring {}", a.data.data.display()))?;
+    if !ll.is_finite() {
+        anyhow::bail!("{}: the data have zero probability under the model {}", a.data.data.display(), a.model.display());
+    }
+    let n = d.seqs().n_obs();
+    if a.json {
+        super::print_json(&json!({ "log_likelihood": ll, "per_observation": ll / n as f64, "observations": n }));
+    } else {
+        println!("log-likelihood {ll:.10} ({:.10} per observation, {n} observations)", ll / n as f64);
+    }
+    Ok(())
+}
+
+fn decode(a: DecodeArgs) -> anyhow::Result<()> {
+    let model = GaussianHmm::load_json(&a.model)?;
+    let d = load_data(&a.data)?;
+    check_dim(&model, &a.model, &d, &a.data.data)?;
+    let (lp, path) = model.decode(&d.seqs())?;
+    let mut text = String::with_capacity(path.len() * 4);
+    for s in &path {
+        text.push_str(&s.to_string());
+        text.push('\n');
+    }
+    crate::io::write_bytes_atomic(&a.out, text.as_bytes())?;
+    if a.json {
+        super::print_json(&json!({ "log_probability": lp, "observations": path.len(), "out": a.out }));
+    } else {
+        println!("Viterbi path of {} observations (log-probability {lp:.6}); wrote {}", path.len(), a.out.display());
+    }
+    Ok(())
+}
+
+fn sample(a: SampleArgs) -> anyhow::Result<()> {
+    let model = GaussianHmm::load_json(&a.model)?;
+    if a.n == 0 {
+        anyhow::bail!("--n must be at least 1");
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let (x, q) = model.sample(a.n, &mut rng);
+    crate::io::write_numeric_csv(&a.out, model.dim(), &x)?;
+    if let Some(p) = &a.states_out {
+        let text: String = q.iter().map(|s| format!("{s}\n")).collect();
+        crate::io::write_bytes_atomic(p, text.as_bytes())?;
+    }
+    if a.json {
+        super::print_json(&json!({ "observations": a.n, "n_features": model.dim(), "out": a.out }));
+    } else {
+        println!("sampled {} observations × {} dims; wrote {}", a.n, model.dim(), a.out.display());
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------- benchmark
+
+/// `jphmm bench hmm`: EM seconds per iteration on the paper's workloads, on
+/// data sampled from a random ground-truth HMM.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Workloads: a (80 states, 60 dims, 10 sequences), b (300 states, 54 dims,
+    /// 1 sequence), c (200 states, 30 dims, 10 sequences), or all.
+    #[arg(long, default_value = "all")]
+    workload: String,
+    /// Observations per workload (the paper's ~88,000 by default).
+    #[arg(long, default_value_t = 88_000)]
+    n: usize,
+    /// EM iterations per run (the first is excluded from the median when there are more than two).
+    #[arg(long, default_value_t = 3)]
+    iters: usize,
+    /// Seed of the ground truth, the data and the initialisation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A benchmark workload: states, dimension, number of sequences.
+#[derive(Clone, Copy, Debug)]
+struct Workload {
+    name: &'static str,
+    k: usize,
+    d: usize,
+    seqs: usize,
+}
+
+const WORKLOADS: [Workload; 3] = [
+    Workload { name: "a", k: 80, d: 60, seqs: 10 },
+    Workload { name: "b", k: 300, d: 54, seqs: 1 },
+    Workload { name: "c", k: 200, d: 30, seqs: 10 },
+];
+
+/// A random "sticky" ground-truth HMM: means `N(0, 4·I)`, covariances
+/// `W Wᵀ / D + 0.1 I` with standard-normal `W`, self-transition 0.9 and the rest
+/// spread at random over the other states, uniform start.
+pub fn random_ground_truth(k: usize, d: usize, seed: u64) -> GaussianHmm {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let normal = rand_distr::StandardNormal;
+    let mut transmat = Vec::with_capacity(k);
+    for i in 0..k {
+        let mut row: Vec<f64> = (0..k).map(|_| rng.gen::<f64>() + 1e-3).collect();
+        row[i] = 0.0;
+        let s: f64 = row.iter().sum();
+        let off = if k > 1 { 0.1 } else { 0.0 };
+        let mut row: Vec<f64> = row.iter().map(|v| if s > 0.0 { off * v / s } else { 0.0 }).collect();
+        row[i] = 1.0 - off;
+        transmat.push(row);
+    }
+    let means = (0..k).map(|_| (0..d).map(|_| 2.0 * rng.sample::<f64, _>(normal)).collect()).collect();
+    let covars = (0..k)
+        .map(|_| {
+            let w: Vec<f64> = (0..d * d).map(|_| rng.sample::<f64, _>(normal)).collect();
+            (0..d)
+                .map(|i| {
+                    (0..d)
+                        .map(|j| {
+                            let s: f64 = (0..d).map(|l| w[i * d + l] * w[j * d + l]).sum::<f64>() / d as f64;
+                            s + if i == j { 0.1 } else { 0.0 }
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
+    GaussianHmm { startprob: vec![1.0 / k as f64; k], transmat, means, covars }
+}
+
+/// Samples `n` observations in `seqs` sequences (nearly equal lengths).
+fn sample_sequences(truth: &GaussianHmm, n: usize, seqs: usize, seed: u64) -> (Vec<f64>, Vec<usize>) {
+    let mut data = Vec::with_capacity(n * truth.dim());
+    let mut lengths = Vec::new();
+    for s in 0..seqs {
+        let len = n / seqs + usize::from(s < n % seqs);
+        if len == 0 {
+            continue;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(1000).wrapping_add(s as u64));
+        let (x, _) = truth.sample(len, &mut rng);
+        data.extend(x);
+        lengths.push(len);
+    }
+    (data, lengths)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let m = v.len() / 2;
+    if v.is_empty() {
+        f64::NAN
+    } else if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// Runs `jphmm bench hmm`.
+pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    let chosen: Vec<Workload> = match args.workload.to_ascii_lowercase().as_str() {
+        "all" => WORKLOADS.to_vec(),
+        w => WORKLOADS
+            .iter()
+            .copied()
+            .filter(|x| x.name == w)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .next()
+            .map(|x| vec![x])
+            .ok_or_else(|| anyhow::anyhow!("unknown workload {w:?}: expected a, b, c or all"))?,
+    };
+    if args.iters == 0 || args.n == 0 {
+        anyhow::bail!("--iters and --n must be at least 1");
+    }
+    let mut rows = Vec::new();
+    for w in chosen {
+        let truth = random_ground_truth(w.k, w.d, args.seed);
+        let (train, lengths) = sample_sequences(&truth, args.n, w.seqs, args.seed + 1);
+        let held_n = (args.n / 10).max(1);
+        let (test, test_len) = sample_sequences(&truth, held_n, 1, args.seed + 2);
+        let seqs = Sequences { data: &train, dim: w.d, lengths: &lengths };
+        let opts = FitOptions { n_states: w.k, n_iter: args.iters, tol: 0.0, min_covar: 1e-3, seed: args.seed };
+        let pb = super::progress(args.iters as u64, &format!("workload {}", w.name));
+        let mut stamps = Vec::new();
+        let mut cb = |it: usize, _ll: f64| {
+            stamps.push(Instant::now());
+            pb.set_position(it as u64 + 1);
+        };
+        let t0 = Instant::now();
+        let (model, rep) = GaussianHmm::fit(&seqs, &opts, &mut cb)?;
+        let total = t0.elapsed().as_secs_f64();
+        pb.finish_and_clear();
+        // Per-iteration times: first from the end of initialisation to the first
+        // E-step is an E-step only; differences between stamps are full iterations.
+        let em = total - rep.init_seconds;
+        let mut per: Vec<f64> = stamps.windows(2).map(|p| (p[1] - p[0]).as_secs_f64()).collect();
+        let spi = if per.is_empty() { em / rep.iterations.max(1) as f64 } else { median(&mut per) };
+        let flops = crate::hmm::nominal_flops_per_iteration(args.n, w.k, w.d);
+        let test_seqs = Sequences { data: &test, dim: w.d, lengths: &test_len };
+        let held = model.score(&test_seqs)? / held_n as f64;
+        let truth_ll = truth.score(&test_seqs)? / held_n as f64;
+        rows.push(json!({
+            "workload": w.name, "states": w.k, "dims": w.d, "observations": args.n, "sequences": lengths.len(),
+            "iterations": rep.iterations, "seconds_per_iteration": spi, "em_seconds": em,
+            "init_seconds": rep.init_seconds, "gflops": flops / spi / 1e9,
+            "lower_bound_flops_per_iteration": flops,
+            "heldout_ll_per_obs": held, "truth_heldout_ll_per_obs": truth_ll,
+        }));
+        if !args.json {
+            println!(
+                "workload {}: K={} D={} N={} ({} seqs): {:.3} s/iteration (median of {}), {:.1} GFLOP/s of the {:.2e}-flop lower bound, init {:.2} s, held-out LL/obs {:.4} (truth {:.4})",
+                w.name, w.k, w.d, args.n, lengths.len(), spi, per.len().max(1), flops / spi / 1e9, flops,
+                rep.init_seconds, held, truth_ll
+            );
+        }
+    }
+    if args.json {
+        super::print_json(&json!({ "benchmark": "hmm", "threads": rayon::current_num_threads(), "workloads": rows }));
+    }
+    Ok(())
 }

@@ -47,6 +47,15 @@ pub fn open_video(
     dir: &Path,
     fps: Option<f64>,
 ) -> crate::Result<Box<dyn crate::video::VideoSource>> {
-    let _ = (dir, fps);
-    Err(crate::Error::invalid("video sources are not wired yet"))
+    // An actor directory carries its own frame rate in actor.json; `fps` applies to image sequences.
+    if dir.join("actor.json").is_file() {
+        return Ok(Box::new(crate::actor::ActorVideo::open(dir)?));
+    }
+    let opts = crate::video::sequence::SequenceOptions {
+        fps,
+        pts_one_based: None,
+    };
+    Ok(Box::new(crate::video::sequence::ImageSequence::open(
+        dir, &opts,
+    )?))
 }

@@ -1,37 +1,412 @@
-//! `jphmm` commands (in progress).
+//! `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm bench models`.
 
-/// Arguments (in progress).
+use crate::models::{self, BehaviourModel, ModelName, Progress, TrainOptions};
+use crate::track::Track;
+use anyhow::Context;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// `jphmm train`: fits the behaviour models on a track.
 #[derive(Debug, clap::Args)]
-pub struct TrainArgs {}
-
-/// Runs the command (in progress).
-pub fn train(_args: TrainArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub struct TrainArgs {
+    /// Behaviour track (`.track`) to train on.
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Output models directory (one `<name>.json` per model plus `summary.json`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Comma-separated subset of jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm.
+    #[arg(long, default_value = "jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm")]
+    pub only: String,
+    /// JPHMM hidden states.
+    #[arg(long, default_value_t = 80)]
+    pub states_jphmm: usize,
+    /// Appearance HMM hidden states.
+    #[arg(long, default_value_t = 300)]
+    pub states_appearance: usize,
+    /// Pathlet HMM (and smoothed pathlet HMM) hidden states.
+    #[arg(long, default_value_t = 200)]
+    pub states_pathlet: usize,
+    /// Pathlet length l (points per pathlet).
+    #[arg(long, default_value_t = 10)]
+    pub pathlet_length: usize,
+    /// Fraction of pathlet variance kept by the PCA.
+    #[arg(long, default_value_t = 0.99)]
+    pub pathlet_variance: f64,
+    /// Fraction of the track held out at its end (never trained on).
+    #[arg(long, default_value_t = 0.1)]
+    pub holdout: f64,
+    /// EM iterations per HMM.
+    #[arg(long, default_value_t = 10)]
+    pub iters: usize,
+    /// EM tolerance on the log-likelihood gain per iteration.
+    #[arg(long, default_value_t = 1e-2)]
+    pub tol: f64,
+    /// Seed of the HMM initialisations.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Smoothing cut-off period of the smoothed pathlet HMM, in points (default: the pathlet length).
+    #[arg(long)]
+    pub smoothing_period: Option<f64>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct GenerateArgs {}
-
-/// Runs the command (in progress).
-pub fn generate(_args: GenerateArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+impl TrainArgs {
+    fn options(&self) -> anyhow::Result<TrainOptions> {
+        Ok(TrainOptions {
+            only: ModelName::parse_list(&self.only)?,
+            states_jphmm: self.states_jphmm,
+            states_appearance: self.states_appearance,
+            states_pathlet: self.states_pathlet,
+            pathlet_length: self.pathlet_length,
+            pathlet_variance: self.pathlet_variance,
+            holdout: self.holdout,
+            iters: self.iters,
+            tol: self.tol,
+            seed: self.seed,
+            smoothing_period: self.smoothing_period,
+        })
+    }
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct FiguresArgs {}
-
-/// Runs the command (in progress).
-pub fn figures(_args: FiguresArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// Progress bars for [`models::train_all`]: one bar per HMM fit (EM
+/// iterations), a one-step bar for the other stages.
+fn progress_printer() -> impl FnMut(Progress) {
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    move |p| match p {
+        Progress::Stage { model, what } => {
+            if let Some(b) = bar.take() {
+                b.finish();
+            }
+            let name = model.map_or("models".to_string(), |m| m.to_string());
+            let b = super::progress(1, &name);
+            b.set_message(format!("{name}: {what}"));
+            bar = Some(b);
+        }
+        Progress::FitStart { model, n_iter } => {
+            if let Some(b) = bar.take() {
+                b.inc(1);
+                b.finish();
+            }
+            bar = Some(super::progress(n_iter as u64, model.as_str()));
+        }
+        Progress::EmIteration { model, iteration, log_likelihood } => {
+            if let Some(b) = &bar {
+                b.set_position(iteration as u64);
+                b.set_message(format!("{model} ll {log_likelihood:.4e}"));
+            }
+        }
+        Progress::Done { .. } => {
+            if let Some(b) = bar.take() {
+                b.finish();
+            }
+        }
+    }
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+/// Runs `jphmm train`.
+pub fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let opts = args.options()?;
+    let track = Track::read(&args.track)?;
+    let t0 = Instant::now();
+    let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
+    let mut bars = progress_printer();
+    let trained = models::train_all(&track, &opts, &mut |p| {
+        if let Progress::Done { model, seconds: s } = &p {
+            seconds.insert(model.to_string(), *s);
+        }
+        bars(p)
+    })?;
+    let files = trained.save(&args.out)?;
+    let mut summary = trained.summary();
+    summary["track"] = serde_json::json!(args.track.display().to_string());
+    summary["seconds_per_model"] = serde_json::json!(seconds);
+    summary["seconds_total"] = serde_json::json!(t0.elapsed().as_secs_f64());
+    crate::io::write_json(&args.out.join("summary.json"), &summary)?;
+    if args.json {
+        super::print_json(&summary);
+    } else {
+        if let Some(s) = &trained.space {
+            println!(
+                "pathlet space: l = {}, {} dimensions ({:.2}% of variance), a = {:.4}",
+                s.length,
+                s.dim(),
+                100.0 * s.pca.variance_retained(),
+                s.time_scale
+            );
+        }
+        for m in &trained.models {
+            let sm = m.summary();
+            let ll = sm["fit"]["log_likelihoods"].as_array().and_then(|v| v.last().cloned());
+            println!(
+                "{:<22} states {:>4}  final log-likelihood {}  ({:.1} s)",
+                m.name().as_str(),
+                sm["states"].as_u64().map_or("-".into(), |v| v.to_string()),
+                ll.map_or("-".into(), |v| format!("{:.6e}", v.as_f64().unwrap_or(f64::NAN))),
+                seconds.get(m.name().as_str()).copied().unwrap_or(0.0)
+            );
+        }
+        println!("wrote {} files to {} ({:.1} s)", files.len(), args.out.display(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
 
-/// Runs the command (in progress).
-pub fn bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// `jphmm generate`: draws a new behaviour track from a trained model.
+#[derive(Debug, clap::Args)]
+pub struct GenerateArgs {
+    /// Models directory written by `jphmm train`.
+    #[arg(long)]
+    pub models: PathBuf,
+    /// jphmm, original, appearance_hmm, pathlet_hmm or smoothed_pathlet_hmm.
+    #[arg(long)]
+    pub model: String,
+    /// Length of the generated behaviour.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Random seed (the same seed gives the same track).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output track (`.track`, 25 fps).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the track as CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm generate`.
+pub fn generate(args: GenerateArgs) -> anyhow::Result<()> {
+    let name = ModelName::parse(&args.model)?;
+    let model = models::load(&args.models, name)?;
+    let t0 = Instant::now();
+    let track = model.generate(args.seconds, args.seed)?;
+    let gen_s = t0.elapsed().as_secs_f64();
+    track.write(&args.out)?;
+    if let Some(c) = &args.csv {
+        track.write_csv(c)?;
+    }
+    if args.json {
+        super::print_json(&serde_json::json!({
+            "model": name.as_str(), "seed": args.seed, "frames": track.frames(), "fps": track.fps,
+            "dims": track.dims(), "seconds": track.seconds(), "generation_seconds": gen_s,
+            "out": args.out.display().to_string(),
+        }));
+    } else {
+        println!(
+            "{}: {} frames ({:.2} s at {} fps) → {} in {:.2} ms",
+            name,
+            track.frames(),
+            track.seconds(),
+            track.fps,
+            args.out.display(),
+            gen_s * 1e3
+        );
+    }
+    Ok(())
+}
+
+/// `jphmm figures`: Figures 3(a), 3(b) and 1(a) as PNG + CSV.
+#[derive(Debug, clap::Args)]
+pub struct FiguresArgs {
+    /// The behaviour track the models were trained on.
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Models directory (Figure 1(a) needs its `jphmm.json`; its hold-out is used).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Hold-out fraction when no models directory is given.
+    #[arg(long, default_value_t = 0.1)]
+    pub holdout: f64,
+    /// Seed of the random data of Figure 3(b).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm figures`.
+pub fn figures(args: FiguresArgs) -> anyhow::Result<()> {
+    let track = Track::read(&args.track)?;
+    let jphmm = match &args.models {
+        Some(dir) => Some(
+            crate::models::jphmm::Jphmm::load(&dir.join(ModelName::Jphmm.file_name()))
+                .with_context(|| "Figure 1(a) needs the JPHMM (train it with `jphmm train --only jphmm`)")?,
+        ),
+        None => None,
+    };
+    let train = match &jphmm {
+        Some(m) => {
+            m.check_track(&track)?;
+            if track.frames() != m.training().track_frames {
+                anyhow::bail!(
+                    "{}: track has {} frames but the models were trained on a track of {}",
+                    args.track.display(),
+                    track.frames(),
+                    m.training().track_frames
+                );
+            }
+            track.slice(0, m.training().train_frames)
+        }
+        None => models::split_holdout(&track, args.holdout)?.0,
+    };
+    let pb = super::progress(crate::figures::FIG3_LENGTHS.len() as u64 + 1, "figures");
+    let f3 = crate::figures::figure3(&train, &crate::figures::FIG3_LENGTHS, 0.99, args.seed)?;
+    pb.inc(crate::figures::FIG3_LENGTHS.len() as u64);
+    let mut files = crate::figures::write_figure3(&f3, &args.out)?;
+    let mut f1 = None;
+    if let Some(m) = &jphmm {
+        let f = crate::figures::figure1a(m, &track)?;
+        files.extend(crate::figures::write_figure1a(&f, &args.out)?);
+        f1 = Some(f);
+    }
+    pb.finish();
+    let summary = serde_json::json!({
+        "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        "fig3b": {"lengths": f3.lengths, "data_dims": f3.data_dims, "random_dims": f3.random_dims, "full_dims": f3.full_dims},
+        "fig1a": f1.as_ref().map(|f| serde_json::json!({
+            "state": f.state, "destinations": f.destinations, "samples": f.samples.len(),
+            "nearest_mean_accuracy": f.nearest_mean_accuracy, "chance_accuracy": f.chance_accuracy,
+        })),
+    });
+    if args.json {
+        super::print_json(&summary);
+    } else {
+        println!("Figure 3(b), dims for 99%: lengths {:?}", f3.lengths);
+        println!("  data   {:?}", f3.data_dims);
+        println!("  random {:?}", f3.random_dims);
+        if let Some(f) = &f1 {
+            println!(
+                "Figure 1(a): state {}, destinations {:?}, {} pathlets; destination predicted from position with accuracy {:.2} (chance {:.2})",
+                f.state,
+                f.destinations,
+                f.samples.len(),
+                f.nearest_mean_accuracy,
+                f.chance_accuracy
+            );
+        }
+        println!("wrote {} files to {}", files.len(), args.out.display());
+    }
+    Ok(())
+}
+
+/// `jphmm bench models`: training time of the four HMM models and
+/// generation time of 10 s of behaviour (medians).
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Track to train on (default: a synthetic track, see `--synthetic-seconds`).
+    #[arg(long)]
+    pub track: Option<PathBuf>,
+    /// Length of the synthetic track when no `--track` is given.
+    #[arg(long, default_value_t = 3600.0)]
+    pub synthetic_seconds: f64,
+    /// Dimensions of the synthetic track.
+    #[arg(long, default_value_t = 57)]
+    pub synthetic_dims: usize,
+    /// Use an existing models directory for the generation benchmark and skip training.
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// EM iterations per HMM.
+    #[arg(long, default_value_t = 10)]
+    pub iters: usize,
+    /// Generation runs (the median is reported).
+    #[arg(long, default_value_t = 21)]
+    pub runs: usize,
+    /// Seconds generated per run.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Where to write the trained models (default: a temporary directory).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+/// Runs `jphmm bench models`.
+pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    let mut out = serde_json::Map::new();
+    let tmp = tempfile::tempdir()?;
+    let dir = match (&args.models, &args.out) {
+        (Some(d), _) => d.clone(),
+        (None, Some(o)) => o.clone(),
+        (None, None) => tmp.path().to_path_buf(),
+    };
+    if args.models.is_none() {
+        let track = match &args.track {
+            Some(p) => Track::read(p)?,
+            None => crate::pathlet::synthetic::track(args.synthetic_seconds, 25.0, args.synthetic_dims, 0.02, 1).track,
+        };
+        out.insert("track_frames".into(), track.frames().into());
+        out.insert("track_dims".into(), track.dims().into());
+        out.insert(
+            "track".into(),
+            args.track.as_ref().map_or("synthetic".to_string(), |p| p.display().to_string()).into(),
+        );
+        let opts = TrainOptions { iters: args.iters, ..TrainOptions::default() };
+        let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
+        let mut bars = progress_printer();
+        let t0 = Instant::now();
+        let mut last = Instant::now();
+        let trained = models::train_all(&track, &opts, &mut |p| {
+            match &p {
+                Progress::FitStart { .. } => last = Instant::now(),
+                Progress::Done { model, seconds: s } => {
+                    seconds.insert(model.to_string(), *s);
+                }
+                _ => {}
+            }
+            bars(p)
+        })?;
+        let _ = last;
+        let total = t0.elapsed().as_secs_f64();
+        trained.save(&dir)?;
+        out.insert("train_seconds_total".into(), total.into());
+        out.insert("train_seconds".into(), serde_json::json!(seconds));
+        out.insert("iters".into(), args.iters.into());
+        if let Some(s) = &trained.space {
+            out.insert("pathlet_dim".into(), s.dim().into());
+        }
+    }
+    let mut gen = serde_json::Map::new();
+    for name in ModelName::ALL {
+        let m = match models::load(&dir, name) {
+            Ok(m) => m,
+            Err(_) => continue,
+        };
+        let mut times = Vec::with_capacity(args.runs);
+        for r in 0..args.runs.max(1) {
+            let t = Instant::now();
+            let tr = m.generate(args.seconds, r as u64)?;
+            times.push(t.elapsed().as_secs_f64());
+            std::hint::black_box(tr);
+        }
+        gen.insert(name.to_string(), serde_json::json!({"median_ms": 1e3 * median(times.clone()), "min_ms": 1e3 * times.iter().copied().fold(f64::INFINITY, f64::min)}));
+    }
+    out.insert(format!("generate_{}s", args.seconds), serde_json::Value::Object(gen));
+    let v = serde_json::Value::Object(out);
+    if args.json {
+        super::print_json(&v);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
 }

@@ -1,19 +1,132 @@
-//! `jphmm` commands (in progress).
+//! `jphmm pilot` (simulated subjects run the whole experiment) and
+//! `jphmm realism` (objective measures per model type). See `docs/pilot.md`.
 
-/// Arguments (in progress).
+use crate::experiment::Experiment;
+use crate::pilot::{self, ObserverKind, PilotOptions};
+use std::path::PathBuf;
+
+/// Arguments of `jphmm pilot`.
 #[derive(Debug, clap::Args)]
-pub struct PilotArgs {}
-
-/// Runs the command (in progress).
-pub fn pilot(_args: PilotArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub struct PilotArgs {
+    /// The experiment file, e.g. `experiments/quick.toml`.
+    #[arg(long)]
+    pub experiment: PathBuf,
+    /// Number of simulated subjects (default: the experiment's `subjects`).
+    #[arg(long)]
+    pub subjects: Option<u32>,
+    /// The simulated observer.
+    #[arg(long, value_enum, default_value_t = ObserverKind::Dynamics)]
+    pub observer: ObserverKind,
+    /// Seed of the pilot (schedules, responses, calibration).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Internal noise σ of the psychometric function, nats per stimulus.
+    #[arg(long, default_value_t = pilot::psychometric::DEFAULT_NOISE)]
+    pub noise: f64,
+    /// Output directory (default `results/<experiment>-pilot`); must hold no session files yet.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Stimuli root; the pool is `<DIR>/<experiment>/`.
+    #[arg(long, default_value = "stimuli")]
+    pub stimuli: PathBuf,
+    /// Print one JSON object (the run and the predicted Table 1) instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct RealismArgs {}
+/// Runs the pilot, then analyses its directory and prints the predicted Table 1.
+pub fn pilot(args: PilotArgs) -> anyhow::Result<()> {
+    let experiment = Experiment::load(&args.experiment)?;
+    let subjects = args.subjects.unwrap_or(experiment.subjects);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(format!("{}-pilot", experiment.name)));
+    let opts = PilotOptions {
+        subjects,
+        observer: args.observer,
+        seed: args.seed,
+        noise: args.noise,
+        out_dir: out.clone(),
+        start_unix_ms: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_millis() as u64)
+            .unwrap_or(0),
+    };
+    let pb = super::progress(subjects as u64, "pilot");
+    let summary = pilot::run_pilot(&experiment, &args.stimuli, &opts, &|| pb.inc(1))?;
+    pb.finish_and_clear();
+    let analysis = crate::analyse::analyse_dir(&out, false, false)?;
+    if args.json {
+        let table: serde_json::Value =
+            serde_json::from_str(&crate::analyse::format::json(&analysis, false))?;
+        super::print_json(&serde_json::json!({
+            "experiment": experiment.name,
+            "observer": summary.observer,
+            "subjects": subjects,
+            "seed": args.seed,
+            "noise": args.noise,
+            "out_dir": summary.out_dir,
+            "files": summary.files,
+            "trials": summary.trials,
+            "timeouts": summary.timeouts,
+            "heldout_frames": summary.heldout_frames,
+            "mean_score_by_model": summary.mean_score_by_model.iter()
+                .map(|(m, s)| serde_json::json!({"model": m, "score": s}))
+                .collect::<Vec<_>>(),
+            "table1": table,
+        }));
+    } else {
+        println!(
+            "pilot: {} simulated subjects ({} observer, noise σ = {} nats, seed {}) ran {} trials \
+             ({} timeouts); calibrated on {} held-out frames; session files in {}",
+            subjects,
+            summary.observer,
+            args.noise,
+            args.seed,
+            summary.trials,
+            summary.timeouts,
+            summary.heldout_frames,
+            out.display()
+        );
+        let scores: Vec<String> = summary
+            .mean_score_by_model
+            .iter()
+            .map(|(m, s)| format!("{m} {s:.2}"))
+            .collect();
+        println!("mean observer score by stimulus type (nats): {}", scores.join(", "));
+        println!();
+        println!("Predicted Table 1:");
+        print!("{}", crate::analyse::format::text(&analysis, false));
+    }
+    Ok(())
+}
 
-/// Runs the command (in progress).
-pub fn realism(_args: RealismArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// Arguments of `jphmm realism`.
+#[derive(Debug, clap::Args)]
+pub struct RealismArgs {
+    /// The experiment file.
+    #[arg(long)]
+    pub experiment: PathBuf,
+    /// Stimuli root; the pool is `<DIR>/<experiment>/`.
+    #[arg(long, default_value = "stimuli")]
+    pub stimuli: PathBuf,
+    /// Print the table as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Prints the per-model table of objective realism measures.
+pub fn realism(args: RealismArgs) -> anyhow::Result<()> {
+    let experiment = Experiment::load(&args.experiment)?;
+    let pool = crate::session::Pool::open(&experiment, &args.stimuli)?;
+    let pb = super::progress(pool.manifest.stimuli.len() as u64, "realism");
+    let table = pilot::realism::realism_table(&experiment, &pool.dir, &|| pb.inc(1))?;
+    pb.finish_and_clear();
+    if args.json {
+        super::print_json(&serde_json::to_value(&table)?);
+    } else {
+        print!("{}", table.to_text());
+    }
+    Ok(())
 }

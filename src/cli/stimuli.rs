@@ -1,28 +1,222 @@
-//! `jphmm` commands (in progress).
+//! `jphmm pools`, `jphmm export` and `jphmm bench pools`.
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct PoolsArgs {}
+use crate::aam::Aam;
+use crate::experiment::Experiment;
+use crate::stimuli::layout::{WorkDir, DEFAULT_WORK_ROOT};
+use crate::stimuli::manifest::Manifest;
+use crate::stimuli::pools::{build_pool, ModelsGenerator, PoolInputs, PoolReport};
+use crate::track::Track;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
 
-/// Runs the command (in progress).
-pub fn pools(_args: PoolsArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+/// Where pools, results and work directories live (shared by several commands).
+#[derive(Debug, Clone, clap::Args)]
+pub struct Roots {
+    /// Root of the stimulus pools.
+    #[arg(long, default_value = "stimuli")]
+    pub stimuli: PathBuf,
+    /// Root of the session results.
+    #[arg(long, default_value = "results")]
+    pub results: PathBuf,
+    /// Root of the work directories (actor, AAM, track, models).
+    #[arg(long, default_value = DEFAULT_WORK_ROOT)]
+    pub work: PathBuf,
 }
 
-/// Arguments (in progress).
+/// Generate (or regenerate) the stimulus pools of an experiment: `stimuli/<experiment>/`.
 #[derive(Debug, clap::Args)]
-pub struct ExportArgs {}
-
-/// Runs the command (in progress).
-pub fn export(_args: ExportArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub struct PoolsArgs {
+    /// Experiment file (e.g. experiments/bmvc2003.toml).
+    #[arg(long)]
+    pub experiment: PathBuf,
+    /// Models directory [default: work/<experiment>/models].
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// AAM directory or file [default: work/<experiment>/aam].
+    #[arg(long)]
+    pub aam: Option<PathBuf>,
+    /// Training track [default: work/<experiment>/track.track].
+    #[arg(long)]
+    pub track: Option<PathBuf>,
+    /// Rebuild even if session results refer to the existing pool (it is kept aside).
+    #[arg(long)]
+    pub force: bool,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub roots: Roots,
 }
 
-/// Arguments (in progress).
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+/// Builds the pools of `exp` from the given (or default) inputs.
+pub fn build_pools(
+    exp: &Experiment,
+    roots: &Roots,
+    models: Option<&Path>,
+    aam: Option<&Path>,
+    track: Option<&Path>,
+    force: bool,
+) -> anyhow::Result<PoolReport> {
+    let work = WorkDir::new(&roots.work, exp);
+    let models_dir = models.map(Path::to_path_buf).unwrap_or_else(|| work.models_dir());
+    let aam_path = aam.map(Path::to_path_buf).unwrap_or_else(|| work.aam_dir());
+    let track_path = track.map(Path::to_path_buf).unwrap_or_else(|| work.track());
+    let model = Aam::load(&aam_path)?;
+    let aam_file = crate::aam::format::model_path(&aam_path);
+    let training = Track::read(&track_path)?;
+    let generator = ModelsGenerator::load(&models_dir, &exp.models_needed())?;
+    let n = (exp.models_needed().len() as u64) * exp.pool.size as u64;
+    let pb = super::progress(n, "pools");
+    let report = build_pool(
+        &PoolInputs {
+            experiment: exp,
+            generator: &generator,
+            aam: &model,
+            aam_file: &aam_file,
+            training_track: &training,
+            training_track_file: &track_path,
+            stimuli_root: &roots.stimuli,
+            results_root: &roots.results,
+            force,
+        },
+        &|k| pb.inc(k),
+    )?;
+    pb.finish_and_clear();
+    Ok(report)
+}
 
-/// Runs the command (in progress).
-pub fn bench(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+fn print_report(r: &PoolReport, json: bool) {
+    if json {
+        super::print_json(&serde_json::json!({
+            "dir": r.dir,
+            "seconds": r.seconds,
+            "old_pool_kept_at": r.old_pool_kept_at,
+            "types": r.types,
+        }));
+        return;
+    }
+    println!("pool written to {} in {:.1} s", r.dir.display(), r.seconds);
+    println!("{:<22} {:>8} {:>8} {:>16}", "type", "stimuli", "frames", "frames >3 s.d.");
+    for t in &r.types {
+        println!("{:<22} {:>8} {:>8} {:>16}", t.model, t.stimuli, t.frames, t.frames_outside_3sd);
+    }
+    if let Some(a) = &r.old_pool_kept_at {
+        println!("the previous pool, which results refer to, was kept at {}", a.display());
+    }
+    println!("contact sheets: {}/contact_<type>.png", r.dir.display());
+}
+
+/// Runs `jphmm pools`.
+pub fn pools(args: PoolsArgs) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.experiment)?;
+    let r = build_pools(
+        &exp,
+        &args.roots,
+        args.models.as_deref(),
+        args.aam.as_deref(),
+        args.track.as_deref(),
+        args.force,
+    )?;
+    print_report(&r, args.json);
+    Ok(())
+}
+
+/// Export one stimulus of a pool as an animated GIF, PNG frames or MP4.
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// Experiment file whose pool holds the stimulus.
+    #[arg(long)]
+    pub experiment: PathBuf,
+    /// Stimulus id (as in the pool's manifest.json, e.g. jphmm-000).
+    #[arg(long)]
+    pub stimulus: String,
+    /// Write an animated GIF here.
+    #[arg(long)]
+    pub gif: Option<PathBuf>,
+    /// Write PNG frames into this directory.
+    #[arg(long)]
+    pub png_dir: Option<PathBuf>,
+    /// Write an MP4 here (needs an `ffmpeg` binary on PATH).
+    #[arg(long)]
+    pub mp4: Option<PathBuf>,
+    /// Root of the stimulus pools.
+    #[arg(long, default_value = "stimuli")]
+    pub stimuli: PathBuf,
+}
+
+/// Runs `jphmm export`.
+pub fn export(args: ExportArgs) -> anyhow::Result<()> {
+    if args.gif.is_none() && args.png_dir.is_none() && args.mp4.is_none() {
+        anyhow::bail!("nothing to export: give --gif FILE, --png-dir DIR or --mp4 FILE");
+    }
+    let exp = Experiment::load(&args.experiment)?;
+    let dir = exp.pool_dir(&args.stimuli);
+    let manifest = Manifest::read(&dir)?;
+    let entry = manifest.get(&args.stimulus).with_context(|| {
+        format!(
+            "{}: no stimulus {:?} in this pool (ids look like {})",
+            dir.join("manifest.json").display(),
+            args.stimulus,
+            manifest.stimuli.first().map(|s| s.id.as_str()).unwrap_or("?")
+        )
+    })?;
+    let aam = Aam::load(&manifest.aam_path(&dir))?;
+    let track_path = Manifest::track_path(&dir, entry);
+    let track = Track::read(&track_path)?;
+    track.require_aam(aam.id(), &track_path)?;
+    use crate::stimuli::export::*;
+    if let Some(g) = &args.gif {
+        write_gif(&aam, &track, g)?;
+        println!("wrote {}", g.display());
+    }
+    if let Some(d) = &args.png_dir {
+        let n = write_png_dir(&aam, &track, d)?;
+        println!("wrote {n} frames to {}", d.display());
+    }
+    if let Some(m) = &args.mp4 {
+        write_mp4(&aam, &track, m)?;
+        println!("wrote {}", m.display());
+    }
+    Ok(())
+}
+
+/// `jphmm bench pools`: pool generation time once the models exist (runs of the
+/// whole pool build into a temporary stimuli root).
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Experiment file.
+    #[arg(long, default_value = "experiments/bmvc2003.toml")]
+    pub experiment: PathBuf,
+    /// Repetitions (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    #[command(flatten)]
+    pub roots: Roots,
+}
+
+/// Runs `jphmm bench pools`.
+pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.experiment)?;
+    let tmp = tempfile::tempdir()?;
+    let roots = Roots {
+        stimuli: tmp.path().join("stimuli"),
+        results: tmp.path().join("results"),
+        work: args.roots.work.clone(),
+    };
+    let mut secs = Vec::new();
+    for _ in 0..args.runs.max(1) {
+        let t0 = std::time::Instant::now();
+        build_pools(&exp, &roots, None, None, None, false)?;
+        secs.push(t0.elapsed().as_secs_f64());
+    }
+    secs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = exp.models_needed().len() * exp.pool.size as usize;
+    println!(
+        "pools {}: {n} stimuli of {} s; runs {:?} s; median {:.2} s (target ≤ 30 s for bmvc2003)",
+        exp.name,
+        exp.stimulus_seconds,
+        secs.iter().map(|s| (s * 100.0).round() / 100.0).collect::<Vec<_>>(),
+        secs[secs.len() / 2]
+    );
+    Ok(())
 }

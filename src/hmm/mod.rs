@@ -1,1 +1,336 @@
-//! (in progress)
+//! The Gaussian HMM engine (paper section 5.2): full-covariance Gaussian
+//! hidden Markov models trained by Baum–Welch over several sequences, with
+//! forward log-likelihoods, Viterbi decoding, posteriors and sampling, plus the
+//! block marginal and conditional Gaussians the JPHMM is built on
+//! ([`Gaussian::marginal`], [`Gaussian::conditional`], paper eqs. 8–11).
+//!
+//! * [`gaussian`]: densities via Cholesky factors, marginals, conditionals.
+//! * `emission`: the batched `N × K` log-density kernel (GEMMs on blocks).
+//! * `forward_backward`: scaled forward–backward (log-space fallback), Viterbi.
+//! * `kmeans`: seeded k-means++ / Lloyd initialisation.
+//! * `em`: Baum–Welch.
+//! * `io`: model JSON (hmmlearn's key names), data CSV and lengths files.
+//!
+//! The model file format (`MODEL.json`, version 1) is documented in
+//! `docs/hmm.md`: `{"startprob": [K], "transmat": [[K]], "means": [[D]],
+//! "covars": [[[D]]], "format": "jphmm-gaussian-hmm", "version": 1,
+//! "covariance_type": "full", "n_states": K, "n_features": D}` — loadable by
+//! hmmlearn users as `GaussianHMM(covariance_type="full")` attributes.
+
+mod dense;
+mod em;
+pub(crate) mod emission;
+mod forward_backward;
+pub mod gaussian;
+pub mod io;
+mod kmeans;
+
+pub use emission::nominal_flops_per_iteration;
+pub use gaussian::{ConditionalGaussian, Gaussian};
+pub use io::{read_data, read_lengths};
+
+use crate::error::{Error, Result};
+use emission::Compiled;
+use nalgebra::DMatrix;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+
+/// Several observation sequences, concatenated row-major
+/// (`sum(lengths) × dim`): sequence `s` is the `lengths[s]` rows after the
+/// first `lengths[..s].sum()`.
+#[derive(Clone, Copy, Debug)]
+pub struct Sequences<'a> {
+    /// Row-major observations.
+    pub data: &'a [f64],
+    /// Dimension `D` of one observation.
+    pub dim: usize,
+    /// Length of each sequence (all positive, summing to the number of rows).
+    pub lengths: &'a [usize],
+}
+
+impl<'a> Sequences<'a> {
+    /// Number of observations `N`.
+    pub fn n_obs(&self) -> usize {
+        self.lengths.iter().sum()
+    }
+
+    /// Checks shapes: positive dimension and lengths, lengths summing to the
+    /// row count, finite values.
+    pub fn check(&self) -> Result<()> {
+        if self.dim == 0 {
+            return Err(Error::invalid("observations must have at least one dimension"));
+        }
+        if self.data.len() % self.dim != 0 {
+            return Err(Error::invalid(format!(
+                "{} values do not form rows of {} numbers",
+                self.data.len(),
+                self.dim
+            )));
+        }
+        let rows = self.data.len() / self.dim;
+        if rows == 0 || self.lengths.is_empty() {
+            return Err(Error::invalid("no observations"));
+        }
+        if let Some(i) = self.lengths.iter().position(|&l| l == 0) {
+            return Err(Error::invalid(format!("sequence length {} is 0", i + 1)));
+        }
+        let total = self.n_obs();
+        if total != rows {
+            return Err(Error::invalid(format!("sequence lengths sum to {total} but there are {rows} observations")));
+        }
+        if let Some(i) = self.data.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!("observation {} contains NaN or infinity", i / self.dim + 1)));
+        }
+        Ok(())
+    }
+
+    /// Row ranges (start, len) of the sequences.
+    pub(crate) fn spans(&self) -> Vec<(usize, usize)> {
+        let mut s = 0;
+        self.lengths
+            .iter()
+            .map(|&l| {
+                let r = (s, l);
+                s += l;
+                r
+            })
+            .collect()
+    }
+}
+
+/// Options of [`GaussianHmm::fit`].
+#[derive(Clone, Debug)]
+pub struct FitOptions {
+    /// Number of hidden states `K`.
+    pub n_states: usize,
+    /// Maximum number of EM iterations.
+    pub n_iter: usize,
+    /// Stop when the log-likelihood gains less than this in one iteration.
+    pub tol: f64,
+    /// Added to the diagonal of every covariance estimate (a floor).
+    pub min_covar: f64,
+    /// Seed of the k-means++ initialisation.
+    pub seed: u64,
+}
+
+impl Default for FitOptions {
+    /// 8 states, 20 iterations, `tol` 1e-2 (hmmlearn's defaults), `min_covar` 1e-3, seed 0.
+    fn default() -> Self {
+        FitOptions { n_states: 8, n_iter: 20, tol: 1e-2, min_covar: 1e-3, seed: 0 }
+    }
+}
+
+/// What happened during [`GaussianHmm::fit`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FitReport {
+    /// Training log-likelihood computed in each iteration's E-step, i.e. of the
+    /// parameters *before* that iteration's M-step (hmmlearn's convention).
+    pub log_likelihoods: Vec<f64>,
+    /// EM iterations run (each an E-step and an M-step).
+    pub iterations: usize,
+    /// Whether the gain fell below `tol` before `n_iter` iterations.
+    pub converged: bool,
+    /// Wall-clock seconds of the whole fit, initialisation included.
+    pub seconds: f64,
+    /// Wall-clock seconds of the k-means initialisation alone.
+    pub init_seconds: f64,
+}
+
+/// A Gaussian HMM with full covariances, in hmmlearn's parameterisation.
+///
+/// The fields are public for inspection and for building models by hand; call
+/// [`GaussianHmm::validate`] after changing them (every method that evaluates
+/// the model factorises the covariances afresh and fails on a bad one).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct GaussianHmm {
+    /// `πₖ = P(q₁ = k)`.
+    pub startprob: Vec<f64>,
+    /// `A[i][j] = P(qₙ₊₁ = j | qₙ = i)`; rows sum to 1.
+    pub transmat: Vec<Vec<f64>>,
+    /// State means `μₖ` (`K × D`).
+    pub means: Vec<Vec<f64>>,
+    /// State covariances `Σₖ` (`K × D × D`), symmetric positive definite.
+    pub covars: Vec<Vec<Vec<f64>>>,
+}
+
+impl GaussianHmm {
+    /// Fits a model by Baum–Welch (EM) to all `seqs` at once: k-means++
+    /// initialisation of the means (seeded by `opts.seed`), the pooled data
+    /// covariance plus `min_covar·I` for every state, uniform start and
+    /// transition probabilities; then up to `n_iter` iterations of scaled
+    /// forward–backward and closed-form M-steps (covariances floored by
+    /// `min_covar` on the diagonal). `progress(iteration, log_likelihood)` is
+    /// called after every E-step.
+    pub fn fit(
+        seqs: &Sequences,
+        opts: &FitOptions,
+        progress: &mut dyn FnMut(usize, f64),
+    ) -> Result<(GaussianHmm, FitReport)> {
+        em::fit(seqs, opts, progress)
+    }
+
+    /// Number of states `K`.
+    pub fn n_states(&self) -> usize {
+        self.startprob.len()
+    }
+
+    /// Observation dimension `D`.
+    pub fn dim(&self) -> usize {
+        self.means.first().map_or(0, |m| m.len())
+    }
+
+    /// State `k`'s covariance as a matrix.
+    pub(crate) fn cov_matrix(&self, k: usize) -> DMatrix<f64> {
+        let d = self.dim();
+        DMatrix::from_fn(d, d, |i, j| self.covars[k][i][j])
+    }
+
+    fn compiled_for(&self, seqs: &Sequences) -> Result<Compiled> {
+        seqs.check()?;
+        if seqs.dim != self.dim() {
+            return Err(Error::invalid(format!(
+                "data have {} dimensions but the model has {}",
+                seqs.dim,
+                self.dim()
+            )));
+        }
+        self.validate()?;
+        Compiled::new(self)
+    }
+
+    /// Emission log-densities of all observations (`N × K`, row-major).
+    pub fn log_densities(&self, seqs: &Sequences) -> Result<Vec<f64>> {
+        let c = self.compiled_for(seqs)?;
+        let mut out = vec![0.0; seqs.n_obs() * c.k];
+        emission::log_densities(&c, seqs.data, &mut out);
+        Ok(out)
+    }
+
+    /// Total forward log-likelihood `Σₛ ln p(Xₛ)` over the sequences (`−∞` if
+    /// some sequence is impossible under the model).
+    pub fn score(&self, seqs: &Sequences) -> Result<f64> {
+        let c = self.compiled_for(seqs)?;
+        let k = c.k;
+        let mut logb = vec![0.0; seqs.n_obs() * k];
+        emission::log_densities(&c, seqs.data, &mut logb);
+        let spans = seqs.spans();
+        let lls: Vec<f64> = spans
+            .par_iter()
+            .map(|&(s, l)| forward_backward::forward_log_likelihood(&c, &logb[s * k..(s + l) * k]))
+            .collect();
+        Ok(lls.iter().sum())
+    }
+
+    /// Viterbi decoding of each sequence: the total log-probability of the best
+    /// paths and the paths (0-based states), concatenated in sequence order.
+    pub fn decode(&self, seqs: &Sequences) -> Result<(f64, Vec<usize>)> {
+        let c = self.compiled_for(seqs)?;
+        let k = c.k;
+        let n = seqs.n_obs();
+        let mut logb = vec![0.0; n * k];
+        emission::log_densities(&c, seqs.data, &mut logb);
+        let mut path = vec![0usize; n];
+        let mut parts: Vec<(&mut [usize], &[f64])> = Vec::new();
+        let mut rest: &mut [usize] = &mut path;
+        for &(s, l) in &seqs.spans() {
+            let (a, b) = rest.split_at_mut(l);
+            parts.push((a, &logb[s * k..(s + l) * k]));
+            rest = b;
+        }
+        let lp: Vec<f64> = parts.into_par_iter().map(|(p, lb)| forward_backward::viterbi(&c, lb, p)).collect();
+        Ok((lp.iter().sum(), path))
+    }
+
+    /// State posteriors `γₙₖ = P(qₙ = k | X)` (`N × K`, row-major). Errors if a
+    /// sequence is impossible under the model.
+    pub fn posteriors(&self, seqs: &Sequences) -> Result<Vec<f64>> {
+        let c = self.compiled_for(seqs)?;
+        let k = c.k;
+        let n = seqs.n_obs();
+        let mut logb = vec![0.0; n * k];
+        emission::log_densities(&c, seqs.data, &mut logb);
+        let mut gamma = vec![0.0; n * k];
+        let mut e = vec![0.0; n * k];
+        let mut beta = vec![0.0; n * k];
+        let lls: Vec<f64> = em::split_buffers(&seqs.spans(), k, &logb, &mut e, &mut gamma, &mut beta)
+            .into_par_iter()
+            .map(|b| {
+                let mut xi = vec![0.0; k * k];
+                forward_backward::forward_backward(&c, b, &mut xi)
+            })
+            .collect();
+        if let Some(i) = lls.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!("sequence {} has zero probability under the model", i + 1)));
+        }
+        Ok(gamma)
+    }
+
+    /// Draws one sequence of `n` observations: returns the `n × D` row-major
+    /// observations and the hidden states.
+    pub fn sample<R: rand::Rng + ?Sized>(&self, n: usize, rng: &mut R) -> (Vec<f64>, Vec<usize>) {
+        let k = self.n_states();
+        let d = self.dim();
+        let chols: Vec<DMatrix<f64>> = (0..k)
+            .map(|s| {
+                let mut c = self.cov_matrix(s);
+                gaussian::symmetrise(&mut c);
+                gaussian::cholesky_lower(&c).expect("sample: covariance not positive definite (validate the model)")
+            })
+            .collect();
+        let mut x = Vec::with_capacity(n * d);
+        let mut states = Vec::with_capacity(n);
+        let mut q = 0usize;
+        for t in 0..n {
+            let probs = if t == 0 { &self.startprob } else { &self.transmat[q] };
+            q = categorical(probs, rng);
+            states.push(q);
+            let z: Vec<f64> = (0..d).map(|_| StandardNormal.sample(rng)).collect();
+            let l = &chols[q];
+            for i in 0..d {
+                let mut v = self.means[q][i];
+                for (j, zj) in z.iter().enumerate().take(i + 1) {
+                    v += l[(i, j)] * zj;
+                }
+                x.push(v);
+            }
+        }
+        (x, states)
+    }
+
+    /// State `k`'s emission density `N(μₖ, Σₖ)`. Panics if `k` is out of range
+    /// or the covariance is not positive definite (call [`Self::validate`]).
+    pub fn state_gaussian(&self, k: usize) -> Gaussian {
+        Gaussian::new(self.means[k].clone(), self.cov_matrix(k))
+            .unwrap_or_else(|e| panic!("state {k} of the HMM is invalid: {e}"))
+    }
+
+    /// Checks the model: at least one state and dimension; consistent shapes;
+    /// finite values; `startprob` and every `transmat` row non-negative and
+    /// summing to 1 (±1e-6); covariances symmetric and positive definite.
+    pub fn validate(&self) -> Result<()> {
+        io::validate_model(self)
+    }
+
+    /// Writes the model as JSON (hmmlearn key names plus format metadata), atomically.
+    pub fn save_json(&self, path: &std::path::Path) -> Result<()> {
+        io::save_model(self, path)
+    }
+
+    /// Reads and validates a model JSON; errors name the file.
+    pub fn load_json(path: &std::path::Path) -> Result<GaussianHmm> {
+        io::load_model(path)
+    }
+}
+
+/// Index drawn with the given probabilities (which sum to 1 up to round-off).
+pub(crate) fn categorical<R: rand::Rng + ?Sized>(p: &[f64], rng: &mut R) -> usize {
+    let u: f64 = rng.gen::<f64>() * p.iter().sum::<f64>();
+    let mut acc = 0.0;
+    for (i, v) in p.iter().enumerate() {
+        acc += v;
+        if u < acc {
+            return i;
+        }
+    }
+    p.iter().rposition(|v| *v > 0.0).unwrap_or(0)
+}

@@ -1,1 +1,643 @@
-//! (in progress)
+//! Behaviour models (paper sections 5.2, 5.3 and 6.3): the Joint Pathlet HMM
+//! and the models it is compared against, all behind one trait.
+//!
+//! | name | what | module |
+//! |---|---|---|
+//! | `jphmm` | HMM on long pathlets, transitions and pathlets conditioned on the current pathlet (eqs. 5–11) | [`jphmm`] |
+//! | `appearance_hmm` | HMM on the per-point vectors `x_i`, independent draws | [`appearance_hmm`] |
+//! | `pathlet_hmm` | HMM on pathlets, pathlets drawn independently and concatenated (section 5.2) | [`pathlet_hmm`] |
+//! | `smoothed_pathlet_hmm` | the pathlet HMM's output smoothed in appearance space | [`smoothed_pathlet_hmm`] |
+//! | `original` | clips cut from the training part of the parameterised track | [`original`] |
+//!
+//! Training follows a linfa-like pattern: `Model::fit(...)` builds a model from
+//! a track, [`BehaviourModel::generate`] draws a new [`Track`] at 25 fps in the
+//! same columns and AAM as the training track. [`train_all`] builds several
+//! models sharing one pathlet space, [`load`] reads one back.
+//!
+//! Every model is trained on the first `1 − holdout` of the track only (default
+//! 90 %, [`split_holdout`]); the held-out end is never seen and is kept for
+//! objective evaluation.
+//!
+//! # Model files (version 1)
+//! `MODELSDIR/<name>.json`, a JSON object with `"format": "jphmm-behaviour-model"`,
+//! `"version": 1`, `"model": "<name>"`, `"training"` ([`TrainingInfo`]) and the
+//! model's own fields (documented in each module and in `docs/models.md`). The
+//! `original` model also writes `original.track` (the training frames).
+//! `MODELSDIR/summary.json` summarises a `jphmm train` run.
+
+pub mod appearance_hmm;
+pub mod jphmm;
+pub mod original;
+pub mod pathlet_hmm;
+pub mod smoothed_pathlet_hmm;
+
+use crate::error::{Error, Result};
+use crate::hmm::{FitOptions, FitReport, GaussianHmm, Sequences};
+use crate::pathlet::{PathletSpace, SeqSet};
+use crate::track::Track;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// `format` field of every model file.
+pub const MODEL_FORMAT: &str = "jphmm-behaviour-model";
+/// Current model file version.
+pub const MODEL_VERSION: u32 = 1;
+/// `format` field of `summary.json`.
+pub const SUMMARY_FORMAT: &str = "jphmm-models-summary";
+/// Covariance floor of every HMM, relative to the mean per-dimension variance
+/// of the data it is fitted to (so the floor does not depend on units).
+pub const REL_MIN_COVAR: f64 = 1e-4;
+
+/// The five behaviour sources compared in the experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelName {
+    /// The Joint Pathlet HMM.
+    Jphmm,
+    /// Clips of the training data.
+    Original,
+    /// HMM on per-point vectors.
+    AppearanceHmm,
+    /// HMM on pathlets.
+    PathletHmm,
+    /// Smoothed pathlet-HMM output.
+    SmoothedPathletHmm,
+}
+
+impl ModelName {
+    /// All five, in the paper's order.
+    pub const ALL: [ModelName; 5] = [
+        ModelName::Jphmm,
+        ModelName::Original,
+        ModelName::AppearanceHmm,
+        ModelName::PathletHmm,
+        ModelName::SmoothedPathletHmm,
+    ];
+    /// The four trained (HMM-based) models.
+    pub const HMMS: [ModelName; 4] =
+        [ModelName::Jphmm, ModelName::AppearanceHmm, ModelName::PathletHmm, ModelName::SmoothedPathletHmm];
+
+    /// The snake_case name used in files, columns and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelName::Jphmm => "jphmm",
+            ModelName::Original => "original",
+            ModelName::AppearanceHmm => "appearance_hmm",
+            ModelName::PathletHmm => "pathlet_hmm",
+            ModelName::SmoothedPathletHmm => "smoothed_pathlet_hmm",
+        }
+    }
+    /// Parses a snake_case name.
+    pub fn parse(s: &str) -> Result<ModelName> {
+        ModelName::ALL.into_iter().find(|m| m.as_str() == s.trim()).ok_or_else(|| {
+            Error::invalid(format!(
+                "unknown model {s:?}: expected one of {}",
+                ModelName::ALL.map(|m| m.as_str()).join(", ")
+            ))
+        })
+    }
+    /// Parses a comma-separated list (`jphmm,appearance_hmm`).
+    pub fn parse_list(s: &str) -> Result<Vec<ModelName>> {
+        let mut v: Vec<ModelName> = s.split(',').filter(|x| !x.trim().is_empty()).map(ModelName::parse).collect::<Result<_>>()?;
+        v.sort();
+        v.dedup();
+        if v.is_empty() {
+            return Err(Error::invalid("empty model list"));
+        }
+        Ok(v)
+    }
+    /// The model file name inside a models directory (`<name>.json`).
+    pub fn file_name(self) -> String {
+        format!("{}.json", self.as_str())
+    }
+}
+
+impl std::fmt::Display for ModelName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Where the training data came from and how it was split.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingInfo {
+    /// SHA-256 of the full track (its `.track` bytes).
+    pub track_sha256: String,
+    /// Frames of the full track.
+    pub track_frames: usize,
+    /// Frames used for training: `0..train_frames`.
+    pub train_frames: usize,
+    /// Held-out frames at the end: `train_frames..track_frames`.
+    pub holdout_frames: usize,
+    /// Requested hold-out fraction.
+    pub holdout_fraction: f64,
+    /// Frame rate of the track.
+    pub fps: f64,
+    /// Column names of the track.
+    pub columns: Vec<String>,
+    /// AAM identifier of the track.
+    pub aam_id: String,
+}
+
+/// How an HMM was fitted (stored in the model file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HmmFitInfo {
+    /// Hidden states.
+    pub n_states: usize,
+    /// Observation dimension.
+    pub dim: usize,
+    /// Observations and sequences trained on.
+    pub n_obs: usize,
+    /// Number of training sequences.
+    pub n_sequences: usize,
+    /// Maximum EM iterations.
+    pub n_iter: usize,
+    /// Covariance floor used.
+    pub min_covar: f64,
+    /// Seed of the initialisation.
+    pub seed: u64,
+    /// Training log-likelihood per EM iteration.
+    pub log_likelihoods: Vec<f64>,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Converged before `n_iter`.
+    pub converged: bool,
+    /// Wall-clock seconds of the EM fit.
+    pub seconds: f64,
+}
+
+/// Options of [`train_all`]; the defaults are the paper's values.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    /// Models to build (default: the four HMM models and `original`).
+    pub only: Vec<ModelName>,
+    /// JPHMM states (80).
+    pub states_jphmm: usize,
+    /// Appearance HMM states (300).
+    pub states_appearance: usize,
+    /// Pathlet HMM states (200), also used by the smoothed pathlet HMM.
+    pub states_pathlet: usize,
+    /// Pathlet length `l` (10).
+    pub pathlet_length: usize,
+    /// Pathlet variance retained (0.99).
+    pub pathlet_variance: f64,
+    /// Hold-out fraction at the end of the track (0.1).
+    pub holdout: f64,
+    /// EM iterations per HMM.
+    pub iters: usize,
+    /// EM tolerance on the total log-likelihood gain.
+    pub tol: f64,
+    /// Seed of every HMM initialisation.
+    pub seed: u64,
+    /// Smoothing cut-off of the smoothed pathlet HMM, in points (`None`: `l`).
+    pub smoothing_period: Option<f64>,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        TrainOptions {
+            only: ModelName::ALL.to_vec(),
+            states_jphmm: 80,
+            states_appearance: 300,
+            states_pathlet: 200,
+            pathlet_length: crate::pathlet::DEFAULT_LENGTH,
+            pathlet_variance: crate::pathlet::DEFAULT_VARIANCE,
+            holdout: 0.1,
+            iters: 10,
+            tol: 1e-2,
+            seed: 0,
+            smoothing_period: None,
+        }
+    }
+}
+
+/// Progress events of [`train_all`].
+#[derive(Debug, Clone)]
+pub enum Progress {
+    /// A stage without iterations started (pathlet space, Viterbi alignment, …).
+    Stage {
+        /// Model concerned (`None` for shared stages).
+        model: Option<ModelName>,
+        /// What is being done.
+        what: String,
+    },
+    /// An HMM fit started.
+    FitStart {
+        /// Model.
+        model: ModelName,
+        /// Maximum EM iterations.
+        n_iter: usize,
+    },
+    /// One EM iteration finished.
+    EmIteration {
+        /// Model.
+        model: ModelName,
+        /// Iteration (1-based).
+        iteration: usize,
+        /// Log-likelihood of that iteration's E-step.
+        log_likelihood: f64,
+    },
+    /// A model is complete.
+    Done {
+        /// Model.
+        model: ModelName,
+        /// Seconds spent on it.
+        seconds: f64,
+    },
+}
+
+/// A trained generative model of behaviour.
+pub trait BehaviourModel: Send + Sync {
+    /// Which model this is.
+    fn name(&self) -> ModelName;
+    /// Training provenance.
+    fn training(&self) -> &TrainingInfo;
+    /// Draws `seconds` of new behaviour at 25 fps, deterministically for a
+    /// given `seed`, in the training track's columns and AAM.
+    fn generate(&self, seconds: f64, seed: u64) -> Result<Track>;
+    /// Writes the model into `dir` (its `<name>.json` and any side files);
+    /// returns the files written.
+    fn save(&self, dir: &Path) -> Result<Vec<PathBuf>>;
+    /// A JSON summary (states, dimensions, log-likelihoods, seconds).
+    fn summary(&self) -> serde_json::Value;
+    /// Refuses a track of another parameter space (different dimension or AAM).
+    fn check_track(&self, track: &Track) -> Result<()> {
+        check_track_against(self.training(), track)
+    }
+}
+
+/// The shared check behind [`BehaviourModel::check_track`].
+pub fn check_track_against(info: &TrainingInfo, track: &Track) -> Result<()> {
+    if track.dims() != info.columns.len() {
+        return Err(Error::invalid(format!(
+            "track has {} dimensions but the model was built on a track with {}: use a track parameterised by the same AAM",
+            track.dims(),
+            info.columns.len()
+        )));
+    }
+    if !info.aam_id.is_empty() && !track.aam_id.is_empty() && info.aam_id != track.aam_id {
+        return Err(Error::invalid(format!(
+            "track was parameterised by AAM {} but the model by AAM {}",
+            &track.aam_id[..track.aam_id.len().min(12)],
+            &info.aam_id[..info.aam_id.len().min(12)]
+        )));
+    }
+    Ok(())
+}
+
+/// Splits off the hold-out: returns the training part (the first
+/// `N − round(N · fraction)` frames) and its provenance record.
+pub fn split_holdout(track: &Track, fraction: f64) -> Result<(Track, TrainingInfo)> {
+    if !(0.0..0.9).contains(&fraction) {
+        return Err(Error::invalid(format!("hold-out fraction must be in [0, 0.9), got {fraction}")));
+    }
+    let n = track.frames();
+    let hold = (n as f64 * fraction).round() as usize;
+    let train = n - hold;
+    if train < 3 {
+        return Err(Error::invalid(format!("track has only {n} frames: nothing left to train on")));
+    }
+    let info = TrainingInfo {
+        track_sha256: crate::io::sha256_hex(&track.to_bytes()),
+        track_frames: n,
+        train_frames: train,
+        holdout_frames: hold,
+        holdout_fraction: fraction,
+        fps: track.fps,
+        columns: track.columns.clone(),
+        aam_id: track.aam_id.clone(),
+    };
+    Ok((track.slice(0, train), info))
+}
+
+/// Fits a Gaussian HMM to a set of sequences, with the covariance floor
+/// [`REL_MIN_COVAR`] × mean per-dimension variance, reporting EM progress.
+pub(crate) fn fit_hmm(
+    model: ModelName,
+    seqs: &SeqSet,
+    n_states: usize,
+    opts: &TrainOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<(GaussianHmm, HmmFitInfo)> {
+    let n = seqs.len();
+    if n_states == 0 {
+        return Err(Error::invalid(format!("{model}: the number of states must be at least 1")));
+    }
+    if n < 2 * n_states {
+        return Err(Error::invalid(format!(
+            "{model}: {n} training vectors are too few for {n_states} states (need at least {}): use a longer track or fewer states",
+            2 * n_states
+        )));
+    }
+    let d = seqs.dim;
+    let mut var = 0.0;
+    for j in 0..d {
+        let mu = (0..n).map(|i| seqs.data[i * d + j]).sum::<f64>() / n as f64;
+        var += (0..n).map(|i| (seqs.data[i * d + j] - mu).powi(2)).sum::<f64>() / n as f64;
+    }
+    let min_covar = (REL_MIN_COVAR * var / d as f64).max(1e-12);
+    let fo = FitOptions { n_states, n_iter: opts.iters.max(1), tol: opts.tol, min_covar, seed: opts.seed };
+    progress(Progress::FitStart { model, n_iter: fo.n_iter });
+    let s = Sequences { data: &seqs.data, dim: d, lengths: &seqs.lengths };
+    let t0 = Instant::now();
+    let (hmm, rep): (GaussianHmm, FitReport) = GaussianHmm::fit(&s, &fo, &mut |it, ll| {
+        progress(Progress::EmIteration { model, iteration: it, log_likelihood: ll })
+    })
+    .map_err(|e| Error::invalid(format!("{model}: HMM training failed: {e}")))?;
+    let info = HmmFitInfo {
+        n_states,
+        dim: d,
+        n_obs: n,
+        n_sequences: seqs.lengths.len(),
+        n_iter: fo.n_iter,
+        min_covar,
+        seed: opts.seed,
+        log_likelihoods: rep.log_likelihoods.clone(),
+        iterations: rep.iterations,
+        converged: rep.converged,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    Ok((hmm, info))
+}
+
+/// A categorical draw from non-negative weights (need not sum to 1).
+pub(crate) fn draw<R: rand::Rng>(w: &[f64], rng: &mut R) -> usize {
+    let total: f64 = w.iter().sum();
+    let u = rng.gen::<f64>() * total;
+    let mut acc = 0.0;
+    for (i, v) in w.iter().enumerate() {
+        acc += v;
+        if u < acc {
+            return i;
+        }
+    }
+    w.iter().rposition(|v| *v > 0.0).unwrap_or(0)
+}
+
+/// Checks a `seconds` argument of `generate`.
+pub(crate) fn check_seconds(seconds: f64) -> Result<usize> {
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 24.0 * 3600.0) {
+        return Err(Error::invalid(format!("seconds must be in (0, 86400], got {seconds}")));
+    }
+    Ok((seconds * crate::pathlet::OUTPUT_FPS).round().max(1.0) as usize)
+}
+
+/// Converts generated points to a track of exactly `frames` frames at 25 fps,
+/// with provenance in `meta`. Errors if the points are too short.
+pub(crate) fn finish_track(
+    space: &PathletSpace,
+    points: &[f64],
+    frames: usize,
+    model: ModelName,
+    seed: u64,
+) -> Result<Track> {
+    let mut t = space.points_to_track(points, crate::pathlet::OUTPUT_FPS, Some(frames))?;
+    if t.frames() < frames {
+        return Err(Error::invalid(format!(
+            "{model}: generated {} frames, fewer than the {frames} requested",
+            t.frames()
+        )));
+    }
+    t.meta = serde_json::json!({"source": "generated", "model": model.as_str(), "seed": seed});
+    Ok(t)
+}
+
+/// Draws points from `step` (which appends one or more points to the buffer)
+/// until they last at least `seconds` plus one frame; guards against a model
+/// whose time steps never add up.
+pub(crate) fn generate_points(
+    space: &PathletSpace,
+    seconds: f64,
+    mut step: impl FnMut(&mut Vec<f64>) -> Result<()>,
+) -> Result<Vec<f64>> {
+    let p = space.point_dim();
+    let d = space.dims();
+    let need = seconds + 2.0 / crate::pathlet::OUTPUT_FPS;
+    let mut pts = Vec::new();
+    let mut dur = 0.0;
+    let mut counted = 0;
+    let max_points = ((need * space.fps) as usize + 10) * 1000;
+    loop {
+        step(&mut pts)?;
+        // duration of all points but the last (the last has no successor)
+        let n = pts.len() / p;
+        while counted + 1 < n {
+            let x = &pts[counted * p..(counted + 1) * p];
+            dur += (x[d] / space.time_scale).clamp(space.log_step_range[0], space.log_step_range[1]).exp() / space.fps;
+            counted += 1;
+        }
+        if dur >= need {
+            return Ok(pts);
+        }
+        if n > max_points {
+            return Err(Error::invalid("generation does not advance in time (time steps too small)"));
+        }
+    }
+}
+
+/// The envelope fields every model file starts with.
+#[derive(Debug, Deserialize)]
+struct Header {
+    format: String,
+    version: u32,
+    model: ModelName,
+}
+
+/// Writes a model file: the envelope plus the model's fields.
+pub(crate) fn write_model_file<T: Serialize>(path: &Path, model: ModelName, training: &TrainingInfo, body: &T) -> Result<()> {
+    let mut v = serde_json::to_value(body).map_err(|e| Error::parse(path, format!("cannot serialise: {e}")))?;
+    let obj = v.as_object_mut().expect("model bodies are structs");
+    obj.insert("format".into(), MODEL_FORMAT.into());
+    obj.insert("version".into(), MODEL_VERSION.into());
+    obj.insert("model".into(), model.as_str().into());
+    obj.insert("training".into(), serde_json::to_value(training).expect("training info serialises"));
+    let s = serde_json::to_string(&v).map_err(|e| Error::parse(path, format!("cannot serialise: {e}")))?;
+    crate::io::write_bytes_atomic(path, s.as_bytes())
+}
+
+/// Reads a model file written by [`write_model_file`]: checks format, version
+/// and model name, then parses the body and the training info.
+pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(path: &Path, want: ModelName) -> Result<(TrainingInfo, T)> {
+    let s = crate::io::read_to_string(path)?;
+    let h: Header = serde_json::from_str(&s)
+        .map_err(|e| Error::at_line(path, e.line(), format!("not a jphmm model file: {e}")))?;
+    if h.format != MODEL_FORMAT {
+        return Err(Error::parse(path, format!("format is {:?}, expected {MODEL_FORMAT:?}", h.format)));
+    }
+    if h.version != MODEL_VERSION {
+        return Err(Error::parse(
+            path,
+            format!("model file version {} is not supported (this jphmm reads version {MODEL_VERSION}): retrain with `jphmm train`", h.version),
+        ));
+    }
+    if h.model != want {
+        return Err(Error::parse(path, format!("file holds model {}, expected {want}", h.model)));
+    }
+    #[derive(Deserialize)]
+    struct WithTraining<T> {
+        training: TrainingInfo,
+        #[serde(flatten)]
+        body: T,
+    }
+    let w: WithTraining<T> =
+        serde_json::from_str(&s).map_err(|e| Error::at_line(path, e.line(), format!("invalid {want} model: {e}")))?;
+    if w.training.columns.is_empty() {
+        return Err(Error::parse(path, "training.columns is empty"));
+    }
+    Ok((w.training, w.body))
+}
+
+/// Validates an HMM read from a file and checks its dimension.
+pub(crate) fn check_hmm(path: &Path, hmm: &GaussianHmm, dim: usize, what: &str) -> Result<()> {
+    hmm.validate().map_err(|e| Error::parse(path, format!("{what}: {e}")))?;
+    if hmm.dim() != dim {
+        return Err(Error::parse(path, format!("{what} has dimension {} but pathlet space needs {dim}", hmm.dim())));
+    }
+    Ok(())
+}
+
+/// Loads model `name` from a models directory.
+pub fn load(models_dir: &Path, name: ModelName) -> Result<Box<dyn BehaviourModel>> {
+    if !models_dir.is_dir() {
+        return Err(Error::parse(models_dir, "models directory does not exist (make it with `jphmm train`)"));
+    }
+    let path = models_dir.join(name.file_name());
+    if !path.is_file() {
+        return Err(Error::parse(
+            &path,
+            format!("no {name} model here: train it with `jphmm train --only {name} --out {}`", models_dir.display()),
+        ));
+    }
+    Ok(match name {
+        ModelName::Jphmm => Box::new(jphmm::Jphmm::load(&path)?),
+        ModelName::AppearanceHmm => Box::new(appearance_hmm::AppearanceHmm::load(&path)?),
+        ModelName::PathletHmm => Box::new(pathlet_hmm::PathletHmm::load(&path)?),
+        ModelName::SmoothedPathletHmm => Box::new(smoothed_pathlet_hmm::SmoothedPathletHmm::load(&path)?),
+        ModelName::Original => Box::new(original::Original::load(&path)?),
+    })
+}
+
+/// What [`train_all`] returns.
+pub struct Trained {
+    /// The models, in [`ModelName`] order.
+    pub models: Vec<Box<dyn BehaviourModel>>,
+    /// The shared pathlet space (when a pathlet model was built).
+    pub space: Option<PathletSpace>,
+    /// The training/hold-out record.
+    pub training: TrainingInfo,
+}
+
+impl Trained {
+    /// The summary written to `summary.json` and printed by `jphmm train --json`.
+    pub fn summary(&self) -> serde_json::Value {
+        let models: serde_json::Map<String, serde_json::Value> =
+            self.models.iter().map(|m| (m.name().as_str().to_string(), m.summary())).collect();
+        serde_json::json!({
+            "format": SUMMARY_FORMAT,
+            "version": MODEL_VERSION,
+            "training": self.training,
+            "pathlet_space": self.space.as_ref().map(|s| serde_json::json!({
+                "length": s.length,
+                "dim": s.dim(),
+                "point_dim": s.point_dim(),
+                "variance_retained": s.pca.variance_retained(),
+                "time_scale": s.time_scale,
+                "n_pathlets": s.n_pathlets,
+            })),
+            "models": models,
+        })
+    }
+
+    /// Writes every model and `summary.json` into `dir`.
+    pub fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        for m in &self.models {
+            files.extend(m.save(dir)?);
+        }
+        let p = dir.join("summary.json");
+        crate::io::write_json(&p, &self.summary())?;
+        files.push(p);
+        Ok(files)
+    }
+}
+
+/// Trains the requested models on the training part of `track` (the last
+/// `opts.holdout` is held out), sharing one pathlet space and, for the pathlet
+/// and smoothed pathlet HMMs, one fitted HMM.
+pub fn train_all(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<Trained> {
+    let (train, info) = split_holdout(track, opts.holdout)?;
+    let want = |m: ModelName| opts.only.contains(&m);
+    let needs_space = ModelName::HMMS.iter().any(|&m| want(m));
+    let mut models: Vec<Box<dyn BehaviourModel>> = Vec::new();
+    let mut space_out = None;
+    if needs_space {
+        progress(Progress::Stage { model: None, what: "pathlet space".into() });
+        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        if want(ModelName::Jphmm) {
+            let t0 = Instant::now();
+            let m = jphmm::Jphmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;
+            progress(Progress::Done { model: ModelName::Jphmm, seconds: t0.elapsed().as_secs_f64() });
+            models.push(Box::new(m));
+        }
+        if want(ModelName::AppearanceHmm) {
+            let t0 = Instant::now();
+            let m = appearance_hmm::AppearanceHmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;
+            progress(Progress::Done { model: ModelName::AppearanceHmm, seconds: t0.elapsed().as_secs_f64() });
+            models.push(Box::new(m));
+        }
+        if want(ModelName::PathletHmm) || want(ModelName::SmoothedPathletHmm) {
+            let t0 = Instant::now();
+            let name = if want(ModelName::PathletHmm) { ModelName::PathletHmm } else { ModelName::SmoothedPathletHmm };
+            let p = pathlet_hmm::PathletHmm::fit_in_space(&space, &points, info.clone(), opts, name, progress)?;
+            if want(ModelName::SmoothedPathletHmm) {
+                let s = smoothed_pathlet_hmm::SmoothedPathletHmm::from_pathlet_hmm(p.clone(), opts.smoothing_period);
+                if want(ModelName::PathletHmm) {
+                    progress(Progress::Done { model: ModelName::PathletHmm, seconds: t0.elapsed().as_secs_f64() });
+                    models.push(Box::new(p));
+                }
+                progress(Progress::Done { model: ModelName::SmoothedPathletHmm, seconds: t0.elapsed().as_secs_f64() });
+                models.push(Box::new(s));
+            } else {
+                progress(Progress::Done { model: ModelName::PathletHmm, seconds: t0.elapsed().as_secs_f64() });
+                models.push(Box::new(p));
+            }
+        }
+        space_out = Some(space);
+    }
+    if want(ModelName::Original) {
+        let t0 = Instant::now();
+        models.push(Box::new(original::Original::new(train, info.clone())));
+        progress(Progress::Done { model: ModelName::Original, seconds: t0.elapsed().as_secs_f64() });
+    }
+    models.sort_by_key(|m| m.name());
+    Ok(Trained { models, space: space_out, training: info })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        for m in ModelName::ALL {
+            assert_eq!(ModelName::parse(m.as_str()).unwrap(), m);
+            assert_eq!(serde_json::to_value(m).unwrap(), serde_json::json!(m.as_str()));
+        }
+        assert!(ModelName::parse("hmm").unwrap_err().to_string().contains("smoothed_pathlet_hmm"));
+        assert_eq!(
+            ModelName::parse_list("pathlet_hmm, jphmm,jphmm").unwrap(),
+            vec![ModelName::Jphmm, ModelName::PathletHmm]
+        );
+    }
+
+    #[test]
+    fn holdout_is_the_end() {
+        let t = Track::new(25.0, vec!["a".into()], (0..100).map(|i| i as f64).collect(), "x");
+        let (tr, info) = split_holdout(&t, 0.1).unwrap();
+        assert_eq!(tr.frames(), 90);
+        assert_eq!(tr.frame(89), &[89.0]);
+        assert_eq!((info.train_frames, info.holdout_frames), (90, 10));
+        assert!(split_holdout(&t, 0.95).is_err());
+    }
+}

@@ -1,1 +1,362 @@
-//! (in progress)
+//! Simulated observers: the whole experiment without people (`jphmm pilot`),
+//! and the objective realism measures behind them (`jphmm realism`).
+//!
+//! A simulated observer is blind: it sees each stimulus only as the
+//! behaviour track it is rendered from — the numbers, as a [`Clip`], never
+//! the model name, the seed, the track's metadata or the manifest — and it is
+//! calibrated only on the held-out end of the training track (the part no
+//! model was trained on), never on the pool's `original` stimuli.
+//!
+//! * [`dynamics`] — typicality of short-term motion (velocity/acceleration
+//!   densities, heavy tails) and longer-term structure (rhythm, episodes).
+//! * [`discriminator`] — a logistic-regression classifier of real vs
+//!   surrogate windows.
+//! * [`psychometric`] — scores to choices and response times, with internal noise.
+//! * [`features`] — the measures they are built on.
+//! * [`realism`] — the per-model table of objective measures.
+
+pub mod discriminator;
+pub mod dynamics;
+pub mod features;
+pub mod psychometric;
+pub mod realism;
+#[cfg(test)]
+pub(crate) mod testdata;
+
+pub use features::Clip;
+
+use crate::error::{Error, Result};
+use crate::stimuli::manifest::Manifest;
+use crate::track::Track;
+use std::path::Path;
+
+/// The simulated observers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ObserverKind {
+    /// [`dynamics::DynamicsObserver`].
+    Dynamics,
+    /// [`discriminator::DiscriminatorObserver`].
+    Discriminator,
+}
+
+impl ObserverKind {
+    /// The observer's name as recorded in session sidecars: `dynamics` or `discriminator`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObserverKind::Dynamics => "dynamics",
+            ObserverKind::Discriminator => "discriminator",
+        }
+    }
+}
+
+/// A calibrated observer: turns a clip into a realism score (nats; higher is
+/// more realistic).
+#[derive(Debug, Clone)]
+pub enum Observer {
+    /// The dynamics observer.
+    Dynamics(dynamics::DynamicsObserver),
+    /// The discriminator observer.
+    Discriminator(discriminator::DiscriminatorObserver),
+}
+
+impl Observer {
+    /// Calibrates an observer of `kind` on held-out footage, for stimuli of
+    /// `stimulus_frames` frames; `seed` drives any randomness of the
+    /// calibration (the discriminator's surrogates).
+    pub fn calibrate(
+        kind: ObserverKind,
+        heldout: &Clip,
+        stimulus_frames: usize,
+        seed: u64,
+    ) -> Result<Observer> {
+        Ok(match kind {
+            ObserverKind::Dynamics => {
+                Observer::Dynamics(dynamics::DynamicsObserver::fit(heldout, stimulus_frames)?)
+            }
+            ObserverKind::Discriminator => Observer::Discriminator(
+                discriminator::DiscriminatorObserver::fit(heldout, stimulus_frames, seed)?,
+            ),
+        })
+    }
+    /// Which observer this is.
+    pub fn kind(&self) -> ObserverKind {
+        match self {
+            Observer::Dynamics(_) => ObserverKind::Dynamics,
+            Observer::Discriminator(_) => ObserverKind::Discriminator,
+        }
+    }
+    /// The realism score of a clip.
+    pub fn score(&self, clip: &Clip) -> Result<f64> {
+        match self {
+            Observer::Dynamics(o) => o.score(clip),
+            Observer::Discriminator(o) => o.score(clip),
+        }
+    }
+}
+
+/// The held-out footage of a pool: the last `holdout_fraction` of the
+/// manifest's training track. Errors if the manifest names no training track
+/// or no hold-out, or the track is unreadable.
+pub fn heldout_footage(manifest: &Manifest, pool_dir: &Path) -> Result<Clip> {
+    let mpath = pool_dir.join(crate::stimuli::manifest::MANIFEST_FILE);
+    if manifest.training_track.is_empty() {
+        return Err(Error::parse(
+            &mpath,
+            "the manifest names no training track, so there is no held-out footage to calibrate observers on",
+        ));
+    }
+    if !(manifest.holdout_fraction > 0.0 && manifest.holdout_fraction < 1.0) {
+        return Err(Error::parse(
+            &mpath,
+            format!(
+                "holdout_fraction is {}; observers need held-out footage (a fraction in (0, 1))",
+                manifest.holdout_fraction
+            ),
+        ));
+    }
+    let track = Track::read(&manifest.training_track_path(pool_dir))?;
+    Ok(Clip::from_track(&track).tail_fraction(manifest.holdout_fraction))
+}
+
+/// Options of a pilot run.
+#[derive(Debug, Clone)]
+pub struct PilotOptions {
+    /// Number of simulated subjects (`sim-01`, `sim-02`, …).
+    pub subjects: u32,
+    /// The observer every simulated subject uses.
+    pub observer: ObserverKind,
+    /// Seed of the whole pilot: schedules, responses and calibration derive from it.
+    pub seed: u64,
+    /// Internal noise σ of the psychometric function (nats).
+    pub noise: f64,
+    /// Directory the session files are written to (must hold no session files yet).
+    pub out_dir: std::path::PathBuf,
+    /// Simulated start time of the first session, ms since the Unix epoch.
+    pub start_unix_ms: u64,
+}
+
+/// What a pilot run did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PilotSummary {
+    /// Directory written.
+    pub out_dir: std::path::PathBuf,
+    /// Observer name.
+    pub observer: String,
+    /// Session CSVs written, one per simulated subject.
+    pub files: Vec<std::path::PathBuf>,
+    /// Trials run, practice included.
+    pub trials: usize,
+    /// Trials that timed out.
+    pub timeouts: usize,
+    /// Held-out frames the observer was calibrated on.
+    pub heldout_frames: usize,
+    /// Mean realism score per stimulus type (the researcher's view, computed
+    /// after the observer scored every stimulus blind), in pool model order.
+    pub mean_score_by_model: Vec<(String, f64)>,
+}
+
+/// A seed derived from the pilot seed and a tag (SHA-256, first 8 bytes), so
+/// every subject's schedule and responses have their own reproducible stream.
+pub fn derive_seed(seed: u64, tag: &str) -> u64 {
+    let h = crate::io::sha256_hex(format!("jphmm-pilot:{seed}:{tag}").as_bytes());
+    u64::from_str_radix(&h[..16], 16).expect("hex digest")
+}
+
+/// The id of simulated subject `i` (1-based) of `n`: `sim-01`, `sim-02`, …
+/// (zero-padded to at least two digits, more when `n ≥ 100`).
+pub fn subject_id(i: u32, n: u32) -> String {
+    let width = n.to_string().len().max(2);
+    format!("sim-{i:0width$}")
+}
+
+/// Runs `opts.subjects` simulated subjects through the experiment's session
+/// schedule ([`crate::session::schedule::Schedule`], the code real sessions
+/// use) on the pool under `stimuli_root`, writing one session CSV and sidecar
+/// per subject into `opts.out_dir` in exactly the session schema.
+///
+/// Per subject `sim-NN`: the schedule seed is `derive_seed(seed, "schedule:sim-NN")`
+/// and the responses' `derive_seed(seed, "responses:sim-NN")`; the observer is
+/// calibrated once, with `derive_seed(seed, "calibration")`. The observer
+/// scores each stimulus's first `stimulus_frames` frames (what a subject is
+/// shown); each trial's choice and response time come from
+/// [`psychometric::Psychometric::decide`]. The wall-clock waits are skipped
+/// but the recorded times are those of a real session: each trial's onset
+/// follows the break/rest, the neutral interval and the previous response, and
+/// the next subject starts a minute after the previous one ends.
+/// `on_subject` is called after each subject (for a progress bar).
+pub fn run_pilot(
+    experiment: &crate::experiment::Experiment,
+    stimuli_root: &Path,
+    opts: &PilotOptions,
+    on_subject: &dyn Fn(),
+) -> Result<PilotSummary> {
+    use crate::results::{session_id, ResultsWriter, SessionMeta, RESULTS_VERSION};
+    use crate::session::schedule::{Outcome, Schedule};
+    use rand::SeedableRng;
+    use rayon::prelude::*;
+
+    if opts.subjects == 0 {
+        return Err(Error::invalid("a pilot needs at least one simulated subject"));
+    }
+    if !(opts.noise.is_finite() && opts.noise > 0.0) {
+        return Err(Error::invalid(format!(
+            "observer noise {} must be a positive number",
+            opts.noise
+        )));
+    }
+    let pool = crate::session::Pool::open(experiment, stimuli_root)?;
+    let frames = experiment.stimulus_frames();
+    let heldout = heldout_footage(&pool.manifest, &pool.dir)?;
+    let observer = Observer::calibrate(
+        opts.observer,
+        &heldout,
+        frames,
+        derive_seed(opts.seed, "calibration"),
+    )?;
+    // Every stimulus is scored blind: the observer gets only the numbers of
+    // the frames a subject would see.
+    let scores: std::collections::HashMap<String, f64> = pool
+        .manifest
+        .stimuli
+        .par_iter()
+        .map(|s| {
+            let path = crate::stimuli::manifest::Manifest::track_path(&pool.dir, s);
+            let track = Track::read(&path)?;
+            if track.frames() < frames {
+                return Err(Error::parse(
+                    &path,
+                    format!(
+                        "track has {} frames but the experiment shows {frames}",
+                        track.frames()
+                    ),
+                ));
+            }
+            let clip = Clip::from_track(&track).slice(0, frames);
+            let score = observer.score(&clip).map_err(|e| {
+                Error::parse(&path, format!("the {} observer cannot judge this track: {e}", opts.observer.name()))
+            })?;
+            Ok((s.id.clone(), score))
+        })
+        .collect::<Result<_>>()?;
+
+    if opts.out_dir.is_dir() {
+        let existing = std::fs::read_dir(&opts.out_dir)
+            .map_err(|e| Error::io(&opts.out_dir, e))?
+            .filter_map(|e| e.ok())
+            .any(|e| {
+                e.path()
+                    .extension()
+                    .is_some_and(|x| x == "csv" || x == "json")
+            });
+        if existing {
+            return Err(Error::invalid(format!(
+                "{} already holds session files; results are never overwritten or mixed: \
+                 remove it or give another --out",
+                opts.out_dir.display()
+            )));
+        }
+    }
+    let psy = psychometric::Psychometric { sigma: opts.noise };
+    let window_ms = experiment.response_seconds * 1000.0;
+    let mut t_ms = opts.start_unix_ms as f64;
+    let mut files = Vec::new();
+    let (mut trials, mut timeouts) = (0usize, 0usize);
+    for i in 1..=opts.subjects {
+        let subject = subject_id(i, opts.subjects);
+        let schedule_seed = derive_seed(opts.seed, &format!("schedule:{subject}"));
+        let response_seed = derive_seed(opts.seed, &format!("responses:{subject}"));
+        let schedule = Schedule::new(experiment, &pool.manifest, schedule_seed)?;
+        let started = t_ms.round() as u64;
+        let session = session_id(started);
+        let csv = opts.out_dir.join(format!("{subject}_{session}.csv"));
+        let json = opts.out_dir.join(format!("{subject}_{session}.json"));
+        let mut fields = std::collections::BTreeMap::new();
+        fields.insert("pilot_seed".to_string(), opts.seed.to_string());
+        fields.insert("response_seed".to_string(), response_seed.to_string());
+        fields.insert("observer_noise".to_string(), opts.noise.to_string());
+        fields.insert(
+            "calibration".to_string(),
+            format!(
+                "last {} frames of {} (held-out fraction {})",
+                heldout.frames(),
+                pool.manifest.training_track,
+                pool.manifest.holdout_fraction
+            ),
+        );
+        let mut meta = SessionMeta {
+            version: RESULTS_VERSION,
+            experiment: experiment.name.clone(),
+            subject: subject.clone(),
+            session,
+            fields,
+            experiment_hash: experiment.hash.clone(),
+            pool_manifest_hash: pool.manifest_hash.clone(),
+            schedule_seed,
+            software_version: env!("CARGO_PKG_VERSION").to_string(),
+            display_width: None,
+            display_height: None,
+            measured_refresh_hz: None,
+            started_unix_ms: started,
+            ended_unix_ms: None,
+            completed: false,
+            trials_planned: schedule.len() as u32,
+            simulated: true,
+            observer: Some(opts.observer.name().to_string()),
+        };
+        let mut writer = ResultsWriter::create_new(&csv)?;
+        meta.write(&json)?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(response_seed);
+        for (k, trial) in schedule.trials.iter().enumerate() {
+            if k > 0 && schedule.ends_block(k - 1) {
+                let pause = if schedule.trials[k - 1].block == crate::results::Block::Practice {
+                    experiment.break_seconds
+                } else {
+                    experiment.rest_seconds
+                };
+                t_ms += pause * 1000.0;
+            }
+            t_ms += experiment.neutral_seconds * 1000.0;
+            let onset = t_ms.round() as u64;
+            t_ms += experiment.stimulus_seconds * 1000.0;
+            let d = psy.decide(
+                scores[&trial.left_stimulus],
+                scores[&trial.right_stimulus],
+                window_ms,
+                &mut rng,
+            );
+            t_ms += d.rt_ms.unwrap_or(window_ms);
+            let outcome = Outcome {
+                response: d.response,
+                rt_ms: d.rt_ms,
+                onset_unix_ms: onset,
+                frames_shown: frames as u32,
+                frames_dropped: 0,
+            };
+            writer.append(&trial.record(&experiment.name, &subject, &meta.session, &outcome))?;
+            trials += 1;
+            timeouts += d.response.is_none() as usize;
+        }
+        meta.ended_unix_ms = Some(t_ms.round() as u64);
+        meta.completed = true;
+        meta.write(&json)?;
+        files.push(csv);
+        t_ms += 60_000.0;
+        on_subject();
+    }
+    let mut mean_score_by_model = Vec::new();
+    for model in crate::stimuli::manifest::MODEL_NAMES {
+        let s: Vec<f64> = pool.manifest.of_model(model).map(|e| scores[&e.id]).collect();
+        if !s.is_empty() {
+            mean_score_by_model.push((model.to_string(), s.iter().sum::<f64>() / s.len() as f64));
+        }
+    }
+    Ok(PilotSummary {
+        out_dir: opts.out_dir.clone(),
+        observer: opts.observer.name().to_string(),
+        files,
+        trials,
+        timeouts,
+        heldout_frames: heldout.frames(),
+        mean_score_by_model,
+    })
+}

@@ -10,6 +10,8 @@
 //!   "software_version": "0.1.0",
 //!   "created_unix_ms": 1765000000000,
 //!   "fps": 25.0,
+//!   "training_track": "<path of the behaviour track the models were trained on>",
+//!   "holdout_fraction": 0.1,
 //!   "stimuli": [
 //!     {"id": "jphmm-000", "model": "jphmm", "seed": 17, "seconds": 10.0, "frames": 250,
 //!      "track": "tracks/jphmm-000.track", "model_hash": "<sha256 of the model file>",
@@ -81,6 +83,14 @@ pub struct Manifest {
     pub created_unix_ms: u64,
     /// Frame rate of every stimulus.
     pub fps: f64,
+    /// Path of the behaviour track the models were trained on (relative to the
+    /// pool directory, or absolute). Its last `holdout_fraction` was never
+    /// trained on and is what simulated observers are calibrated on.
+    #[serde(default)]
+    pub training_track: String,
+    /// Fraction of the training track held out from every model (at its end).
+    #[serde(default)]
+    pub holdout_fraction: f64,
     /// Every stimulus.
     pub stimuli: Vec<StimulusEntry>,
 }
@@ -134,6 +144,15 @@ impl Manifest {
     /// Absolute path of a stimulus's track file.
     pub fn track_path(dir: &Path, s: &StimulusEntry) -> PathBuf {
         dir.join(&s.track)
+    }
+    /// Absolute path of the training track.
+    pub fn training_track_path(&self, dir: &Path) -> PathBuf {
+        let p = Path::new(&self.training_track);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            dir.join(p)
+        }
     }
     /// Absolute path of the AAM model file.
     pub fn aam_path(&self, dir: &Path) -> PathBuf {

@@ -1,0 +1,327 @@
+//! The Joint Pathlet HMM (section 5.3).
+//!
+//! # Training
+//! 1. A Gaussian HMM (default 80 states) is fitted by Baum–Welch to the long
+//!    pathlets `Λ_{n+1} = [λ_n, λ_{n+1}]` (eq. 4) of all `l` offset sequences:
+//!    `p(Λ_{n+1} | q_{n+1}) = N(Λ; μ_{q_{n+1}}, K_{q_{n+1}})` (eq. 7).
+//! 2. Viterbi aligns the training long pathlets to states `q_1, q_2, …`.
+//! 3. For every transition `j → k` seen in the alignment, the pathlets `λ_n`
+//!    shared by `Λ_n` (state `j`) and `Λ_{n+1}` (state `k`) estimate the
+//!    Gaussian `p(λ_n | q_{n+1} = k, q_n = j)` of eq. 6.
+//!
+//! **Back-off.** A transition with few samples cannot support a full covariance
+//! in `m` dimensions, so every transition Gaussian is the posterior-mean
+//! estimate under a normal–inverse-Wishart-style prior centred on the marginal
+//! `N(m_k, k_kk)` of state `k`'s first block (what the HMM alone says about the
+//! pathlet *before* state `k`), with strength `κ = m + 2` pseudo-samples:
+//! with `c` samples of mean `x̄` and scatter `S = Σ(x − x̄)(x − x̄)ᵀ`,
+//! `μ = (κ m_k + c x̄)/(κ + c)` and
+//! `Σ = (κ k_kk + S + κc/(κ+c) (x̄ − m_k)(x̄ − m_k)ᵀ)/(κ + c)`.
+//! Few samples give (nearly) the marginal, many give the sample estimate, and
+//! `Σ` is always positive definite. A transition with `a_jk > 0` that never
+//! occurs in the alignment (`c = 0`) uses the marginal itself.
+//!
+//! # Generation (the paper's four steps)
+//! 1. `q_1 ~ π`; draw a long pathlet `Λ ~ N(μ_{q_1}, K_{q_1})`, giving `λ_0, λ_1`.
+//! 2. Choose `q_{n+1} = k` with probability ∝ `a_{q_n,k} · p(λ_n | q_{n+1}=k, q_n)`
+//!    (eq. 6's numerator; normalised in log space).
+//! 3. Draw `λ_{n+1}` from state `k`'s long-pathlet Gaussian conditioned on its
+//!    first block being `λ_n`: mean `m₂ + k₂₁ k₁₁⁻¹ (λ_n − m₁)` (eq. 10),
+//!    covariance `k₂₂ − k₂₁ k₁₁⁻¹ k₂₁ᵀ` (eq. 11 read with the transpose on the
+//!    cross block), via [`crate::hmm::Gaussian::conditional`].
+//! 4. Repeat from 2; decode the pathlets to points and the points to a track.
+//!
+//! Model file fields: `space`, `hmm` (over long pathlets, dimension `2m`),
+//! `fit`, `prior_strength` (κ), `transitions` (list of `{from, to, count,
+//! mean, cov}` for the aligned transitions, after shrinkage).
+
+use super::{BehaviourModel, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo};
+use crate::error::{Error, Result};
+use crate::hmm::{ConditionalGaussian, Gaussian, GaussianHmm, Sequences};
+use crate::pathlet::PathletSpace;
+use crate::track::Track;
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A transition Gaussian `p(λ_n | q_{n+1} = to, q_n = from)` as stored.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TransitionGaussian {
+    /// State `q_n`.
+    pub from: usize,
+    /// State `q_{n+1}`.
+    pub to: usize,
+    /// Aligned training samples of this transition.
+    pub count: usize,
+    /// Mean (after shrinkage).
+    pub mean: Vec<f64>,
+    /// Covariance (after shrinkage), rows.
+    pub cov: Vec<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Body {
+    space: PathletSpace,
+    hmm: GaussianHmm,
+    fit: HmmFitInfo,
+    prior_strength: f64,
+    transitions: Vec<TransitionGaussian>,
+}
+
+/// One possible successor of a state in generation.
+#[derive(Debug, Clone)]
+struct Successor {
+    to: usize,
+    log_a: f64,
+    /// Index into `Jphmm::gauss` of `p(λ_n | to, from)`.
+    g: usize,
+}
+
+/// Output of [`Jphmm::generate_pathlets`].
+#[derive(Debug, Clone)]
+pub struct Generated {
+    /// Pathlet coordinates, one `m`-vector per pathlet.
+    pub lambdas: Vec<f64>,
+    /// State of each pathlet.
+    pub states: Vec<usize>,
+    /// The pathlets' points, concatenated (`l` per pathlet).
+    pub points: Vec<f64>,
+}
+
+/// A trained Joint Pathlet HMM.
+#[derive(Debug, Clone)]
+pub struct Jphmm {
+    training: TrainingInfo,
+    body: Body,
+    /// Long-pathlet Gaussians (first step).
+    start: Vec<Gaussian>,
+    /// `p(λ_{n+1} | λ_n, q_{n+1} = k)` per state (eqs. 10–11).
+    cond: Vec<ConditionalGaussian>,
+    /// Transition Gaussians (aligned ones, then one marginal per state).
+    gauss: Vec<Gaussian>,
+    succ: Vec<Vec<Successor>>,
+}
+
+fn to_matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
+    let d = rows.len();
+    DMatrix::from_fn(d, d, |i, j| rows[i][j])
+}
+
+impl Jphmm {
+    /// Trains on a track: hold-out, pathlet space, HMM on long pathlets,
+    /// Viterbi alignment, transition Gaussians.
+    pub fn fit(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<Jphmm> {
+        let (train, info) = super::split_holdout(track, opts.holdout)?;
+        progress(Progress::Stage { model: Some(ModelName::Jphmm), what: "pathlet space".into() });
+        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        Self::fit_in_space(&space, &points, info, opts, progress)
+    }
+
+    /// Trains on the training points of an existing pathlet space.
+    pub fn fit_in_space(
+        space: &PathletSpace,
+        points: &[f64],
+        training: TrainingInfo,
+        opts: &TrainOptions,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Jphmm> {
+        let long = space.pathlets(points, true, 2).long();
+        if long.is_empty() {
+            return Err(Error::invalid("jphmm: the track is too short to form long pathlets"));
+        }
+        let (hmm, fit) = super::fit_hmm(ModelName::Jphmm, &long, opts.states_jphmm, opts, progress)?;
+        progress(Progress::Stage { model: Some(ModelName::Jphmm), what: "Viterbi alignment".into() });
+        let s = Sequences { data: &long.data, dim: long.dim, lengths: &long.lengths };
+        let (_, path) = hmm.decode(&s)?;
+        let m = space.dim();
+        // per aligned transition: count, sum, sum of outer products of λ_n
+        let mut acc: BTreeMap<(usize, usize), (usize, DVector<f64>, DMatrix<f64>)> = BTreeMap::new();
+        for (start, &len) in long.starts().iter().zip(&long.lengths) {
+            for n in start + 0..start + len - 1 {
+                let (j, k) = (path[n], path[n + 1]);
+                let lam = DVector::from_column_slice(&long.row(n)[m..]);
+                let e = acc.entry((j, k)).or_insert_with(|| (0, DVector::zeros(m), DMatrix::zeros(m, m)));
+                e.0 += 1;
+                e.1 += &lam;
+                e.2.ger(1.0, &lam, &lam, 1.0);
+            }
+        }
+        let kappa = m as f64 + 2.0;
+        let mut transitions = Vec::with_capacity(acc.len());
+        for ((j, k), (c, sum, outer)) in acc {
+            let prior = hmm.state_gaussian(k).marginal(0..m)?;
+            let mu0 = DVector::from_column_slice(prior.mean());
+            let cf = c as f64;
+            let xbar = &sum / cf;
+            let scatter = &outer - &xbar * xbar.transpose() * cf;
+            let dm = &xbar - &mu0;
+            let mean = (&mu0 * kappa + &xbar * cf) / (kappa + cf);
+            let mut cov = (prior.cov() * kappa + scatter + &dm * dm.transpose() * (kappa * cf / (kappa + cf))) / (kappa + cf);
+            cov = (&cov + cov.transpose()) * 0.5;
+            transitions.push(TransitionGaussian {
+                from: j,
+                to: k,
+                count: c,
+                mean: mean.iter().copied().collect(),
+                cov: (0..m).map(|r| cov.row(r).iter().copied().collect()).collect(),
+            });
+        }
+        Self::assemble(training, Body { space: space.clone(), hmm, fit, prior_strength: kappa, transitions })
+    }
+
+    fn assemble(training: TrainingInfo, body: Body) -> Result<Jphmm> {
+        let hmm = &body.hmm;
+        let k = hmm.n_states();
+        let m = body.space.dim();
+        let start: Vec<Gaussian> = (0..k).map(|s| hmm.state_gaussian(s)).collect();
+        let cond = start.iter().map(|g| g.conditional(0..m)).collect::<Result<Vec<_>>>()?;
+        let mut gauss = Vec::with_capacity(body.transitions.len() + k);
+        let mut index = BTreeMap::new();
+        for (i, t) in body.transitions.iter().enumerate() {
+            if t.from >= k || t.to >= k || t.mean.len() != m || t.cov.len() != m || t.cov.iter().any(|r| r.len() != m) {
+                return Err(Error::invalid(format!("transition {i} ({} → {}) has the wrong shape", t.from, t.to)));
+            }
+            gauss.push(
+                Gaussian::new(t.mean.clone(), to_matrix(&t.cov))
+                    .map_err(|e| Error::invalid(format!("transition {} → {}: {e}", t.from, t.to)))?,
+            );
+            index.insert((t.from, t.to), i);
+        }
+        let base = gauss.len();
+        for g in &start {
+            gauss.push(g.marginal(0..m)?);
+        }
+        let succ = (0..k)
+            .map(|j| {
+                (0..k)
+                    .filter(|&t| hmm.transmat[j][t] > 0.0)
+                    .map(|t| Successor {
+                        to: t,
+                        log_a: hmm.transmat[j][t].ln(),
+                        g: index.get(&(j, t)).copied().unwrap_or(base + t),
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(Jphmm { training, body, start, cond, gauss, succ })
+    }
+
+    /// Reads a model file.
+    pub fn load(path: &Path) -> Result<Jphmm> {
+        let (training, body): (TrainingInfo, Body) = super::read_model_file(path, ModelName::Jphmm)?;
+        body.space.validate().map_err(|e| Error::parse(path, e.to_string()))?;
+        super::check_hmm(path, &body.hmm, 2 * body.space.dim(), "hmm")?;
+        Self::assemble(training, body).map_err(|e| Error::parse(path, e.to_string()))
+    }
+
+    /// The fitted long-pathlet HMM.
+    pub fn hmm(&self) -> &GaussianHmm {
+        &self.body.hmm
+    }
+    /// The pathlet space.
+    pub fn space(&self) -> &PathletSpace {
+        &self.body.space
+    }
+    /// The aligned transition Gaussians.
+    pub fn transitions(&self) -> &[TransitionGaussian] {
+        &self.body.transitions
+    }
+    /// The shrinkage strength κ of the back-off.
+    pub fn prior_strength(&self) -> f64 {
+        self.body.prior_strength
+    }
+    /// `p(λ_{n+1} | λ_n, q_{n+1} = k)` (eqs. 10–11).
+    pub fn state_conditional(&self, k: usize) -> &ConditionalGaussian {
+        &self.cond[k]
+    }
+
+    /// Eq. 6: the normalised probabilities `P(q_{n+1} = k | λ_n, q_n = j)` over
+    /// the successors of `j`, as `(k, probability)` pairs.
+    pub fn transition_probabilities(&self, j: usize, lambda: &[f64]) -> Vec<(usize, f64)> {
+        let lw: Vec<f64> = self.succ[j].iter().map(|s| s.log_a + self.gauss[s.g].log_pdf(lambda)).collect();
+        let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let w: Vec<f64> = lw.iter().map(|v| (v - mx).exp()).collect();
+        let tot: f64 = w.iter().sum();
+        self.succ[j].iter().zip(w).map(|(s, w)| (s.to, w / tot)).collect()
+    }
+
+    /// Draws pathlets for at least `seconds` of behaviour: returns the
+    /// pathlets (`n × m`, row-major), the state of each pathlet (the first two
+    /// come from the first long pathlet and share `q_1`) and their points
+    /// (`n·l × (D+1)`).
+    pub fn generate_pathlets(&self, seconds: f64, seed: u64) -> Result<Generated> {
+        super::check_seconds(seconds)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let space = &self.body.space;
+        let m = space.dim();
+        let mut lambdas: Vec<f64> = Vec::new();
+        let mut states = Vec::new();
+        let mut q = 0usize;
+        let mut w = Vec::with_capacity(self.start.len());
+        let points = super::generate_points(space, seconds, |out| {
+            if states.is_empty() {
+                q = super::draw(&self.body.hmm.startprob, &mut rng);
+                let big = self.start[q].sample(&mut rng);
+                space.decode_into(&big[..m], out);
+                space.decode_into(&big[m..], out);
+                lambdas.extend_from_slice(&big);
+                states.extend([q, q]);
+                return Ok(());
+            }
+            let prev = &lambdas[lambdas.len() - m..];
+            let succ = &self.succ[q];
+            w.clear();
+            w.extend(succ.iter().map(|s| s.log_a + self.gauss[s.g].log_pdf(prev)));
+            let mx = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if !mx.is_finite() {
+                return Err(Error::invalid("jphmm: no successor state can follow the current pathlet"));
+            }
+            for v in w.iter_mut() {
+                *v = (*v - mx).exp();
+            }
+            let k = succ[super::draw(&w, &mut rng)].to;
+            let next = self.cond[k].sample_given(prev, &mut rng);
+            space.decode_into(&next, out);
+            lambdas.extend_from_slice(&next);
+            states.push(k);
+            q = k;
+            Ok(())
+        })?;
+        Ok(Generated { lambdas, states, points })
+    }
+}
+
+impl BehaviourModel for Jphmm {
+    fn name(&self) -> ModelName {
+        ModelName::Jphmm
+    }
+    fn training(&self) -> &TrainingInfo {
+        &self.training
+    }
+    fn generate(&self, seconds: f64, seed: u64) -> Result<Track> {
+        let frames = super::check_seconds(seconds)?;
+        let g = self.generate_pathlets(seconds, seed)?;
+        super::finish_track(&self.body.space, &g.points, frames, self.name(), seed)
+    }
+    fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
+        let p = dir.join(self.name().file_name());
+        super::write_model_file(&p, self.name(), &self.training, &self.body)?;
+        Ok(vec![p])
+    }
+    fn summary(&self) -> serde_json::Value {
+        let counts: Vec<usize> = self.body.transitions.iter().map(|t| t.count).collect();
+        serde_json::json!({
+            "file": self.name().file_name(),
+            "states": self.body.hmm.n_states(),
+            "dim": self.body.hmm.dim(),
+            "pathlet_dim": self.body.space.dim(),
+            "aligned_transitions": counts.len(),
+            "transitions_below_dim_samples": counts.iter().filter(|&&c| c < self.body.space.dim()).count(),
+            "prior_strength": self.body.prior_strength,
+            "fit": self.body.fit,
+        })
+    }
+}

@@ -1,0 +1,138 @@
+//! The simple pathlet HMM (section 5.2): a Gaussian HMM (default 200 states)
+//! on the pathlet sequences of all `l` offsets, used by the standard four-step
+//! generation — choose `q_1 ~ π`; draw `λ_n ~ N(μ_{q_n}, K_{q_n})`
+//! independently of `λ_{n−1}`; choose `q_{n+1} ~ a_{q_n,·}`; repeat — with the
+//! pathlets' points concatenated as drawn (so joins need not be continuous).
+//!
+//! Model file fields: `space`, `hmm` (over pathlet coordinates), `fit`.
+
+use super::{BehaviourModel, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo};
+use crate::error::Result;
+use crate::hmm::{Gaussian, GaussianHmm};
+use crate::pathlet::PathletSpace;
+use crate::track::Track;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Body {
+    pub(crate) space: PathletSpace,
+    pub(crate) hmm: GaussianHmm,
+    pub(crate) fit: HmmFitInfo,
+}
+
+/// A trained pathlet HMM.
+#[derive(Debug, Clone)]
+pub struct PathletHmm {
+    pub(crate) training: TrainingInfo,
+    pub(crate) body: Body,
+    states: Vec<Gaussian>,
+}
+
+impl PathletHmm {
+    /// Trains on a track (hold-out, pathlet space, HMM on pathlets).
+    pub fn fit(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<PathletHmm> {
+        let (train, info) = super::split_holdout(track, opts.holdout)?;
+        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        Self::fit_in_space(&space, &points, info, opts, ModelName::PathletHmm, progress)
+    }
+
+    /// Trains on the training points of an existing pathlet space; `label`
+    /// names the model in progress events.
+    pub fn fit_in_space(
+        space: &PathletSpace,
+        points: &[f64],
+        training: TrainingInfo,
+        opts: &TrainOptions,
+        label: ModelName,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<PathletHmm> {
+        let seqs = space.pathlets(points, true, 1);
+        let (hmm, fit) = super::fit_hmm(label, &seqs, opts.states_pathlet, opts, progress)?;
+        Self::assemble(training, Body { space: space.clone(), hmm, fit })
+    }
+
+    pub(crate) fn assemble(training: TrainingInfo, body: Body) -> Result<PathletHmm> {
+        let states = (0..body.hmm.n_states()).map(|k| body.hmm.state_gaussian(k)).collect();
+        Ok(PathletHmm { training, body, states })
+    }
+
+    pub(crate) fn check_body(path: &Path, body: &Body) -> Result<()> {
+        body.space.validate().map_err(|e| crate::Error::parse(path, e.to_string()))?;
+        super::check_hmm(path, &body.hmm, body.space.dim(), "hmm")
+    }
+
+    /// Reads a model file.
+    pub fn load(path: &Path) -> Result<PathletHmm> {
+        let (training, body): (TrainingInfo, Body) = super::read_model_file(path, ModelName::PathletHmm)?;
+        Self::check_body(path, &body)?;
+        Self::assemble(training, body)
+    }
+
+    /// The fitted HMM.
+    pub fn hmm(&self) -> &GaussianHmm {
+        &self.body.hmm
+    }
+    /// The pathlet space.
+    pub fn space(&self) -> &PathletSpace {
+        &self.body.space
+    }
+
+    /// Points of `seconds` of raw (unsmoothed) pathlet-HMM output, and the
+    /// index of the first point of every pathlet after the first (the joins).
+    pub fn generate_points(&self, seconds: f64, seed: u64) -> Result<(Vec<f64>, Vec<usize>)> {
+        super::check_seconds(seconds)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let hmm = &self.body.hmm;
+        let space = &self.body.space;
+        let per = space.length;
+        let mut q: Option<usize> = None;
+        let mut joins = Vec::new();
+        let p = space.point_dim();
+        let pts = super::generate_points(space, seconds, |out| {
+            let w = match q {
+                None => &hmm.startprob,
+                Some(j) => &hmm.transmat[j],
+            };
+            let k = super::draw(w, &mut rng);
+            q = Some(k);
+            if !out.is_empty() {
+                joins.push(out.len() / p);
+            }
+            let lambda = self.states[k].sample(&mut rng);
+            space.decode_into(&lambda, out);
+            debug_assert_eq!(out.len() % (per * p), 0);
+            Ok(())
+        })?;
+        Ok((pts, joins))
+    }
+}
+
+impl BehaviourModel for PathletHmm {
+    fn name(&self) -> ModelName {
+        ModelName::PathletHmm
+    }
+    fn training(&self) -> &TrainingInfo {
+        &self.training
+    }
+    fn generate(&self, seconds: f64, seed: u64) -> Result<Track> {
+        let frames = super::check_seconds(seconds)?;
+        let (pts, _) = self.generate_points(seconds, seed)?;
+        super::finish_track(&self.body.space, &pts, frames, self.name(), seed)
+    }
+    fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
+        let p = dir.join(self.name().file_name());
+        super::write_model_file(&p, self.name(), &self.training, &self.body)?;
+        Ok(vec![p])
+    }
+    fn summary(&self) -> serde_json::Value {
+        serde_json::json!({
+            "file": self.name().file_name(),
+            "states": self.body.hmm.n_states(),
+            "dim": self.body.hmm.dim(),
+            "fit": self.body.fit,
+        })
+    }
+}

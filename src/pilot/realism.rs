@@ -1,0 +1,284 @@
+//! The `jphmm realism` table: objective measures per model type, side by
+//! side, so a researcher sees why a model loses.
+//!
+//! Unlike the observers, this table *does* group stimuli by the manifest's
+//! `model` field (it is the researcher's view, not a subject's). Every
+//! measure compares a model's stimuli, pooled, with the held-out footage `H`
+//! (the end of the training track no model was trained on), in the
+//! perceptual space of [`features::Space`]:
+//!
+//! | measure | definition | held-out-like value |
+//! |---|---|---|
+//! | `velocity_ks` | KS distance of the speeds ‖v_t‖ to `H`'s | small (≈ sampling noise) |
+//! | `acceleration_ks` | KS distance of ‖a_t‖ to `H`'s | small |
+//! | `velocity_rms_ratio` | rms ‖v_t‖ / `H`'s | 1 |
+//! | `acceleration_rms_ratio` | rms ‖a_t‖ / `H`'s (jerkiness) | 1 |
+//! | `jump_ratio` | fraction of steps with ‖v_t‖ above `H`'s 99th percentile, / 0.01 | 1 |
+//! | `spectral_distance` | RMS over bands of `ln f_b − ln f_b(H)`, band fractions pooled per model | 0 |
+//! | `episode_ks` | KS distance of the leading components' episode durations to `H`'s | small |
+//! | `novelty` | median nearest-neighbour distance of 2 s windows to the *training* part's windows, divided by the same for `H`'s windows | 1 (≪ 1: copies of training data) |
+//! | `dynamics_score` | mean dynamics-observer score (nats) | ≈ 0 … −4 |
+//! | `discriminator_logit` | mean discriminator log-odds "real" | > 0 |
+//!
+//! `jump_ratio` is the blind form of the models issue's join-discontinuity
+//! ratio: the observer cannot know where a model joined its pathlets, but
+//! joins that jump show up as an excess of unusually large steps.
+//!
+//! Nearest-neighbour windows: 2 s (or the stimulus length if shorter), every
+//! second frame, all perceptual components, concatenated into one vector;
+//! training windows at a stride of 5 frames; Euclidean distance.
+
+use super::dynamics::DynamicsObserver;
+use super::discriminator::DiscriminatorObserver;
+use super::features::{
+    band_fractions, episode_durations, episode_thresholds, ks_distance, norms, quantile,
+    window_starts, Clip, Projected, Space,
+};
+use crate::error::{Error, Result};
+use crate::stimuli::manifest::{Manifest, MODEL_NAMES};
+use crate::track::Track;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// Measure names, in table column order.
+pub const MEASURES: [&str; 10] = [
+    "velocity_ks",
+    "acceleration_ks",
+    "velocity_rms_ratio",
+    "acceleration_rms_ratio",
+    "jump_ratio",
+    "spectral_distance",
+    "episode_ks",
+    "novelty",
+    "dynamics_score",
+    "discriminator_logit",
+];
+
+/// One model's row.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RealismRow {
+    /// Model name.
+    pub model: String,
+    /// Number of stimuli measured.
+    pub stimuli: usize,
+    /// Values in [`MEASURES`] order.
+    pub values: Vec<f64>,
+}
+
+/// The whole table.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RealismTable {
+    /// Table format version (1).
+    pub version: u32,
+    /// Experiment name.
+    pub experiment: String,
+    /// Held-out frames the measures compare against.
+    pub heldout_frames: usize,
+    /// Training-part frames the novelty is measured against.
+    pub training_frames: usize,
+    /// Column names.
+    pub measures: Vec<String>,
+    /// One row per model present in the pool, in [`MODEL_NAMES`] order.
+    pub rows: Vec<RealismRow>,
+}
+
+/// The pool's training track split into (training part, held-out part).
+pub fn split_training_track(manifest: &Manifest, pool_dir: &Path) -> Result<(Clip, Clip)> {
+    let held = super::heldout_footage(manifest, pool_dir)?;
+    let track = Track::read(&manifest.training_track_path(pool_dir))?;
+    let all = Clip::from_track(&track);
+    let train = all.slice(0, all.frames() - held.frames());
+    Ok((train, held))
+}
+
+fn nn_vectors(p: &Projected, w: usize, stride: usize) -> Vec<Vec<f32>> {
+    window_starts(p.frames(), w, stride)
+        .into_iter()
+        .map(|s| {
+            (s..s + w)
+                .step_by(2)
+                .flat_map(|t| p.row(t).iter().map(|&v| v as f32))
+                .collect()
+        })
+        .collect()
+}
+
+fn median_nn(queries: &[Vec<f32>], refs: &[Vec<f32>]) -> f64 {
+    if queries.is_empty() || refs.is_empty() {
+        return f64::NAN;
+    }
+    let d: Vec<f64> = queries
+        .par_iter()
+        .map(|q| {
+            refs.iter()
+                .map(|r| {
+                    q.iter()
+                        .zip(r)
+                        .map(|(a, b)| ((a - b) * (a - b)) as f64)
+                        .sum::<f64>()
+                })
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+        })
+        .collect();
+    quantile(&d, 0.5)
+}
+
+/// Computes the table for a pool. `on_stimulus` is called once per stimulus
+/// measured (for a progress bar).
+pub fn realism_table(
+    experiment: &crate::experiment::Experiment,
+    pool_dir: &Path,
+    on_stimulus: &(dyn Fn() + Sync),
+) -> Result<RealismTable> {
+    let manifest = Manifest::read(pool_dir)?;
+    let (train, held) = split_training_track(&manifest, pool_dir)?;
+    let frames = experiment.stimulus_frames();
+    let space = Space::fit(&held)?;
+    let ph = space.project(&held)?;
+    let pt = space.project(&train)?;
+    let dyn_obs = DynamicsObserver::fit(&held, frames)?;
+    let disc = DiscriminatorObserver::fit(&held, frames, experiment.models.seed)?;
+    let hv = ph.diff();
+    let ha = hv.diff();
+    let h_speed = norms(&hv);
+    let h_acc = norms(&ha);
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    let q99 = quantile(&h_speed, 0.99);
+    let thresholds = episode_thresholds(&ph);
+    let h_dur = episode_durations(&ph, &thresholds);
+    let nn_w = ((2.0 * held.fps).round() as usize).min(frames).max(2);
+    let h_bands = pooled_bands(&[ph.clone()], frames);
+    let train_vecs = nn_vectors(&pt, nn_w, 5);
+    let held_nn = median_nn(&nn_vectors(&ph, nn_w, nn_w), &train_vecs);
+
+    let mut rows = Vec::new();
+    for model in MODEL_NAMES {
+        let entries: Vec<_> = manifest.of_model(model).collect();
+        if entries.is_empty() {
+            continue;
+        }
+        let clips: Vec<Clip> = entries
+            .par_iter()
+            .map(|e| {
+                let c = Clip::from_track(&Track::read(&Manifest::track_path(pool_dir, e))?);
+                on_stimulus();
+                Ok(c)
+            })
+            .collect::<Result<_>>()?;
+        let projected: Vec<Projected> = clips
+            .iter()
+            .map(|c| space.project(c))
+            .collect::<Result<_>>()?;
+        let mut speeds = Vec::new();
+        let mut accs = Vec::new();
+        let mut durs = Vec::new();
+        let mut vecs = Vec::new();
+        for p in &projected {
+            let v = p.diff();
+            speeds.extend(norms(&v));
+            accs.extend(norms(&v.diff()));
+            durs.extend(episode_durations(p, &thresholds));
+            vecs.extend(nn_vectors(p, nn_w, nn_w));
+        }
+        let bands = pooled_bands(&projected, frames);
+        let spectral = (bands
+            .iter()
+            .zip(&h_bands)
+            .map(|(a, b)| (a.max(1e-6).ln() - b.max(1e-6).ln()).powi(2))
+            .sum::<f64>()
+            / bands.len() as f64)
+            .sqrt();
+        let jump = speeds.iter().filter(|&&s| s > q99).count() as f64
+            / speeds.len().max(1) as f64
+            / 0.01;
+        let scores: Vec<(f64, f64)> = clips
+            .par_iter()
+            .map(|c| Ok((dyn_obs.score(c)?, disc.score(c)?)))
+            .collect::<Result<_>>()?;
+        let n = scores.len() as f64;
+        rows.push(RealismRow {
+            model: model.to_string(),
+            stimuli: clips.len(),
+            values: vec![
+                ks_distance(&speeds, &h_speed),
+                ks_distance(&accs, &h_acc),
+                rms(&speeds) / rms(&h_speed),
+                rms(&accs) / rms(&h_acc),
+                jump,
+                spectral,
+                ks_distance(&durs, &h_dur),
+                median_nn(&vecs, &train_vecs) / held_nn,
+                scores.iter().map(|s| s.0).sum::<f64>() / n,
+                scores.iter().map(|s| s.1).sum::<f64>() / n,
+            ],
+        });
+    }
+    if rows.is_empty() {
+        return Err(Error::parse(
+            pool_dir.join(crate::stimuli::manifest::MANIFEST_FILE),
+            "the pool lists no stimuli",
+        ));
+    }
+    Ok(RealismTable {
+        version: 1,
+        experiment: experiment.name.clone(),
+        heldout_frames: held.frames(),
+        training_frames: train.frames(),
+        measures: MEASURES.iter().map(|s| s.to_string()).collect(),
+        rows,
+    })
+}
+
+/// Band fractions pooled over clips: the mean of each clip's windows of `w` frames.
+fn pooled_bands(clips: &[Projected], w: usize) -> [f64; 3] {
+    let mut acc = [0.0; 3];
+    let mut n = 0usize;
+    for p in clips {
+        let w = w.min(p.frames());
+        for s in window_starts(p.frames(), w, w) {
+            let b = band_fractions(&p.slice(s, s + w));
+            for (a, v) in acc.iter_mut().zip(b) {
+                *a += v;
+            }
+            n += 1;
+        }
+    }
+    if n > 0 {
+        for a in &mut acc {
+            *a /= n as f64;
+        }
+    }
+    acc
+}
+
+impl RealismTable {
+    /// The table as aligned text, one row per model.
+    pub fn to_text(&self) -> String {
+        let mut s = format!(
+            "Realism measures for experiment {} (vs {} held-out frames; novelty vs {} training frames)\n",
+            self.experiment, self.heldout_frames, self.training_frames
+        );
+        let w0 = self
+            .rows
+            .iter()
+            .map(|r| r.model.len())
+            .max()
+            .unwrap_or(5)
+            .max(5);
+        s += &format!("{:<w0$} {:>7}", "model", "stimuli");
+        for m in &self.measures {
+            s += &format!(" {:>w$}", m, w = m.len().max(8));
+        }
+        s.push('\n');
+        for r in &self.rows {
+            s += &format!("{:<w0$} {:>7}", r.model, r.stimuli);
+            for (m, v) in self.measures.iter().zip(&r.values) {
+                s += &format!(" {:>w$.3}", v, w = m.len().max(8));
+            }
+            s.push('\n');
+        }
+        s
+    }
+}

@@ -1,0 +1,386 @@
+//! Property tests of the behaviour models (issue 4) on a small synthetic track.
+//! Sizes are small (few states, few EM iterations); every test can fail.
+
+use jphmm::models::jphmm::Jphmm;
+use jphmm::models::pathlet_hmm::PathletHmm;
+use jphmm::models::{self, BehaviourModel, ModelName, TrainOptions, Trained};
+use jphmm::pathlet::synthetic;
+use jphmm::track::Track;
+use nalgebra::DMatrix;
+use rand::SeedableRng;
+use std::sync::OnceLock;
+
+const DIMS: usize = 6;
+
+fn track() -> &'static Track {
+    static T: OnceLock<Track> = OnceLock::new();
+    T.get_or_init(|| synthetic::track(400.0, 25.0, DIMS, 0.02, 11).track)
+}
+
+fn opts() -> TrainOptions {
+    TrainOptions {
+        states_jphmm: 12,
+        states_appearance: 12,
+        states_pathlet: 12,
+        iters: 6,
+        ..TrainOptions::default()
+    }
+}
+
+fn trained() -> &'static Trained {
+    static M: OnceLock<Trained> = OnceLock::new();
+    M.get_or_init(|| models::train_all(track(), &opts(), &mut |_| {}).expect("training works"))
+}
+
+fn model(name: ModelName) -> &'static dyn BehaviourModel {
+    trained().models.iter().find(|m| m.name() == name).expect("model trained").as_ref()
+}
+
+fn jphmm_model() -> &'static Jphmm {
+    static J: OnceLock<Jphmm> = OnceLock::new();
+    J.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        model(ModelName::Jphmm).save(dir.path()).unwrap();
+        Jphmm::load(&dir.path().join("jphmm.json")).unwrap()
+    })
+}
+
+fn pathlet_model() -> &'static PathletHmm {
+    static P: OnceLock<PathletHmm> = OnceLock::new();
+    P.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        model(ModelName::PathletHmm).save(dir.path()).unwrap();
+        PathletHmm::load(&dir.path().join("pathlet_hmm.json")).unwrap()
+    })
+}
+
+#[test]
+fn all_models_generate_25fps_tracks_in_the_training_space() {
+    for name in ModelName::ALL {
+        let t = model(name).generate(4.0, 3).unwrap();
+        assert_eq!(t.fps, 25.0, "{name}");
+        assert_eq!(t.frames(), 100, "{name}");
+        assert_eq!(t.columns, track().columns, "{name}");
+        assert_eq!(t.aam_id, track().aam_id, "{name}");
+        assert!(t.data.iter().all(|v| v.is_finite()), "{name}");
+        assert_eq!(t.meta["model"], name.as_str());
+    }
+}
+
+#[test]
+fn holdout_is_never_trained_on() {
+    let info = &trained().training;
+    assert_eq!(info.track_frames, 10_000);
+    assert_eq!(info.train_frames, 9_000);
+    for m in &trained().models {
+        assert_eq!(m.training().train_frames, 9_000, "{}", m.name());
+    }
+    // original clips come from the training part only
+    let o = model(ModelName::Original);
+    let train = track().slice(0, 9_000);
+    for seed in 0..20 {
+        let c = o.generate(10.0, seed).unwrap();
+        let start = c.meta["start_frame"].as_u64().unwrap() as usize;
+        assert!(start + c.frames() <= 9_000);
+        assert_eq!(c.data, train.slice(start, start + c.frames()).data);
+    }
+}
+
+#[test]
+fn conditional_sampling_matches_the_analytic_conditional() {
+    let j = jphmm_model();
+    let m = j.space().dim();
+    let pts = j.space().points(&track().slice(0, 2_000)).unwrap();
+    let seqs = j.space().pathlets(&pts, false, 1);
+    let given = seqs.row(7).to_vec();
+    for k in [0, j.hmm().n_states() - 1] {
+        // independent analytic conditional via the precision matrix:
+        // Λ = Σ⁻¹, K₂|₁ = Λ₂₂⁻¹, μ₂|₁ = m₂ − Λ₂₂⁻¹ Λ₂₁ (x₁ − m₁)
+        let g = j.hmm().state_gaussian(k);
+        let prec = g.cov().clone().try_inverse().unwrap();
+        let l22 = prec.view((m, m), (m, m)).clone_owned();
+        let l21 = prec.view((m, 0), (m, m)).clone_owned();
+        let k_cond = l22.clone().try_inverse().unwrap();
+        let dx = DMatrix::from_fn(m, 1, |i, _| given[i] - g.mean()[i]);
+        let mu = DMatrix::from_fn(m, 1, |i, _| g.mean()[m + i]) - &k_cond * (&l21 * &dx);
+        let c = j.state_conditional(k);
+        let mg = c.mean_given(&given);
+        for i in 0..m {
+            assert!((mg[i] - mu[(i, 0)]).abs() < 1e-6 * (1.0 + mu[(i, 0)].abs()), "eq. 10, coord {i}");
+        }
+        let rel = (c.cov() - &k_cond).norm() / k_cond.norm();
+        assert!(rel < 1e-6, "eq. 11 relative error {rel}");
+        // Monte Carlo
+        let n = 20_000;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(k as u64);
+        let draws: Vec<Vec<f64>> = (0..n).map(|_| c.sample_given(&given, &mut rng)).collect();
+        let mean: Vec<f64> = (0..m).map(|i| draws.iter().map(|d| d[i]).sum::<f64>() / n as f64).collect();
+        for i in 0..m {
+            let sd = k_cond[(i, i)].sqrt();
+            assert!((mean[i] - mu[(i, 0)]).abs() < 5.0 * sd / (n as f64).sqrt(), "MC mean coord {i}");
+        }
+        let cov = DMatrix::from_fn(m, m, |a, b| {
+            draws.iter().map(|d| (d[a] - mean[a]) * (d[b] - mean[b])).sum::<f64>() / (n - 1) as f64
+        });
+        let rel = (&cov - &k_cond).norm() / k_cond.norm();
+        assert!(rel < 0.05, "MC covariance relative error {rel}");
+    }
+}
+
+#[test]
+fn transition_probabilities_follow_eq6() {
+    let j = jphmm_model();
+    let pts = j.space().points(&track().slice(0, 1_000)).unwrap();
+    let seqs = j.space().pathlets(&pts, false, 1);
+    let lam = seqs.row(3);
+    for q in 0..j.hmm().n_states() {
+        let p = j.transition_probabilities(q, lam);
+        let s: f64 = p.iter().map(|x| x.1).sum();
+        assert!((s - 1.0).abs() < 1e-9);
+        // only successors with a_qk > 0 appear
+        assert!(p.iter().all(|&(k, _)| j.hmm().transmat[q][k] > 0.0));
+    }
+    // the aligned transition Gaussians are shrunk towards the marginal, never beyond it
+    assert!(!j.transitions().is_empty());
+    assert!(j.transitions().iter().all(|t| t.count >= 1));
+}
+
+/// Mean frame-to-frame step of the behaviour part of a point sequence, at
+/// pathlet joins and inside pathlets.
+fn join_ratio(points: &[f64], p: usize, d: usize, l: usize) -> (f64, f64) {
+    let m = points.len() / p;
+    let (mut js, mut jn, mut is, mut inn) = (0.0, 0usize, 0.0, 0usize);
+    for i in 0..m - 1 {
+        let s: f64 = (0..d).map(|j| (points[(i + 1) * p + j] - points[i * p + j]).powi(2)).sum::<f64>().sqrt();
+        if (i + 1) % l == 0 {
+            js += s;
+            jn += 1;
+        } else {
+            is += s;
+            inn += 1;
+        }
+    }
+    (js / jn as f64, is / inn as f64)
+}
+
+#[test]
+fn jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not() {
+    let j = jphmm_model();
+    let sp = j.space();
+    let (p, d, l) = (sp.point_dim(), sp.dims(), sp.length);
+    let g = j.generate_pathlets(200.0, 5).unwrap();
+    let (jj, ji) = join_ratio(&g.points, p, d, l);
+    let (pts, _) = pathlet_model().generate_points(200.0, 5).unwrap();
+    let (pj, pi) = join_ratio(&pts, p, d, l);
+    let train = sp.points(&track().slice(0, 9_000)).unwrap();
+    let (oj, oi) = join_ratio(&train, p, d, l);
+    let (rj, rp, ro) = (jj / ji, pj / pi, oj / oi);
+    eprintln!("join/inside step ratio: jphmm {rj:.3}, pathlet_hmm {rp:.3}, training data {ro:.3}");
+    assert!((0.7..1.5).contains(&rj), "JPHMM joins unlike inside steps: {rj}");
+    assert!(rp > 2.0 && rp > 2.0 * rj, "pathlet HMM joins should jump: {rp} vs {rj}");
+    assert!((0.8..1.25).contains(&ro), "training data ratio {ro}");
+    // and JPHMM's inside steps are like the data's
+    assert!((ji / oi - 1.0).abs() < 0.5, "inside step {ji} vs data {oi}");
+}
+
+/// Autocorrelation of column `j` at lags 1..=max_lag frames.
+fn acf(t: &Track, j: usize, max_lag: usize) -> Vec<f64> {
+    let d = t.dims();
+    let x: Vec<f64> = (0..t.frames()).map(|i| t.data[i * d + j]).collect();
+    let mu = x.iter().sum::<f64>() / x.len() as f64;
+    let var = x.iter().map(|v| (v - mu).powi(2)).sum::<f64>();
+    (1..=max_lag)
+        .map(|lag| (0..x.len() - lag).map(|i| (x[i] - mu) * (x[i + lag] - mu)).sum::<f64>() / var)
+        .collect()
+}
+
+fn blink_stats(t: &Track) -> (f64, f64) {
+    let b = synthetic::detect_blinks(t);
+    let rate = b.len() as f64 / t.seconds() * 60.0;
+    let gaps: Vec<f64> = b.windows(2).map(|w| (w[1] - w[0]) as f64 / t.fps).collect();
+    if gaps.len() < 2 {
+        return (rate, f64::NAN);
+    }
+    let mu = gaps.iter().sum::<f64>() / gaps.len() as f64;
+    let sd = (gaps.iter().map(|g| (g - mu).powi(2)).sum::<f64>() / gaps.len() as f64).sqrt();
+    (rate, sd / mu)
+}
+
+#[test]
+fn jphmm_reproduces_temporal_structure_better_than_the_appearance_hmm() {
+    let train = track().slice(0, 9_000);
+    let gj = model(ModelName::Jphmm).generate(300.0, 1).unwrap();
+    let ga = model(ModelName::AppearanceHmm).generate(300.0, 1).unwrap();
+    let lags = 50; // 2 s
+    let mut dj = 0.0;
+    let mut da = 0.0;
+    for c in 0..DIMS {
+        let a0 = acf(&train, c, lags);
+        let aj = acf(&gj, c, lags);
+        let aa = acf(&ga, c, lags);
+        dj += a0.iter().zip(&aj).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+        da += a0.iter().zip(&aa).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+    }
+    let (r0, cv0) = blink_stats(&train);
+    let (rj, cvj) = blink_stats(&gj);
+    let (ra, cva) = blink_stats(&ga);
+    eprintln!("ACF distance: jphmm {dj:.3}, appearance_hmm {da:.3}");
+    eprintln!("blinks/min (cv of gaps): data {r0:.1} ({cv0:.2}), jphmm {rj:.1} ({cvj:.2}), appearance_hmm {ra:.1} ({cva:.2})");
+    assert!(dj < 0.5 * da, "ACF distance jphmm {dj} vs appearance {da}");
+    assert!((rj - r0).abs() < (ra - r0).abs(), "blink rate jphmm {rj}, appearance {ra}, data {r0}");
+}
+
+/// RMS distance per value from each window of `a` to its nearest window of `b`
+/// (windows of `w` frames; `b` windows every `stride` frames).
+fn nn_distances(a: &[Track], b: &Track, w: usize, stride: usize) -> Vec<f64> {
+    let d = b.dims();
+    let starts: Vec<usize> = (0..=b.frames() - w).step_by(stride).collect();
+    a.iter()
+        .map(|t| {
+            let x = &t.data[..w * d];
+            let best = starts
+                .iter()
+                .map(|&s| x.iter().zip(&b.data[s * d..(s + w) * d]).map(|(u, v)| (u - v).powi(2)).sum::<f64>())
+                .fold(f64::INFINITY, f64::min);
+            (best / (w * d) as f64).sqrt()
+        })
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+#[test]
+fn generated_behaviour_is_novel() {
+    let train = track().slice(0, 9_000);
+    let w = 50; // 2 s
+    let held: Vec<Track> = (0..10).map(|i| track().slice(9_000 + i * 100, 9_000 + i * 100 + w)).collect();
+    let gen: Vec<Track> = (0..10).map(|s| model(ModelName::Jphmm).generate(2.0, 100 + s).unwrap()).collect();
+    let orig: Vec<Track> = (0..10).map(|s| model(ModelName::Original).generate(2.0, 100 + s).unwrap()).collect();
+    let dh = median(nn_distances(&held, &train, w, 1));
+    let dg = median(nn_distances(&gen, &train, w, 1));
+    let d_o = median(nn_distances(&orig, &train, w, 1));
+    eprintln!("median NN distance of 2 s windows: held-out {dh:.4}, jphmm {dg:.4}, original clips {d_o:.2e}");
+    assert!(d_o < 1e-12, "original clips are copies, the metric must see it");
+    assert!(dg > 0.5 * dh, "JPHMM windows too close to training windows: {dg} vs held-out {dh}");
+    assert!(dg < 4.0 * dh, "JPHMM windows unlike any behaviour: {dg} vs held-out {dh}");
+}
+
+#[test]
+fn generation_is_deterministic_by_seed() {
+    for name in ModelName::ALL {
+        let m = model(name);
+        let a = m.generate(3.0, 42).unwrap();
+        let b = m.generate(3.0, 42).unwrap();
+        let c = m.generate(3.0, 43).unwrap();
+        assert_eq!(a, b, "{name}");
+        assert_ne!(a.data, c.data, "{name}");
+    }
+}
+
+#[test]
+fn every_model_round_trips_through_its_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = trained().save(dir.path()).unwrap();
+    assert!(files.iter().any(|f| f.ends_with("summary.json")));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["format"], "jphmm-models-summary");
+    for name in ModelName::ALL {
+        let loaded = models::load(dir.path(), name).unwrap();
+        assert_eq!(loaded.name(), name);
+        assert_eq!(loaded.generate(3.0, 9).unwrap(), model(name).generate(3.0, 9).unwrap(), "{name}");
+        // saving the loaded model gives the same file
+        let dir2 = tempfile::tempdir().unwrap();
+        loaded.save(dir2.path()).unwrap();
+        let f = name.file_name();
+        assert_eq!(
+            std::fs::read(dir.path().join(&f)).unwrap(),
+            std::fs::read(dir2.path().join(&f)).unwrap(),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn bad_model_files_are_refused_with_the_file_named() {
+    let dir = tempfile::tempdir().unwrap();
+    model(ModelName::Jphmm).save(dir.path()).unwrap();
+    let p = dir.path().join("jphmm.json");
+    let text = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(&p, &text[..text.len() / 2]).unwrap();
+    let e = models::load(dir.path(), ModelName::Jphmm).err().unwrap().to_string();
+    assert!(e.contains("jphmm.json"), "{e}");
+    std::fs::write(&p, text.replacen("\"version\":1", "\"version\":99", 1)).unwrap();
+    let e = models::load(dir.path(), ModelName::Jphmm).err().unwrap().to_string();
+    assert!(e.contains("version 99"), "{e}");
+    let e = models::load(dir.path(), ModelName::PathletHmm).err().unwrap().to_string();
+    assert!(e.contains("pathlet_hmm.json") && e.contains("jphmm train"), "{e}");
+    // original: tampered clips are detected
+    model(ModelName::Original).save(dir.path()).unwrap();
+    let tp = dir.path().join("original.track");
+    let mut b = std::fs::read(&tp).unwrap();
+    let n = b.len();
+    b[n - 1] ^= 1;
+    std::fs::write(&tp, b).unwrap();
+    let e = models::load(dir.path(), ModelName::Original).err().unwrap().to_string();
+    assert!(e.contains("original.track") && e.contains("hash"), "{e}");
+}
+
+#[test]
+fn a_model_refuses_a_track_of_another_dimension() {
+    let other = synthetic::track(30.0, 25.0, DIMS + 2, 0.02, 1).track;
+    for name in ModelName::ALL {
+        let e = model(name).check_track(&other).unwrap_err().to_string();
+        assert!(e.contains(&format!("{} dimensions", DIMS + 2)) && e.contains(&DIMS.to_string()), "{name}: {e}");
+        assert!(model(name).check_track(track()).is_ok());
+    }
+    let e = jphmm::figures::figure1a(jphmm_model(), &other).unwrap_err().to_string();
+    assert!(e.contains("dimensions"), "{e}");
+    let e = jphmm_model().space().points(&other).unwrap_err().to_string();
+    assert!(e.contains("dimensions"), "{e}");
+}
+
+#[test]
+fn pathlet_space_round_trip_of_the_training_track_is_close() {
+    // (the unit test in `pathlet` also compares the tracks after time warping)
+    let sp = jphmm_model().space();
+    let t = track().slice(0, 3_000);
+    let back = sp.round_trip(&t).unwrap();
+    assert!(back.frames() as f64 > 0.95 * t.frames() as f64, "{} vs {}", back.frames(), t.frames());
+    let pts = sp.points(&t).unwrap();
+    let bp = sp.decode_sequence(&sp.pathlets(&pts, false, 1).data);
+    let p = sp.point_dim();
+    let m = bp.len() / p;
+    let (mut e, mut v) = (0.0, 0.0);
+    for j in 0..p {
+        let mu = (0..m).map(|i| pts[i * p + j]).sum::<f64>() / m as f64;
+        for i in 0..m {
+            e += (bp[i * p + j] - pts[i * p + j]).powi(2);
+            v += (pts[i * p + j] - mu).powi(2);
+        }
+    }
+    eprintln!("round-trip point-space relative squared error {:.4}", e / v);
+    assert!(e / v < 0.03, "{}", e / v);
+}
+
+#[test]
+fn figures_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let f3 = jphmm::figures::figure3(&track().slice(0, 4_000), &[1, 2, 5, 10], 0.99, 0).unwrap();
+    // pathlets of structured data need far fewer dimensions than random data
+    assert!(f3.data_dims[3] * 2 < f3.random_dims[3], "{:?} vs {:?}", f3.data_dims, f3.random_dims);
+    assert!(f3.cumulative.iter().all(|c| c.windows(2).all(|w| w[1] >= w[0] - 1e-12)));
+    let files = jphmm::figures::write_figure3(&f3, dir.path()).unwrap();
+    let f1 = jphmm::figures::figure1a(jphmm_model(), track()).unwrap();
+    assert!(f1.samples.len() >= 10);
+    let more = jphmm::figures::write_figure1a(&f1, dir.path()).unwrap();
+    for f in files.iter().chain(&more) {
+        assert!(std::fs::metadata(f).unwrap().len() > 100, "{}", f.display());
+    }
+    let csv = std::fs::read_to_string(dir.path().join("fig3b.csv")).unwrap();
+    assert_eq!(csv.lines().next().unwrap(), "length,data_dims,random_dims,full_dims");
+    assert_eq!(csv.lines().count(), 5);
+}

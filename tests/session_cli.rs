@@ -1,0 +1,108 @@
+//! `jphmm session` refuses bad input with a clear `error:` line before any
+//! window opens or any trial starts (these run without a display).
+
+mod session_common;
+
+use session_common::*;
+use std::process::Command;
+
+fn session(a: &Area, extra: &[&str]) -> (bool, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_jphmm"));
+    cmd.arg("session").arg("--experiment").arg(&a.experiment);
+    if !extra.contains(&"--stimuli") {
+        cmd.arg("--stimuli").arg(&a.stimuli);
+    }
+    if !extra.contains(&"--results") {
+        cmd.arg("--results").arg(&a.results);
+    }
+    let out = cmd
+        .args(extra)
+        .env("JPHMM_NO_PROGRESS", "1")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn no_results(a: &Area) {
+    let n = std::fs::read_dir(a.results.join("tiny"))
+        .map(|d| d.count())
+        .unwrap_or(0);
+    assert_eq!(n, 0, "nothing may be recorded");
+}
+
+#[test]
+fn bad_subject_ids_are_refused() {
+    let a = tiny_area();
+    for bad in ["../evil", "a/b", "a\\b", ".x"] {
+        let (ok, err) = session(&a, &["--subject", bad]);
+        assert!(!ok);
+        assert!(
+            err.starts_with("error: ") && err.contains("invalid subject id"),
+            "{bad}: {err}"
+        );
+    }
+    no_results(&a);
+}
+
+#[test]
+fn missing_or_mismatched_pool_is_refused() {
+    let a = tiny_area();
+    let (ok, err) = session(
+        &a,
+        &["--subject", "s1", "--stimuli", "/nonexistent/stimuli"],
+    );
+    assert!(
+        !ok && err.contains("no stimulus pool") && err.contains("jphmm pools"),
+        "{err}"
+    );
+    // Edit the experiment after the pool was built: the manifest no longer matches.
+    let t = std::fs::read_to_string(&a.experiment).unwrap();
+    std::fs::write(
+        &a.experiment,
+        t.replace("response_seconds = 1.0", "response_seconds = 2.0"),
+    )
+    .unwrap();
+    let (ok, err) = session(&a, &["--subject", "s1"]);
+    assert!(
+        !ok && err.contains("manifest.json") && err.contains("different version"),
+        "{err}"
+    );
+    std::fs::write(&a.experiment, &t).unwrap();
+    // The pool's AAM file is missing (the test pool has none).
+    let (ok, err) = session(&a, &["--subject", "s1"]);
+    assert!(
+        !ok && err.contains("AAM") && err.contains("aam.bin"),
+        "{err}"
+    );
+    no_results(&a);
+}
+
+#[test]
+fn unwritable_results_and_bad_experiment_are_refused() {
+    let a = tiny_area();
+    let file = a.tmp.path().join("file");
+    std::fs::write(&file, "").unwrap();
+    let (ok, err) = session(
+        &a,
+        &["--subject", "s1", "--results", file.to_str().unwrap()],
+    );
+    assert!(!ok && err.contains("results directory"), "{err}");
+    let (ok, err) = session(&a, &["--subject", "s1", "--resume"]);
+    assert!(!ok && err.contains("no session"), "{err}");
+    std::fs::write(
+        &a.experiment,
+        tiny_experiment("tiny").replace("fps = 25.0", "fps = 25.0\nspeed = 2"),
+    )
+    .unwrap();
+    let (ok, err) = session(&a, &["--subject", "s1"]);
+    assert!(
+        !ok && err.contains("exp.toml:") && err.contains("unknown field `speed`"),
+        "{err}"
+    );
+    no_results(&a);
+}
