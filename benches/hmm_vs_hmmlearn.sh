@@ -13,7 +13,9 @@
 # extrapolated linearly to N rows (its cost is linear in N) and marked "*".
 #
 # Usage: benches/hmm_vs_hmmlearn.sh [workloads...]   (default: a c b)
-# Env:   N=88000 JP_ITERS=5 HL_ITERS=1 HL_ROWS_B=8800 VENV=/tmp/hmmvenv WORK=/tmp/hmm_bench
+# Env:   N=88000 JP_ITERS=5 HL_ITERS=1 HL_ROWS_A/B/C (B defaults to N/10) VENV=/tmp/hmmvenv
+#        WORK=/tmp/hmm_bench JP=<prebuilt jphmm binary, skips the release build>
+#        REUSE_HL=1 (keep earlier hmmlearn timings in $WORK)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 N=${N:-88000}
@@ -29,8 +31,10 @@ if ! "$VENV/bin/python" -c "import hmmlearn" 2>/dev/null; then
   "$VENV/bin/pip" install -q hmmlearn==0.3.3
 fi
 PY="$VENV/bin/python"
-cargo build --release --quiet
-JP=${CARGO_TARGET_DIR:-target}/release/jphmm
+if [ -z "${JP:-}" ]; then
+  cargo build --release --quiet
+  JP=${CARGO_TARGET_DIR:-target}/release/jphmm
+fi
 export JPHMM_NO_PROGRESS=1
 
 spec() { case $1 in a) echo "80 60 10";; b) echo "300 54 1";; c) echo "200 30 10";; *) echo "unknown workload $1" >&2; exit 2;; esac; }
@@ -55,9 +59,13 @@ for w in $WORKLOADS; do
   var="HL_ROWS_${w^^}"
   rows=${!var:-0}
   if [ "$w" = b ] && [ -z "${!var:-}" ]; then rows=$((N / 10)); fi
-  echo "[$w] hmmlearn fit, $HL_ITERS iteration(s) on ${rows/#0/all} rows" >&2
-  "$PY" benches/hmm_bench.py hmmlearn --k "$K" --train "$dir/train.csv" --lengths "$dir/lengths.txt" \
-    --test "$dir/test.csv" --iters "$HL_ITERS" --rows "$rows" --out "$dir/hl.json" > /dev/null
+  if [ "${REUSE_HL:-0}" = 1 ] && [ -f "$dir/hl.json" ]; then
+    echo "[$w] reusing hmmlearn timing $dir/hl.json" >&2
+  else
+    echo "[$w] hmmlearn fit, $HL_ITERS iteration(s) on ${rows/#0/all} rows" >&2
+    "$PY" benches/hmm_bench.py hmmlearn --k "$K" --train "$dir/train.csv" --lengths "$dir/lengths.txt" \
+      --test "$dir/test.csv" --iters "$HL_ITERS" --rows "$rows" --out "$dir/hl.json" > /dev/null
+  fi
   ROWS+=("$w $K $D $dir")
 done
 
@@ -65,7 +73,8 @@ done
 import json, sys
 n = int(sys.argv[1])
 def load(p): return json.load(open(p))
-print(f"{'wl':<3}{'K':>4}{'D':>4}{'N':>7} | {'jphmm s/it':>10} {'hmmlearn s/it':>14} {'ratio':>7} | {'GFLOP/s':>8} | "
+print(f"{'wl':<3}{'K':>4}{'D':>4}{'N':>7} | {'jphmm s/it':>10} {'hmmlearn s/it':>14} {'ratio':>7} | "
+      f"{'jphmm cpu-s/it':>14} {'hmmlearn cpu-s/it':>17} {'ratio':>6} | {'GFLOP/s':>8} | "
       f"{'LL/obs jphmm':>12} {'@same it':>9} {'hmmlearn':>9} {'truth':>9}")
 for row in sys.argv[2:]:
     w, k, d, dir = row.split(maxsplit=3)
@@ -75,7 +84,10 @@ for row in sys.argv[2:]:
     hspi = hl["seconds_per_iteration"] * n / hl["rows"]
     star = "*" if hl["rows"] < n else " "
     flops = 2 * k * n * d * d + 6 * n * k * k + 4 * n * k * d
-    print(f"{w:<3}{k:>4}{d:>4}{n:>7} | {jspi:>10.3f} {hspi:>13.1f}{star} {hspi / jspi:>7.0f} | {flops / jspi / 1e9:>8.1f} | "
+    jcpu = jp.get("cpu_seconds_per_iteration") or float("nan")
+    hcpu = hl["cpu_seconds_per_iteration"] * n / hl["rows"]
+    print(f"{w:<3}{k:>4}{d:>4}{n:>7} | {jspi:>10.3f} {hspi:>13.1f}{star} {hspi / jspi:>7.0f} | "
+          f"{jcpu:>14.2f} {hcpu:>16.1f}{star} {hcpu / jcpu:>6.0f} | {flops / jspi / 1e9:>8.1f} | "
           f"{load(f'{dir}/jp_score.json')['per_observation']:>12.4f} {load(f'{dir}/jp_score_short.json')['per_observation']:>9.4f} "
           f"{hl['heldout_ll_per_obs']:>9.4f} {load(f'{dir}/truth_score.json')['per_observation']:>9.4f}")
 print("* hmmlearn timed on fewer rows and extrapolated linearly to N (its held-out LL is then from that smaller fit).")

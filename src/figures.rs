@@ -66,10 +66,12 @@ pub struct Figure3 {
 fn cumulative(vals: &[f64]) -> Vec<f64> {
     let tot: f64 = vals.iter().sum::<f64>().max(1e-300);
     let mut acc = 0.0;
-    vals.iter().map(|v| {
-        acc += v;
-        acc / tot
-    }).collect()
+    vals.iter()
+        .map(|v| {
+            acc += v;
+            acc / tot
+        })
+        .collect()
 }
 
 /// Computes Figure 3 from a training track.
@@ -92,14 +94,27 @@ pub fn figure3(train: &Track, lengths: &[usize], fraction: f64, seed: u64) -> Re
             sd[i % p] * z
         })
         .collect();
-    let mut out = Figure3 { lengths: vec![], cumulative: vec![], data_dims: vec![], random_dims: vec![], full_dims: vec![], fraction };
+    let mut out = Figure3 {
+        lengths: vec![],
+        cumulative: vec![],
+        data_dims: vec![],
+        random_dims: vec![],
+        full_dims: vec![],
+        fraction,
+    };
     for &l in lengths {
         if m / l < 2 {
-            return Err(Error::invalid(format!("track too short for pathlets of length {l}")));
+            return Err(Error::invalid(format!(
+                "track too short for pathlets of length {l}"
+            )));
         }
         let cd = cumulative(&pathlet_spectrum(&pts, p, l, false)?);
         let cr = cumulative(&pathlet_spectrum(&rnd, p, l, false)?);
-        let need = |c: &[f64]| c.iter().position(|&v| v >= fraction - 1e-12).map_or(c.len(), |i| i + 1);
+        let need = |c: &[f64]| {
+            c.iter()
+                .position(|&v| v >= fraction - 1e-12)
+                .map_or(c.len(), |i| i + 1)
+        };
         out.lengths.push(l);
         out.data_dims.push(need(&cd));
         out.random_dims.push(need(&cr));
@@ -131,7 +146,11 @@ pub fn write_figure3(f: &Figure3, dir: &Path) -> Result<Vec<PathBuf>> {
     crate::io::write_atomic(&b_csv, |w| {
         writeln!(w, "length,data_dims,random_dims,full_dims")?;
         for i in 0..f.lengths.len() {
-            writeln!(w, "{},{},{},{}", f.lengths[i], f.data_dims[i], f.random_dims[i], f.full_dims[i])?;
+            writeln!(
+                w,
+                "{},{},{},{}",
+                f.lengths[i], f.data_dims[i], f.random_dims[i], f.full_dims[i]
+            )?;
         }
         Ok(())
     })?;
@@ -140,9 +159,17 @@ pub fn write_figure3(f: &Figure3, dir: &Path) -> Result<Vec<PathBuf>> {
         let xmax = 60usize.min(f.cumulative.iter().map(|c| c.len()).max().unwrap_or(1));
         let root = BitMapBackend::new(&a_png, (800, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_err(&a_png, e))?;
-        let lo = f.cumulative.iter().filter_map(|c| c.first()).copied().fold(1.0f64, f64::min);
+        let lo = f
+            .cumulative
+            .iter()
+            .filter_map(|c| c.first())
+            .copied()
+            .fold(1.0f64, f64::min);
         let mut ch = ChartBuilder::on(&root)
-            .caption("Figure 3(a): variance retained vs PCA dimensions", ("sans-serif", 22))
+            .caption(
+                "Figure 3(a): variance retained vs PCA dimensions",
+                ("sans-serif", 22),
+            )
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(60)
@@ -156,13 +183,20 @@ pub fn write_figure3(f: &Figure3, dir: &Path) -> Result<Vec<PathBuf>> {
         for (i, (l, c)) in f.lengths.iter().zip(&f.cumulative).enumerate() {
             let col = Palette99::pick(i).to_rgba();
             let pts: Vec<(f64, f64)> = std::iter::once((0.0, 0.0))
-                .chain(c.iter().enumerate().take(xmax).map(|(k, v)| ((k + 1) as f64, *v)))
+                .chain(
+                    c.iter()
+                        .enumerate()
+                        .take(xmax)
+                        .map(|(k, v)| ((k + 1) as f64, *v)),
+                )
                 .filter(|p| p.1 >= lo - 0.05)
                 .collect();
             ch.draw_series(LineSeries::new(pts, col.stroke_width(2)))
                 .map_err(|e| plot_err(&a_png, e))?
                 .label(format!("l = {l}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
         }
         ch.configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -174,13 +208,23 @@ pub fn write_figure3(f: &Figure3, dir: &Path) -> Result<Vec<PathBuf>> {
     }
     let b_png = dir.join("fig3b.png");
     {
-        let ymax = f.random_dims.iter().chain(&f.data_dims).copied().max().unwrap_or(1) as f64 * 1.05;
+        let ymax = f
+            .random_dims
+            .iter()
+            .chain(&f.data_dims)
+            .copied()
+            .max()
+            .unwrap_or(1) as f64
+            * 1.05;
         let xmax = *f.lengths.iter().max().unwrap_or(&1) as f64 + 1.0;
         let root = BitMapBackend::new(&b_png, (800, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_err(&b_png, e))?;
         let mut ch = ChartBuilder::on(&root)
             .caption(
-                format!("Figure 3(b): dimensions for {:.0}% of variance", f.fraction * 100.0),
+                format!(
+                    "Figure 3(b): dimensions for {:.0}% of variance",
+                    f.fraction * 100.0
+                ),
                 ("sans-serif", 22),
             )
             .margin(15)
@@ -193,12 +237,22 @@ pub fn write_figure3(f: &Figure3, dir: &Path) -> Result<Vec<PathBuf>> {
             .y_desc("PCA dimensions")
             .draw()
             .map_err(|e| plot_err(&b_png, e))?;
-        for (name, dims, col) in [("behaviour data", &f.data_dims, BLUE), ("random data", &f.random_dims, RED)] {
-            let pts: Vec<(f64, f64)> = f.lengths.iter().zip(dims.iter()).map(|(&l, &d)| (l as f64, d as f64)).collect();
+        for (name, dims, col) in [
+            ("behaviour data", &f.data_dims, BLUE),
+            ("random data", &f.random_dims, RED),
+        ] {
+            let pts: Vec<(f64, f64)> = f
+                .lengths
+                .iter()
+                .zip(dims.iter())
+                .map(|(&l, &d)| (l as f64, d as f64))
+                .collect();
             ch.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
                 .map_err(|e| plot_err(&b_png, e))?
                 .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
             ch.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))
                 .map_err(|e| plot_err(&b_png, e))?;
         }
@@ -236,14 +290,22 @@ pub fn figure1a(model: &Jphmm, track: &Track) -> Result<Figure1a> {
     use crate::models::BehaviourModel;
     model.check_track(track)?;
     let info = model.training();
-    let train = if track.frames() == info.track_frames { track.slice(0, info.train_frames) } else { track.clone() };
+    let train = if track.frames() == info.track_frames {
+        track.slice(0, info.train_frames)
+    } else {
+        track.clone()
+    };
     let space = model.space();
     let pts = space.points(&train)?;
     let long = space.pathlets(&pts, false, 2).long();
     if long.len() < 4 {
         return Err(Error::invalid("track too short for Figure 1(a)"));
     }
-    let (_, path) = model.hmm().decode(&Sequences { data: &long.data, dim: long.dim, lengths: &long.lengths })?;
+    let (_, path) = model.hmm().decode(&Sequences {
+        data: &long.data,
+        dim: long.dim,
+        lengths: &long.lengths,
+    })?;
     let m = space.dim();
     let k = model.hmm().n_states();
     let mut counts = vec![vec![0usize; k]; k];
@@ -259,7 +321,10 @@ pub fn figure1a(model: &Jphmm, track: &Track) -> Result<Figure1a> {
     let state = (0..k)
         .max_by_key(|&j| {
             let t = top3(j);
-            (t.get(2).map_or(0, |&d| counts[j][d]), t.get(1).map_or(0, |&d| counts[j][d]))
+            (
+                t.get(2).map_or(0, |&d| counts[j][d]),
+                t.get(1).map_or(0, |&d| counts[j][d]),
+            )
         })
         .unwrap_or(0);
     let dests = top3(state);
@@ -268,14 +333,22 @@ pub fn figure1a(model: &Jphmm, track: &Track) -> Result<Figure1a> {
     for n in 0..path.len() - 1 {
         if path[n] == state && dests.contains(&path[n + 1]) && counts[state][path[n + 1]] > 0 {
             let lam = &long.row(n)[m..];
-            let c = [lam[0], *lam.get(1).unwrap_or(&0.0), *lam.get(2).unwrap_or(&0.0)];
+            let c = [
+                lam[0],
+                *lam.get(1).unwrap_or(&0.0),
+                *lam.get(2).unwrap_or(&0.0),
+            ];
             samples.push((path[n + 1], c));
             full.push((path[n + 1], lam.to_vec()));
         }
     }
     // leave-one-out nearest class mean
     let mut correct = 0usize;
-    let classes: Vec<usize> = dests.iter().copied().filter(|&d| counts[state][d] > 0).collect();
+    let classes: Vec<usize> = dests
+        .iter()
+        .copied()
+        .filter(|&d| counts[state][d] > 0)
+        .collect();
     let sums: Vec<(Vec<f64>, usize)> = classes
         .iter()
         .map(|&c| {
@@ -336,14 +409,30 @@ pub fn write_figure1a(f: &Figure1a, dir: &Path) -> Result<Vec<PathBuf>> {
     crate::io::write_atomic(&csv, |w| {
         writeln!(w, "state,destination,marker,l1,l2,l3")?;
         for (d, c) in &f.samples {
-            writeln!(w, "{},{d},{},{},{},{}", f.state, marker(*d), c[0], c[1], c[2])?;
+            writeln!(
+                w,
+                "{},{d},{},{},{},{}",
+                f.state,
+                marker(*d),
+                c[0],
+                c[1],
+                c[2]
+            )?;
         }
         Ok(())
     })?;
     let png = dir.join("fig1a.png");
     let range = |i: usize| {
-        let lo = f.samples.iter().map(|s| s.1[i]).fold(f64::INFINITY, f64::min);
-        let hi = f.samples.iter().map(|s| s.1[i]).fold(f64::NEG_INFINITY, f64::max);
+        let lo = f
+            .samples
+            .iter()
+            .map(|s| s.1[i])
+            .fold(f64::INFINITY, f64::min);
+        let hi = f
+            .samples
+            .iter()
+            .map(|s| s.1[i])
+            .fold(f64::NEG_INFINITY, f64::max);
         if lo.is_finite() && hi > lo {
             let pad = 0.05 * (hi - lo);
             (lo - pad)..(hi + pad)
@@ -366,7 +455,10 @@ fn draw_figure1a(
     root.fill(&WHITE).map_err(|e| plot_err(&png, e))?;
     let mut ch = ChartBuilder::on(&root)
         .caption(
-            format!("Figure 1(a): training pathlets of state {}, by destination state", f.state),
+            format!(
+                "Figure 1(a): training pathlets of state {}, by destination state",
+                f.state
+            ),
             ("sans-serif", 20),
         )
         .margin(20)
@@ -378,20 +470,38 @@ fn draw_figure1a(
         p.scale = 0.85;
         p.into_matrix()
     });
-    ch.configure_axes().light_grid_style(BLACK.mix(0.1)).max_light_lines(4).draw().map_err(|e| plot_err(&png, e))?;
+    ch.configure_axes()
+        .light_grid_style(BLACK.mix(0.1))
+        .max_light_lines(4)
+        .draw()
+        .map_err(|e| plot_err(&png, e))?;
     let cols = [BLUE, RED, BLACK];
     for (i, &d) in f.destinations.iter().enumerate() {
-        let pts: Vec<(f64, f64, f64)> =
-            f.samples.iter().filter(|s| s.0 == d).map(|s| (s.1[0], s.1[1], s.1[2])).collect();
+        let pts: Vec<(f64, f64, f64)> = f
+            .samples
+            .iter()
+            .filter(|s| s.0 == d)
+            .map(|s| (s.1[0], s.1[1], s.1[2]))
+            .collect();
         let col = cols[i.min(2)];
-        let label = format!("{} → state {d} ({} samples)", marker(d), pts.len());
+        let label = format!("{} to state {d} ({} samples)", marker(d), pts.len());
         let anno = match i {
-            0 => ch.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.stroke_width(1)).into_dyn())),
-            1 => ch.draw_series(pts.iter().map(|&p| Cross::new(p, 4, col.stroke_width(1)).into_dyn())),
-            _ => ch.draw_series(pts.iter().map(|&p| Circle::new(p, 1, col.filled()).into_dyn())),
+            0 => ch.draw_series(
+                pts.iter()
+                    .map(|&p| Circle::new(p, 4, col.stroke_width(1)).into_dyn()),
+            ),
+            1 => ch.draw_series(
+                pts.iter()
+                    .map(|&p| Cross::new(p, 4, col.stroke_width(1)).into_dyn()),
+            ),
+            _ => ch.draw_series(
+                pts.iter()
+                    .map(|&p| Circle::new(p, 1, col.filled()).into_dyn()),
+            ),
         }
         .map_err(|e| plot_err(&png, e))?;
-        anno.label(label).legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
+        anno.label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
     }
     ch.configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)

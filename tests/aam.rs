@@ -20,7 +20,14 @@ fn canonical(m: f64) -> Vec<[f64; 2]> {
         })
         .collect();
     let o = 0.05 + 0.25 * m;
-    v.extend([[-0.4, 0.6], [0.4, 0.6], [0.0, 0.6 - o], [0.0, 0.6 + o], [-0.4, -0.3], [0.4, -0.3]]);
+    v.extend([
+        [-0.4, 0.6],
+        [0.4, 0.6],
+        [0.0, 0.6 - o],
+        [0.0, 0.6 + o],
+        [-0.4, -0.3],
+        [0.4, -0.3],
+    ]);
     v
 }
 
@@ -50,7 +57,12 @@ pub fn synth_frame(i: usize, w: u32, h: u32) -> (RgbImage, Landmarks) {
     let (sn, cs) = p.th.sin_cos();
     let lm: Landmarks = canonical(m)
         .iter()
-        .map(|q| [p.s * (cs * q[0] - sn * q[1]) + p.tx, p.s * (sn * q[0] + cs * q[1]) + p.ty])
+        .map(|q| {
+            [
+                p.s * (cs * q[0] - sn * q[1]) + p.tx,
+                p.s * (sn * q[0] + cs * q[1]) + p.ty,
+            ]
+        })
         .collect();
     let o = 0.05 + 0.25 * m;
     let img = RgbImage::from_fn(w, h, |x, y| {
@@ -63,7 +75,11 @@ pub fn synth_frame(i: usize, w: u32, h: u32) -> (RgbImage, Landmarks) {
         } else if ((qx.abs() - 0.4).powi(2) + (qy + 0.3).powi(2)).sqrt() < 0.13 {
             [30.0, 30.0, 40.0]
         } else {
-            [180.0 + 30.0 * (3.0 * qx).sin(), 140.0 + 20.0 * (2.0 * qy).cos(), 120.0 + 15.0 * qx]
+            [
+                180.0 + 30.0 * (3.0 * qx).sin(),
+                140.0 + 20.0 * (2.0 * qy).cos(),
+                120.0 + 15.0 * qx,
+            ]
         };
         image::Rgb(v.map(|c: f64| c.round().clamp(0.0, 255.0) as u8))
     });
@@ -102,7 +118,11 @@ impl VideoSource for Synth {
 
 fn build_synth(n: usize, frames: usize) -> (Aam, jphmm::aam::BuildReport) {
     let v = Synth { n, w: 96, h: 96 };
-    let opts = BuildOptions { frames, held_out: 20, ..Default::default() };
+    let opts = BuildOptions {
+        frames,
+        held_out: 20,
+        ..Default::default()
+    };
     Aam::build(&v, &opts, &|_| {}).unwrap()
 }
 
@@ -118,7 +138,11 @@ fn build_project_render_round_trip() {
     let psnr = rep.reconstruction_psnr_db.unwrap();
     assert!(psnr > 27.0, "held-out face PSNR {psnr} dB: {rep:?}");
     // shape: the rendered landmarks match the frame's within a pixel
-    let v = Synth { n: 80, w: 96, h: 96 };
+    let v = Synth {
+        n: 80,
+        w: 96,
+        h: 96,
+    };
     let mut shape = Vec::new();
     for i in [3, 17, 41, 66] {
         let (img, lm) = synth_frame(i, 96, 96);
@@ -138,13 +162,28 @@ fn build_project_render_round_trip() {
     }
     let (p3, _) = pose_of(3, 96, 96);
     let (p8, _) = pose_of(8, 96, 96);
-    let b3 = aam.project_frame(&v.image(3).unwrap(), &v.landmarks(3).unwrap()).unwrap();
-    let b8 = aam.project_frame(&v.image(8).unwrap(), &v.landmarks(8).unwrap()).unwrap();
+    let b3 = aam
+        .project_frame(&v.image(3).unwrap(), &v.landmarks(3).unwrap())
+        .unwrap();
+    let b8 = aam
+        .project_frame(&v.image(8).unwrap(), &v.landmarks(8).unwrap())
+        .unwrap();
     let k = rep.modes + 2; // pose_scale
-    assert_eq!((p3.s < p8.s), (b3[k] < b8[k]), "{} {} / {} {}", p3.s, p8.s, b3[k], b8[k]);
+    assert_eq!(
+        (p3.s < p8.s),
+        (b3[k] < b8[k]),
+        "{} {} / {} {}",
+        p3.s,
+        p8.s,
+        b3[k],
+        b8[k]
+    );
     // the whole video as a track
     let t = aam.project(&v, &|_| {}).unwrap();
-    assert_eq!((t.frames(), t.dims(), t.aam_id.as_str()), (80, aam.behaviour_dims(), aam.id()));
+    assert_eq!(
+        (t.frames(), t.dims(), t.aam_id.as_str()),
+        (80, aam.behaviour_dims(), aam.id())
+    );
     assert_eq!(t.frame(8), b8.as_slice());
 }
 
@@ -175,8 +214,13 @@ fn render_into_matches_render_and_model_file_round_trips() {
     let e = Aam::load(&f2).unwrap_err().to_string();
     assert!(e.contains("copy.aam") && e.contains("truncated"), "{e}");
     std::fs::write(&f2, b"JPHMMTRK rubbish").unwrap();
-    assert!(Aam::load(&f2).unwrap_err().to_string().contains("bad magic"));
-    let e = Aam::load(&dir.path().join("nowhere")).unwrap_err().to_string();
+    assert!(Aam::load(&f2)
+        .unwrap_err()
+        .to_string()
+        .contains("bad magic"));
+    let e = Aam::load(&dir.path().join("nowhere"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nowhere"), "{e}");
     // wrong landmark count is an error, not a panic
     assert!(aam.project_frame(&img, &lm[..10]).is_err());
@@ -191,22 +235,41 @@ fn render_into_matches_render_and_model_file_round_trips() {
 #[test]
 fn actor_frames_reconstruct_within_bound() {
     use jphmm::actor::{ActorParams, ActorVideo};
-    let actor = ActorVideo::new(ActorParams { seed: 3, seconds: 8.0, fps: 25.0, width: 128, height: 128 });
-    let opts = BuildOptions { frames: 120, held_out: 20, ..Default::default() };
+    let actor = ActorVideo::new(ActorParams {
+        seed: 3,
+        seconds: 8.0,
+        fps: 25.0,
+        width: 128,
+        height: 128,
+    });
+    let opts = BuildOptions {
+        frames: 120,
+        held_out: 20,
+        ..Default::default()
+    };
     let (aam, rep) = Aam::build(&actor, &opts, &|_| {}).unwrap();
     let psnr = rep.reconstruction_psnr_db.unwrap();
     assert!(psnr > 25.0, "actor held-out face PSNR {psnr} dB: {rep:?}");
     assert!(rep.train_psnr_db >= psnr - 1.0);
     assert!(rep.variance_retained >= 0.98 - 1e-9);
+    assert_eq!(aam.behaviour_dims(), rep.modes + 6);
 }
 
 fn jphmm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_jphmm")).args(args).env("JPHMM_NO_PROGRESS", "1").output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .args(args)
+        .env("JPHMM_NO_PROGRESS", "1")
+        .output()
+        .unwrap()
 }
 
 fn ok(args: &[&str]) -> String {
     let o = jphmm(args);
-    assert!(o.status.success(), "jphmm {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "jphmm {args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -233,33 +296,91 @@ fn cli_build_project_render_export_on_pts_sequence() {
     write_pts_sequence(&seq, 60);
     let aam = t.path().join("aam");
     let s = aam.to_str().unwrap();
-    let out = ok(&["aam", "build", "--video", seq.to_str().unwrap(), "--out", s, "--frames", "30", "--json"]);
+    let out = ok(&[
+        "aam",
+        "build",
+        "--video",
+        seq.to_str().unwrap(),
+        "--out",
+        s,
+        "--frames",
+        "30",
+        "--json",
+    ]);
     let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    for k in ["modes", "variance_retained", "shape_modes", "texture_modes", "reconstruction_psnr_db"] {
+    for k in [
+        "modes",
+        "variance_retained",
+        "shape_modes",
+        "texture_modes",
+        "reconstruction_psnr_db",
+    ] {
         assert!(j[k].is_number(), "{k} missing in {j}");
     }
     assert!(j["reconstruction_psnr_db"].as_f64().unwrap() > 27.0, "{j}");
     assert!(aam.join("aam.aam").exists() && aam.join("build.json").exists());
     let track = t.path().join("t.track");
     let ts = track.to_str().unwrap();
-    ok(&["aam", "project", "--aam", s, "--video", seq.to_str().unwrap(), "--out", ts]);
+    ok(&[
+        "aam",
+        "project",
+        "--aam",
+        s,
+        "--video",
+        seq.to_str().unwrap(),
+        "--out",
+        ts,
+    ]);
     let tr = jphmm::track::Track::read(&track).unwrap();
     assert_eq!(tr.frames(), 60);
     let frames = t.path().join("frames");
     let gif = t.path().join("a.gif");
     ok(&[
-        "aam", "render", "--aam", s, "--track", ts, "--out", frames.to_str().unwrap(), "--from", "5", "--to", "9",
-        "--gif", gif.to_str().unwrap(),
+        "aam",
+        "render",
+        "--aam",
+        s,
+        "--track",
+        ts,
+        "--out",
+        frames.to_str().unwrap(),
+        "--from",
+        "5",
+        "--to",
+        "9",
+        "--gif",
+        gif.to_str().unwrap(),
     ]);
     assert!(frames.join("frame_000005.png").exists() && frames.join("frame_000008.png").exists());
     assert!(!frames.join("frame_000009.png").exists());
     assert!(std::fs::metadata(&gif).unwrap().len() > 100);
     // the rendered frame resembles the original
-    let r = image::open(frames.join("frame_000006.png")).unwrap().to_rgb8();
+    let r = image::open(frames.join("frame_000006.png"))
+        .unwrap()
+        .to_rgb8();
     let (o, _) = synth_frame(6, 96, 96);
-    let mse: f64 = r.as_raw().iter().zip(o.as_raw()).map(|(a, b)| (*a as f64 - *b as f64).powi(2)).sum::<f64>()
-        / r.as_raw().len() as f64;
-    assert!(mse < 60.0, "rendered frame mse {mse}");
+    // compare well inside the face (the hull is a 16-gon inscribed in the ellipse)
+    let (p, _) = pose_of(6, 96, 96);
+    let (sn, cs) = p.th.sin_cos();
+    let (mut se, mut n) = (0.0, 0);
+    for (x, y, px) in r.enumerate_pixels() {
+        let (dx, dy) = ((x as f64 - p.tx) / p.s, (y as f64 - p.ty) / p.s);
+        let (qx, qy) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+        if (qx / 1.05).powi(2) + (qy / 1.4).powi(2) < 0.8 {
+            let q = o.get_pixel(x, y);
+            se += (0..3)
+                .map(|c| (px[c] as f64 - q[c] as f64).powi(2))
+                .sum::<f64>();
+            n += 3;
+        }
+    }
+    let mse = se / n as f64;
+    assert!(
+        n > 3000 && mse < 100.0,
+        "rendered frame mse {mse} over {n} values"
+    );
+    // outside the face: the plain background
+    assert_eq!(r.get_pixel(1, 1), &image::Rgb([40, 60, 90]));
     // track export
     let csv = t.path().join("t.csv");
     ok(&["track", "export", ts, "--csv", csv.to_str().unwrap()]);
@@ -273,13 +394,41 @@ fn cli_build_project_render_export_on_pts_sequence() {
 
     // a track made by a different AAM is refused
     let other = t.path().join("other");
-    ok(&["aam", "build", "--video", seq.to_str().unwrap(), "--out", other.to_str().unwrap(), "--frames", "20"]);
-    let o = jphmm(&["aam", "render", "--aam", other.to_str().unwrap(), "--track", ts, "--gif", gif.to_str().unwrap()]);
+    ok(&[
+        "aam",
+        "build",
+        "--video",
+        seq.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+        "--frames",
+        "20",
+    ]);
+    let o = jphmm(&[
+        "aam",
+        "render",
+        "--aam",
+        other.to_str().unwrap(),
+        "--track",
+        ts,
+        "--gif",
+        gif.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.starts_with("error: ") && e.contains("t.track") && e.contains("project the video again"), "{e}");
+    assert!(
+        e.starts_with("error: ") && e.contains("t.track") && e.contains("project the video again"),
+        "{e}"
+    );
     // bad arguments
-    let o = jphmm(&["aam", "build", "--video", t.path().join("missing").to_str().unwrap(), "--out", s]);
+    let o = jphmm(&[
+        "aam",
+        "build",
+        "--video",
+        t.path().join("missing").to_str().unwrap(),
+        "--out",
+        s,
+    ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("missing"));
 }
 
@@ -287,12 +436,39 @@ fn cli_build_project_render_export_on_pts_sequence() {
 fn cli_on_actor_directory() {
     let t = tempfile::tempdir().unwrap();
     let actor = t.path().join("actor");
-    ok(&["actor", "--seconds", "2.4", "--seed", "2", "--out", actor.to_str().unwrap()]);
+    ok(&[
+        "actor",
+        "--seconds",
+        "2.4",
+        "--seed",
+        "2",
+        "--out",
+        actor.to_str().unwrap(),
+    ]);
     let aam = t.path().join("aam");
-    let out = ok(&["aam", "build", "--video", actor.to_str().unwrap(), "--out", aam.to_str().unwrap(), "--frames", "30", "--json"]);
+    let out = ok(&[
+        "aam",
+        "build",
+        "--video",
+        actor.to_str().unwrap(),
+        "--out",
+        aam.to_str().unwrap(),
+        "--frames",
+        "30",
+        "--json",
+    ]);
     let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert!(j["modes"].as_u64().unwrap() >= 1);
     let track = t.path().join("a.track");
-    ok(&["aam", "project", "--aam", aam.to_str().unwrap(), "--video", actor.to_str().unwrap(), "--out", track.to_str().unwrap()]);
+    ok(&[
+        "aam",
+        "project",
+        "--aam",
+        aam.to_str().unwrap(),
+        "--video",
+        actor.to_str().unwrap(),
+        "--out",
+        track.to_str().unwrap(),
+    ]);
     assert_eq!(jphmm::track::Track::read(&track).unwrap().frames(), 60);
 }

@@ -758,3 +758,39 @@ fn plot_is_written_outside_dir_and_dir_is_untouched() {
     assert!(!ok && err.contains(".png"), "{err}");
     assert_eq!(snapshot(data.path()), before);
 }
+
+#[test]
+fn simulated_sessions_are_flagged_from_sidecars() {
+    let d = tempfile::tempdir().unwrap();
+    let src = fixtures().join("small/paper");
+    for f in ["s01_20261213T110800Z", "s02_20261213T120000Z"] {
+        std::fs::copy(
+            src.join(format!("{f}.csv")),
+            d.path().join(format!("{f}.csv")),
+        )
+        .unwrap();
+    }
+    let mut meta =
+        jphmm::results::SessionMeta::read(&src.join("s01_20261213T110800Z.json")).unwrap();
+    meta.simulated = true;
+    meta.observer = Some("ideal".into());
+    meta.write(&d.path().join("s01_20261213T110800Z.json"))
+        .unwrap();
+    std::fs::write(d.path().join("s02_20261213T120000Z.json"), "{ not json").unwrap();
+    let (ok, out, err) = run(&[d.path().to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("2 session(s), 38 rows read")
+            && out.contains("1 of the sessions simulated (jphmm pilot)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("warning: 1 simulated (pilot) session(s) are pooled with 1 real one(s)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("Note: sidecar ignored: ")
+            && out.contains("s02_20261213T120000Z.json:1: invalid JSON"),
+        "{out}"
+    );
+}

@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/hmm").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/hmm")
+        .join(name)
 }
 
 struct Fixture {
@@ -25,11 +27,19 @@ fn load_fixture(name: &str) -> Fixture {
     let dir = fixture(name);
     let model = GaussianHmm::load_json(&dir.join("model.json")).unwrap();
     let (rows, dim, data) = jphmm::hmm::read_data(&dir.join("data.csv")).unwrap();
-    let lengths = jphmm::hmm::read_lengths(&dir.join("lengths.txt"), rows, &dir.join("data.csv")).unwrap();
+    let lengths =
+        jphmm::hmm::read_lengths(&dir.join("lengths.txt"), rows, &dir.join("data.csv")).unwrap();
     let expected: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("expected.json")).unwrap()).unwrap();
     let (_, _, posteriors) = jphmm::hmm::read_data(&dir.join("posteriors.csv")).unwrap();
-    Fixture { model, data, dim, lengths, expected, posteriors }
+    Fixture {
+        model,
+        data,
+        dim,
+        lengths,
+        expected,
+        posteriors,
+    }
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -40,19 +50,37 @@ fn rel(a: f64, b: f64) -> f64 {
 fn score_decode_and_posteriors_match_hmmlearn() {
     for name in ["small", "medium", "long"] {
         let f = load_fixture(name);
-        let seqs = Sequences { data: &f.data, dim: f.dim, lengths: &f.lengths };
+        let seqs = Sequences {
+            data: &f.data,
+            dim: f.dim,
+            lengths: &f.lengths,
+        };
         let score = f.model.score(&seqs).unwrap();
         let want = f.expected["score"].as_f64().unwrap();
-        assert!(rel(score, want) < 1e-8, "{name}: score {score} vs hmmlearn {want}");
+        assert!(
+            rel(score, want) < 1e-8,
+            "{name}: score {score} vs hmmlearn {want}"
+        );
         let (lp, path) = f.model.decode(&seqs).unwrap();
         let want_lp = f.expected["viterbi_log_prob"].as_f64().unwrap();
         assert!(rel(lp, want_lp) < 1e-8, "{name}: viterbi {lp} vs {want_lp}");
-        let want_path: Vec<usize> =
-            f.expected["path"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect();
-        assert_eq!(path, want_path, "{name}: Viterbi path differs from hmmlearn's");
+        let want_path: Vec<usize> = f.expected["path"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap() as usize)
+            .collect();
+        assert_eq!(
+            path, want_path,
+            "{name}: Viterbi path differs from hmmlearn's"
+        );
         let post = f.model.posteriors(&seqs).unwrap();
         assert_eq!(post.len(), f.posteriors.len());
-        let worst = post.iter().zip(&f.posteriors).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let worst = post
+            .iter()
+            .zip(&f.posteriors)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(worst < 1e-8, "{name}: posteriors differ by {worst}");
     }
 }
@@ -66,7 +94,11 @@ fn jphmm(args: &[&str]) -> std::process::Output {
 }
 
 fn stdout_json(o: &std::process::Output) -> serde_json::Value {
-    assert!(o.status.success(), "jphmm failed: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "jphmm failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     serde_json::from_slice(&o.stdout).expect("one JSON object on stdout")
 }
 
@@ -77,9 +109,23 @@ fn p(path: &Path) -> &str {
 #[test]
 fn cli_score_and_decode_on_fixture() {
     let dir = fixture("medium");
-    let (m, d, l) = (dir.join("model.json"), dir.join("data.csv"), dir.join("lengths.txt"));
+    let (m, d, l) = (
+        dir.join("model.json"),
+        dir.join("data.csv"),
+        dir.join("lengths.txt"),
+    );
     let f = load_fixture("medium");
-    let v = stdout_json(&jphmm(&["hmm", "score", "--model", p(&m), "--data", p(&d), "--lengths", p(&l), "--json"]));
+    let v = stdout_json(&jphmm(&[
+        "hmm",
+        "score",
+        "--model",
+        p(&m),
+        "--data",
+        p(&d),
+        "--lengths",
+        p(&l),
+        "--json",
+    ]));
     let want = f.expected["score"].as_f64().unwrap();
     assert!(rel(v["log_likelihood"].as_f64().unwrap(), want) < 1e-8);
     assert_eq!(v["observations"].as_u64().unwrap(), 140);
@@ -87,10 +133,30 @@ fn cli_score_and_decode_on_fixture() {
 
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("path.txt");
-    let o = jphmm(&["hmm", "decode", "--model", p(&m), "--data", p(&d), "--lengths", p(&l), "--out", p(&out)]);
+    let o = jphmm(&[
+        "hmm",
+        "decode",
+        "--model",
+        p(&m),
+        "--data",
+        p(&d),
+        "--lengths",
+        p(&l),
+        "--out",
+        p(&out),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let got: Vec<u64> = std::fs::read_to_string(&out).unwrap().lines().map(|s| s.parse().unwrap()).collect();
-    let want: Vec<u64> = f.expected["path"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    let got: Vec<u64> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let want: Vec<u64> = f.expected["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
     assert_eq!(got, want);
 }
 
@@ -99,33 +165,95 @@ fn cli_fit_sample_round_trip() {
     let tmp = tempfile::tempdir().unwrap();
     let truth = fixture("small").join("model.json");
     let x = tmp.path().join("x.csv");
-    let v = stdout_json(&jphmm(&["hmm", "sample", "--model", p(&truth), "--n", "400", "--seed", "5", "--out", p(&x), "--json"]));
+    let v = stdout_json(&jphmm(&[
+        "hmm",
+        "sample",
+        "--model",
+        p(&truth),
+        "--n",
+        "400",
+        "--seed",
+        "5",
+        "--out",
+        p(&x),
+        "--json",
+    ]));
     assert_eq!(v["observations"].as_u64().unwrap(), 400);
     let lengths = tmp.path().join("l.txt");
     std::fs::write(&lengths, "150\n250\n").unwrap();
     let model = tmp.path().join("m.json");
-    let args = ["hmm", "fit", "--data", p(&x), "--lengths", p(&lengths), "--states", "3", "--iters", "60", "--seed", "1"];
+    let args = [
+        "hmm",
+        "fit",
+        "--data",
+        p(&x),
+        "--lengths",
+        p(&lengths),
+        "--states",
+        "3",
+        "--iters",
+        "60",
+        "--seed",
+        "1",
+    ];
     let mut a: Vec<&str> = args.to_vec();
     a.extend(["--out", p(&model), "--json"]);
     let v = stdout_json(&jphmm(&a));
-    for key in ["log_likelihood", "iterations", "seconds", "seconds_per_iteration", "converged"] {
+    for key in [
+        "log_likelihood",
+        "iterations",
+        "seconds",
+        "seconds_per_iteration",
+        "converged",
+    ] {
         assert!(v.get(key).is_some(), "fit --json lacks {key}: {v}");
     }
-    let lls: Vec<f64> = v["log_likelihoods"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let lls: Vec<f64> = v["log_likelihoods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     for w in lls.windows(2) {
-        assert!(w[1] >= w[0] - 1e-9 * w[0].abs(), "log-likelihood decreased: {lls:?}");
+        assert!(
+            w[1] >= w[0] - 1e-9 * w[0].abs(),
+            "log-likelihood decreased: {lls:?}"
+        );
     }
     // The model file has hmmlearn's keys and loads back.
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     for key in ["startprob", "transmat", "means", "covars"] {
         assert!(json.get(key).is_some());
     }
     assert_eq!(json["covars"][0].as_array().unwrap().len(), 2);
     // Fitted model scores the training data at least as well as the truth does (ML).
-    let fitted = stdout_json(&jphmm(&["hmm", "score", "--model", p(&model), "--data", p(&x), "--json"]));
-    let t = stdout_json(&jphmm(&["hmm", "score", "--model", p(&truth), "--data", p(&x), "--json"]));
-    let (fl, tl) = (fitted["per_observation"].as_f64().unwrap(), t["per_observation"].as_f64().unwrap());
-    assert!(fl > tl - 0.15, "fitted LL/obs {fl} far below the truth's {tl}");
+    let fitted = stdout_json(&jphmm(&[
+        "hmm",
+        "score",
+        "--model",
+        p(&model),
+        "--data",
+        p(&x),
+        "--json",
+    ]));
+    let t = stdout_json(&jphmm(&[
+        "hmm",
+        "score",
+        "--model",
+        p(&truth),
+        "--data",
+        p(&x),
+        "--json",
+    ]));
+    let (fl, tl) = (
+        fitted["per_observation"].as_f64().unwrap(),
+        t["per_observation"].as_f64().unwrap(),
+    );
+    assert!(
+        fl > tl - 0.15,
+        "fitted LL/obs {fl} far below the truth's {tl}"
+    );
 }
 
 fn assert_cli_error(args: &[&str], must_contain: &[&str]) {
@@ -133,7 +261,11 @@ fn assert_cli_error(args: &[&str], must_contain: &[&str]) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "expected failure for {args:?}");
     assert!(err.starts_with("error: "), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "error is not one line: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "error is not one line: {err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
     for s in must_contain {
         assert!(err.contains(s), "error {err:?} lacks {s:?}");
@@ -151,17 +283,41 @@ fn bad_inputs_give_one_line_errors_naming_the_file() {
         path
     };
     let out = t.join("out.json");
-    let score = |data: &Path| vec!["hmm".to_string(), "score".into(), "--model".into(), p(&model).into(), "--data".into(), p(data).into()];
+    let score = |data: &Path| {
+        vec![
+            "hmm".to_string(),
+            "score".into(),
+            "--model".into(),
+            p(&model).into(),
+            "--data".into(),
+            p(data).into(),
+        ]
+    };
     let run = |args: Vec<String>, must: &[&str]| {
         let a: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
         assert_cli_error(&a, must);
     };
-    run(score(&w("ragged.csv", "1,2\n3\n")), &["ragged.csv:2:", "expected 2 fields"]);
-    run(score(&w("text.csv", "1,2\n3,x\n")), &["text.csv:2:", "not a number"]);
-    run(score(&w("nan.csv", "1,NaN\n")), &["nan.csv:1:", "not finite"]);
-    run(score(&w("inf.csv", "1,inf\n")), &["inf.csv:1:", "not finite"]);
+    run(
+        score(&w("ragged.csv", "1,2\n3\n")),
+        &["ragged.csv:2:", "expected 2 fields"],
+    );
+    run(
+        score(&w("text.csv", "1,2\n3,x\n")),
+        &["text.csv:2:", "not a number"],
+    );
+    run(
+        score(&w("nan.csv", "1,NaN\n")),
+        &["nan.csv:1:", "not finite"],
+    );
+    run(
+        score(&w("inf.csv", "1,inf\n")),
+        &["inf.csv:1:", "not finite"],
+    );
     run(score(&w("empty.csv", "")), &["empty.csv", "empty"]);
-    run(score(&w("three.csv", "1,2,3\n4,5,6\n")), &["three.csv", "3 numbers", "2 dimensions"]);
+    run(
+        score(&w("three.csv", "1,2,3\n4,5,6\n")),
+        &["three.csv", "3 numbers", "2 dimensions"],
+    );
     run(score(&t.join("missing.csv")), &["missing.csv"]);
     let data = w("ok.csv", "1,2\n3,4\n5,6\n");
     let mut a = score(&data);
@@ -174,23 +330,80 @@ fn bad_inputs_give_one_line_errors_naming_the_file() {
     a.extend(["--lengths".into(), p(&w("word.txt", "two\n")).into()]);
     run(a, &["word.txt:1:"]);
     // Bad models.
-    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     let mut bad = good.clone();
     bad["transmat"][1][0] = serde_json::json!(0.9);
     let bm = w("nonstochastic.json", &bad.to_string());
-    run(vec!["hmm".into(), "score".into(), "--model".into(), p(&bm).into(), "--data".into(), p(&data).into()], &["nonstochastic.json", "transmat row 1 sums to"]);
+    run(
+        vec![
+            "hmm".into(),
+            "score".into(),
+            "--model".into(),
+            p(&bm).into(),
+            "--data".into(),
+            p(&data).into(),
+        ],
+        &["nonstochastic.json", "transmat row 1 sums to"],
+    );
     let mut bad = good.clone();
     bad["covars"][2] = serde_json::json!([[1.0, 2.0], [2.0, 1.0]]);
     let bm = w("notpd.json", &bad.to_string());
-    run(vec!["hmm".into(), "decode".into(), "--model".into(), p(&bm).into(), "--data".into(), p(&data).into(), "--out".into(), p(&out).into()], &["notpd.json", "covars[2] is not positive definite"]);
+    run(
+        vec![
+            "hmm".into(),
+            "decode".into(),
+            "--model".into(),
+            p(&bm).into(),
+            "--data".into(),
+            p(&data).into(),
+            "--out".into(),
+            p(&out).into(),
+        ],
+        &["notpd.json", "covars[2] is not positive definite"],
+    );
     let bm = w("trunc.json", &good.to_string()[..50]);
-    run(vec!["hmm".into(), "sample".into(), "--model".into(), p(&bm).into(), "--n".into(), "3".into(), "--out".into(), p(&out).into()], &["trunc.json", "invalid JSON"]);
+    run(
+        vec![
+            "hmm".into(),
+            "sample".into(),
+            "--model".into(),
+            p(&bm).into(),
+            "--n".into(),
+            "3".into(),
+            "--out".into(),
+            p(&out).into(),
+        ],
+        &["trunc.json", "invalid JSON"],
+    );
     let mut bad = good.clone();
     bad["means"][1] = serde_json::json!([1.0]);
     let bm = w("shape.json", &bad.to_string());
-    run(vec!["hmm".into(), "score".into(), "--model".into(), p(&bm).into(), "--data".into(), p(&data).into()], &["shape.json", "means[1]"]);
+    run(
+        vec![
+            "hmm".into(),
+            "score".into(),
+            "--model".into(),
+            p(&bm).into(),
+            "--data".into(),
+            p(&data).into(),
+        ],
+        &["shape.json", "means[1]"],
+    );
     // Fit arguments.
-    run(vec!["hmm".into(), "fit".into(), "--data".into(), p(&data).into(), "--states".into(), "0".into(), "--out".into(), p(&out).into()], &["states"]);
+    run(
+        vec![
+            "hmm".into(),
+            "fit".into(),
+            "--data".into(),
+            p(&data).into(),
+            "--states".into(),
+            "0".into(),
+            "--out".into(),
+            p(&out).into(),
+        ],
+        &["states"],
+    );
 }
 
 // ------------------------------------------------------------ library-level
@@ -204,23 +417,47 @@ fn sample_truth(n: usize, seed: u64) -> (GaussianHmm, Vec<f64>) {
 
 fn assert_finite_valid(m: &GaussianHmm) {
     m.validate().unwrap();
-    assert!(m.startprob.iter().chain(m.transmat.iter().flatten()).all(|v| v.is_finite()));
-    assert!(m.means.iter().flatten().chain(m.covars.iter().flatten().flatten()).all(|v| v.is_finite()));
+    assert!(m
+        .startprob
+        .iter()
+        .chain(m.transmat.iter().flatten())
+        .all(|v| v.is_finite()));
+    assert!(m
+        .means
+        .iter()
+        .flatten()
+        .chain(m.covars.iter().flatten().flatten())
+        .all(|v| v.is_finite()));
 }
 
 #[test]
 fn em_log_likelihood_never_decreases() {
     let (_, x) = sample_truth(500, 11);
     let lengths = [200, 180, 120];
-    let seqs = Sequences { data: &x, dim: 4, lengths: &lengths };
+    let seqs = Sequences {
+        data: &x,
+        dim: 4,
+        lengths: &lengths,
+    };
     for k in [3, 5, 8] {
-        let opts = FitOptions { n_states: k, n_iter: 40, tol: 0.0, min_covar: 1e-3, seed: k as u64 };
+        let opts = FitOptions {
+            n_states: k,
+            n_iter: 40,
+            tol: 0.0,
+            min_covar: 1e-3,
+            seed: k as u64,
+        };
         let mut seen = Vec::new();
         let (m, rep) = GaussianHmm::fit(&seqs, &opts, &mut |i, ll| seen.push((i, ll))).unwrap();
         assert_eq!(rep.log_likelihoods.len(), rep.iterations);
         assert_eq!(seen.len(), rep.iterations);
         for w in rep.log_likelihoods.windows(2) {
-            assert!(w[1] >= w[0] - 1e-9 * w[0].abs(), "K={k}: LL decreased {} -> {}", w[0], w[1]);
+            assert!(
+                w[1] >= w[0] - 1e-9 * w[0].abs(),
+                "K={k}: LL decreased {} -> {}",
+                w[0],
+                w[1]
+            );
         }
         assert_finite_valid(&m);
         // The final model is at least as good as the last E-step's parameters.
@@ -233,8 +470,18 @@ fn em_log_likelihood_never_decreases() {
 fn fit_is_deterministic_and_tol_stops_early() {
     let (_, x) = sample_truth(300, 3);
     let lengths = [300];
-    let seqs = Sequences { data: &x, dim: 4, lengths: &lengths };
-    let opts = FitOptions { n_states: 4, n_iter: 100, tol: 1e-2, min_covar: 1e-3, seed: 9 };
+    let seqs = Sequences {
+        data: &x,
+        dim: 4,
+        lengths: &lengths,
+    };
+    let opts = FitOptions {
+        n_states: 4,
+        n_iter: 100,
+        tol: 1e-2,
+        min_covar: 1e-3,
+        seed: 9,
+    };
     let (a, ra) = GaussianHmm::fit(&seqs, &opts, &mut |_, _| {}).unwrap();
     let (b, _) = GaussianHmm::fit(&seqs, &opts, &mut |_, _| {}).unwrap();
     assert_eq!(a.means, b.means);
@@ -251,38 +498,137 @@ fn degenerate_inputs_never_produce_nan() {
         x.extend([c + 1e-3 * (i % 7) as f64, c - 1e-3 * (i % 5) as f64]);
     }
     let l = [60];
-    let opts = FitOptions { n_states: 8, n_iter: 15, tol: 0.0, min_covar: 1e-3, seed: 0 };
-    let (m, _) = GaussianHmm::fit(&Sequences { data: &x, dim: 2, lengths: &l }, &opts, &mut |_, _| {}).unwrap();
+    let opts = FitOptions {
+        n_states: 8,
+        n_iter: 15,
+        tol: 0.0,
+        min_covar: 1e-3,
+        seed: 0,
+    };
+    let (m, _) = GaussianHmm::fit(
+        &Sequences {
+            data: &x,
+            dim: 2,
+            lengths: &l,
+        },
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap();
     assert_finite_valid(&m);
     // Near-singular: points on a line in 3-D.
-    let x: Vec<f64> = (0..80).flat_map(|i| {
-        let t = i as f64 * 0.1;
-        [t, 2.0 * t, -t + 1e-9 * (i % 3) as f64]
-    }).collect();
+    let x: Vec<f64> = (0..80)
+        .flat_map(|i| {
+            let t = i as f64 * 0.1;
+            [t, 2.0 * t, -t + 1e-9 * (i % 3) as f64]
+        })
+        .collect();
     let l = [40, 40];
-    let opts = FitOptions { n_states: 3, n_iter: 10, tol: 0.0, min_covar: 1e-6, seed: 1 };
-    let (m, _) = GaussianHmm::fit(&Sequences { data: &x, dim: 3, lengths: &l }, &opts, &mut |_, _| {}).unwrap();
+    let opts = FitOptions {
+        n_states: 3,
+        n_iter: 10,
+        tol: 0.0,
+        min_covar: 1e-6,
+        seed: 1,
+    };
+    let (m, _) = GaussianHmm::fit(
+        &Sequences {
+            data: &x,
+            dim: 3,
+            lengths: &l,
+        },
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap();
     assert_finite_valid(&m);
     // Identical rows.
     let x = vec![2.5; 3 * 30];
     let l = [30];
-    let opts = FitOptions { n_states: 3, n_iter: 5, tol: 0.0, min_covar: 1e-3, seed: 2 };
-    let (m, _) = GaussianHmm::fit(&Sequences { data: &x, dim: 3, lengths: &l }, &opts, &mut |_, _| {}).unwrap();
+    let opts = FitOptions {
+        n_states: 3,
+        n_iter: 5,
+        tol: 0.0,
+        min_covar: 1e-3,
+        seed: 2,
+    };
+    let (m, _) = GaussianHmm::fit(
+        &Sequences {
+            data: &x,
+            dim: 3,
+            lengths: &l,
+        },
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap();
     assert_finite_valid(&m);
-    assert!(m.score(&Sequences { data: &x, dim: 3, lengths: &l }).unwrap().is_finite());
+    assert!(m
+        .score(&Sequences {
+            data: &x,
+            dim: 3,
+            lengths: &l
+        })
+        .unwrap()
+        .is_finite());
     // More states than observations.
     let x = vec![0.0, 1.0, 2.0, 3.5, -1.0];
     let l = [2, 3];
-    let opts = FitOptions { n_states: 10, n_iter: 5, tol: 0.0, min_covar: 1e-3, seed: 3 };
-    let (m, _) = GaussianHmm::fit(&Sequences { data: &x, dim: 1, lengths: &l }, &opts, &mut |_, _| {}).unwrap();
+    let opts = FitOptions {
+        n_states: 10,
+        n_iter: 5,
+        tol: 0.0,
+        min_covar: 1e-3,
+        seed: 3,
+    };
+    let (m, _) = GaussianHmm::fit(
+        &Sequences {
+            data: &x,
+            dim: 1,
+            lengths: &l,
+        },
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap();
     assert_finite_valid(&m);
-    let (_, path) = m.decode(&Sequences { data: &x, dim: 1, lengths: &l }).unwrap();
+    let (_, path) = m
+        .decode(&Sequences {
+            data: &x,
+            dim: 1,
+            lengths: &l,
+        })
+        .unwrap();
     assert_eq!(path.len(), 5);
     // Bad library inputs are errors, not panics.
     let bad = [1.0, f64::NAN];
-    assert!(GaussianHmm::fit(&Sequences { data: &bad, dim: 1, lengths: &[2] }, &opts, &mut |_, _| {}).is_err());
-    assert!(GaussianHmm::fit(&Sequences { data: &x, dim: 1, lengths: &[4] }, &opts, &mut |_, _| {}).is_err());
-    assert!(m.score(&Sequences { data: &x, dim: 1, lengths: &[5, 0] }).is_err());
+    assert!(GaussianHmm::fit(
+        &Sequences {
+            data: &bad,
+            dim: 1,
+            lengths: &[2]
+        },
+        &opts,
+        &mut |_, _| {}
+    )
+    .is_err());
+    assert!(GaussianHmm::fit(
+        &Sequences {
+            data: &x,
+            dim: 1,
+            lengths: &[4]
+        },
+        &opts,
+        &mut |_, _| {}
+    )
+    .is_err());
+    assert!(m
+        .score(&Sequences {
+            data: &x,
+            dim: 1,
+            lengths: &[5, 0]
+        })
+        .is_err());
 }
 
 #[test]
@@ -290,9 +636,17 @@ fn zero_transitions_are_exact_and_underflow_falls_back_to_log_space() {
     // A left-to-right model with exact zeros: scaled and log-space paths must agree.
     let f = load_fixture("small");
     let mut m = f.model.clone();
-    m.transmat = vec![vec![0.5, 0.5, 0.0], vec![0.0, 0.5, 0.5], vec![0.0, 0.0, 1.0]];
+    m.transmat = vec![
+        vec![0.5, 0.5, 0.0],
+        vec![0.0, 0.5, 0.5],
+        vec![0.0, 0.0, 1.0],
+    ];
     m.startprob = vec![1.0, 0.0, 0.0];
-    let seqs = Sequences { data: &f.data, dim: f.dim, lengths: &f.lengths };
+    let seqs = Sequences {
+        data: &f.data,
+        dim: f.dim,
+        lengths: &f.lengths,
+    };
     let s = m.score(&seqs).unwrap();
     assert!(s.is_finite());
     let post = m.posteriors(&seqs).unwrap();
@@ -300,7 +654,11 @@ fn zero_transitions_are_exact_and_underflow_falls_back_to_log_space() {
         assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-9);
     }
     // Brute-force check of the score on the first 6 observations (3⁶ paths).
-    let short = Sequences { data: &f.data[..12], dim: 2, lengths: &[6] };
+    let short = Sequences {
+        data: &f.data[..12],
+        dim: 2,
+        lengths: &[6],
+    };
     let g: Vec<_> = (0..3).map(|k| m.state_gaussian(k)).collect();
     let mut total = 0.0;
     for code in 0..729usize {
@@ -313,18 +671,31 @@ fn zero_transitions_are_exact_and_underflow_falls_back_to_log_space() {
     }
     assert!(rel(m.score(&short).unwrap(), total.ln()) < 1e-10);
     // Only state 0 is reachable and the data sit far from it: every scaled
-    // emission of state 0 underflows to 0, forcing the exact log-space path.
+    // emission of state 0 underflows to 0, forcing the log-domain rescue.
     let mut m0 = m.clone();
     m0.startprob = vec![1.0, 0.0, 0.0];
-    m0.transmat = vec![vec![1.0, 0.0, 0.0], vec![0.0, 1.0, 0.0], vec![0.0, 0.0, 1.0]];
+    m0.transmat = vec![
+        vec![1.0, 0.0, 0.0],
+        vec![0.0, 1.0, 0.0],
+        vec![0.0, 0.0, 1.0],
+    ];
     let (a, b) = (&m0.means[0], &m0.means[1]);
-    let far: Vec<f64> = (0..4).flat_map(|i| (0..2).map(move |j| a[j] + (40.0 + i as f64) * (b[j] - a[j]))).collect();
-    let seqs = Sequences { data: &far, dim: 2, lengths: &[4] };
+    let far: Vec<f64> = (0..4)
+        .flat_map(|i| (0..2).map(move |j| a[j] + (40.0 + i as f64) * (b[j] - a[j])))
+        .collect();
+    let seqs = Sequences {
+        data: &far,
+        dim: 2,
+        lengths: &[4],
+    };
     let want: f64 = far.chunks(2).map(|x| g[0].log_pdf(x)).sum();
     let got = m0.score(&seqs).unwrap();
     assert!(want < -2000.0 && rel(got, want) < 1e-10, "{got} vs {want}");
     let post = m0.posteriors(&seqs).unwrap();
-    assert!(post.chunks(3).all(|r| (r[0] - 1.0).abs() < 1e-12));
+    assert!(
+        post.chunks(3).all(|r| (r[0] - 1.0).abs() < 1e-12),
+        "{post:?}"
+    );
     let (lp, path) = m0.decode(&seqs).unwrap();
     assert_eq!(path, vec![0, 0, 0, 0]);
     assert!(rel(lp, want) < 1e-10);

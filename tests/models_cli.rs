@@ -21,42 +21,137 @@ fn s(p: &Path) -> &str {
 fn train_generate_figures() {
     let dir = tempfile::tempdir().unwrap();
     let tp = dir.path().join("t.track");
-    synthetic::track(120.0, 25.0, 4, 0.02, 2).track.write(&tp).unwrap();
+    synthetic::track(120.0, 25.0, 4, 0.02, 2)
+        .track
+        .write(&tp)
+        .unwrap();
     let md = dir.path().join("models");
     let out = jphmm(&[
-        "train", "--track", s(&tp), "--out", s(&md), "--states-jphmm", "4", "--states-appearance", "4",
-        "--states-pathlet", "4", "--iters", "2", "--json",
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md),
+        "--states-jphmm",
+        "4",
+        "--states-appearance",
+        "4",
+        "--states-pathlet",
+        "4",
+        "--iters",
+        "2",
+        "--json",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["models"]["jphmm"]["states"], 4);
-    assert_eq!(v["models"]["jphmm"]["dim"], 2 * v["pathlet_space"]["dim"].as_u64().unwrap());
+    assert_eq!(
+        v["models"]["jphmm"]["dim"],
+        2 * v["pathlet_space"]["dim"].as_u64().unwrap()
+    );
     assert_eq!(v["training"]["holdout_frames"], 300);
-    for name in ["jphmm", "original", "appearance_hmm", "pathlet_hmm", "smoothed_pathlet_hmm"] {
+    for name in [
+        "jphmm",
+        "original",
+        "appearance_hmm",
+        "pathlet_hmm",
+        "smoothed_pathlet_hmm",
+    ] {
         assert!(md.join(format!("{name}.json")).is_file(), "{name}");
         assert!(v["seconds_per_model"][name].as_f64().is_some(), "{name}");
         let g = dir.path().join(format!("{name}.track"));
-        let out = jphmm(&["generate", "--models", s(&md), "--model", name, "--seconds", "3", "--seed", "4", "--out", s(&g)]);
-        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let out = jphmm(&[
+            "generate",
+            "--models",
+            s(&md),
+            "--model",
+            name,
+            "--seconds",
+            "3",
+            "--seed",
+            "4",
+            "--out",
+            s(&g),
+        ]);
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let t = Track::read(&g).unwrap();
         assert_eq!((t.frames(), t.fps, t.dims()), (75, 25.0, 4), "{name}");
     }
     let fd = dir.path().join("fig");
-    let out = jphmm(&["figures", "--track", s(&tp), "--models", s(&md), "--out", s(&fd), "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for f in ["fig3a.png", "fig3a.csv", "fig3b.png", "fig3b.csv", "fig1a.png", "fig1a.csv"] {
+    let out = jphmm(&[
+        "figures",
+        "--track",
+        s(&tp),
+        "--models",
+        s(&md),
+        "--out",
+        s(&fd),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "fig3a.png",
+        "fig3a.csv",
+        "fig3b.png",
+        "fig3b.csv",
+        "fig1a.png",
+        "fig1a.csv",
+    ] {
         assert!(fd.join(f).is_file(), "{f}");
     }
     // errors
-    let out = jphmm(&["generate", "--models", s(&md), "--model", "hmm", "--out", s(&dir.path().join("x.track"))]);
+    let out = jphmm(&[
+        "generate",
+        "--models",
+        s(&md),
+        "--model",
+        "hmm",
+        "--out",
+        s(&dir.path().join("x.track")),
+    ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("error: unknown model"));
     let other = dir.path().join("o.track");
-    synthetic::track(60.0, 25.0, 5, 0.02, 2).track.write(&other).unwrap();
-    let out = jphmm(&["figures", "--track", s(&other), "--models", s(&md), "--out", s(&fd)]);
+    synthetic::track(60.0, 25.0, 5, 0.02, 2)
+        .track
+        .write(&other)
+        .unwrap();
+    let out = jphmm(&[
+        "figures",
+        "--track",
+        s(&other),
+        "--models",
+        s(&md),
+        "--out",
+        s(&fd),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success() && err.contains("5 dimensions"), "{err}");
-    let out = jphmm(&["train", "--track", s(&dir.path().join("missing.track")), "--out", s(&md)]);
+    assert!(
+        !out.status.success() && err.contains("5 dimensions"),
+        "{err}"
+    );
+    let out = jphmm(&[
+        "train",
+        "--track",
+        s(&dir.path().join("missing.track")),
+        "--out",
+        s(&md),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success() && err.contains("missing.track"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("missing.track"),
+        "{err}"
+    );
 }

@@ -54,12 +54,15 @@ fn jumped(data: &[f64], every: usize, size: f64, seed: u64) -> Vec<f64> {
     let sd: Vec<f64> = (0..DIMS)
         .map(|d| {
             let m = (0..frames).map(|t| data[t * DIMS + d]).sum::<f64>() / frames as f64;
-            ((0..frames).map(|t| (data[t * DIMS + d] - m).powi(2)).sum::<f64>() / frames as f64)
+            ((0..frames)
+                .map(|t| (data[t * DIMS + d] - m).powi(2))
+                .sum::<f64>()
+                / frames as f64)
                 .sqrt()
         })
         .collect();
     let mut out = data.to_vec();
-    let mut off = vec![0.0; DIMS];
+    let mut off = [0.0; DIMS];
     for t in 0..frames {
         if t % every == 0 {
             for (o, s) in off.iter_mut().zip(&sd) {
@@ -128,7 +131,9 @@ fn make_pool(root: &Path, make: &dyn Fn(&str, usize) -> Vec<f64>) -> (Experiment
     let stimuli = root.join("stimuli");
     let dir = exp.pool_dir(&stimuli);
     std::fs::create_dir_all(dir.join("tracks")).unwrap();
-    track(smooth(2000, 1)).write(&dir.join("training.track")).unwrap();
+    track(smooth(2000, 1))
+        .write(&dir.join("training.track"))
+        .unwrap();
     let mut entries = Vec::new();
     for model in jphmm::stimuli::manifest::MODEL_NAMES {
         for i in 0..3 {
@@ -201,8 +206,13 @@ fn pilot_files_are_accepted_by_analysis_and_resume() {
     let tmp = tempfile::tempdir().unwrap();
     let (exp, stimuli) = make_pool(tmp.path(), &varied);
     let out = tmp.path().join("results").join("tiny-pilot");
-    let s = run_pilot(&exp, &stimuli, &options(out.clone(), ObserverKind::Dynamics, 3, 5), &|| {})
-        .unwrap();
+    let s = run_pilot(
+        &exp,
+        &stimuli,
+        &options(out.clone(), ObserverKind::Dynamics, 3, 5),
+        &|| {},
+    )
+    .unwrap();
     assert_eq!(s.files.len(), 3);
     assert_eq!(s.trials, 3 * 9);
     for (i, f) in s.files.iter().enumerate() {
@@ -210,7 +220,9 @@ fn pilot_files_are_accepted_by_analysis_and_resume() {
         assert!(name.starts_with(&format!("sim-0{}_", i + 1)), "{name}");
         let rows = read_session_csv(f).unwrap();
         assert_eq!(rows.len(), 9);
-        assert!(rows.iter().all(|r| r.frames_shown == 50 && r.frames_dropped == 0));
+        assert!(rows
+            .iter()
+            .all(|r| r.frames_shown == 50 && r.frames_dropped == 0));
         let meta = SessionMeta::read(&f.with_extension("json")).unwrap();
         assert!(meta.simulated && meta.completed);
         assert_eq!(meta.observer.as_deref(), Some("dynamics"));
@@ -221,7 +233,10 @@ fn pilot_files_are_accepted_by_analysis_and_resume() {
     let a = jphmm::analyse::analyse_dir(&out, false, false).unwrap();
     assert_eq!(a.experiments.len(), 1);
     let total: u64 = a.experiments[0].rows.iter().map(|r| r.total).sum();
-    assert_eq!(total as usize + s.timeouts, 3 * 8 + count_practice_timeouts(&s.files));
+    assert_eq!(
+        total as usize + s.timeouts,
+        3 * 8 + count_practice_timeouts(&s.files)
+    );
 
     // The session's --resume rebuilds the schedule from the recorded seed and
     // accepts the pilot's rows as the first trials of an interrupted session.
@@ -262,8 +277,13 @@ fn pilot_is_deterministic_by_seed_and_refuses_to_mix_results() {
     let (exp, stimuli) = make_pool(tmp.path(), &varied);
     let run = |name: &str, seed: u64| {
         let out = tmp.path().join(name);
-        let s = run_pilot(&exp, &stimuli, &options(out, ObserverKind::Discriminator, 2, seed), &|| {})
-            .unwrap();
+        let s = run_pilot(
+            &exp,
+            &stimuli,
+            &options(out, ObserverKind::Discriminator, 2, seed),
+            &|| {},
+        )
+        .unwrap();
         s.files
             .iter()
             .map(|f| std::fs::read_to_string(f).unwrap())
@@ -290,21 +310,38 @@ fn pilot_is_deterministic_by_seed_and_refuses_to_mix_results() {
 fn exact_copies_are_chosen_half_the_time() {
     let tmp = tempfile::tempdir().unwrap();
     let (exp, stimuli) = make_pool(tmp.path(), &|_, i| smooth(STIM_FRAMES, 500 + i as u64));
-    for (k, obs) in [ObserverKind::Dynamics, ObserverKind::Discriminator].into_iter().enumerate() {
+    for (k, obs) in [ObserverKind::Dynamics, ObserverKind::Discriminator]
+        .into_iter()
+        .enumerate()
+    {
         let out = tmp.path().join(format!("copies-{k}"));
         let s = run_pilot(&exp, &stimuli, &options(out, obs, 40, 3), &|| {}).unwrap();
-        let rows: Vec<_> = s.files.iter().flat_map(|f| read_session_csv(f).unwrap()).collect();
+        let rows: Vec<_> = s
+            .files
+            .iter()
+            .flat_map(|f| read_session_csv(f).unwrap())
+            .collect();
         let answered: Vec<_> = rows.iter().filter(|r| !r.is_timeout()).collect();
         let n = answered.len() as f64;
-        let chose = answered.iter().filter(|r| r.chose_jphmm == Some(true)).count() as f64;
+        let chose = answered
+            .iter()
+            .filter(|r| r.chose_jphmm == Some(true))
+            .count() as f64;
         let left = answered
             .iter()
             .filter(|r| r.response == Some(jphmm::results::Side::Left))
             .count() as f64;
+        eprintln!("{obs:?}: chose jphmm {chose} / left {left} of {n} answered trials");
         // Binomial(n, ½): 4 standard deviations.
         let bound = 4.0 * (n * 0.25).sqrt();
-        assert!((chose - n / 2.0).abs() < bound, "{obs:?}: chose jphmm {chose} of {n}");
-        assert!((left - n / 2.0).abs() < bound, "{obs:?}: chose left {left} of {n}");
+        assert!(
+            (chose - n / 2.0).abs() < bound,
+            "{obs:?}: chose jphmm {chose} of {n}"
+        );
+        assert!(
+            (left - n / 2.0).abs() < bound,
+            "{obs:?}: chose left {left} of {n}"
+        );
     }
 }
 
@@ -330,6 +367,7 @@ fn jumps_every_tenth_frame_are_seen() {
             }
         }
         let f = orig as f64 / n as f64;
+        eprintln!("{kind:?}: original chosen in {orig} of {n} trials");
         assert!(f > 0.8, "{kind:?} chose the original in {f:.2} of trials");
     }
 }
@@ -390,11 +428,22 @@ fn cli_pilot_realism_and_analyse() {
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 5);
     let value = |model: &str, measure: &str| {
-        let j = v["measures"].as_array().unwrap().iter().position(|m| m == measure).unwrap();
-        rows.iter().find(|r| r["model"] == model).unwrap()["values"][j].as_f64().unwrap()
+        let j = v["measures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|m| m == measure)
+            .unwrap();
+        rows.iter().find(|r| r["model"] == model).unwrap()["values"][j]
+            .as_f64()
+            .unwrap()
     };
     // The original clips are cut from the training part: near-copies.
-    assert!(value("original", "novelty") < 0.2, "{}", value("original", "novelty"));
+    assert!(
+        value("original", "novelty") < 0.2,
+        "{}",
+        value("original", "novelty")
+    );
     // Frames drawn independently jump far more often than smooth footage.
     assert!(value("appearance_hmm", "jump_ratio") > 3.0 * value("jphmm", "jump_ratio").max(0.5));
 
@@ -407,4 +456,48 @@ fn cli_pilot_realism_and_analyse() {
         .unwrap();
     assert!(!r.status.success());
     assert!(String::from_utf8_lossy(&r.stderr).contains("no stimulus pool"));
+}
+
+#[test]
+fn bad_pools_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (exp, stimuli) = make_pool(tmp.path(), &varied);
+    let dir = exp.pool_dir(&stimuli);
+    let out = || options(tmp.path().join("out"), ObserverKind::Dynamics, 1, 1);
+    // No hold-out recorded: nothing to calibrate on.
+    let mut m = Manifest::read(&dir).unwrap();
+    m.holdout_fraction = 0.0;
+    m.write(&dir).unwrap();
+    let e = run_pilot(&exp, &stimuli, &out(), &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("observers need held-out footage"), "{e}");
+    // A training track of another dimension than the stimuli.
+    m.holdout_fraction = 0.2;
+    m.write(&dir).unwrap();
+    let cols = (0..3).map(|d| format!("c{d}")).collect();
+    Track::new(
+        FPS,
+        cols,
+        (0..3 * 2000).map(|i| (i as f64 * 0.37).sin()).collect(),
+        "test-aam",
+    )
+    .write(&dir.join("training.track"))
+    .unwrap();
+    let e = run_pilot(&exp, &stimuli, &out(), &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("does not move") || e.contains("values per frame"),
+        "{e}"
+    );
+    // A truncated stimulus track names its file.
+    track(smooth(2000, 1))
+        .write(&dir.join("training.track"))
+        .unwrap();
+    std::fs::write(dir.join("tracks/jphmm-001.track"), b"JPHMMTRK").unwrap();
+    let e = run_pilot(&exp, &stimuli, &out(), &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("jphmm-001.track"), "{e}");
 }

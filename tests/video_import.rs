@@ -18,7 +18,14 @@ fn pts_text(pts: &[[f64; 2]]) -> String {
 }
 
 fn lm(i: usize) -> Vec<[f64; 2]> {
-    (0..N).map(|k| [10.0 + 5.0 * k as f64 + i as f64, 20.0 + 3.0 * (k * k) as f64]).collect()
+    (0..N)
+        .map(|k| {
+            [
+                10.0 + 5.0 * k as f64 + i as f64,
+                10.0 + 2.0 * (k * k) as f64,
+            ]
+        })
+        .collect()
 }
 
 fn img(w: u32, h: u32) -> RgbImage {
@@ -29,14 +36,22 @@ fn img(w: u32, h: u32) -> RgbImage {
 fn pts_dir(dir: &Path, frames: usize) {
     std::fs::create_dir_all(dir).unwrap();
     for i in 0..frames {
-        img(64, 48).save(dir.join(format!("franck_{i:05}.png"))).unwrap();
+        img(64, 48)
+            .save(dir.join(format!("franck_{i:05}.png")))
+            .unwrap();
         let one: Vec<[f64; 2]> = lm(i).iter().map(|p| [p[0] + 1.0, p[1] + 1.0]).collect();
         std::fs::write(dir.join(format!("franck_{i:05}.pts")), pts_text(&one)).unwrap();
     }
 }
 
 fn open(dir: &Path) -> jphmm::Result<ImageSequence> {
-    ImageSequence::open(dir, &SequenceOptions { fps: Some(25.0), pts_one_based: None })
+    ImageSequence::open(
+        dir,
+        &SequenceOptions {
+            fps: Some(25.0),
+            pts_one_based: None,
+        },
+    )
 }
 
 fn err(dir: &Path) -> String {
@@ -48,17 +63,37 @@ fn pts_sequence_opens_with_one_based_convention() {
     let t = tempfile::tempdir().unwrap();
     pts_dir(t.path(), 3);
     let s = open(t.path()).unwrap();
-    assert_eq!((s.len(), s.n_points(), s.size(), s.fps()), (3, N, (64, 48), 25.0));
+    assert_eq!(
+        (s.len(), s.n_points(), s.size(), s.fps()),
+        (3, N, (64, 48), 25.0)
+    );
     assert_eq!(s.landmarks(2).unwrap(), lm(2));
     assert_eq!(s.image(1).unwrap().dimensions(), (64, 48));
     // switchable: 0-based reading keeps the file's numbers
-    let z = ImageSequence::open(t.path(), &SequenceOptions { fps: Some(25.0), pts_one_based: Some(false) }).unwrap();
-    assert_eq!(z.landmarks(0).unwrap()[0], [lm(0)[0][0] + 1.0, lm(0)[0][1] + 1.0]);
+    let z = ImageSequence::open(
+        t.path(),
+        &SequenceOptions {
+            fps: Some(25.0),
+            pts_one_based: Some(false),
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        z.landmarks(0).unwrap()[0],
+        [lm(0)[0][0] + 1.0, lm(0)[0][1] + 1.0]
+    );
     // and through video.json, which also gives the fps
-    std::fs::write(t.path().join("video.json"), r#"{"fps": 30, "pts_one_based": false}"#).unwrap();
+    std::fs::write(
+        t.path().join("video.json"),
+        r#"{"fps": 30, "pts_one_based": false}"#,
+    )
+    .unwrap();
     let z = ImageSequence::open(t.path(), &SequenceOptions::default()).unwrap();
     assert_eq!(z.fps(), 30.0);
-    assert_eq!(z.landmarks(0).unwrap()[0], [lm(0)[0][0] + 1.0, lm(0)[0][1] + 1.0]);
+    assert_eq!(
+        z.landmarks(0).unwrap()[0],
+        [lm(0)[0][0] + 1.0, lm(0)[0][1] + 1.0]
+    );
     // --fps overrides video.json
     assert_eq!(open(t.path()).unwrap().fps(), 25.0);
 }
@@ -81,7 +116,9 @@ fn csv_and_openface_sequences() {
     }
     of += "\n";
     for i in 0..4 {
-        img(64, 48).save(d.join(format!("img{}.png", i + 1))).unwrap();
+        img(64, 48)
+            .save(d.join(format!("img{}.png", i + 1)))
+            .unwrap();
         csv += &format!("{i}");
         of += &format!("{}, 0, {}, 0.98, 1", i + 1, i as f64 * 0.04);
         for p in lm(i) {
@@ -118,7 +155,10 @@ fn rejects(dir: &Path, file: &str, line: Option<usize>, what: &str) {
         Some(l) => format!("{file}:{l}:"),
         None => file.to_string(),
     };
-    assert!(e.contains(&want) && e.contains(what), "expected {want:?} and {what:?} in: {e}");
+    assert!(
+        e.contains(&want) && e.contains(what),
+        "expected {want:?} and {what:?} in: {e}"
+    );
 }
 
 fn edit_pts(dir: &Path, i: usize, f: impl Fn(String) -> String) {
@@ -129,14 +169,39 @@ fn edit_pts(dir: &Path, i: usize, f: impl Fn(String) -> String) {
 
 #[test]
 fn malformed_pts_files_are_rejected() {
-    let cases: Vec<(Box<dyn Fn(String) -> String>, Option<usize>, &str)> = vec![
-        (Box::new(|s| s.replace("n_points: 5", "n_points: 6")), None, "n_points says 6"),
-        (Box::new(|s| s.replacen("11 21", "11 abc", 1)), Some(4), "not a number"),
-        (Box::new(|s| s.replacen("11 21", "NaN 21", 1)), Some(4), "not finite"),
-        (Box::new(|s| s.replacen("11 21", "11 inf", 1)), Some(4), "not finite"),
-        (Box::new(|s| s.replacen("11 21", "11 21 7", 1)), Some(4), "two numbers"),
+    type Case = (Box<dyn Fn(String) -> String>, Option<usize>, &'static str);
+    let cases: Vec<Case> = vec![
+        (
+            Box::new(|s| s.replace("n_points: 5", "n_points: 6")),
+            None,
+            "n_points says 6",
+        ),
+        (
+            Box::new(|s| s.replacen("11 11", "11 abc", 1)),
+            Some(4),
+            "not a number",
+        ),
+        (
+            Box::new(|s| s.replacen("11 11", "NaN 21", 1)),
+            Some(4),
+            "not finite",
+        ),
+        (
+            Box::new(|s| s.replacen("11 11", "11 inf", 1)),
+            Some(4),
+            "not finite",
+        ),
+        (
+            Box::new(|s| s.replacen("11 11", "11 21 7", 1)),
+            Some(4),
+            "two numbers",
+        ),
         (Box::new(|s| s.replace("}\n", "")), None, "missing closing"),
-        (Box::new(|s| s.replace("n_points: 5", "n_points: five")), Some(2), "not a whole number"),
+        (
+            Box::new(|s| s.replace("n_points: 5", "n_points: five")),
+            Some(2),
+            "not a whole number",
+        ),
     ];
     for (k, (f, line, what)) in cases.iter().enumerate() {
         let t = tempfile::tempdir().unwrap();
@@ -175,7 +240,12 @@ fn inconsistent_sequences_are_rejected() {
     let t = tempfile::tempdir().unwrap();
     pts_dir(t.path(), 3);
     std::fs::remove_file(t.path().join("franck_00002.png")).unwrap();
-    rejects(t.path(), "franck_00002.pts", None, "no image with the same name");
+    rejects(
+        t.path(),
+        "franck_00002.pts",
+        None,
+        "no image with the same name",
+    );
 
     // an unreadable image
     let t = tempfile::tempdir().unwrap();
@@ -186,11 +256,18 @@ fn inconsistent_sequences_are_rejected() {
     // no fps anywhere
     let t = tempfile::tempdir().unwrap();
     pts_dir(t.path(), 2);
-    let e = ImageSequence::open(t.path(), &SequenceOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("frame rate unknown") && e.contains("--fps"), "{e}");
+    let e = ImageSequence::open(t.path(), &SequenceOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("frame rate unknown") && e.contains("--fps"),
+        "{e}"
+    );
     // bad video.json names itself and the line
     std::fs::write(t.path().join("video.json"), "{\n \"fps\": \"fast\"\n}").unwrap();
-    let e = ImageSequence::open(t.path(), &SequenceOptions::default()).unwrap_err().to_string();
+    let e = ImageSequence::open(t.path(), &SequenceOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("video.json:2"), "{e}");
 }
 
@@ -203,7 +280,9 @@ fn bad_csv_rows_are_rejected() {
     }
     let head = "frame,x0,y0,x1,y1,x2,y2\n";
     let good = ["0,1,2,3,4,5,6", "1,1,2,3,4,5,6", "2,1,2,3,4,5,6"];
-    let write = |rows: &[&str]| std::fs::write(d.join("lm.csv"), format!("{head}{}\n", rows.join("\n"))).unwrap();
+    let write = |rows: &[&str]| {
+        std::fs::write(d.join("lm.csv"), format!("{head}{}\n", rows.join("\n"))).unwrap()
+    };
     write(&good);
     assert!(open(d).is_ok());
     write(&[good[0], "1,1,2,3,4,5", good[2]]);
@@ -224,9 +303,17 @@ fn bad_csv_rows_are_rejected() {
     rejects(d, "lm.csv", None, "empty");
     // OpenFace with a ragged row and with NaN
     let of = "frame, success, x_0, x_1, x_2, y_0, y_1, y_2\n";
-    std::fs::write(d.join("lm.csv"), format!("{of}1, 1, 1, 2, 3, 4, 5, 6\n2, 1, 1, 2, 3, 4, 5\n3, 1, 1, 2, 3, 4, 5, 6\n")).unwrap();
+    std::fs::write(
+        d.join("lm.csv"),
+        format!("{of}1, 1, 1, 2, 3, 4, 5, 6\n2, 1, 1, 2, 3, 4, 5\n3, 1, 1, 2, 3, 4, 5, 6\n"),
+    )
+    .unwrap();
     rejects(d, "lm.csv", Some(3), "expected 8 fields");
-    std::fs::write(d.join("lm.csv"), format!("{of}1, 1, 1, 2, 3, 4, 5, 6\n2, 1, 1, 2, 3, 4, 5, 6\n3, 1, 1, nan, 3, 4, 5, 6\n")).unwrap();
+    std::fs::write(
+        d.join("lm.csv"),
+        format!("{of}1, 1, 1, 2, 3, 4, 5, 6\n2, 1, 1, 2, 3, 4, 5, 6\n3, 1, 1, nan, 3, 4, 5, 6\n"),
+    )
+    .unwrap();
     rejects(d, "lm.csv", Some(4), "not finite");
 }
 
@@ -234,7 +321,10 @@ fn bad_csv_rows_are_rejected() {
 fn empty_missing_and_unlandmarked_directories_are_rejected() {
     let t = tempfile::tempdir().unwrap();
     let e = err(t.path());
-    assert!(e.contains(&t.path().display().to_string()) && e.contains("empty"), "{e}");
+    assert!(
+        e.contains(&t.path().display().to_string()) && e.contains("empty"),
+        "{e}"
+    );
     let e = err(&t.path().join("nope"));
     assert!(e.contains("nope"), "{e}");
     img(10, 10).save(t.path().join("a.png")).unwrap();
@@ -242,11 +332,23 @@ fn empty_missing_and_unlandmarked_directories_are_rejected() {
     assert!(e.contains("no landmarks"), "{e}");
     // and the CLI prints one line, naming the directory
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .args(["aam", "build", "--video", t.path().to_str().unwrap(), "--out", t.path().join("m").to_str().unwrap(), "--fps", "25"])
+        .args([
+            "aam",
+            "build",
+            "--video",
+            t.path().to_str().unwrap(),
+            "--out",
+            t.path().join("m").to_str().unwrap(),
+            "--fps",
+            "25",
+        ])
         .env("JPHMM_NO_PROGRESS", "1")
         .output()
         .unwrap();
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.starts_with("error: ") && e.contains("no landmarks") && e.lines().count() == 1, "{e}");
+    assert!(
+        e.starts_with("error: ") && e.contains("no landmarks") && e.lines().count() == 1,
+        "{e}"
+    );
 }

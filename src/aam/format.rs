@@ -86,16 +86,41 @@ fn arrays(a: &Aam) -> Vec<(&'static str, usize, usize, Vec<f64>)> {
         ("shape_modes", m, 2 * np, a.shape_modes.clone()),
         ("texture_mean", 1, 3 * t, a.texture_mean.clone()),
         ("texture_modes", m, 3 * t, a.texture_modes.clone()),
-        ("reference_shape", np, 2, a.frame.shape.iter().flatten().copied().collect()),
-        ("texel_index", 1, t, a.frame.texels.iter().map(|&v| v as f64).collect()),
+        (
+            "reference_shape",
+            np,
+            2,
+            a.frame.shape.iter().flatten().copied().collect(),
+        ),
+        (
+            "texel_index",
+            1,
+            t,
+            a.frame.texels.iter().map(|&v| v as f64).collect(),
+        ),
         ("pose_mean", 1, 6, a.pose.mean.to_vec()),
         ("pose_sd", 1, 6, a.pose.sd.to_vec()),
         ("scalars", 1, 2, vec![a.r, a.pose.k]),
         ("background", 1, 3, a.background.to_vec()),
-        ("shape_variances", 1, s.shape_variances.len(), s.shape_variances.clone()),
-        ("texture_variances", 1, s.texture_variances.len(), s.texture_variances.clone()),
+        (
+            "shape_variances",
+            1,
+            s.shape_variances.len(),
+            s.shape_variances.clone(),
+        ),
+        (
+            "texture_variances",
+            1,
+            s.texture_variances.len(),
+            s.texture_variances.clone(),
+        ),
         ("mode_variances", 1, m, s.combined_variances.clone()),
-        ("totals", 1, 3, vec![s.shape_total, s.texture_total, s.combined_total]),
+        (
+            "totals",
+            1,
+            3,
+            vec![s.shape_total, s.texture_total, s.combined_total],
+        ),
     ]
 }
 
@@ -113,7 +138,14 @@ fn header(a: &Aam, arr: &[(&'static str, usize, usize, Vec<f64>)]) -> Header {
         triangles: a.frame.triangles.clone(),
         pose_names: POSE_NAMES.iter().map(|s| s.to_string()).collect(),
         meta: a.meta.clone(),
-        arrays: arr.iter().map(|(n, r, c, _)| ArrayInfo { name: n.to_string(), rows: *r, cols: *c }).collect(),
+        arrays: arr
+            .iter()
+            .map(|(n, r, c, _)| ArrayInfo {
+                name: n.to_string(),
+                rows: *r,
+                cols: *c,
+            })
+            .collect(),
     }
 }
 
@@ -171,7 +203,9 @@ pub fn load(path: &Path) -> Result<Aam> {
 pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Aam> {
     let bad = |m: String| Error::parse(path, m);
     if bytes.len() < 16 || &bytes[..8] != MAGIC {
-        return Err(bad("not a jphmm AAM file (bad magic); models are made by `jphmm aam build`".into()));
+        return Err(bad(
+            "not a jphmm AAM file (bad magic); models are made by `jphmm aam build`".into(),
+        ));
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
     if version != AAM_VERSION {
@@ -183,7 +217,8 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Aam> {
     if bytes.len() < 16 + hl {
         return Err(bad("truncated header".into()));
     }
-    let h: Header = serde_json::from_slice(&bytes[16..16 + hl]).map_err(|e| bad(format!("invalid header: {e}")))?;
+    let h: Header = serde_json::from_slice(&bytes[16..16 + hl])
+        .map_err(|e| bad(format!("invalid header: {e}")))?;
     let mut off = 16 + hl;
     let mut get = |name: &str, rows: usize, cols: usize| -> Result<Vec<f64>> {
         let info = h.arrays.iter().find(|a| a.name == name);
@@ -197,9 +232,14 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Aam> {
         let n = rows * cols;
         let end = off + 8 * n;
         if end > bytes.len() {
-            return Err(bad(format!("truncated: array {name} runs past the end of the file")));
+            return Err(bad(format!(
+                "truncated: array {name} runs past the end of the file"
+            )));
         }
-        let v: Vec<f64> = bytes[off..end].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+        let v: Vec<f64> = bytes[off..end]
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect();
         if v.iter().any(|x| !x.is_finite()) {
             return Err(bad(format!("array {name} holds non-finite values")));
         }
@@ -227,10 +267,20 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Aam> {
         "mode_variances",
         "totals",
     ];
-    if h.arrays.iter().map(|a| a.name.as_str()).ne(order.iter().copied()) {
+    if h.arrays
+        .iter()
+        .map(|a| a.name.as_str())
+        .ne(order.iter().copied())
+    {
         return Err(bad("header: unexpected array list".into()));
     }
-    let dims = |name: &str| h.arrays.iter().find(|a| a.name == name).map(|a| a.cols).unwrap_or(0);
+    let dims = |name: &str| {
+        h.arrays
+            .iter()
+            .find(|a| a.name == name)
+            .map(|a| a.cols)
+            .unwrap_or(0)
+    };
     let (sv, tv) = (dims("shape_variances"), dims("texture_variances"));
     let shape_mean = get("shape_mean", 1, 2 * np)?;
     let shape_modes = get("shape_modes", m, 2 * np)?;
@@ -247,7 +297,10 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Aam> {
     let mode_variances = get("mode_variances", 1, m)?;
     let totals = get("totals", 1, 3)?;
     if off != bytes.len() {
-        return Err(bad(format!("{} unexpected bytes after the last array", bytes.len() - off)));
+        return Err(bad(format!(
+            "{} unexpected bytes after the last array",
+            bytes.len() - off
+        )));
     }
     if h.triangles.is_empty() || h.triangles.iter().flatten().any(|&i| i >= np) {
         return Err(bad("header: triangle indices out of range".into()));
@@ -256,9 +309,22 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Aam> {
         return Err(bad("pose scaling must be positive".into()));
     }
     let shape: Vec<[f64; 2]> = ref_shape.chunks(2).map(|c| [c[0], c[1]]).collect();
-    let frame = RefFrame::new(shape, h.triangles.clone(), h.reference_width, h.reference_height);
-    if frame.n_texels() != t || frame.texels.iter().zip(&texel_index).any(|(&a, &b)| a as f64 != b) {
-        return Err(bad("reference frame does not match the stored texels (corrupt or foreign file)".into()));
+    let frame = RefFrame::new(
+        shape,
+        h.triangles.clone(),
+        h.reference_width,
+        h.reference_height,
+    );
+    if frame.n_texels() != t
+        || frame
+            .texels
+            .iter()
+            .zip(&texel_index)
+            .any(|(&a, &b)| a as f64 != b)
+    {
+        return Err(bad(
+            "reference frame does not match the stored texels (corrupt or foreign file)".into(),
+        ));
     }
     let aam = Aam {
         id: crate::io::sha256_hex(bytes),
@@ -303,10 +369,21 @@ pub fn export(a: &Aam, dir: &Path) -> Result<()> {
     for (name, _, cols, v) in &arr {
         crate::io::write_numeric_csv(&dir.join(format!("{name}.csv")), *cols, v)?;
     }
-    let tri: Vec<f64> = a.frame.triangles.iter().flatten().map(|&i| i as f64).collect();
+    let tri: Vec<f64> = a
+        .frame
+        .triangles
+        .iter()
+        .flatten()
+        .map(|&i| i as f64)
+        .collect();
     crate::io::write_numeric_csv(&dir.join("triangles.csv"), 3, &tri)?;
     let w = a.frame.width as u32;
-    let tx: Vec<f64> = a.frame.texels.iter().flat_map(|&g| [(g % w) as f64, (g / w) as f64]).collect();
+    let tx: Vec<f64> = a
+        .frame
+        .texels
+        .iter()
+        .flat_map(|&g| [(g % w) as f64, (g / w) as f64])
+        .collect();
     crate::io::write_numeric_csv(&dir.join("texels.csv"), 2, &tx)?;
     Ok(())
 }

@@ -146,7 +146,10 @@ fn load_shape(video: &dyn VideoSource, i: usize, np: usize) -> Result<Vec<[f64; 
         )));
     }
     if l.iter().any(|p| !p[0].is_finite() || !p[1].is_finite()) {
-        return Err(Error::invalid(format!("{}: frame {i} has non-finite landmarks", video.describe())));
+        return Err(Error::invalid(format!(
+            "{}: frame {i} has non-finite landmarks",
+            video.describe()
+        )));
     }
     Ok(l)
 }
@@ -195,17 +198,31 @@ pub(crate) fn raw_pose(p: &Similarity, alpha: f64, beta: f64) -> [f64; 6] {
 impl Aam {
     /// Builds a model from `video` (see the module docs for the steps).
     /// `progress` receives one unit per frame sampled (build and held-out).
-    pub fn build(video: &dyn VideoSource, opts: &BuildOptions, progress: Progress) -> Result<(Aam, BuildReport)> {
+    pub fn build(
+        video: &dyn VideoSource,
+        opts: &BuildOptions,
+        progress: Progress,
+    ) -> Result<(Aam, BuildReport)> {
         let t0 = Instant::now();
         if !(opts.variance > 0.0 && opts.variance <= 1.0) {
-            return Err(Error::invalid(format!("--variance must be in (0, 1], got {}", opts.variance)));
+            return Err(Error::invalid(format!(
+                "--variance must be in (0, 1], got {}",
+                opts.variance
+            )));
         }
-        let sub = opts.sub_variance.unwrap_or(1.0 - (1.0 - opts.variance) / 4.0);
+        let sub = opts
+            .sub_variance
+            .unwrap_or(1.0 - (1.0 - opts.variance) / 4.0);
         if !(sub > 0.0 && sub <= 1.0) {
-            return Err(Error::invalid(format!("sub-model variance must be in (0, 1], got {sub}")));
+            return Err(Error::invalid(format!(
+                "sub-model variance must be in (0, 1], got {sub}"
+            )));
         }
         if opts.frames < 2 {
-            return Err(Error::invalid(format!("--frames must be at least 2, got {}", opts.frames)));
+            return Err(Error::invalid(format!(
+                "--frames must be at least 2, got {}",
+                opts.frames
+            )));
         }
         let n = video.len();
         if n < 2 {
@@ -216,7 +233,10 @@ impl Aam {
         }
         let np = video.n_points();
         if np < 3 {
-            return Err(Error::invalid(format!("{}: {np} landmarks per frame; at least 3 needed", video.describe())));
+            return Err(Error::invalid(format!(
+                "{}: {np} landmarks per frame; at least 3 needed",
+                video.describe()
+            )));
         }
         let (iw, ih) = video.size();
         let k = opts.frames.min(n);
@@ -232,8 +252,10 @@ impl Aam {
         };
 
         // 2. shapes and GPA
-        let shapes: Vec<Vec<[f64; 2]>> =
-            build_idx.par_iter().map(|&i| load_shape(video, i, np)).collect::<Result<_>>()?;
+        let shapes: Vec<Vec<[f64; 2]>> = build_idx
+            .par_iter()
+            .map(|&i| load_shape(video, i, np))
+            .collect::<Result<_>>()?;
         let gpa = procrustes::gpa(&shapes, 100, 1e-10);
 
         // 3. reference frame
@@ -255,12 +277,19 @@ impl Aam {
         .max(8.0);
         let sc = width / (maxx - minx);
         let margin = 2.0;
-        let ref_shape: Vec<[f64; 2]> =
-            gpa.mean.iter().map(|p| [(p[0] - minx) * sc + margin, (p[1] - miny) * sc + margin]).collect();
+        let ref_shape: Vec<[f64; 2]> = gpa
+            .mean
+            .iter()
+            .map(|p| [(p[0] - minx) * sc + margin, (p[1] - miny) * sc + margin])
+            .collect();
         let gw = ((maxx - minx) * sc + 2.0 * margin).ceil() as usize + 1;
         let gh = ((maxy - miny) * sc + 2.0 * margin).ceil() as usize + 1;
-        let tris = delaunay(&ref_shape)
-            .map_err(|e| Error::invalid(format!("{}: triangulating the mean shape: {e}", video.describe())))?;
+        let tris = delaunay(&ref_shape).map_err(|e| {
+            Error::invalid(format!(
+                "{}: triangulating the mean shape: {e}",
+                video.describe()
+            ))
+        })?;
         let frame = RefFrame::new(ref_shape, tris, gw, gh);
         let t = frame.n_texels();
         let d = 3 * t;
@@ -309,9 +338,16 @@ impl Aam {
         let eig = SymmetricEigen::new(gram);
         let mut order: Vec<usize> = (0..k).collect();
         order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        let lam: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].max(0.0) / denom).collect();
+        let lam: Vec<f64> = order
+            .iter()
+            .map(|&i| eig.eigenvalues[i].max(0.0) / denom)
+            .collect();
         let t_total: f64 = lam.iter().sum();
-        let rank = lam.iter().take_while(|&&l| l > 1e-12 * lam[0].max(1e-300)).count().max(1);
+        let rank = lam
+            .iter()
+            .take_while(|&&l| l > 1e-12 * lam[0].max(1e-300))
+            .count()
+            .max(1);
         let mt = modes_for_fraction(&lam, t_total, sub).clamp(1, rank);
         let sigma: Vec<f64> = lam[..mt].iter().map(|l| (l * denom).sqrt()).collect();
         // b_g of frame i on mode j = σ_j u_ij
@@ -321,11 +357,23 @@ impl Aam {
         let sdata = DMatrix::from_fn(k, 2 * np, |i, j| gpa.aligned[i][j / 2][j % 2]);
         let spca = Pca::fit(&sdata, sub, None);
         let ms = spca.n_modes();
-        let r = if spca.total_variance > 0.0 { (t_total / spca.total_variance).sqrt() } else { 1.0 };
+        let r = if spca.total_variance > 0.0 {
+            (t_total / spca.total_variance).sqrt()
+        } else {
+            1.0
+        };
 
         // 5. combined PCA
-        let bs: Vec<Vec<f64>> = (0..k).map(|i| spca.project(&sdata.row(i).iter().copied().collect::<Vec<_>>())).collect();
-        let cdata = DMatrix::from_fn(k, ms + mt, |i, j| if j < ms { r * bs[i][j] } else { bg[(i, j - ms)] });
+        let bs: Vec<Vec<f64>> = (0..k)
+            .map(|i| spca.project(&sdata.row(i).iter().copied().collect::<Vec<_>>()))
+            .collect();
+        let cdata = DMatrix::from_fn(k, ms + mt, |i, j| {
+            if j < ms {
+                r * bs[i][j]
+            } else {
+                bg[(i, j - ms)]
+            }
+        });
         let cpca = Pca::fit(&cdata, opts.variance, None);
         let m = cpca.n_modes();
 
@@ -349,8 +397,16 @@ impl Aam {
         }
         // P_g = X U Σ⁻¹, so P_g v = X (U Σ⁻¹ v): weights (K × (M+1)), then one product with X.
         let wts = DMatrix::from_fn(k, m + 1, |i, col| {
-            let v = |j: usize| if col < m { cpca.components[col][ms + j] } else { cpca.mean[ms + j] };
-            (0..mt).map(|j| eig.eigenvectors[(i, order[j])] / sigma[j] * v(j)).sum::<f64>()
+            let v = |j: usize| {
+                if col < m {
+                    cpca.components[col][ms + j]
+                } else {
+                    cpca.mean[ms + j]
+                }
+            };
+            (0..mt)
+                .map(|j| eig.eigenvectors[(i, order[j])] / sigma[j] * v(j))
+                .sum::<f64>()
         });
         let xview = DMatrixView::from_slice(&xdata, d, k);
         let y = xview * wts; // D × (M+1)
@@ -358,12 +414,20 @@ impl Aam {
         for mi in 0..m {
             texture_modes[mi * d..(mi + 1) * d].copy_from_slice(y.column(mi).as_slice());
         }
-        let texture_mean: Vec<f64> = gmean.iter().zip(y.column(m).iter()).map(|(a, b)| a + b).collect();
+        let texture_mean: Vec<f64> = gmean
+            .iter()
+            .zip(y.column(m).iter())
+            .map(|(a, b)| a + b)
+            .collect();
         drop(xdata);
 
         // pose scaling
-        let raws: Vec<[f64; 6]> =
-            gpa.poses.iter().zip(&per_frame).map(|(p, f)| raw_pose(p, f.0, f.1)).collect();
+        let raws: Vec<[f64; 6]> = gpa
+            .poses
+            .iter()
+            .zip(&per_frame)
+            .map(|(p, f)| raw_pose(p, f.0, f.1))
+            .collect();
         let mut mean = [0.0; 6];
         let mut sd = [0.0; 6];
         for z in &raws {
@@ -379,11 +443,13 @@ impl Aam {
         for s in &mut sd {
             *s = s.sqrt().max(1e-9);
         }
-        let kscale = (cpca.variances.iter().sum::<f64>() / m as f64).sqrt().max(1e-12);
+        let kscale = (cpca.variances.iter().sum::<f64>() / m as f64)
+            .sqrt()
+            .max(1e-12);
         let (mut bsum, mut bn) = ([0.0; 3], 0u64);
         for f in &per_frame {
-            for c in 0..3 {
-                bsum[c] += f.2[c];
+            for (b, v) in bsum.iter_mut().zip(f.2) {
+                *b += v;
             }
             bn += f.3;
         }
@@ -409,7 +475,11 @@ impl Aam {
             r,
             texture_mean,
             texture_modes,
-            pose: PoseScaling { mean, sd, k: kscale },
+            pose: PoseScaling {
+                mean,
+                sd,
+                k: kscale,
+            },
             background,
             stats,
             meta: serde_json::json!({
@@ -427,7 +497,10 @@ impl Aam {
 
         // reconstruction quality
         let held = reconstruction_error(&aam, video, &held_idx, progress)?;
-        let train_idx: Vec<usize> = spread(k, k.min(50)).into_iter().map(|j| build_idx[j]).collect();
+        let train_idx: Vec<usize> = spread(k, k.min(50))
+            .into_iter()
+            .map(|j| build_idx[j])
+            .collect();
         let train = reconstruction_error(&aam, video, &train_idx, &|_| {})?;
         let report = BuildReport {
             modes: m,
@@ -497,6 +570,8 @@ pub fn reconstruction_error(
             Ok((se_f, n_f, se, img.len() as u64))
         })
         .collect::<Result<_>>()?;
-    let (sf, nf, s, n) = sums.iter().fold((0.0, 0u64, 0.0, 0u64), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3));
+    let (sf, nf, s, n) = sums.iter().fold((0.0, 0u64, 0.0, 0u64), |a, b| {
+        (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3)
+    });
     Ok((sf / nf.max(1) as f64, s / n.max(1) as f64))
 }

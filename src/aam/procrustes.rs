@@ -50,13 +50,19 @@ impl Similarity {
 /// Centroid of a set of points.
 pub fn centroid(points: &[[f64; 2]]) -> [f64; 2] {
     let n = points.len().max(1) as f64;
-    let (sx, sy) = points.iter().fold((0.0, 0.0), |(a, b), p| (a + p[0], b + p[1]));
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), p| (a + p[0], b + p[1]));
     [sx / n, sy / n]
 }
 
 /// Frobenius norm of a point set.
 pub fn norm(points: &[[f64; 2]]) -> f64 {
-    points.iter().map(|p| p[0] * p[0] + p[1] * p[1]).sum::<f64>().sqrt()
+    points
+        .iter()
+        .map(|p| p[0] * p[0] + p[1] * p[1])
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// Finds the similarity `T` minimising `Σ‖T(reference_i) − target_i‖²` where
@@ -182,7 +188,9 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     fn random_shape(rng: &mut impl Rng, n: usize) -> Vec<[f64; 2]> {
-        (0..n).map(|_| [rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)]).collect()
+        (0..n)
+            .map(|_| [rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)])
+            .collect()
     }
 
     #[test]
@@ -198,7 +206,10 @@ mod tests {
             };
             let target: Vec<[f64; 2]> = reference.iter().map(|&p| t.apply(p)).collect();
             let (fit, aligned) = align(&reference, &target);
-            assert!((fit.tx - t.tx).abs() < 1e-9 && (fit.ty - t.ty).abs() < 1e-9, "{fit:?} vs {t:?}");
+            assert!(
+                (fit.tx - t.tx).abs() < 1e-9 && (fit.ty - t.ty).abs() < 1e-9,
+                "{fit:?} vs {t:?}"
+            );
             assert!((fit.scale / t.scale - 1.0).abs() < 1e-12);
             assert!((fit.theta - t.theta).abs() < 1e-12);
             for (a, r) in aligned.iter().zip(&reference) {
@@ -216,7 +227,12 @@ mod tests {
         for _ in 0..30 {
             let noisy: Vec<[f64; 2]> = base
                 .iter()
-                .map(|p| [p[0] + rng.gen_range(-0.01..0.01), p[1] + rng.gen_range(-0.01..0.01)])
+                .map(|p| {
+                    [
+                        p[0] + rng.gen_range(-0.01..0.01),
+                        p[1] + rng.gen_range(-0.01..0.01),
+                    ]
+                })
                 .collect();
             let t = Similarity {
                 tx: rng.gen_range(50.0..200.0),

@@ -20,7 +20,11 @@ use rayon::prelude::*;
 
 impl Aam {
     /// One frame's behaviour vector (`behaviour_dims()` numbers).
-    pub fn project_frame(&self, image: &image::RgbImage, landmarks: &[[f64; 2]]) -> Result<Vec<f64>> {
+    pub fn project_frame(
+        &self,
+        image: &image::RgbImage,
+        landmarks: &[[f64; 2]],
+    ) -> Result<Vec<f64>> {
         if landmarks.len() != self.n_points {
             return Err(Error::invalid(format!(
                 "frame has {} landmarks but the AAM was built with {}",
@@ -28,7 +32,10 @@ impl Aam {
                 self.n_points
             )));
         }
-        if landmarks.iter().any(|p| !p[0].is_finite() || !p[1].is_finite()) {
+        if landmarks
+            .iter()
+            .any(|p| !p[0].is_finite() || !p[1].is_finite())
+        {
             return Err(Error::invalid("frame has non-finite landmarks"));
         }
         if image.width() == 0 || image.height() == 0 {
@@ -48,11 +55,17 @@ impl Aam {
             let qs = &self.shape_modes[mi * 2 * np..(mi + 1) * 2 * np];
             let mut c = 0.0;
             for (j, p) in x.iter().enumerate() {
-                c += qs[2 * j] * (p[0] - self.shape_mean[2 * j]) + qs[2 * j + 1] * (p[1] - self.shape_mean[2 * j + 1]);
+                c += qs[2 * j] * (p[0] - self.shape_mean[2 * j])
+                    + qs[2 * j + 1] * (p[1] - self.shape_mean[2 * j + 1]);
             }
             c *= r2;
             let qg = &self.texture_modes[mi * d..(mi + 1) * d];
-            c += qg.iter().zip(&g).zip(&self.texture_mean).map(|((q, v), m0)| q * (v - m0)).sum::<f64>();
+            c += qg
+                .iter()
+                .zip(&g)
+                .zip(&self.texture_mean)
+                .map(|((q, v), m0)| q * (v - m0))
+                .sum::<f64>();
             out.push(c);
         }
         out.extend(self.pose.to_behaviour(&raw_pose(&pose, alpha, beta)));
@@ -65,7 +78,10 @@ impl Aam {
     pub fn project(&self, video: &dyn VideoSource, progress: Progress) -> Result<Track> {
         let n = video.len();
         if n == 0 {
-            return Err(Error::invalid(format!("{}: has no frames", video.describe())));
+            return Err(Error::invalid(format!(
+                "{}: has no frames",
+                video.describe()
+            )));
         }
         if video.n_points() != self.n_points {
             return Err(Error::invalid(format!(
@@ -77,16 +93,18 @@ impl Aam {
         }
         let dims = self.behaviour_dims();
         let mut data = vec![0.0; n * dims];
-        data.par_chunks_mut(dims).enumerate().try_for_each(|(i, row)| -> Result<()> {
-            let img = video.image(i)?;
-            let lm = video.landmarks(i)?;
-            let b = self
-                .project_frame(&img, &lm)
-                .map_err(|e| Error::invalid(format!("{}: frame {i}: {e}", video.describe())))?;
-            row.copy_from_slice(&b);
-            progress(1);
-            Ok(())
-        })?;
+        data.par_chunks_mut(dims)
+            .enumerate()
+            .try_for_each(|(i, row)| -> Result<()> {
+                let img = video.image(i)?;
+                let lm = video.landmarks(i)?;
+                let b = self
+                    .project_frame(&img, &lm)
+                    .map_err(|e| Error::invalid(format!("{}: frame {i}: {e}", video.describe())))?;
+                row.copy_from_slice(&b);
+                progress(1);
+                Ok(())
+            })?;
         let mut t = Track::new(video.fps(), self.column_names(), data, self.id.clone());
         t.meta = serde_json::json!({ "source": video.describe(), "aam_id": self.id });
         Ok(t)

@@ -42,7 +42,9 @@ mod tests {
 
     #[test]
     fn normalised_textures_have_zero_mean_unit_variance() {
-        let mut g: Vec<f64> = (0..300).map(|i| 40.0 + (i as f64 * 0.37).sin() * 30.0).collect();
+        let mut g: Vec<f64> = (0..300)
+            .map(|i| 40.0 + (i as f64 * 0.37).sin() * 30.0)
+            .collect();
         let orig = g.clone();
         let (a, b) = normalise(&mut g);
         let m = g.iter().sum::<f64>() / 300.0;

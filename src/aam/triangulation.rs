@@ -34,7 +34,9 @@ fn in_circumcircle(a: [f64; 2], b: [f64; 2], c: [f64; 2], p: [f64; 2]) -> bool {
 pub fn delaunay(points: &[[f64; 2]]) -> Result<Triangles> {
     let n = points.len();
     if n < 3 {
-        return Err(Error::invalid(format!("a triangulation needs at least 3 landmark points, got {n}")));
+        return Err(Error::invalid(format!(
+            "a triangulation needs at least 3 landmark points, got {n}"
+        )));
     }
     let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for p in points {
@@ -45,12 +47,16 @@ pub fn delaunay(points: &[[f64; 2]]) -> Result<Triangles> {
     }
     let span = (maxx - minx).max(maxy - miny);
     if span <= 0.0 || !span.is_finite() {
-        return Err(Error::invalid("landmark points are all identical or not finite"));
+        return Err(Error::invalid(
+            "landmark points are all identical or not finite",
+        ));
     }
     let eps = 1e-9 * span;
     for i in 0..n {
         for j in 0..i {
-            if (points[i][0] - points[j][0]).abs() <= eps && (points[i][1] - points[j][1]).abs() <= eps {
+            if (points[i][0] - points[j][0]).abs() <= eps
+                && (points[i][1] - points[j][1]).abs() <= eps
+            {
                 return Err(Error::invalid(format!(
                     "landmark points {j} and {i} coincide in the mean shape; every point must be distinct"
                 )));
@@ -98,7 +104,9 @@ pub fn delaunay(points: &[[f64; 2]]) -> Result<Triangles> {
         .filter(|t| orient(points[t[0]], points[t[1]], points[t[2]]) > area_eps)
         .collect();
     if out.is_empty() {
-        return Err(Error::invalid("landmark points are collinear: cannot triangulate the mean shape"));
+        return Err(Error::invalid(
+            "landmark points are collinear: cannot triangulate the mean shape",
+        ));
     }
     Ok(out)
 }
@@ -114,7 +122,9 @@ mod tests {
         let t = delaunay(&sq).unwrap();
         assert_eq!(t.len(), 4);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let pts: Vec<[f64; 2]> = (0..80).map(|_| [rng.gen_range(0.0..10.0), rng.gen_range(0.0..10.0)]).collect();
+        let pts: Vec<[f64; 2]> = (0..80)
+            .map(|_| [rng.gen_range(0.0..10.0), rng.gen_range(0.0..10.0)])
+            .collect();
         let t = delaunay(&pts).unwrap();
         // Euler: a triangulation of n points with h on the hull has 2n − 2 − h triangles.
         // Check the empty-circumcircle property and the total area = hull area instead.
@@ -125,7 +135,10 @@ mod tests {
                 }
             }
         }
-        let area: f64 = t.iter().map(|tr| orient(pts[tr[0]], pts[tr[1]], pts[tr[2]]) / 2.0).sum();
+        let area: f64 = t
+            .iter()
+            .map(|tr| orient(pts[tr[0]], pts[tr[1]], pts[tr[2]]) / 2.0)
+            .sum();
         let hull = hull_area(&pts);
         assert!((area - hull).abs() < 1e-6 * hull, "{area} vs {hull}");
     }
@@ -137,8 +150,11 @@ mod tests {
         let mut h: Vec<[f64; 2]> = Vec::new();
         for pass in 0..2 {
             let start = h.len();
-            let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
-                if pass == 0 { Box::new(v.iter()) } else { Box::new(v.iter().rev()) };
+            let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+                Box::new(v.iter())
+            } else {
+                Box::new(v.iter().rev())
+            };
             for &q in iter {
                 while h.len() >= start + 2 && orient(h[h.len() - 2], h[h.len() - 1], q) <= 0.0 {
                     h.pop();

@@ -66,7 +66,12 @@ const RIM: f64 = 1.5;
 impl RefFrame {
     /// Builds the reference frame for a shape already placed in grid
     /// coordinates `(0..width, 0..height)`.
-    pub fn new(shape: Vec<[f64; 2]>, triangles: Triangles, width: usize, height: usize) -> RefFrame {
+    pub fn new(
+        shape: Vec<[f64; 2]>,
+        triangles: Triangles,
+        width: usize,
+        height: usize,
+    ) -> RefFrame {
         let mut inside = Vec::new();
         let mut rim = Vec::new();
         for y in 0..height {
@@ -80,7 +85,9 @@ impl RefFrame {
                         best = Some((0.0, ti, l));
                         break;
                     }
-                    let d = seg_dist2(p, a, b).min(seg_dist2(p, b, c)).min(seg_dist2(p, c, a));
+                    let d = seg_dist2(p, a, b)
+                        .min(seg_dist2(p, b, c))
+                        .min(seg_dist2(p, c, a));
                     if d <= RIM * RIM && best.map_or(true, |(bd, _, _)| d < bd) {
                         best = Some((d, ti, l));
                     }
@@ -285,7 +292,13 @@ mod tests {
     }
 
     /// Renders texture (sampled from `img` under `s_img`) back under `s_out`.
-    fn round_trip(img: &RgbImage, s_img: &[[f64; 2]], frame: &RefFrame, s_out: &[[f64; 2]], out: &mut RgbImage) {
+    fn round_trip(
+        img: &RgbImage,
+        s_img: &[[f64; 2]],
+        frame: &RefFrame,
+        s_out: &[[f64; 2]],
+        out: &mut RgbImage,
+    ) {
         let mut tex = vec![0.0; 3 * frame.n_texels()];
         frame.sample(img, s_img, &mut tex);
         let mut grid = vec![0f32; frame.width * frame.height * 3];
@@ -294,7 +307,15 @@ mod tests {
                 grid[3 * g as usize + c] = tex[3 * k + c] as f32;
             }
         }
-        warp_into(&grid, frame.width, frame.height, &frame.shape, s_out, &frame.triangles, out);
+        warp_into(
+            &grid,
+            frame.width,
+            frame.height,
+            &frame.shape,
+            s_out,
+            &frame.triangles,
+            out,
+        );
     }
 
     fn inside_pixels(s: &[[f64; 2]], tris: &[[usize; 3]], w: u32, h: u32) -> Vec<(u32, u32)> {
@@ -302,10 +323,11 @@ mod tests {
         for y in 0..h {
             for x in 0..w {
                 let p = [x as f64, y as f64];
-                if tris
-                    .iter()
-                    .any(|t| barycentric(s[t[0]], s[t[1]], s[t[2]], p).iter().all(|&l| l >= 1e-6))
-                {
+                if tris.iter().any(|t| {
+                    barycentric(s[t[0]], s[t[1]], s[t[2]], p)
+                        .iter()
+                        .all(|&l| l >= 1e-6)
+                }) {
                     v.push((x, y));
                 }
             }
@@ -352,7 +374,11 @@ mod tests {
         let mut t2 = t1.clone();
         frame.sample(&img, &s, &mut t1);
         frame.sample(&mapped, &s2, &mut t2);
-        let err = t1.iter().zip(&t2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        let err = t1
+            .iter()
+            .zip(&t2)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
         assert!(err <= 3.0, "max texture difference {err}");
         // rendering the original's texture under the mapped shape gives the mapped image
         let mut out = RgbImage::new(170, 160);
@@ -362,7 +388,9 @@ mod tests {
         let mut max = 0i32;
         for (x, y) in px {
             for ch in 0..3 {
-                max = max.max((out.get_pixel(x, y)[ch] as i32 - mapped.get_pixel(x, y)[ch] as i32).abs());
+                max = max.max(
+                    (out.get_pixel(x, y)[ch] as i32 - mapped.get_pixel(x, y)[ch] as i32).abs(),
+                );
             }
         }
         assert!(max <= 4, "max pixel difference {max}");

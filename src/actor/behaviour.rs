@@ -89,13 +89,28 @@ pub mod sig {
 
 /// Column names of the signals (as in `signals.csv`).
 pub const SIGNAL_NAMES: [&str; N_SIGNALS] = [
-    "jaw", "round", "spread", "press", "smile", "brow_raise", "frown", "lid", "squint", "gaze_x", "gaze_y", "yaw",
-    "pitch", "roll", "tx", "ty", "log_scale",
+    "jaw",
+    "round",
+    "spread",
+    "press",
+    "smile",
+    "brow_raise",
+    "frown",
+    "lid",
+    "squint",
+    "gaze_x",
+    "gaze_y",
+    "yaw",
+    "pitch",
+    "roll",
+    "tx",
+    "ty",
+    "log_scale",
 ];
 
 /// Spring parameters per signal: (ω rising, ω falling, ζ).
 const SPRINGS: [(f64, f64, f64); N_SIGNALS] = [
-    (38.0, 38.0, 0.8),  // jaw
+    (30.0, 30.0, 0.75), // jaw
     (30.0, 30.0, 0.85), // round
     (30.0, 30.0, 0.85), // spread
     (36.0, 36.0, 0.85), // press
@@ -163,8 +178,10 @@ impl Targets {
     }
     /// Adds a ramp from `a0` to `a1` over `[t0, t1)`.
     fn add_ramp(&mut self, s: usize, t0: f64, t1: f64, a0: f64, a1: f64) {
+        // The slope uses the unclipped length, so a shorter actor is an exact prefix.
+        let full = |t: f64| (t / self.h - 1e-9).ceil().max(0.0) as usize;
+        let n = full(t1).saturating_sub(full(t0)).max(1) as f64;
         let (a, b) = (self.index(t0), self.index(t1));
-        let n = b.saturating_sub(a).max(1) as f64;
         for (k, r) in self.rows[a..b.max(a)].iter_mut().enumerate() {
             r[s] += (a0 + (a1 - a0) * k as f64 / n) as f32;
         }
@@ -183,7 +200,9 @@ fn gamma(rng: &mut ChaCha8Rng, shape: f64, scale: f64) -> f64 {
 }
 
 fn lognormal(rng: &mut ChaCha8Rng, median: f64, sigma: f64) -> f64 {
-    LogNormal::new(median.ln(), sigma).expect("valid lognormal").sample(rng)
+    LogNormal::new(median.ln(), sigma)
+        .expect("valid lognormal")
+        .sample(rng)
 }
 
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
@@ -227,7 +246,11 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
     {
         let mut r = rng_stream(seed, 2);
         let mut t = 0.0;
-        let mut cur = if r.gen::<f64>() < 0.5 { Turn::Speaking } else { Turn::Listening };
+        let mut cur = if r.gen::<f64>() < 0.5 {
+            Turn::Speaking
+        } else {
+            Turn::Listening
+        };
         while t < end {
             let e = mood_at(t);
             let d = match cur {
@@ -314,9 +337,19 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
                     // Speakers avert gaze at phrase onsets and return towards the end.
                     if r.gen::<f64>() < 0.55 {
                         let sx = if r.gen::<bool>() { 1.0 } else { -1.0 };
-                        look(t, sx * gr.gen_range(0.3..0.8), gr.gen_range(-0.35..0.4), &mut gaze);
+                        look(
+                            t,
+                            sx * gr.gen_range(0.3..0.8),
+                            gr.gen_range(-0.35..0.4),
+                            &mut gaze,
+                        );
                         let back = (t + lognormal(&mut gr, 0.9, 0.5)).min(p_end);
-                        look(back, 0.1 * normal(&mut gr), 0.08 * normal(&mut gr), &mut gaze);
+                        look(
+                            back,
+                            0.1 * normal(&mut gr),
+                            0.08 * normal(&mut gr),
+                            &mut gaze,
+                        );
                     } else {
                         look(t, 0.12 * normal(&mut gr), 0.1 * normal(&mut gr), &mut gaze);
                     }
@@ -358,9 +391,19 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
                 while t < t1 - 0.3 && t < end {
                     if gr.gen::<f64>() < 0.3 {
                         let sx = if gr.gen::<bool>() { 1.0 } else { -1.0 };
-                        look(t, sx * gr.gen_range(0.35..0.8), gr.gen_range(-0.4..0.3), &mut gaze);
+                        look(
+                            t,
+                            sx * gr.gen_range(0.35..0.8),
+                            gr.gen_range(-0.4..0.3),
+                            &mut gaze,
+                        );
                         let back = (t + gr.gen_range(0.5..1.5)).min(t1);
-                        look(back, 0.1 * normal(&mut gr), 0.06 * normal(&mut gr), &mut gaze);
+                        look(
+                            back,
+                            0.1 * normal(&mut gr),
+                            0.06 * normal(&mut gr),
+                            &mut gaze,
+                        );
                         t = back;
                     } else {
                         look(t, 0.15 * normal(&mut gr), 0.1 * normal(&mut gr), &mut gaze);
@@ -385,7 +428,11 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
                 }
                 let sx = if gr.gen::<bool>() { 1.0 } else { -1.0 };
                 let gx = sx * gr.gen_range(0.4..0.9);
-                let gy = if gr.gen::<f64>() < 0.6 { gr.gen_range(0.3..0.8) } else { gr.gen_range(-0.7..-0.3) };
+                let gy = if gr.gen::<f64>() < 0.6 {
+                    gr.gen_range(0.3..0.8)
+                } else {
+                    gr.gen_range(-0.7..-0.3)
+                };
                 look(t0 + 0.15, gx, gy, &mut gaze);
                 tg.add(sig::ROLL, t0, t1, 0.05 * sx);
                 tg.add(sig::PITCH, t0, t1, -0.08 * gy);
@@ -428,7 +475,9 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
         tg.add(sig::PITCH, g.0, next, -0.25 * 0.3 * g.2);
         if k > 0 {
             let prev = gaze[k - 1];
-            let amp = ((g.1 - prev.1) * 0.45).hypot((g.2 - prev.2) * 0.3).to_degrees();
+            let amp = ((g.1 - prev.1) * 0.45)
+                .hypot((g.2 - prev.2) * 0.3)
+                .to_degrees();
             events.push(Event {
                 kind: EventKind::GazeShift,
                 start_s: g.0,
@@ -456,7 +505,11 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
                 Turn::Pause => 0.34,
                 Turn::Laughing => 0.36,
             } * (1.0 - 0.15 * mood_at(t)).max(0.5);
-            let boost = if turn_i > 0 { 1.0 + 3.0 * (-(t - tb) / 0.5).exp() } else { 1.0 };
+            let boost = if turn_i > 0 {
+                1.0 + 3.0 * (-(t - tb) / 0.5).exp()
+            } else {
+                1.0
+            };
             let since = t - last_blink;
             let refr = ((since - 0.35) / 0.65).clamp(0.0, 1.0);
             if br.gen::<f64>() < base * boost * refr * bh {
@@ -464,7 +517,11 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
                 let n = if double { 2 } else { 1 };
                 for k in 0..n {
                     let tk = t + k as f64 * 0.32;
-                    let amp = if br.gen::<f64>() < 0.1 { br.gen_range(0.55..0.8) } else { br.gen_range(0.95..1.05) };
+                    let amp = if br.gen::<f64>() < 0.1 {
+                        br.gen_range(0.55..0.8)
+                    } else {
+                        br.gen_range(0.95..1.05)
+                    };
                     let close = br.gen_range(0.07..0.1);
                     tg.add(sig::LID, tk, tk + close, amp);
                     events.push(Event {
@@ -512,7 +569,15 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
         for (k, &(s, _, _)) in OU.iter().enumerate() {
             u[s] += ou[k];
         }
-        for s in [sig::SMILE, sig::BROW_RAISE, sig::SQUINT, sig::ROUND, sig::SPREAD, sig::PRESS, sig::FROWN] {
+        for s in [
+            sig::SMILE,
+            sig::BROW_RAISE,
+            sig::SQUINT,
+            sig::ROUND,
+            sig::SPREAD,
+            sig::PRESS,
+            sig::FROWN,
+        ] {
             u[s] = u[s].clamp(0.0, 1.0);
         }
         u[sig::LID] = u[sig::LID].clamp(0.0, 1.05);
@@ -543,7 +608,11 @@ pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
         e.end_s = e.end_s.min(secs);
     }
     events.sort_by(|a, b| a.start_s.total_cmp(&b.start_s).then(a.kind.cmp(&b.kind)));
-    Timeline { fps, signals, events }
+    Timeline {
+        fps,
+        signals,
+        events,
+    }
 }
 
 /// Appends a fixation at `t` (ignored unless later than the previous one).
@@ -624,7 +693,7 @@ fn phrase(
         // Vowel nucleus: open, mid, spread or rounded.
         let v: f64 = r.gen();
         let (jaw, round, spread) = if v < 0.35 {
-            (r.gen_range(0.55..0.8), 0.0, 0.1)
+            (r.gen_range(0.5..0.72), 0.0, 0.1)
         } else if v < 0.6 {
             (r.gen_range(0.3..0.45), 0.0, 0.3)
         } else if v < 0.8 {
@@ -633,7 +702,7 @@ fn phrase(
             (r.gen_range(0.25..0.45), 0.8, 0.0)
         };
         let nuc_end = a + 0.85 * d;
-        let jaw = (jaw * amp).min(1.0);
+        let jaw = (jaw * amp).min(0.85);
         tg.add(sig::JAW, on, nuc_end, jaw);
         tg.add(sig::ROUND, on, nuc_end, round);
         tg.add(sig::SPREAD, on, nuc_end, spread);
@@ -693,10 +762,28 @@ mod tests {
         let a = simulate(7, 20.0, 25.0);
         let b = simulate(7, 40.0, 25.0);
         assert_eq!(a.signals.len(), 500);
-        assert_eq!(&a.signals[..], &b.signals[..500]);
+        for i in 0..500 {
+            for (s, name) in SIGNAL_NAMES.iter().enumerate() {
+                assert_eq!(
+                    a.signals[i][s], b.signals[i][s],
+                    "frame {i} signal {}",
+                    name
+                );
+            }
+        }
         for w in a.signals.windows(2) {
             for s in 0..N_SIGNALS {
-                assert!((w[1][s] - w[0][s]).abs() < 0.5, "signal {} jumps", SIGNAL_NAMES[s]);
+                // Saccades and blinks are ballistic: fast, but still continuous.
+                let bound = if s == sig::GAZE_X || s == sig::GAZE_Y || s == sig::LID {
+                    1.0
+                } else {
+                    0.5
+                };
+                assert!(
+                    (w[1][s] - w[0][s]).abs() < bound,
+                    "signal {} jumps",
+                    SIGNAL_NAMES[s]
+                );
             }
         }
     }

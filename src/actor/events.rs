@@ -143,6 +143,9 @@ mod tests {
         let mut out = Vec::new();
         write_csv(&mut out, &[e], 25.0).unwrap();
         let s = String::from_utf8(out).unwrap();
-        assert_eq!(s, "kind,start_frame,end_frame,start_s,end_s,value\nblink,10,16,0.4000,0.6100,1.0000\n");
+        assert_eq!(
+            s,
+            "kind,start_frame,end_frame,start_s,end_s,value\nblink,10,16,0.4000,0.6100,1.0000\n"
+        );
     }
 }

@@ -169,7 +169,8 @@ pub fn landmarks_3d(s: &[f64; N_SIGNALS]) -> [V3; N_POINTS] {
     }
 
     // Eyes: squint and smile raise the lower lids; the upper lid closes towards them.
-    let open = ((1.0 - lid) * (1.0 - 0.45 * squint) * (1.0 + 0.2 * gaze_y) + 0.08 * raise).clamp(0.0, 1.3);
+    let open =
+        ((1.0 - lid) * (1.0 - 0.45 * squint) * (1.0 + 0.2 * gaze_y) + 0.08 * raise).clamp(0.0, 1.3);
     for &(u, l) in &[(37, 41), (38, 40), (43, 47), (44, 46)] {
         let (nu, nl) = (p[u][1], p[l][1]);
         let ly = nl + 0.025 * squint + 0.012 * smile;
@@ -363,12 +364,20 @@ pub fn face(s: &[f64; N_SIGNALS], width: u32, height: u32) -> Face {
         (-0.84, 0.62),
         (-0.87, 0.34),
     ];
-    hair.extend(HAIRLINE.iter().map(|&(x, y)| pose.project([x, y, surface_z(x, y) + 0.02])));
+    hair.extend(
+        HAIRLINE
+            .iter()
+            .map(|&(x, y)| pose.project([x, y, surface_z(x, y) + 0.02])),
+    );
     let ears = [-1.0f64, 1.0].map(|sx| {
         (0..10)
             .map(|k| {
                 let th = 2.0 * pi * k as f64 / 10.0;
-                pose.project([sx * (0.9 + 0.07 * (1.0 + th.cos())), 0.12 + 0.2 * th.sin(), -0.3])
+                pose.project([
+                    sx * (0.9 + 0.07 * (1.0 + th.cos())),
+                    0.12 + 0.2 * th.sin(),
+                    -0.3,
+                ])
             })
             .collect::<Vec<_>>()
     });
@@ -379,8 +388,15 @@ pub fn face(s: &[f64; N_SIGNALS], width: u32, height: u32) -> Face {
     let cx = pose.origin[0] + 0.35 * u * s[sig::TX];
     let collar = pose.origin[1] + 1.55 * u;
     let hb = height as f64 + 1.0;
-    let mut neck = vec![pose.project([-0.42, -0.55, -0.3]), pose.project([0.42, -0.55, -0.3])];
-    neck.extend([[cx + 0.46 * u, collar], [cx, collar + 0.42 * u], [cx - 0.46 * u, collar]]);
+    let mut neck = vec![
+        pose.project([-0.42, -0.55, -0.3]),
+        pose.project([0.42, -0.55, -0.3]),
+    ];
+    neck.extend([
+        [cx + 0.46 * u, collar],
+        [cx, collar + 0.42 * u],
+        [cx - 0.46 * u, collar],
+    ]);
     let shirt = vec![
         [cx - 0.5 * u, collar - 0.08 * u],
         [cx + 0.5 * u, collar - 0.08 * u],
@@ -447,6 +463,8 @@ mod tests {
                 31..=35 => 66 - i,
                 36..=39 => 81 - i,
                 40 | 41 => 87 - i,
+                42..=45 => 81 - i,
+                46 | 47 => 87 - i,
                 48..=54 => 102 - i,
                 55..=59 => 114 - i,
                 60..=64 => 124 - i,
@@ -457,9 +475,14 @@ mod tests {
         let cx = 127.5;
         for i in 0..N_POINTS {
             let j = mirror(i);
-            assert!((f.lm[i][0] - cx + (f.lm[j][0] - cx)).abs() < 1e-9, "point {i} vs {j}");
+            assert!(
+                (f.lm[i][0] - cx + (f.lm[j][0] - cx)).abs() < 1e-9,
+                "point {i} vs {j}"
+            );
             assert!((f.lm[i][1] - f.lm[j][1]).abs() < 1e-9);
-            assert!(f.lm[i][0] > 20.0 && f.lm[i][0] < 236.0 && f.lm[i][1] > 20.0 && f.lm[i][1] < 236.0);
+            assert!(
+                f.lm[i][0] > 20.0 && f.lm[i][0] < 236.0 && f.lm[i][1] > 20.0 && f.lm[i][1] < 236.0
+            );
         }
         // Chin below mouth below nose below eyes below brows.
         assert!(f.lm[8][1] > f.lm[57][1] && f.lm[57][1] > f.lm[33][1]);
@@ -474,7 +497,12 @@ mod tests {
         s[sig::LID] = 1.0;
         let open = face(&s, 256, 256);
         let gap = |f: &Face| f.lm[66][1] - f.lm[62][1];
-        assert!(gap(&closed) < 1.0 && gap(&open) > 12.0, "{} {}", gap(&closed), gap(&open));
+        assert!(
+            gap(&closed) < 1.0 && gap(&open) > 12.0,
+            "{} {}",
+            gap(&closed),
+            gap(&open)
+        );
         let eye = |f: &Face| f.lm[41][1] - f.lm[37][1];
         assert!(eye(&closed) > 5.0 && eye(&open) < 0.5);
     }

@@ -68,7 +68,8 @@ pub fn write_actor_json(p: &ActorParams, path: &Path) -> Result<()> {
         n_frames: p.n_frames(),
         n_points: head::N_POINTS,
         landmark_layout: LAYOUT.into(),
-        coordinates: "pixels, 0-based, origin at the centre of the top-left pixel, x right, y down".into(),
+        coordinates: "pixels, 0-based, origin at the centre of the top-left pixel, x right, y down"
+            .into(),
         generator: format!("jphmm {}", env!("CARGO_PKG_VERSION")),
     };
     crate::io::write_json(path, &j)
@@ -78,12 +79,18 @@ pub fn write_actor_json(p: &ActorParams, path: &Path) -> Result<()> {
 pub fn read_actor_json(path: &Path) -> Result<ActorParams> {
     let j: ActorJson = crate::io::read_json(path)?;
     if j.format != FORMAT {
-        return Err(Error::parse(path, format!("format is {:?}, expected {FORMAT:?}", j.format)));
+        return Err(Error::parse(
+            path,
+            format!("format is {:?}, expected {FORMAT:?}", j.format),
+        ));
     }
     if j.version != VERSION {
         return Err(Error::parse(
             path,
-            format!("unsupported version {} (this jphmm reads version {VERSION})", j.version),
+            format!(
+                "unsupported version {} (this jphmm reads version {VERSION})",
+                j.version
+            ),
         ));
     }
     if j.n_points != head::N_POINTS || j.landmark_layout != LAYOUT {
@@ -108,7 +115,11 @@ pub fn read_actor_json(path: &Path) -> Result<ActorParams> {
     if p.n_frames() != j.n_frames {
         return Err(Error::parse(
             path,
-            format!("n_frames is {} but seconds × fps gives {}", j.n_frames, p.n_frames()),
+            format!(
+                "n_frames is {} but seconds × fps gives {}",
+                j.n_frames,
+                p.n_frames()
+            ),
         ));
     }
     Ok(p)

@@ -75,7 +75,10 @@ impl ActorParams {
     /// Checks the parameters, describing what is wrong.
     pub fn validate(&self) -> std::result::Result<(), String> {
         if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= MAX_SECONDS) {
-            return Err(format!("seconds must be in (0, {MAX_SECONDS}], got {}", self.seconds));
+            return Err(format!(
+                "seconds must be in (0, {MAX_SECONDS}], got {}",
+                self.seconds
+            ));
         }
         if !(self.fps.is_finite() && self.fps >= 1.0 && self.fps <= 240.0) {
             return Err(format!("fps must be in [1, 240], got {}", self.fps));
@@ -174,12 +177,19 @@ impl ActorVideo {
 
     /// The rendering geometry of frame `i` (true landmarks, no jitter).
     pub fn face(&self, i: usize) -> Result<head::Face> {
-        let s = self.timeline.signals.get(i).ok_or_else(|| self.out_of_range(i))?;
+        let s = self
+            .timeline
+            .signals
+            .get(i)
+            .ok_or_else(|| self.out_of_range(i))?;
         Ok(head::face(s, self.params.width, self.params.height))
     }
 
     fn out_of_range(&self, i: usize) -> Error {
-        Error::invalid(format!("frame {i} is out of range: the actor has {} frames", self.timeline.signals.len()))
+        Error::invalid(format!(
+            "frame {i} is out of range: the actor has {} frames",
+            self.timeline.signals.len()
+        ))
     }
 
     /// Summary statistics of the ground truth.
@@ -231,12 +241,21 @@ impl VideoSource for ActorVideo {
     }
     fn image(&self, i: usize) -> Result<RgbImage> {
         let f = self.face(i)?;
-        Ok(render::render(&f, &self.background, self.params.width, self.params.height))
+        Ok(render::render(
+            &f,
+            &self.background,
+            self.params.width,
+            self.params.height,
+        ))
     }
     fn describe(&self) -> String {
         format!(
             "jphmm synthetic actor (seed {}, {} s at {} fps, {}x{})",
-            self.params.seed, self.params.seconds, self.params.fps, self.params.width, self.params.height
+            self.params.seed,
+            self.params.seconds,
+            self.params.fps,
+            self.params.width,
+            self.params.height
         )
     }
 }
@@ -286,7 +305,13 @@ impl Summary {
     fn of(a: &ActorVideo) -> Summary {
         let secs = a.timeline.signals.len() as f64 / a.params.fps;
         let ev = a.events();
-        let total = |k: EventKind| ev.iter().filter(|e| e.kind == k).map(Event::duration).sum::<f64>();
+        let total = |k: EventKind| {
+            ev.iter()
+                .filter(|e| e.kind == k)
+                .map(Event::duration)
+                .sum::<f64>()
+                + 0.0
+        };
         let count = |k: EventKind| ev.iter().filter(|e| e.kind == k).count();
         let per_min = |k: EventKind| count(k) as f64 / secs * 60.0;
         let speaking = total(EventKind::Speaking);
@@ -301,9 +326,17 @@ impl Summary {
             pause_fraction: total(EventKind::Pause) / secs,
             laughing_fraction: total(EventKind::Laughing) / secs,
             turns: ev.iter().filter(|e| e.kind.is_turn()).count(),
-            mean_speaking_turn_s: if n_speaking > 0 { speaking / n_speaking as f64 } else { 0.0 },
+            mean_speaking_turn_s: if n_speaking > 0 {
+                speaking / n_speaking as f64
+            } else {
+                0.0
+            },
             blinks_per_min: per_min(EventKind::Blink),
-            syllable_rate_hz: if phrase_time > 0.0 { count(EventKind::Syllable) as f64 / phrase_time } else { 0.0 },
+            syllable_rate_hz: if phrase_time > 0.0 {
+                count(EventKind::Syllable) as f64 / phrase_time
+            } else {
+                0.0
+            },
             nods_per_min: per_min(EventKind::Nod),
             emphasis_per_min: per_min(EventKind::Emphasis),
             brow_raises_per_min: per_min(EventKind::BrowRaise),
@@ -341,14 +374,15 @@ mod tests {
 
     #[test]
     fn invalid_params_are_described() {
-        let mut p = ActorParams::default();
-        p.fps = 0.0;
+        let d = ActorParams::default();
+        let p = ActorParams { fps: 0.0, ..d };
         assert!(p.validate().unwrap_err().contains("fps"));
-        p = ActorParams::default();
-        p.width = 8;
+        let p = ActorParams { width: 8, ..d };
         assert!(p.validate().unwrap_err().contains("size"));
-        p = ActorParams::default();
-        p.seconds = f64::NAN;
+        let p = ActorParams {
+            seconds: f64::NAN,
+            ..d
+        };
         assert!(p.validate().unwrap_err().contains("seconds"));
     }
 }

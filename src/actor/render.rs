@@ -100,7 +100,8 @@ impl Canvas {
             let a = pts[k];
             let b = pts[(k + 1) % pts.len()];
             if a[1] != b[1] {
-                self.edges.push([a[0] as f32, a[1] as f32, b[0] as f32, b[1] as f32]);
+                self.edges
+                    .push([a[0] as f32, a[1] as f32, b[0] as f32, b[1] as f32]);
             }
         }
         let mut cov = std::mem::take(&mut self.cov);
@@ -144,12 +145,15 @@ impl Canvas {
             if lo > hi {
                 continue;
             }
-            for x in lo..=hi {
-                let c = cov[x];
-                if c > 0.002 {
-                    cov[x] = 0.0;
+            for (x, c) in cov.iter_mut().enumerate().take(hi + 1).skip(lo) {
+                if *c > 0.002 {
+                    let a = c.min(1.0) * opacity;
+                    *c = 0.0;
                     let col = shade(x as f64, y as f64);
-                    self.blend(x, y, col, c.min(1.0) * opacity);
+                    let p = &mut self.px[y * self.w + x];
+                    for k in 0..3 {
+                        p[k] += a * (col[k] - p[k]);
+                    }
                 }
             }
             for c in &mut cov[lo..=hi + 1] {
@@ -323,7 +327,11 @@ struct Shading {
 impl Shading {
     fn new(face: &Face, axes: [f64; 3]) -> Shading {
         let r = face.pose.r;
-        let a = [1.0 / (axes[0] * axes[0]), 1.0 / (axes[1] * axes[1]), 1.0 / (axes[2] * axes[2])];
+        let a = [
+            1.0 / (axes[0] * axes[0]),
+            1.0 / (axes[1] * axes[1]),
+            1.0 / (axes[2] * axes[2]),
+        ];
         let mut m = [[0.0; 3]; 3];
         for i in 0..3 {
             for j in 0..3 {
@@ -333,7 +341,7 @@ impl Shading {
         let cc = face.pose.to_camera(FACE_CENTRE);
         let c = face.pose.project_camera(cc);
         let s = face.pose.scale_at(cc[2]);
-        let l = norm([-0.5, 0.6, 0.85]);
+        let l = norm([-0.45, 0.4, 0.85]);
         let half = norm([l[0], l[1], l[2] + 1.0]);
         Shading {
             m,
@@ -369,8 +377,12 @@ impl Shading {
 
     fn skin(&self, x: f64, y: f64) -> Rgb {
         let (d, s) = self.at(x, y);
-        let f = 0.36 + 0.74 * d;
-        [SKIN[0] * f + 0.08 * s, SKIN[1] * f + 0.07 * s, SKIN[2] * f + 0.06 * s]
+        let f = 0.5 + 0.58 * d;
+        [
+            SKIN[0] * f + 0.08 * s,
+            SKIN[1] * f + 0.07 * s,
+            SKIN[2] * f + 0.06 * s,
+        ]
     }
 }
 
@@ -408,7 +420,9 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
 
     // Shirt and neck.
     let sy0 = face.shirt[0][1];
-    cv.fill(&face.shirt, 1.0, |_, y| scale(SHIRT, (1.0 - 0.002 * (y - sy0)) as f32));
+    cv.fill(&face.shirt, 1.0, |_, y| {
+        scale(SHIRT, (1.0 - 0.002 * (y - sy0)) as f32)
+    });
     let ncx = 0.5 * (face.neck[0][0] + face.neck[1][0]);
     let nhw = 0.5 * (face.neck[1][0] - face.neck[0][0]).abs().max(1.0);
     let ntop = 0.5 * (face.neck[0][1] + face.neck[1][1]);
@@ -422,7 +436,9 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
     // Ears, behind the face.
     for ear in &face.ears {
         let e = smooth_closed(ear, 3);
-        cv.fill(&e, 1.0, |x, y| scale(SKIN, 0.25 + 0.6 * sh.at(x, y).0 + 0.1));
+        cv.fill(&e, 1.0, |x, y| {
+            scale(SKIN, 0.25 + 0.6 * sh.at(x, y).0 + 0.1)
+        });
         let c = [0.5 * (ear[0][0] + ear[5][0]), 0.5 * (ear[2][1] + ear[7][1])];
         cv.blob(c, 0.06 * u, 0.13 * u, SHADOW, 0.35);
     }
@@ -438,12 +454,24 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         let c = lerp(lm[e0], lm[e1], 0.5);
         let b = lerp(lm[if e0 == 36 { 19 } else { 24 }], c, 0.5);
         cv.blob(lerp(b, c, 0.4), 0.24 * u, 0.12 * u, SHADOW, 0.18);
-        cv.blob(add(c, [0.0, 0.09 * u]), 0.16 * u, 0.05 * u, SHADOW, 0.1 + 0.1 * squint);
+        cv.blob(
+            add(c, [0.0, 0.09 * u]),
+            0.16 * u,
+            0.05 * u,
+            SHADOW,
+            0.1 + 0.1 * squint,
+        );
     }
     let blush = 0.05 + 0.12 * smile * (0.4 + squint);
     for (k, n) in [(3usize, 31usize), (13, 35)] {
         let c = lerp(lm[k], lm[n], 0.55);
-        cv.blob(add(c, [0.0, -0.04 * u]), 0.2 * u, 0.13 * u, [0.85, 0.4, 0.38], blush);
+        cv.blob(
+            add(c, [0.0, -0.04 * u]),
+            0.2 * u,
+            0.13 * u,
+            [0.85, 0.4, 0.38],
+            blush,
+        );
     }
     // Nasolabial folds deepen with smiles.
     for (n, m, sx) in [(31usize, 48usize, -1.0f64), (35, 54, 1.0)] {
@@ -452,13 +480,16 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         let c = add(lm[m], [sx * 0.04 * u, 0.14 * u]);
         let mid = add(lerp(a, b, 0.5), [sx * 0.03 * u, 0.0]);
         let pts = smooth_open(&[a, mid, b, c], 3);
-        cv.stroke(&pts, &[0.03 * u], SHADOW, 0.06 + 0.3 * smile, false);
+        cv.stroke(&pts, &[0.03 * u], SHADOW, 0.03 + 0.3 * smile, false);
     }
     // Forehead wrinkles with brow raises; glabella creases with frowns.
     if raise > 0.05 {
         for k in 0..3 {
             let dy = -(0.16 + 0.07 * k as f64) * u;
-            let pts: Vec<P2> = [18usize, 20, 23, 25].iter().map(|&i| add(lm[i], [0.0, dy])).collect();
+            let pts: Vec<P2> = [18usize, 20, 23, 25]
+                .iter()
+                .map(|&i| add(lm[i], [0.0, dy]))
+                .collect();
             let pts = smooth_open(&pts, 3);
             cv.stroke(&pts, &[0.018 * u], SHADOW, 0.22 * (raise - 0.05), false);
         }
@@ -471,21 +502,54 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         }
     }
     // Nose: side shadow, wings, nostrils, tip highlight, shadow below.
-    let side: Vec<P2> = [27usize, 28, 29, 30].iter().map(|&i| add(lm[i], [0.06 * u, 0.0])).collect();
-    cv.stroke(&side, &[0.03 * u, 0.045 * u, 0.06 * u, 0.06 * u], SHADOW, 0.22, false);
-    cv.stroke(&[add(lm[27], [-0.05 * u, 0.0]), add(lm[29], [-0.06 * u, 0.0])], &[0.03 * u], SHADOW, 0.08, false);
+    let side: Vec<P2> = [27usize, 28, 29, 30]
+        .iter()
+        .map(|&i| add(lm[i], [0.06 * u, 0.0]))
+        .collect();
+    cv.stroke(
+        &side,
+        &[0.03 * u, 0.045 * u, 0.06 * u, 0.06 * u],
+        SHADOW,
+        0.22,
+        false,
+    );
+    cv.stroke(
+        &[add(lm[27], [-0.05 * u, 0.0]), add(lm[29], [-0.06 * u, 0.0])],
+        &[0.03 * u],
+        SHADOW,
+        0.08,
+        false,
+    );
     cv.blob(lm[30], 0.06 * u, 0.06 * u, [1.0, 0.9, 0.85], 0.18);
     for (a, b) in [(31usize, 32usize), (35, 34)] {
-        let wing = smooth_open(&[add(lm[a], [0.0, -0.07 * u]), lm[a], lerp(lm[a], lm[b], 0.6)], 3);
+        let wing = smooth_open(
+            &[add(lm[a], [0.0, -0.07 * u]), lm[a], lerp(lm[a], lm[b], 0.6)],
+            3,
+        );
         cv.stroke(&wing, &[0.018 * u], SHADOW, 0.35, false);
         let nost = add(lerp(lm[a], lm[b], 0.6), [0.0, -0.012 * u]);
         cv.blob(nost, 0.035 * u, 0.018 * u, [0.2, 0.08, 0.06], 0.7);
     }
-    let under: Vec<P2> = [31usize, 32, 33, 34, 35].iter().map(|&i| add(lm[i], [0.0, 0.035 * u])).collect();
+    let under: Vec<P2> = [31usize, 32, 33, 34, 35]
+        .iter()
+        .map(|&i| add(lm[i], [0.0, 0.035 * u]))
+        .collect();
     cv.stroke(&under, &[0.035 * u], SHADOW, 0.14, false);
     // Shadow under the lower lip, highlight on the chin.
-    cv.blob(add(lm[57], [0.0, 0.06 * u]), 0.15 * u, 0.045 * u, SHADOW, 0.22);
-    cv.blob(add(lm[8], [-0.03 * u, -0.14 * u]), 0.16 * u, 0.09 * u, [1.0, 0.85, 0.75], 0.08);
+    cv.blob(
+        add(lm[57], [0.0, 0.06 * u]),
+        0.15 * u,
+        0.045 * u,
+        SHADOW,
+        0.22,
+    );
+    cv.blob(
+        add(lm[8], [-0.03 * u, -0.14 * u]),
+        0.16 * u,
+        0.09 * u,
+        [1.0, 0.85, 0.75],
+        0.08,
+    );
 
     // Hair over the forehead.
     let hair = smooth_closed(&face.hair, 2);
@@ -494,11 +558,18 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         let (d, sp) = hair_sh.at(x, y);
         let strand = (((x - hc[0]) * 0.9 + (y - hc[1]) * 0.25).sin() * 0.5 + 0.5) as f32;
         let f = 0.45 + 0.75 * d + 0.1 * strand;
-        [HAIR[0] * f + 0.12 * sp, HAIR[1] * f + 0.1 * sp, HAIR[2] * f + 0.08 * sp]
+        [
+            HAIR[0] * f + 0.12 * sp,
+            HAIR[1] * f + 0.1 * sp,
+            HAIR[2] * f + 0.08 * sp,
+        ]
     });
 
     // Eyes.
-    for (k, idx) in [[36usize, 37, 38, 39, 40, 41], [42, 43, 44, 45, 46, 47]].iter().enumerate() {
+    for (k, idx) in [[36usize, 37, 38, 39, 40, 41], [42, 43, 44, 45, 46, 47]]
+        .iter()
+        .enumerate()
+    {
         let pts: Vec<P2> = idx.iter().map(|&i| lm[i]).collect();
         let eye = smooth_closed(&pts, 4);
         let ic = face.iris[k];
@@ -529,16 +600,33 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         });
         // Lid crease above, lash line on the upper lid, soft lower lid line.
         let upper: Vec<P2> = idx[..4].iter().map(|&i| lm[i]).collect();
-        let lower: Vec<P2> = [idx[3], idx[4], idx[5], idx[0]].iter().map(|&i| lm[i]).collect();
+        let lower: Vec<P2> = [idx[3], idx[4], idx[5], idx[0]]
+            .iter()
+            .map(|&i| lm[i])
+            .collect();
         let open = ((lm[idx[5]][1] - lm[idx[1]][1]) / (0.11 * u)).clamp(0.0, 1.0);
         let crease: Vec<P2> = upper
             .iter()
             .enumerate()
-            .map(|(j, p)| add(*p, [0.0, -(0.025 + 0.035 * open) * u * if j == 0 || j == 3 { 0.5 } else { 1.0 }]))
+            .map(|(j, p)| {
+                add(
+                    *p,
+                    [
+                        0.0,
+                        -(0.025 + 0.035 * open) * u * if j == 0 || j == 3 { 0.5 } else { 1.0 },
+                    ],
+                )
+            })
             .collect();
         cv.stroke(&smooth_open(&crease, 3), &[0.015 * u], SHADOW, 0.35, false);
         cv.stroke(&smooth_open(&lower, 3), &[0.012 * u], SHADOW, 0.3, false);
-        cv.stroke(&smooth_open(&upper, 3), &[0.01 * u, 0.016 * u, 0.016 * u, 0.008 * u], [0.1, 0.06, 0.05], 0.95, true);
+        cv.stroke(
+            &smooth_open(&upper, 3),
+            &[0.01 * u, 0.016 * u, 0.016 * u, 0.008 * u],
+            [0.1, 0.06, 0.05],
+            0.95,
+            true,
+        );
     }
 
     // Brows.
@@ -567,9 +655,17 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         let (d, sp) = sh.at(x, y);
         let mid = y_at(&upper_line, x);
         let lower = y > mid;
-        let f = if lower { 0.52 + 0.55 * d } else { 0.42 + 0.45 * d };
+        let f = if lower {
+            0.52 + 0.55 * d
+        } else {
+            0.42 + 0.45 * d
+        };
         let hl = if lower { 0.1 * sp + 0.05 } else { 0.02 * sp };
-        [LIPS[0] * f + hl, LIPS[1] * f + hl * 0.8, LIPS[2] * f + hl * 0.8]
+        [
+            LIPS[0] * f + hl,
+            LIPS[1] * f + hl * 0.8,
+            LIPS[2] * f + hl * 0.8,
+        ]
     });
     let inner: Vec<P2> = (60..68).map(|i| lm[i]).collect();
     let inner_s = smooth_closed(&inner, 3);
@@ -606,7 +702,13 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         }
     });
     let closed = (1.0 - gap_h / (0.04 * u)).clamp(0.0, 1.0) as f32;
-    cv.stroke(&upper_line, &[0.012 * u], [0.3, 0.1, 0.1], 0.35 + 0.45 * closed, false);
+    cv.stroke(
+        &upper_line,
+        &[0.012 * u],
+        [0.3, 0.1, 0.1],
+        0.35 + 0.45 * closed,
+        false,
+    );
 
     cv.into_image()
 }
@@ -620,14 +722,22 @@ mod tests {
         let bg = vec![[0.0; 3]; 16 * 16];
         let mut cv = Canvas::new(16, 16, &bg);
         // Square covering pixel cells [2.5, 6.5) x [2.5, 6.5): exactly 4 x 4 pixels.
-        cv.fill(&[[2.5, 2.5], [6.5, 2.5], [6.5, 6.5], [2.5, 6.5]], 1.0, |_, _| [1.0, 1.0, 1.0]);
+        cv.fill(
+            &[[2.5, 2.5], [6.5, 2.5], [6.5, 6.5], [2.5, 6.5]],
+            1.0,
+            |_, _| [1.0, 1.0, 1.0],
+        );
         let sum: f32 = cv.px.iter().map(|p| p[0]).sum();
         assert!((sum - 16.0).abs() < 1e-4, "{sum}");
         assert_eq!(cv.px[3 * 16 + 3][0], 1.0);
         assert_eq!(cv.px[2 * 16 + 2][0], 0.0);
         // Half-pixel offset: the edge pixels get half coverage.
         let mut cv = Canvas::new(16, 16, &bg);
-        cv.fill(&[[3.0, 2.5], [7.0, 2.5], [7.0, 6.5], [3.0, 6.5]], 1.0, |_, _| [1.0, 1.0, 1.0]);
+        cv.fill(
+            &[[3.0, 2.5], [7.0, 2.5], [7.0, 6.5], [3.0, 6.5]],
+            1.0,
+            |_, _| [1.0, 1.0, 1.0],
+        );
         assert!((cv.px[4 * 16 + 3][0] - 0.5).abs() < 1e-4);
         let sum: f32 = cv.px.iter().map(|p| p[0]).sum();
         assert!((sum - 16.0).abs() < 1e-4, "{sum}");

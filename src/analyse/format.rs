@@ -136,6 +136,11 @@ pub fn notes(a: &Analysis) -> Vec<String> {
                 .join(", ")
         ));
     }
+    v.extend(
+        a.sidecar_problems
+            .iter()
+            .map(|e| format!("note: sidecar ignored: {e}")),
+    );
     if !a.excluded_files.is_empty() || !a.excluded_rows.is_empty() {
         v.push(format!(
             "excluded by --skip-bad: {} file(s), {} row(s):",
@@ -178,6 +183,13 @@ fn counts_line(e: &ExperimentReport, include_practice: bool) -> String {
         "{} subject(s), {} session(s), {} rows read; {practice}; {} timeouts dropped; {} trials analysed",
         c.subjects, c.sessions, c.rows, c.timeouts_dropped, c.analysed
     );
+    if c.simulated_sessions > 0 {
+        let _ = write!(
+            s,
+            "; {} of the sessions simulated (jphmm pilot)",
+            c.simulated_sessions
+        );
+    }
     if !e.missing.is_empty() {
         let _ = write!(s, "; no trials for {}", e.missing.join(", "));
     }
@@ -188,6 +200,14 @@ fn counts_line(e: &ExperimentReport, include_practice: bool) -> String {
 /// (homogeneity p < 0.05) and position bias (side test p < 0.05).
 pub fn warnings(e: &ExperimentReport) -> Vec<String> {
     let mut v = Vec::new();
+    let c = &e.counts;
+    if c.simulated_sessions > 0 && c.simulated_sessions < c.sessions {
+        v.push(format!(
+            "warning: {} simulated (pilot) session(s) are pooled with {} real one(s)",
+            c.simulated_sessions,
+            c.sessions - c.simulated_sessions
+        ));
+    }
     for r in &e.rows {
         if let (Some(x), Some(df), Some(p)) =
             (r.heterogeneity_chi2, r.heterogeneity_df, r.heterogeneity_p)
@@ -357,6 +377,9 @@ fn human(a: &Analysis, by_subject: bool, md: bool) -> String {
             a.excluded_files.len(),
             a.excluded_rows.len()
         );
+    }
+    for e in &a.sidecar_problems {
+        let _ = writeln!(out, "Note: sidecar ignored: {e}");
     }
     out.push('\n');
     for e in &a.experiments {

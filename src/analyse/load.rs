@@ -1,8 +1,8 @@
 //! Finding, reading and validating the session CSVs under a results directory.
 
 use crate::error::{Error, Result};
-use crate::results::{read_session_rows, TrialRecord};
-use std::collections::HashMap;
+use crate::results::{read_session_rows, SessionMeta, TrialRecord};
+use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
 /// The valid trials found under a directory, with what was excluded.
@@ -16,6 +16,10 @@ pub struct Loaded {
     pub excluded_files: Vec<String>,
     /// Rows excluded with `--skip-bad`: one `file:line: reason` message each.
     pub excluded_rows: Vec<String>,
+    /// (subject, session) of the sessions whose JSON sidecar says `simulated` (pilot data).
+    pub simulated: BTreeSet<(String, String)>,
+    /// Sidecars that exist but cannot be read: one message each (the CSV is still analysed).
+    pub sidecar_problems: Vec<String>,
 }
 
 /// Collects the `*.csv` files under `dir`, recursively, sorted. Names that
@@ -85,6 +89,17 @@ pub fn load_dir(dir: &Path, skip_bad: bool) -> Result<Loaded> {
             }
             Err(e) => return Err(e),
         };
+        // The sidecar (same name, `.json`) says whether the session was simulated.
+        let sidecar = path.with_extension("json");
+        if sidecar.is_file() {
+            match SessionMeta::read(&sidecar) {
+                Ok(m) if m.simulated => {
+                    out.simulated.insert((m.subject, m.session));
+                }
+                Ok(_) => {}
+                Err(e) => out.sidecar_problems.push(e.to_string()),
+            }
+        }
         for row in rows {
             let rec = match row.record {
                 Ok(r) => r,

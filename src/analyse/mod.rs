@@ -45,6 +45,8 @@ pub struct Analysis {
     pub excluded_files: Vec<String>,
     /// Rows excluded by `--skip-bad`, one `file:line: reason` each.
     pub excluded_rows: Vec<String>,
+    /// Sidecars that could not be read (not fatal), one message each.
+    pub sidecar_problems: Vec<String>,
 }
 
 /// Reads and analyses every session CSV under `dir` (see the module docs).
@@ -61,7 +63,7 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
     }
     let experiments = by_exp
         .iter()
-        .map(|(e, rows)| report::analyse_experiment(e, rows, include_practice))
+        .map(|(e, rows)| report::analyse_experiment(e, rows, &loaded.simulated, include_practice))
         .collect();
     Ok(Analysis {
         dir: dir.to_path_buf(),
@@ -70,5 +72,6 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
         experiments,
         excluded_files: loaded.excluded_files,
         excluded_rows: loaded.excluded_rows,
+        sidecar_problems: loaded.sidecar_problems,
     })
 }

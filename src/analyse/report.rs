@@ -102,6 +102,8 @@ pub struct Counts {
     pub subjects: usize,
     /// Distinct (subject, session) pairs.
     pub sessions: usize,
+    /// Of those, sessions whose sidecar says they were simulated (`jphmm pilot`).
+    pub simulated_sessions: usize,
     /// Valid rows read.
     pub rows: usize,
     /// Practice rows dropped (0 with `--include-practice`).
@@ -215,9 +217,12 @@ fn side_bias(subject: Option<&str>, trials: &[&TrialRecord]) -> SideBias {
 /// Analyses one experiment's valid rows (all of the same `experiment`):
 /// drops timeouts and, unless `include_practice`, practice trials; builds
 /// Table 1, the extras and the per-subject rows.
+///
+/// `simulated` lists the (subject, session) pairs known to be simulated.
 pub fn analyse_experiment(
     experiment: &str,
     rows: &[TrialRecord],
+    simulated: &BTreeSet<(String, String)>,
     include_practice: bool,
 ) -> ExperimentReport {
     let mut counts = Counts {
@@ -243,11 +248,12 @@ pub fn analyse_experiment(
         .map(|r| &r.subject)
         .collect::<BTreeSet<_>>()
         .len();
-    counts.sessions = rows
+    let sessions: BTreeSet<(String, String)> = rows
         .iter()
-        .map(|r| (&r.subject, &r.session))
-        .collect::<BTreeSet<_>>()
-        .len();
+        .map(|r| (r.subject.clone(), r.session.clone()))
+        .collect();
+    counts.sessions = sessions.len();
+    counts.simulated_sessions = sessions.intersection(simulated).count();
 
     let mut per_subject: BTreeMap<&str, Vec<&TrialRecord>> = BTreeMap::new();
     for r in &kept {

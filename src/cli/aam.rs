@@ -140,7 +140,10 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
     aam.save(&a.out)?;
     let mut summary = serde_json::to_value(&report)?;
     summary["aam_id"] = aam.id().into();
-    summary["model"] = crate::aam::format::model_path(&a.out).display().to_string().into();
+    summary["model"] = crate::aam::format::model_path(&a.out)
+        .display()
+        .to_string()
+        .into();
     crate::io::write_json(&a.out.join("build.json"), &summary)?;
     if a.json {
         super::print_json(&summary);
@@ -169,7 +172,11 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
             ),
             None => println!("  no held-out frames (every frame was used to build)"),
         }
-        println!("  built in {:.1} s; written to {}", report.build_seconds, a.out.display());
+        println!(
+            "  built in {:.1} s; written to {}",
+            report.build_seconds,
+            a.out.display()
+        );
     }
     Ok(())
 }
@@ -209,13 +216,21 @@ fn render(a: RenderArgs) -> anyhow::Result<()> {
     if track.dims() != aam.behaviour_dims() {
         return Err(crate::Error::parse(
             &a.track,
-            format!("has {} dims but the AAM's behaviour vectors have {}", track.dims(), aam.behaviour_dims()),
+            format!(
+                "has {} dims but the AAM's behaviour vectors have {}",
+                track.dims(),
+                aam.behaviour_dims()
+            ),
         )
         .into());
     }
     let to = a.to.unwrap_or(track.frames());
     if a.from >= to || to > track.frames() {
-        anyhow::bail!("--from {} --to {to} is not a range of the track's {} frames", a.from, track.frames());
+        anyhow::bail!(
+            "--from {} --to {to} is not a range of the track's {} frames",
+            a.from,
+            track.frames()
+        );
     }
     let pb = super::progress((to - a.from) as u64, "aam render");
     let frames: Vec<image::RgbImage> = (a.from..to)
@@ -228,11 +243,15 @@ fn render(a: RenderArgs) -> anyhow::Result<()> {
         .collect();
     pb.finish_and_clear();
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create directory", dir.display()))?;
-        frames.par_iter().enumerate().try_for_each(|(k, img)| -> crate::Result<()> {
-            let p = dir.join(format!("frame_{:06}.png", a.from + k));
-            write_png(&p, img)
-        })?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create directory", dir.display()))?;
+        frames
+            .par_iter()
+            .enumerate()
+            .try_for_each(|(k, img)| -> crate::Result<()> {
+                let p = dir.join(format!("frame_{:06}.png", a.from + k));
+                write_png(&p, img)
+            })?;
     }
     if let Some(g) = &a.gif {
         write_gif(g, &frames, track.fps)?;
@@ -263,12 +282,14 @@ pub fn write_gif(path: &Path, frames: &[image::RgbImage], fps: f64) -> crate::Re
     let mut buf = Vec::new();
     {
         let mut enc = GifEncoder::new_with_speed(&mut buf, 10);
-        let err = |e: image::ImageError| crate::Error::parse(path, format!("cannot encode GIF: {e}"));
+        let err =
+            |e: image::ImageError| crate::Error::parse(path, format!("cannot encode GIF: {e}"));
         enc.set_repeat(Repeat::Infinite).map_err(err)?;
         let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(10.0) as u32, 1);
         for f in frames {
             let rgba = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
-            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay)).map_err(err)?;
+            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay))
+                .map_err(err)?;
         }
     }
     crate::io::write_bytes_atomic(path, &buf)
@@ -299,7 +320,12 @@ pub fn run_track(args: TrackArgs) -> anyhow::Result<()> {
         TrackCmd::Export { track, csv } => {
             let t = Track::read(&track)?;
             t.write_csv(&csv)?;
-            println!("wrote {} frames × {} columns to {}", t.frames(), t.dims(), csv.display());
+            println!(
+                "wrote {} frames × {} columns to {}",
+                t.frames(),
+                t.dims(),
+                csv.display()
+            );
             Ok(())
         }
     }
@@ -341,10 +367,19 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     use crate::actor::{ActorParams, ActorVideo};
     use crate::video::VideoSource;
     let runs = a.runs.max(1);
-    let params = ActorParams { seed: 1, seconds: a.seconds, fps: 25.0, width: a.size, height: a.size };
+    let params = ActorParams {
+        seed: 1,
+        seconds: a.seconds,
+        fps: 25.0,
+        width: a.size,
+        height: a.size,
+    };
     params.validate().map_err(anyhow::Error::msg)?;
     let actor = ActorVideo::new(params);
-    let opts = BuildOptions { frames: a.frames, ..Default::default() };
+    let opts = BuildOptions {
+        frames: a.frames,
+        ..Default::default()
+    };
     let mut build_times = Vec::new();
     let mut total_times = Vec::new();
     let mut last = None;
@@ -389,7 +424,8 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         let t0 = Instant::now();
         let idx: Vec<usize> = (0..500.min(n)).map(|i| (i * n) / 500.min(n)).collect();
         idx.par_iter().try_for_each(|&i| -> crate::Result<()> {
-            aam.project_frame(&actor.image(i)?, &actor.landmarks(i)?).map(|_| ())
+            aam.project_frame(&actor.image(i)?, &actor.landmarks(i)?)
+                .map(|_| ())
         })?;
         proj.push(idx.len() as f64 / t0.elapsed().as_secs_f64());
     }
@@ -405,7 +441,10 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
 
     let mut full = serde_json::Value::Null;
     if let Some(secs) = a.full {
-        let p = ActorParams { seconds: secs, ..params };
+        let p = ActorParams {
+            seconds: secs,
+            ..params
+        };
         p.validate().map_err(anyhow::Error::msg)?;
         let t0 = Instant::now();
         let long = ActorVideo::new(p);

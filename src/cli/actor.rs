@@ -23,8 +23,14 @@ impl std::str::FromStr for FrameRange {
         let (a, b) = s
             .split_once("..")
             .ok_or_else(|| format!("expected FROM..TO (e.g. 0..100), got {s:?}"))?;
-        let from: usize = a.trim().parse().map_err(|_| format!("FROM in {s:?} is not a frame number"))?;
-        let to: usize = b.trim().parse().map_err(|_| format!("TO in {s:?} is not a frame number"))?;
+        let from: usize = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("FROM in {s:?} is not a frame number"))?;
+        let to: usize = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("TO in {s:?} is not a frame number"))?;
         if to <= from {
             return Err(format!("empty range {s:?}: TO must be greater than FROM"));
         }
@@ -74,7 +80,9 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
         width: args.size,
         height: args.size,
     };
-    params.validate().map_err(|m| anyhow::anyhow!("invalid actor parameters: {m}"))?;
+    params
+        .validate()
+        .map_err(|m| anyhow::anyhow!("invalid actor parameters: {m}"))?;
     if args.gif_frames.is_some() && args.gif.is_none() {
         anyhow::bail!("--gif-frames needs --gif FILE");
     }
@@ -82,14 +90,23 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
     let n = actor.len();
     let check = |r: FrameRange, flag: &str| -> anyhow::Result<()> {
         if r.to > n {
-            anyhow::bail!("{flag} {}..{}: the actor has only {n} frames (0..{n})", r.from, r.to);
+            anyhow::bail!(
+                "{flag} {}..{}: the actor has only {n} frames (0..{n})",
+                r.from,
+                r.to
+            );
         }
         Ok(())
     };
     if let Some(r) = args.png_frames {
         check(r, "--png-frames")?;
     }
-    let gif_range = args.gif.as_ref().map(|_| args.gif_frames.unwrap_or(FrameRange { from: 0, to: n.min(250) }));
+    let gif_range = args.gif.as_ref().map(|_| {
+        args.gif_frames.unwrap_or(FrameRange {
+            from: 0,
+            to: n.min(250),
+        })
+    });
     if let Some(r) = gif_range {
         check(r, "--gif-frames")?;
     }
@@ -116,7 +133,10 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
         o.insert("events".into(), actor.events().len().into());
         o.insert("out".into(), args.out.display().to_string().into());
         o.insert("png_frames".into(), pngs.into());
-        o.insert("gif".into(), args.gif.as_ref().map(|p| p.display().to_string()).into());
+        o.insert(
+            "gif".into(),
+            args.gif.as_ref().map(|p| p.display().to_string()).into(),
+        );
         super::print_json(&v);
     } else {
         println!(
@@ -141,7 +161,10 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
             s.blinks_per_min, s.syllable_rate_hz, s.nods_per_min, s.gaze_shifts_per_min
         );
         if pngs > 0 {
-            println!("  {pngs} PNG frames in {}", args.out.join("frames").display());
+            println!(
+                "  {pngs} PNG frames in {}",
+                args.out.join("frames").display()
+            );
         }
         if let Some(p) = &args.gif {
             println!("  GIF preview {}", p.display());
@@ -152,18 +175,24 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
 
 /// Renders frames `r` to `dir/frame_NNNNNN.png` (in parallel); returns how many.
 pub fn write_pngs(actor: &ActorVideo, r: FrameRange, dir: &Path) -> anyhow::Result<usize> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create directory", dir.display()))?;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create directory", dir.display()))?;
     let pb = super::progress((r.to - r.from) as u64, "png frames");
-    (r.from..r.to).into_par_iter().try_for_each(|i| -> anyhow::Result<()> {
-        let img = actor.image(i)?;
-        let path = dir.join(format!("frame_{i:06}.png"));
-        let mut bytes = Vec::new();
-        img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+    (r.from..r.to)
+        .into_par_iter()
+        .try_for_each(|i| -> anyhow::Result<()> {
+            let img = actor.image(i)?;
+            let path = dir.join(format!("frame_{i:06}.png"));
+            let mut bytes = Vec::new();
+            img.write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
             .with_context(|| format!("{}: cannot encode PNG", path.display()))?;
-        crate::io::write_bytes_atomic(&path, &bytes)?;
-        pb.inc(1);
-        Ok(())
-    })?;
+            crate::io::write_bytes_atomic(&path, &bytes)?;
+            pb.inc(1);
+            Ok(())
+        })?;
     pb.finish_and_clear();
     Ok(r.to - r.from)
 }
@@ -175,14 +204,20 @@ pub fn write_gif(actor: &ActorVideo, r: FrameRange, path: &Path) -> anyhow::Resu
     let pb = super::progress((r.to - r.from) as u64, "gif");
     let frames: Vec<image::RgbaImage> = (r.from..r.to)
         .into_par_iter()
-        .map(|i| actor.image(i).map(|im| image::DynamicImage::ImageRgb8(im).to_rgba8()))
+        .map(|i| {
+            actor
+                .image(i)
+                .map(|im| image::DynamicImage::ImageRgb8(im).to_rgba8())
+        })
         .collect::<crate::Result<_>>()?;
     let delay = Delay::from_numer_denom_ms(1000, actor.fps().round().max(1.0) as u32);
     crate::io::write_atomic(path, |w| {
         let mut enc = GifEncoder::new_with_speed(w, 10);
-        enc.set_repeat(Repeat::Infinite).map_err(std::io::Error::other)?;
+        enc.set_repeat(Repeat::Infinite)
+            .map_err(std::io::Error::other)?;
         for f in frames {
-            enc.encode_frame(Frame::from_parts(f, 0, 0, delay)).map_err(std::io::Error::other)?;
+            enc.encode_frame(Frame::from_parts(f, 0, 0, delay))
+                .map_err(std::io::Error::other)?;
             pb.inc(1);
         }
         Ok(())
@@ -279,7 +314,10 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             "target_render_fps": 500.0,
         }));
     } else {
-        println!("actor benchmark ({}x{}, {n} frames/run, median of {} runs, {threads} threads)", args.size, args.size, args.runs);
+        println!(
+            "actor benchmark ({}x{}, {n} frames/run, median of {} runs, {threads} threads)",
+            args.size, args.size, args.runs
+        );
         println!("  rendering, parallel:      {par:.0} frames/s (target >= 500)");
         println!("  rendering, one thread:    {single:.3} ms/frame");
         println!("  landmarks, one thread:    {lms:.0} frames/s");

@@ -138,7 +138,11 @@ struct Loaded {
 
 impl Loaded {
     fn seqs(&self) -> Sequences<'_> {
-        Sequences { data: &self.data, dim: self.dim, lengths: &self.lengths }
+        Sequences {
+            data: &self.data,
+            dim: self.dim,
+            lengths: &self.lengths,
+        }
     }
 }
 
@@ -151,11 +155,21 @@ fn load_data(a: &DataArgs) -> crate::Result<Loaded> {
     Ok(Loaded { data, dim, lengths })
 }
 
-fn check_dim(model: &GaussianHmm, model_path: &Path, d: &Loaded, data_path: &Path) -> crate::Result<()> {
+fn check_dim(
+    model: &GaussianHmm,
+    model_path: &Path,
+    d: &Loaded,
+    data_path: &Path,
+) -> crate::Result<()> {
     if model.dim() != d.dim {
         return Err(crate::Error::parse(
             data_path,
-            format!("rows have {} numbers but the model {} has {} dimensions", d.dim, model_path.display(), model.dim()),
+            format!(
+                "rows have {} numbers but the model {} has {} dimensions",
+                d.dim,
+                model_path.display(),
+                model.dim()
+            ),
         ));
     }
     Ok(())
@@ -163,9 +177,18 @@ fn check_dim(model: &GaussianHmm, model_path: &Path, d: &Loaded, data_path: &Pat
 
 fn fit(a: FitArgs) -> anyhow::Result<()> {
     let d = load_data(&a.data)?;
-    let opts = FitOptions { n_states: a.states, n_iter: a.iters, tol: a.tol, min_covar: a.min_covar, seed: a.seed };
+    let opts = FitOptions {
+        n_states: a.states,
+        n_iter: a.iters,
+        tol: a.tol,
+        min_covar: a.min_covar,
+        seed: a.seed,
+    };
     let pb = super::progress(a.iters as u64, "EM");
+    // (wall, CPU) clock at every E-step: their differences are full iterations.
+    let mut stamps: Vec<(Instant, Option<f64>)> = Vec::new();
     let mut cb = |it: usize, ll: f64| {
+        stamps.push((Instant::now(), process_cpu_seconds()));
         pb.set_position(it as u64 + 1);
         pb.set_message(format!("LL {ll:.6e}"));
     };
@@ -174,7 +197,17 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
     model.save_json(&a.out)?;
     let ll = rep.log_likelihoods.last().copied().unwrap_or(f64::NAN);
     let em_seconds = rep.seconds - rep.init_seconds;
-    let spi = if rep.iterations > 0 { em_seconds / rep.iterations as f64 } else { 0.0 };
+    let spi = if rep.iterations > 0 {
+        em_seconds / rep.iterations as f64
+    } else {
+        0.0
+    };
+    let cpu_spi = match (stamps.first(), stamps.last()) {
+        (Some((_, Some(c0))), Some((_, Some(c1)))) if stamps.len() >= 2 => {
+            Some((c1 - c0) / (stamps.len() - 1) as f64)
+        }
+        _ => None,
+    };
     if a.json {
         super::print_json(&json!({
             "log_likelihood": ll,
@@ -182,6 +215,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
             "seconds": rep.seconds,
             "seconds_per_iteration": spi,
             "init_seconds": rep.init_seconds,
+            "cpu_seconds_per_iteration": cpu_spi,
             "converged": rep.converged,
             "log_likelihoods": rep.log_likelihoods,
             "observations": d.seqs().n_obs(),
@@ -204,19 +238,41 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// CPU seconds (user + system) used so far by this process, from
+/// `/proc/self/stat` (Linux; `None` elsewhere). Assumes 100 clock ticks per second.
+fn process_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
 fn score(a: ScoreArgs) -> anyhow::Result<()> {
     let model = GaussianHmm::load_json(&a.model)?;
     let d = load_data(&a.data)?;
     check_dim(&model, &a.model, &d, &a.data.data)?;
-    let ll = model.score(&d.seqs()).with_context(|| format!("scoring {}", a.data.data.display()))?;
+    let ll = model
+        .score(&d.seqs())
+        .with_context(|| format!("scoring {}", a.data.data.display()))?;
     if !ll.is_finite() {
-        anyhow::bail!("{}: the data have zero probability under the model {}", a.data.data.display(), a.model.display());
+        anyhow::bail!(
+            "{}: the data have zero probability under the model {}",
+            a.data.data.display(),
+            a.model.display()
+        );
     }
     let n = d.seqs().n_obs();
     if a.json {
-        super::print_json(&json!({ "log_likelihood": ll, "per_observation": ll / n as f64, "observations": n }));
+        super::print_json(
+            &json!({ "log_likelihood": ll, "per_observation": ll / n as f64, "observations": n }),
+        );
     } else {
-        println!("log-likelihood {ll:.10} ({:.10} per observation, {n} observations)", ll / n as f64);
+        println!(
+            "log-likelihood {ll:.10} ({:.10} per observation, {n} observations)",
+            ll / n as f64
+        );
     }
     Ok(())
 }
@@ -233,9 +289,15 @@ fn decode(a: DecodeArgs) -> anyhow::Result<()> {
     }
     crate::io::write_bytes_atomic(&a.out, text.as_bytes())?;
     if a.json {
-        super::print_json(&json!({ "log_probability": lp, "observations": path.len(), "out": a.out }));
+        super::print_json(
+            &json!({ "log_probability": lp, "observations": path.len(), "out": a.out }),
+        );
     } else {
-        println!("Viterbi path of {} observations (log-probability {lp:.6}); wrote {}", path.len(), a.out.display());
+        println!(
+            "Viterbi path of {} observations (log-probability {lp:.6}); wrote {}",
+            path.len(),
+            a.out.display()
+        );
     }
     Ok(())
 }
@@ -255,7 +317,12 @@ fn sample(a: SampleArgs) -> anyhow::Result<()> {
     if a.json {
         super::print_json(&json!({ "observations": a.n, "n_features": model.dim(), "out": a.out }));
     } else {
-        println!("sampled {} observations × {} dims; wrote {}", a.n, model.dim(), a.out.display());
+        println!(
+            "sampled {} observations × {} dims; wrote {}",
+            a.n,
+            model.dim(),
+            a.out.display()
+        );
     }
     Ok(())
 }
@@ -273,7 +340,7 @@ pub struct BenchArgs {
     /// Observations per workload (the paper's ~88,000 by default).
     #[arg(long, default_value_t = 88_000)]
     n: usize,
-    /// EM iterations per run (the first is excluded from the median when there are more than two).
+    /// EM iterations per run; seconds per iteration is the median time between successive E-steps.
     #[arg(long, default_value_t = 3)]
     iters: usize,
     /// Seed of the ground truth, the data and the initialisation.
@@ -294,9 +361,24 @@ struct Workload {
 }
 
 const WORKLOADS: [Workload; 3] = [
-    Workload { name: "a", k: 80, d: 60, seqs: 10 },
-    Workload { name: "b", k: 300, d: 54, seqs: 1 },
-    Workload { name: "c", k: 200, d: 30, seqs: 10 },
+    Workload {
+        name: "a",
+        k: 80,
+        d: 60,
+        seqs: 10,
+    },
+    Workload {
+        name: "b",
+        k: 300,
+        d: 54,
+        seqs: 1,
+    },
+    Workload {
+        name: "c",
+        k: 200,
+        d: 30,
+        seqs: 10,
+    },
 ];
 
 /// A random "sticky" ground-truth HMM: means `N(0, 4·I)`, covariances
@@ -311,11 +393,16 @@ pub fn random_ground_truth(k: usize, d: usize, seed: u64) -> GaussianHmm {
         row[i] = 0.0;
         let s: f64 = row.iter().sum();
         let off = if k > 1 { 0.1 } else { 0.0 };
-        let mut row: Vec<f64> = row.iter().map(|v| if s > 0.0 { off * v / s } else { 0.0 }).collect();
+        let mut row: Vec<f64> = row
+            .iter()
+            .map(|v| if s > 0.0 { off * v / s } else { 0.0 })
+            .collect();
         row[i] = 1.0 - off;
         transmat.push(row);
     }
-    let means = (0..k).map(|_| (0..d).map(|_| 2.0 * rng.sample::<f64, _>(normal)).collect()).collect();
+    let means = (0..k)
+        .map(|_| (0..d).map(|_| 2.0 * rng.sample::<f64, _>(normal)).collect())
+        .collect();
     let covars = (0..k)
         .map(|_| {
             let w: Vec<f64> = (0..d * d).map(|_| rng.sample::<f64, _>(normal)).collect();
@@ -323,7 +410,8 @@ pub fn random_ground_truth(k: usize, d: usize, seed: u64) -> GaussianHmm {
                 .map(|i| {
                     (0..d)
                         .map(|j| {
-                            let s: f64 = (0..d).map(|l| w[i * d + l] * w[j * d + l]).sum::<f64>() / d as f64;
+                            let s: f64 =
+                                (0..d).map(|l| w[i * d + l] * w[j * d + l]).sum::<f64>() / d as f64;
                             s + if i == j { 0.1 } else { 0.0 }
                         })
                         .collect()
@@ -331,11 +419,21 @@ pub fn random_ground_truth(k: usize, d: usize, seed: u64) -> GaussianHmm {
                 .collect()
         })
         .collect();
-    GaussianHmm { startprob: vec![1.0 / k as f64; k], transmat, means, covars }
+    GaussianHmm {
+        startprob: vec![1.0 / k as f64; k],
+        transmat,
+        means,
+        covars,
+    }
 }
 
 /// Samples `n` observations in `seqs` sequences (nearly equal lengths).
-fn sample_sequences(truth: &GaussianHmm, n: usize, seqs: usize, seed: u64) -> (Vec<f64>, Vec<usize>) {
+fn sample_sequences(
+    truth: &GaussianHmm,
+    n: usize,
+    seqs: usize,
+    seed: u64,
+) -> (Vec<f64>, Vec<usize>) {
     let mut data = Vec::with_capacity(n * truth.dim());
     let mut lengths = Vec::new();
     for s in 0..seqs {
@@ -386,8 +484,18 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         let (train, lengths) = sample_sequences(&truth, args.n, w.seqs, args.seed + 1);
         let held_n = (args.n / 10).max(1);
         let (test, test_len) = sample_sequences(&truth, held_n, 1, args.seed + 2);
-        let seqs = Sequences { data: &train, dim: w.d, lengths: &lengths };
-        let opts = FitOptions { n_states: w.k, n_iter: args.iters, tol: 0.0, min_covar: 1e-3, seed: args.seed };
+        let seqs = Sequences {
+            data: &train,
+            dim: w.d,
+            lengths: &lengths,
+        };
+        let opts = FitOptions {
+            n_states: w.k,
+            n_iter: args.iters,
+            tol: 0.0,
+            min_covar: 1e-3,
+            seed: args.seed,
+        };
         let pb = super::progress(args.iters as u64, &format!("workload {}", w.name));
         let mut stamps = Vec::new();
         let mut cb = |it: usize, _ll: f64| {
@@ -398,13 +506,24 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         let (model, rep) = GaussianHmm::fit(&seqs, &opts, &mut cb)?;
         let total = t0.elapsed().as_secs_f64();
         pb.finish_and_clear();
-        // Per-iteration times: first from the end of initialisation to the first
-        // E-step is an E-step only; differences between stamps are full iterations.
+        // Per-iteration times: the stretch before the first E-step includes the
+        // initialisation; differences between successive stamps are full iterations.
         let em = total - rep.init_seconds;
-        let mut per: Vec<f64> = stamps.windows(2).map(|p| (p[1] - p[0]).as_secs_f64()).collect();
-        let spi = if per.is_empty() { em / rep.iterations.max(1) as f64 } else { median(&mut per) };
+        let mut per: Vec<f64> = stamps
+            .windows(2)
+            .map(|p| (p[1] - p[0]).as_secs_f64())
+            .collect();
+        let spi = if per.is_empty() {
+            em / rep.iterations.max(1) as f64
+        } else {
+            median(&mut per)
+        };
         let flops = crate::hmm::nominal_flops_per_iteration(args.n, w.k, w.d);
-        let test_seqs = Sequences { data: &test, dim: w.d, lengths: &test_len };
+        let test_seqs = Sequences {
+            data: &test,
+            dim: w.d,
+            lengths: &test_len,
+        };
         let held = model.score(&test_seqs)? / held_n as f64;
         let truth_ll = truth.score(&test_seqs)? / held_n as f64;
         rows.push(json!({
@@ -423,7 +542,9 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
     }
     if args.json {
-        super::print_json(&json!({ "benchmark": "hmm", "threads": rayon::current_num_threads(), "workloads": rows }));
+        super::print_json(
+            &json!({ "benchmark": "hmm", "threads": rayon::current_num_threads(), "workloads": rows }),
+        );
     }
     Ok(())
 }

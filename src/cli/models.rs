@@ -17,7 +17,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Comma-separated subset of jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm.
-    #[arg(long, default_value = "jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm")]
+    #[arg(
+        long,
+        default_value = "jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm"
+    )]
     pub only: String,
     /// JPHMM hidden states.
     #[arg(long, default_value_t = 80)]
@@ -93,7 +96,11 @@ fn progress_printer() -> impl FnMut(Progress) {
             }
             bar = Some(super::progress(n_iter as u64, model.as_str()));
         }
-        Progress::EmIteration { model, iteration, log_likelihood } => {
+        Progress::EmIteration {
+            model,
+            iteration,
+            log_likelihood,
+        } => {
             if let Some(b) = &bar {
                 b.set_position(iteration as u64);
                 b.set_message(format!("{model} ll {log_likelihood:.4e}"));
@@ -107,25 +114,47 @@ fn progress_printer() -> impl FnMut(Progress) {
     }
 }
 
-/// Runs `jphmm train`.
-pub fn train(args: TrainArgs) -> anyhow::Result<()> {
-    let opts = args.options()?;
-    let track = Track::read(&args.track)?;
+/// Trains the models of `opts` on `track` (read from `track_path`) with
+/// progress bars, writes them and `summary.json` into `out`, and returns
+/// the trained models and the summary. Shared by `jphmm train` and `jphmm demo`.
+pub fn train_and_save(
+    track: &Track,
+    track_path: &std::path::Path,
+    opts: &TrainOptions,
+    out: &std::path::Path,
+) -> anyhow::Result<(models::Trained, Vec<PathBuf>, serde_json::Value)> {
     let t0 = Instant::now();
     let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
     let mut bars = progress_printer();
-    let trained = models::train_all(&track, &opts, &mut |p| {
+    let trained = models::train_all(track, opts, &mut |p| {
         if let Progress::Done { model, seconds: s } = &p {
             seconds.insert(model.to_string(), *s);
         }
         bars(p)
     })?;
-    let files = trained.save(&args.out)?;
+    let files = trained.save(out)?;
     let mut summary = trained.summary();
-    summary["track"] = serde_json::json!(args.track.display().to_string());
+    summary["track"] = serde_json::json!(track_path.display().to_string());
     summary["seconds_per_model"] = serde_json::json!(seconds);
     summary["seconds_total"] = serde_json::json!(t0.elapsed().as_secs_f64());
-    crate::io::write_json(&args.out.join("summary.json"), &summary)?;
+    crate::io::write_json(&out.join("summary.json"), &summary)?;
+    Ok((trained, files, summary))
+}
+
+/// Runs `jphmm train`.
+pub fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let opts = args.options()?;
+    let track = Track::read(&args.track)?;
+    let t0 = Instant::now();
+    let (trained, files, summary) = train_and_save(&track, &args.track, &opts, &args.out)?;
+    let seconds: BTreeMap<String, f64> = summary["seconds_per_model"]
+        .as_object()
+        .map(|o| {
+            o.iter()
+                .map(|(k, v)| (k.clone(), v.as_f64().unwrap_or(0.0)))
+                .collect()
+        })
+        .unwrap_or_default();
     if args.json {
         super::print_json(&summary);
     } else {
@@ -140,16 +169,26 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         }
         for m in &trained.models {
             let sm = m.summary();
-            let ll = sm["fit"]["log_likelihoods"].as_array().and_then(|v| v.last().cloned());
+            let ll = sm["fit"]["log_likelihoods"]
+                .as_array()
+                .and_then(|v| v.last().cloned());
             println!(
                 "{:<22} states {:>4}  final log-likelihood {}  ({:.1} s)",
                 m.name().as_str(),
                 sm["states"].as_u64().map_or("-".into(), |v| v.to_string()),
-                ll.map_or("-".into(), |v| format!("{:.6e}", v.as_f64().unwrap_or(f64::NAN))),
+                ll.map_or("-".into(), |v| format!(
+                    "{:.6e}",
+                    v.as_f64().unwrap_or(f64::NAN)
+                )),
                 seconds.get(m.name().as_str()).copied().unwrap_or(0.0)
             );
         }
-        println!("wrote {} files to {} ({:.1} s)", files.len(), args.out.display(), t0.elapsed().as_secs_f64());
+        println!(
+            "wrote {} files to {} ({:.1} s)",
+            files.len(),
+            args.out.display(),
+            t0.elapsed().as_secs_f64()
+        );
     }
     Ok(())
 }
@@ -236,11 +275,33 @@ pub struct FiguresArgs {
 
 /// Runs `jphmm figures`.
 pub fn figures(args: FiguresArgs) -> anyhow::Result<()> {
-    let track = Track::read(&args.track)?;
-    let jphmm = match &args.models {
+    let summary = write_figures(
+        &args.track,
+        args.models.as_deref(),
+        &args.out,
+        args.holdout,
+        args.seed,
+    )?;
+    print_figures_summary(&summary, args.json);
+    Ok(())
+}
+
+/// Draws Figures 3(a), 3(b) and (with a models directory) 1(a) into `out`;
+/// returns the JSON summary. Shared by `jphmm figures` and `jphmm demo`.
+pub fn write_figures(
+    track_path: &std::path::Path,
+    models_dir: Option<&std::path::Path>,
+    out: &std::path::Path,
+    holdout: f64,
+    seed: u64,
+) -> anyhow::Result<serde_json::Value> {
+    let track = Track::read(track_path)?;
+    let jphmm = match models_dir {
         Some(dir) => Some(
             crate::models::jphmm::Jphmm::load(&dir.join(ModelName::Jphmm.file_name()))
-                .with_context(|| "Figure 1(a) needs the JPHMM (train it with `jphmm train --only jphmm`)")?,
+                .with_context(|| {
+                    "Figure 1(a) needs the JPHMM (train it with `jphmm train --only jphmm`)"
+                })?,
         ),
         None => None,
     };
@@ -250,23 +311,23 @@ pub fn figures(args: FiguresArgs) -> anyhow::Result<()> {
             if track.frames() != m.training().track_frames {
                 anyhow::bail!(
                     "{}: track has {} frames but the models were trained on a track of {}",
-                    args.track.display(),
+                    track_path.display(),
                     track.frames(),
                     m.training().track_frames
                 );
             }
             track.slice(0, m.training().train_frames)
         }
-        None => models::split_holdout(&track, args.holdout)?.0,
+        None => models::split_holdout(&track, holdout)?.0,
     };
     let pb = super::progress(crate::figures::FIG3_LENGTHS.len() as u64 + 1, "figures");
-    let f3 = crate::figures::figure3(&train, &crate::figures::FIG3_LENGTHS, 0.99, args.seed)?;
+    let f3 = crate::figures::figure3(&train, &crate::figures::FIG3_LENGTHS, 0.99, seed)?;
     pb.inc(crate::figures::FIG3_LENGTHS.len() as u64);
-    let mut files = crate::figures::write_figure3(&f3, &args.out)?;
+    let mut files = crate::figures::write_figure3(&f3, out)?;
     let mut f1 = None;
     if let Some(m) = &jphmm {
         let f = crate::figures::figure1a(m, &track)?;
-        files.extend(crate::figures::write_figure1a(&f, &args.out)?);
+        files.extend(crate::figures::write_figure1a(&f, out)?);
         f1 = Some(f);
     }
     pb.finish();
@@ -278,25 +339,31 @@ pub fn figures(args: FiguresArgs) -> anyhow::Result<()> {
             "nearest_mean_accuracy": f.nearest_mean_accuracy, "chance_accuracy": f.chance_accuracy,
         })),
     });
-    if args.json {
-        super::print_json(&summary);
-    } else {
-        println!("Figure 3(b), dims for 99%: lengths {:?}", f3.lengths);
-        println!("  data   {:?}", f3.data_dims);
-        println!("  random {:?}", f3.random_dims);
-        if let Some(f) = &f1 {
-            println!(
-                "Figure 1(a): state {}, destinations {:?}, {} pathlets; destination predicted from position with accuracy {:.2} (chance {:.2})",
-                f.state,
-                f.destinations,
-                f.samples.len(),
-                f.nearest_mean_accuracy,
-                f.chance_accuracy
-            );
-        }
-        println!("wrote {} files to {}", files.len(), args.out.display());
+    Ok(summary)
+}
+
+fn print_figures_summary(summary: &serde_json::Value, json: bool) {
+    if json {
+        super::print_json(summary);
+        return;
     }
-    Ok(())
+    let f3 = &summary["fig3b"];
+    println!("Figure 3(b), dims for 99%: lengths {}", f3["lengths"]);
+    println!("  data   {}", f3["data_dims"]);
+    println!("  random {}", f3["random_dims"]);
+    let f = &summary["fig1a"];
+    if !f.is_null() {
+        println!(
+            "Figure 1(a): state {}, destinations {}, {} pathlets; destination predicted from position with accuracy {:.2} (chance {:.2})",
+            f["state"],
+            f["destinations"],
+            f["samples"],
+            f["nearest_mean_accuracy"].as_f64().unwrap_or(f64::NAN),
+            f["chance_accuracy"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    let files = summary["files"].as_array().map_or(0, |v| v.len());
+    println!("wrote {files} files");
 }
 
 /// `jphmm bench models`: training time of the four HMM models and
@@ -353,15 +420,30 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     if args.models.is_none() {
         let track = match &args.track {
             Some(p) => Track::read(p)?,
-            None => crate::pathlet::synthetic::track(args.synthetic_seconds, 25.0, args.synthetic_dims, 0.02, 1).track,
+            None => {
+                crate::pathlet::synthetic::track(
+                    args.synthetic_seconds,
+                    25.0,
+                    args.synthetic_dims,
+                    0.02,
+                    1,
+                )
+                .track
+            }
         };
         out.insert("track_frames".into(), track.frames().into());
         out.insert("track_dims".into(), track.dims().into());
         out.insert(
             "track".into(),
-            args.track.as_ref().map_or("synthetic".to_string(), |p| p.display().to_string()).into(),
+            args.track
+                .as_ref()
+                .map_or("synthetic".to_string(), |p| p.display().to_string())
+                .into(),
         );
-        let opts = TrainOptions { iters: args.iters, ..TrainOptions::default() };
+        let opts = TrainOptions {
+            iters: args.iters,
+            ..TrainOptions::default()
+        };
         let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
         let mut bars = progress_printer();
         let t0 = Instant::now();
@@ -401,7 +483,10 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         gen.insert(name.to_string(), serde_json::json!({"median_ms": 1e3 * median(times.clone()), "min_ms": 1e3 * times.iter().copied().fold(f64::INFINITY, f64::min)}));
     }
-    out.insert(format!("generate_{}s", args.seconds), serde_json::Value::Object(gen));
+    out.insert(
+        format!("generate_{}s", args.seconds),
+        serde_json::Value::Object(gen),
+    );
     let v = serde_json::Value::Object(out);
     if args.json {
         super::print_json(&v);

@@ -94,7 +94,10 @@ pub fn pilot(args: PilotArgs) -> anyhow::Result<()> {
             .iter()
             .map(|(m, s)| format!("{m} {s:.2}"))
             .collect();
-        println!("mean observer score by stimulus type (nats): {}", scores.join(", "));
+        println!(
+            "mean observer score by stimulus type (nats): {}",
+            scores.join(", ")
+        );
         println!();
         println!("Predicted Table 1:");
         print!("{}", crate::analyse::format::text(&analysis, false));

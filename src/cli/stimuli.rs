@@ -58,7 +58,9 @@ pub fn build_pools(
     force: bool,
 ) -> anyhow::Result<PoolReport> {
     let work = WorkDir::new(&roots.work, exp);
-    let models_dir = models.map(Path::to_path_buf).unwrap_or_else(|| work.models_dir());
+    let models_dir = models
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| work.models_dir());
     let aam_path = aam.map(Path::to_path_buf).unwrap_or_else(|| work.aam_dir());
     let track_path = track.map(Path::to_path_buf).unwrap_or_else(|| work.track());
     let model = Aam::load(&aam_path)?;
@@ -96,12 +98,21 @@ fn print_report(r: &PoolReport, json: bool) {
         return;
     }
     println!("pool written to {} in {:.1} s", r.dir.display(), r.seconds);
-    println!("{:<22} {:>8} {:>8} {:>16}", "type", "stimuli", "frames", "frames >3 s.d.");
+    println!(
+        "{:<22} {:>8} {:>8} {:>16}",
+        "type", "stimuli", "frames", "frames >3 s.d."
+    );
     for t in &r.types {
-        println!("{:<22} {:>8} {:>8} {:>16}", t.model, t.stimuli, t.frames, t.frames_outside_3sd);
+        println!(
+            "{:<22} {:>8} {:>8} {:>16}",
+            t.model, t.stimuli, t.frames, t.frames_outside_3sd
+        );
     }
     if let Some(a) = &r.old_pool_kept_at {
-        println!("the previous pool, which results refer to, was kept at {}", a.display());
+        println!(
+            "the previous pool, which results refer to, was kept at {}",
+            a.display()
+        );
     }
     println!("contact sheets: {}/contact_<type>.png", r.dir.display());
 }
@@ -157,7 +168,11 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
             "{}: no stimulus {:?} in this pool (ids look like {})",
             dir.join("manifest.json").display(),
             args.stimulus,
-            manifest.stimuli.first().map(|s| s.id.as_str()).unwrap_or("?")
+            manifest
+                .stimuli
+                .first()
+                .map(|s| s.id.as_str())
+                .unwrap_or("?")
         )
     })?;
     let aam = Aam::load(&manifest.aam_path(&dir))?;
@@ -215,7 +230,9 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         "pools {}: {n} stimuli of {} s; runs {:?} s; median {:.2} s (target ≤ 30 s for bmvc2003)",
         exp.name,
         exp.stimulus_seconds,
-        secs.iter().map(|s| (s * 100.0).round() / 100.0).collect::<Vec<_>>(),
+        secs.iter()
+            .map(|s| (s * 100.0).round() / 100.0)
+            .collect::<Vec<_>>(),
         secs[secs.len() / 2]
     );
     Ok(())

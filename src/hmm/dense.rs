@@ -14,11 +14,23 @@ pub(crate) struct MatRef<'a> {
 impl<'a> MatRef<'a> {
     /// A row-major `rows × cols` matrix.
     pub fn row_major(data: &'a [f64], rows: usize, cols: usize) -> Self {
-        MatRef { data, rows, cols, rs: cols, cs: 1 }
+        MatRef {
+            data,
+            rows,
+            cols,
+            rs: cols,
+            cs: 1,
+        }
     }
     /// The transpose (swaps the strides; no copy).
     pub fn t(self) -> Self {
-        MatRef { data: self.data, rows: self.cols, cols: self.rows, rs: self.cs, cs: self.rs }
+        MatRef {
+            data: self.data,
+            rows: self.cols,
+            cols: self.rows,
+            rs: self.cs,
+            cs: self.rs,
+        }
     }
 }
 
@@ -66,7 +78,10 @@ impl MatRef<'_> {
     /// Panics unless every element lies inside `data`.
     fn check(&self) {
         let last = (self.rows - 1) * self.rs + (self.cols - 1) * self.cs;
-        assert!(last < self.data.len(), "gemm: strided operand exceeds its slice");
+        assert!(
+            last < self.data.len(),
+            "gemm: strided operand exceeds its slice"
+        );
     }
 }
 

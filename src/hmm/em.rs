@@ -48,7 +48,12 @@ pub(crate) fn split_buffers<'a>(
         let (e1, e2) = e.split_at_mut(l * k);
         let (a1, a2) = alpha.split_at_mut(l * k);
         let (b1, b2) = beta.split_at_mut(l * k);
-        out.push(SeqBuffers { logb: &logb[s * k..(s + l) * k], e: e1, alpha: a1, beta: b1 });
+        out.push(SeqBuffers {
+            logb: &logb[s * k..(s + l) * k],
+            e: e1,
+            alpha: a1,
+            beta: b1,
+        });
         e = e2;
         alpha = a2;
         beta = b2;
@@ -61,10 +66,16 @@ fn check_options(opts: &FitOptions) -> Result<()> {
         return Err(Error::invalid("the number of states must be at least 1"));
     }
     if !(opts.tol.is_finite() && opts.tol >= 0.0) {
-        return Err(Error::invalid(format!("tol must be finite and ≥ 0, got {}", opts.tol)));
+        return Err(Error::invalid(format!(
+            "tol must be finite and ≥ 0, got {}",
+            opts.tol
+        )));
     }
     if !(opts.min_covar.is_finite() && opts.min_covar >= 0.0) {
-        return Err(Error::invalid(format!("min_covar must be finite and ≥ 0, got {}", opts.min_covar)));
+        return Err(Error::invalid(format!(
+            "min_covar must be finite and ≥ 0, got {}",
+            opts.min_covar
+        )));
     }
     Ok(())
 }
@@ -87,9 +98,16 @@ fn initial_model(seqs: &Sequences, opts: &FitOptions) -> GaussianHmm {
     let mut cov = vec![0.0; d * d];
     let c = MatRef::row_major(&cen, n, d);
     gemm(1.0 / (n.max(2) - 1) as f64, c.t(), c, 0.0, &mut cov);
-    let floor = opts.min_covar.max(1e-10 * (0..d).map(|i| cov[i * d + i]).fold(0.0, f64::max)).max(1e-300);
+    let floor = opts
+        .min_covar
+        .max(1e-10 * (0..d).map(|i| cov[i * d + i]).fold(0.0, f64::max))
+        .max(1e-300);
     let covm: Vec<Vec<f64>> = (0..d)
-        .map(|i| (0..d).map(|j| 0.5 * (cov[i * d + j] + cov[j * d + i]) + if i == j { floor } else { 0.0 }).collect())
+        .map(|i| {
+            (0..d)
+                .map(|j| 0.5 * (cov[i * d + j] + cov[j * d + i]) + if i == j { floor } else { 0.0 })
+                .collect()
+        })
         .collect();
     GaussianHmm {
         startprob: vec![1.0 / k as f64; k],
@@ -123,14 +141,15 @@ pub(crate) fn fit(
     for it in 0..opts.n_iter {
         let c = Compiled::new(&model)?;
         emission::log_densities(&c, seqs.data, &mut logb);
-        let results: Vec<(f64, Vec<f64>)> = split_buffers(&spans, k, &logb, &mut e, &mut alpha, &mut beta)
-            .into_par_iter()
-            .map(|b| {
-                let mut xi = vec![0.0; k * k];
-                let ll = forward_backward::forward_backward(&c, b, &mut xi);
-                (ll, xi)
-            })
-            .collect();
+        let results: Vec<(f64, Vec<f64>)> =
+            split_buffers(&spans, k, &logb, &mut e, &mut alpha, &mut beta)
+                .into_par_iter()
+                .map(|b| {
+                    let mut xi = vec![0.0; k * k];
+                    let ll = forward_backward::forward_backward(&c, b, &mut xi);
+                    (ll, xi)
+                })
+                .collect();
         let mut ll = 0.0;
         let mut xi = vec![0.0; k * k];
         for (l, x) in &results {
@@ -145,7 +164,15 @@ pub(crate) fn fit(
         }
         lls.push(ll);
         progress(it, ll);
-        m_step(&mut model, seqs, &spans, &alpha, &mut beta, &xi, opts.min_covar);
+        m_step(
+            &mut model,
+            seqs,
+            &spans,
+            &alpha,
+            &mut beta,
+            &xi,
+            opts.min_covar,
+        );
         iterations = it + 1;
         if lls.len() >= 2 && lls[lls.len() - 1] - lls[lls.len() - 2] < opts.tol {
             converged = true;
@@ -162,6 +189,9 @@ pub(crate) fn fit(
     Ok((model, report))
 }
 
+/// A state's new mean and covariance.
+type StateUpdate = (Vec<f64>, Vec<Vec<f64>>);
+
 /// The M-step. `gamma` is `N × K`; `scratch` (same size) receives its transpose.
 fn m_step(
     model: &mut GaussianHmm,
@@ -177,7 +207,9 @@ fn m_step(
     // Start probabilities.
     let mut sp = vec![0.0; k];
     for &(s, _) in spans {
-        sp.iter_mut().zip(&gamma[s * k..(s + 1) * k]).for_each(|(a, b)| *a += b);
+        sp.iter_mut()
+            .zip(&gamma[s * k..(s + 1) * k])
+            .for_each(|(a, b)| *a += b);
     }
     let tot: f64 = sp.iter().sum();
     if tot > 0.0 && tot.is_finite() {
@@ -199,7 +231,7 @@ fn m_step(
     });
     let gt: &[f64] = scratch;
     let x = seqs.data;
-    let updates: Vec<Option<(Vec<f64>, Vec<Vec<f64>>)>> = (0..k)
+    let updates: Vec<Option<StateUpdate>> = (0..k)
         .into_par_iter()
         .map_init(
             || (Vec::<u32>::new(), vec![0.0; COV_BLOCK * d]),
@@ -208,7 +240,7 @@ fn m_step(
                 idx.clear();
                 idx.extend((0..n as u32).filter(|&r| g[r as usize] > PRUNE));
                 let w: f64 = idx.iter().map(|&r| g[r as usize]).sum();
-                if !(w > EMPTY_STATE) {
+                if w.is_nan() || w <= EMPTY_STATE {
                     return None;
                 }
                 let mut mean = vec![0.0; d];
@@ -230,7 +262,8 @@ fn m_step(
                     let yb = MatRef::row_major(&y[..blk.len() * d], blk.len(), d);
                     gemm(1.0, yb.t(), yb, if bi == 0 { 0.0 } else { 1.0 }, &mut sacc);
                 }
-                let mut cov = DMatrix::from_fn(d, d, |i, j| 0.5 * (sacc[i * d + j] + sacc[j * d + i]) / w);
+                let mut cov =
+                    DMatrix::from_fn(d, d, |i, j| 0.5 * (sacc[i * d + j] + sacc[j * d + i]) / w);
                 for i in 0..d {
                     cov[(i, i)] += min_covar;
                 }
@@ -238,7 +271,12 @@ fn m_step(
                 if mean.iter().any(|v| !v.is_finite()) {
                     return None;
                 }
-                Some((mean, (0..d).map(|i| (0..d).map(|j| cov[(i, j)]).collect()).collect()))
+                Some((
+                    mean,
+                    (0..d)
+                        .map(|i| (0..d).map(|j| cov[(i, j)]).collect())
+                        .collect(),
+                ))
             },
         )
         .collect();
@@ -257,10 +295,15 @@ fn make_positive_definite(mut cov: DMatrix<f64>) -> Option<DMatrix<f64>> {
         return None;
     }
     let d = cov.nrows();
-    let scale = (0..d).map(|i| cov[(i, i)].abs()).fold(0.0, f64::max).max(1e-300);
+    let scale = (0..d)
+        .map(|i| cov[(i, i)].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
     let mut jitter = 1e-12 * scale;
     for _ in 0..40 {
-        if super::gaussian::cholesky_lower(&cov).is_some() && emission::StateFactor::new(vec![0.0; d], &cov).is_some() {
+        if super::gaussian::cholesky_lower(&cov).is_some()
+            && emission::StateFactor::new(vec![0.0; d], &cov).is_some()
+        {
             return Some(cov);
         }
         for i in 0..d {

@@ -40,7 +40,11 @@ impl StateFactor {
         // nalgebra is column-major, so L⁻¹'s storage is L⁻ᵀ in row-major order.
         let linv_t = linv.as_slice().to_vec();
         let log_norm = log_norm_from_chol(&chol);
-        Some(StateFactor { mean, linv_t, log_norm })
+        Some(StateFactor {
+            mean,
+            linv_t,
+            log_norm,
+        })
     }
 }
 
@@ -53,6 +57,8 @@ pub(crate) struct Compiled {
     pub log_start: Vec<f64>,
     /// `A[i, j] = P(q_{n+1} = j | q_n = i)`, row-major.
     pub trans: Vec<f64>,
+    /// `A` with entries below `TINY` set to 0 (for the scaled recursions).
+    pub trans_ftz: Vec<f64>,
     /// `ln Aᵀ`, row-major (row `j` holds `ln A[·, j]`), for Viterbi.
     pub log_trans_t: Vec<f64>,
     /// `ln A`, row-major.
@@ -74,6 +80,11 @@ impl Compiled {
         }
         let trans: Vec<f64> = hmm.transmat.iter().flatten().copied().collect();
         let log_trans: Vec<f64> = trans.iter().map(|v| v.ln()).collect();
+        let tiny = super::forward_backward::TINY;
+        let trans_ftz: Vec<f64> = trans
+            .iter()
+            .map(|&v| if v < tiny { 0.0 } else { v })
+            .collect();
         let mut log_trans_t = vec![0.0; k * k];
         for i in 0..k {
             for j in 0..k {
@@ -86,6 +97,7 @@ impl Compiled {
             start: hmm.startprob.clone(),
             log_start: hmm.startprob.iter().map(|v| v.ln()).collect(),
             trans,
+            trans_ftz,
             log_trans_t,
             log_trans,
             states,
@@ -99,33 +111,35 @@ pub(crate) fn log_densities(c: &Compiled, x: &[f64], out: &mut [f64]) {
     let (k, d) = (c.k, c.d);
     let n = x.len() / d;
     assert_eq!(out.len(), n * k);
-    out.par_chunks_mut(BLOCK_ROWS * k).enumerate().for_each_init(
-        || (vec![0.0; BLOCK_ROWS * d], vec![0.0; BLOCK_ROWS * d]),
-        |(cen, z), (blk, out_blk)| {
-            let r0 = blk * BLOCK_ROWS;
-            let rows = out_blk.len() / k;
-            let xb = &x[r0 * d..(r0 + rows) * d];
-            for (s, st) in c.states.iter().enumerate() {
-                // Centre the block on μₖ, then Z = (X − μₖ) Lₖ⁻ᵀ in one GEMM.
-                for (crow, xrow) in cen.chunks_exact_mut(d).zip(xb.chunks_exact(d)) {
-                    for ((cv, xv), mv) in crow.iter_mut().zip(xrow).zip(&st.mean) {
-                        *cv = xv - mv;
+    out.par_chunks_mut(BLOCK_ROWS * k)
+        .enumerate()
+        .for_each_init(
+            || (vec![0.0; BLOCK_ROWS * d], vec![0.0; BLOCK_ROWS * d]),
+            |(cen, z), (blk, out_blk)| {
+                let r0 = blk * BLOCK_ROWS;
+                let rows = out_blk.len() / k;
+                let xb = &x[r0 * d..(r0 + rows) * d];
+                for (s, st) in c.states.iter().enumerate() {
+                    // Centre the block on μₖ, then Z = (X − μₖ) Lₖ⁻ᵀ in one GEMM.
+                    for (crow, xrow) in cen.chunks_exact_mut(d).zip(xb.chunks_exact(d)) {
+                        for ((cv, xv), mv) in crow.iter_mut().zip(xrow).zip(&st.mean) {
+                            *cv = xv - mv;
+                        }
+                    }
+                    gemm(
+                        1.0,
+                        MatRef::row_major(&cen[..rows * d], rows, d),
+                        MatRef::row_major(&st.linv_t, d, d),
+                        0.0,
+                        &mut z[..rows * d],
+                    );
+                    for (r, zrow) in z[..rows * d].chunks_exact(d).enumerate() {
+                        let q: f64 = zrow.iter().map(|v| v * v).sum();
+                        out_blk[r * k + s] = st.log_norm - 0.5 * q;
                     }
                 }
-                gemm(
-                    1.0,
-                    MatRef::row_major(&cen[..rows * d], rows, d),
-                    MatRef::row_major(&st.linv_t, d, d),
-                    0.0,
-                    &mut z[..rows * d],
-                );
-                for (r, zrow) in z[..rows * d].chunks_exact(d).enumerate() {
-                    let q: f64 = zrow.iter().map(|v| v * v).sum();
-                    out_blk[r * k + s] = st.log_norm - 0.5 * q;
-                }
-            }
-        },
-    );
+            },
+        );
 }
 
 /// The arithmetic lower bound on one EM iteration's floating-point work, as

@@ -45,7 +45,7 @@ pub(crate) fn cholesky_lower(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
         return None;
     }
     let l = nalgebra::Cholesky::new(m.clone())?.unpack();
-    if (0..l.nrows()).any(|i| !(l[(i, i)] > 0.0) || !l[(i, i)].is_finite()) {
+    if (0..l.nrows()).any(|i| l[(i, i)].is_nan() || l[(i, i)] <= 0.0 || !l[(i, i)].is_finite()) {
         return None;
     }
     Some(l)
@@ -112,10 +112,16 @@ impl Gaussian {
             }
         }
         symmetrise(&mut cov);
-        let chol = cholesky_lower(&cov)
-            .ok_or_else(|| Error::invalid("covariance is not positive definite (Cholesky factorisation failed)"))?;
+        let chol = cholesky_lower(&cov).ok_or_else(|| {
+            Error::invalid("covariance is not positive definite (Cholesky factorisation failed)")
+        })?;
         let log_norm = log_norm_from_chol(&chol);
-        Ok(Gaussian { mean, cov, chol, log_norm })
+        Ok(Gaussian {
+            mean,
+            cov,
+            chol,
+            log_norm,
+        })
     }
 
     /// Maximum-likelihood fit to `n × dim` row-major samples: the sample mean and
@@ -127,11 +133,15 @@ impl Gaussian {
                 samples.len()
             )));
         }
-        if !(min_covar >= 0.0) || !min_covar.is_finite() {
-            return Err(Error::invalid(format!("min_covar must be finite and ≥ 0, got {min_covar}")));
+        if min_covar.is_nan() || min_covar < 0.0 || !min_covar.is_finite() {
+            return Err(Error::invalid(format!(
+                "min_covar must be finite and ≥ 0, got {min_covar}"
+            )));
         }
         if samples.iter().any(|v| !v.is_finite()) {
-            return Err(Error::invalid("cannot fit a Gaussian: samples contain NaN or infinite values"));
+            return Err(Error::invalid(
+                "cannot fit a Gaussian: samples contain NaN or infinite values",
+            ));
         }
         let n = samples.len() / dim;
         let mut mean = vec![0.0; dim];
@@ -155,7 +165,9 @@ impl Gaussian {
         }
         symmetrise(&mut cov);
         Gaussian::new(mean, cov).map_err(|e| {
-            Error::invalid(format!("cannot fit a Gaussian to {n} samples: {e}; use a larger min_covar"))
+            Error::invalid(format!(
+                "cannot fit a Gaussian to {n} samples: {e}; use a larger min_covar"
+            ))
         })
     }
 
@@ -199,7 +211,10 @@ impl Gaussian {
     pub fn marginal(&self, range: Range<usize>) -> Result<Gaussian> {
         check_block(&range, self.dim(), false)?;
         let len = range.end - range.start;
-        let cov = self.cov.view((range.start, range.start), (len, len)).clone_owned();
+        let cov = self
+            .cov
+            .view((range.start, range.start), (len, len))
+            .clone_owned();
         Gaussian::new(self.mean[range.clone()].to_vec(), cov)
     }
 
@@ -220,8 +235,11 @@ impl Gaussian {
         let k11 = DMatrix::from_fn(ng, ng, |i, j| self.cov[(g[i], g[j])]);
         let k21 = DMatrix::from_fn(nr, ng, |i, j| self.cov[(rest[i], g[j])]);
         let k22 = DMatrix::from_fn(nr, nr, |i, j| self.cov[(rest[i], rest[j])]);
-        let chol11 = nalgebra::Cholesky::new(k11)
-            .ok_or_else(|| Error::invalid("conditional: the given block of the covariance is not positive definite"))?;
+        let chol11 = nalgebra::Cholesky::new(k11).ok_or_else(|| {
+            Error::invalid(
+                "conditional: the given block of the covariance is not positive definite",
+            )
+        })?;
         // X = k₁₁⁻¹ k₂₁ᵀ (ng × nr) by two triangular solves; gain = Xᵀ.
         let x = chol11.solve(&k21.transpose());
         let gain = x.transpose();
@@ -251,7 +269,9 @@ fn check_block(range: &Range<usize>, d: usize, proper: bool) -> Result<()> {
         )));
     }
     if proper && range.end - range.start == d {
-        return Err(Error::invalid("cannot condition on every coordinate: nothing is left"));
+        return Err(Error::invalid(
+            "cannot condition on every coordinate: nothing is left",
+        ));
     }
     Ok(())
 }
@@ -292,10 +312,23 @@ impl ConditionalGaussian {
     ///
     /// Panics if `x_given` does not have the given block's length.
     pub fn mean_given(&self, x_given: &[f64]) -> Vec<f64> {
-        assert_eq!(x_given.len(), self.given_mean.len(), "ConditionalGaussian: given-block length mismatch");
-        let dx: Vec<f64> = x_given.iter().zip(&self.given_mean).map(|(a, b)| a - b).collect();
+        assert_eq!(
+            x_given.len(),
+            self.given_mean.len(),
+            "ConditionalGaussian: given-block length mismatch"
+        );
+        let dx: Vec<f64> = x_given
+            .iter()
+            .zip(&self.given_mean)
+            .map(|(a, b)| a - b)
+            .collect();
         (0..self.rest_mean.len())
-            .map(|i| self.rest_mean[i] + (0..dx.len()).map(|j| self.gain[(i, j)] * dx[j]).sum::<f64>())
+            .map(|i| {
+                self.rest_mean[i]
+                    + (0..dx.len())
+                        .map(|j| self.gain[(i, j)] * dx[j])
+                        .sum::<f64>()
+            })
             .collect()
     }
 
@@ -312,7 +345,11 @@ impl ConditionalGaussian {
 
     /// `log N(x; μ₂|₁(x₁), K₂|₁)` for `x` over the remaining coordinates.
     pub fn log_pdf_given(&self, x: &[f64], x_given: &[f64]) -> f64 {
-        assert_eq!(x.len(), self.dim(), "ConditionalGaussian::log_pdf_given: dimension mismatch");
+        assert_eq!(
+            x.len(),
+            self.dim(),
+            "ConditionalGaussian::log_pdf_given: dimension mismatch"
+        );
         let m = self.mean_given(x_given);
         let mut r: Vec<f64> = x.iter().zip(&m).map(|(a, b)| a - b).collect();
         forward_substitute(&self.chol, &mut r);
@@ -344,9 +381,17 @@ mod tests {
 
     #[test]
     fn rejects_bad_covariances() {
-        let e = Gaussian::new(vec![0.0, 0.0], DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])).unwrap_err();
+        let e = Gaussian::new(
+            vec![0.0, 0.0],
+            DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("positive definite"), "{e}");
-        let e = Gaussian::new(vec![0.0, 0.0], DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.1, 1.0])).unwrap_err();
+        let e = Gaussian::new(
+            vec![0.0, 0.0],
+            DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.1, 1.0]),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("symmetric"), "{e}");
         assert!(Gaussian::new(vec![0.0], DMatrix::from_element(1, 1, f64::NAN)).is_err());
         assert!(Gaussian::new(vec![0.0, 1.0], DMatrix::identity(3, 3)).is_err());
@@ -361,7 +406,10 @@ mod tests {
             let m = g.marginal(given.clone()).unwrap();
             let x = [0.7, -2.5, 1.9];
             let xg: Vec<f64> = x[given.clone()].to_vec();
-            let xr: Vec<f64> = (0..3).filter(|i| !given.contains(i)).map(|i| x[i]).collect();
+            let xr: Vec<f64> = (0..3)
+                .filter(|i| !given.contains(i))
+                .map(|i| x[i])
+                .collect();
             let lhs = c.log_pdf_given(&xr, &xg);
             let rhs = g.log_pdf(&x) - m.log_pdf(&xg);
             assert!((lhs - rhs).abs() < 1e-12, "{given:?}: {lhs} vs {rhs}");

@@ -33,27 +33,43 @@ pub(crate) fn validate_model(m: &GaussianHmm) -> Result<()> {
     }
     let d = m.dim();
     if d == 0 {
-        return Err(Error::invalid("model has no dimensions (means[0] is empty)"));
+        return Err(Error::invalid(
+            "model has no dimensions (means[0] is empty)",
+        ));
     }
     check_prob_vector(&m.startprob, "startprob")?;
     if m.transmat.len() != k {
-        return Err(Error::invalid(format!("transmat has {} rows but startprob has {k} states", m.transmat.len())));
+        return Err(Error::invalid(format!(
+            "transmat has {} rows but startprob has {k} states",
+            m.transmat.len()
+        )));
     }
     for (i, row) in m.transmat.iter().enumerate() {
         if row.len() != k {
-            return Err(Error::invalid(format!("transmat row {i} has {} entries, expected {k}", row.len())));
+            return Err(Error::invalid(format!(
+                "transmat row {i} has {} entries, expected {k}",
+                row.len()
+            )));
         }
         check_prob_vector(row, &format!("transmat row {i}"))?;
     }
     if m.means.len() != k {
-        return Err(Error::invalid(format!("means has {} rows but the model has {k} states", m.means.len())));
+        return Err(Error::invalid(format!(
+            "means has {} rows but the model has {k} states",
+            m.means.len()
+        )));
     }
     for (i, mu) in m.means.iter().enumerate() {
         if mu.len() != d {
-            return Err(Error::invalid(format!("means[{i}] has {} entries, expected {d}", mu.len())));
+            return Err(Error::invalid(format!(
+                "means[{i}] has {} entries, expected {d}",
+                mu.len()
+            )));
         }
         if mu.iter().any(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!("means[{i}] contains NaN or infinity")));
+            return Err(Error::invalid(format!(
+                "means[{i}] contains NaN or infinity"
+            )));
         }
     }
     if m.covars.len() != k {
@@ -64,23 +80,31 @@ pub(crate) fn validate_model(m: &GaussianHmm) -> Result<()> {
     }
     for (s, c) in m.covars.iter().enumerate() {
         if c.len() != d || c.iter().any(|r| r.len() != d) {
-            return Err(Error::invalid(format!("covars[{s}] is not a {d}×{d} matrix")));
+            return Err(Error::invalid(format!(
+                "covars[{s}] is not a {d}×{d} matrix"
+            )));
         }
         if c.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!("covars[{s}] contains NaN or infinity")));
+            return Err(Error::invalid(format!(
+                "covars[{s}] contains NaN or infinity"
+            )));
         }
         let scale = c.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
-        for i in 0..d {
-            for j in (i + 1)..d {
-                if (c[i][j] - c[j][i]).abs() > 1e-8 * scale {
-                    return Err(Error::invalid(format!("covars[{s}] is not symmetric at ({i},{j})")));
+        for (i, row) in c.iter().enumerate() {
+            for (j, v) in row.iter().enumerate().skip(i + 1) {
+                if (v - c[j][i]).abs() > 1e-8 * scale {
+                    return Err(Error::invalid(format!(
+                        "covars[{s}] is not symmetric at ({i},{j})"
+                    )));
                 }
             }
         }
         let mut mat = m.cov_matrix(s);
         super::gaussian::symmetrise(&mut mat);
         if cholesky_lower(&mat).is_none() {
-            return Err(Error::invalid(format!("covars[{s}] is not positive definite")));
+            return Err(Error::invalid(format!(
+                "covars[{s}] is not positive definite"
+            )));
         }
     }
     Ok(())
@@ -88,7 +112,10 @@ pub(crate) fn validate_model(m: &GaussianHmm) -> Result<()> {
 
 fn check_prob_vector(v: &[f64], what: &str) -> Result<()> {
     if let Some(j) = v.iter().position(|p| !p.is_finite() || *p < 0.0) {
-        return Err(Error::invalid(format!("{what}: entry {j} = {} is not a probability", v[j])));
+        return Err(Error::invalid(format!(
+            "{what}: entry {j} = {} is not a probability",
+            v[j]
+        )));
     }
     let s: f64 = v.iter().sum();
     if (s - 1.0).abs() > SUM_TOL {
@@ -99,7 +126,8 @@ fn check_prob_vector(v: &[f64], what: &str) -> Result<()> {
 
 /// Writes `m` as a version-1 model JSON, atomically.
 pub(crate) fn save_model(m: &GaussianHmm, path: &Path) -> Result<()> {
-    let mut v = serde_json::to_value(m).map_err(|e| Error::parse(path, format!("cannot serialise model: {e}")))?;
+    let mut v = serde_json::to_value(m)
+        .map_err(|e| Error::parse(path, format!("cannot serialise model: {e}")))?;
     let obj = v.as_object_mut().expect("a struct serialises to an object");
     obj.insert("format".into(), MODEL_FORMAT.into());
     obj.insert("version".into(), MODEL_VERSION.into());
@@ -112,22 +140,36 @@ pub(crate) fn save_model(m: &GaussianHmm, path: &Path) -> Result<()> {
 /// Reads and validates a model JSON; every error names the file.
 pub(crate) fn load_model(path: &Path) -> Result<GaussianHmm> {
     let v: serde_json::Value = crate::io::read_json(path)?;
-    let obj = v
-        .as_object()
-        .ok_or_else(|| Error::parse(path, "expected a JSON object with startprob, transmat, means, covars"))?;
+    let obj = v.as_object().ok_or_else(|| {
+        Error::parse(
+            path,
+            "expected a JSON object with startprob, transmat, means, covars",
+        )
+    })?;
     if let Some(f) = obj.get("format") {
         if f.as_str() != Some(MODEL_FORMAT) {
-            return Err(Error::parse(path, format!("format is {f}, expected \"{MODEL_FORMAT}\"")));
+            return Err(Error::parse(
+                path,
+                format!("format is {f}, expected \"{MODEL_FORMAT}\""),
+            ));
         }
     }
     if let Some(ver) = obj.get("version") {
         if ver.as_u64() != Some(MODEL_VERSION) {
-            return Err(Error::parse(path, format!("unsupported model version {ver} (this jphmm reads version {MODEL_VERSION})")));
+            return Err(Error::parse(
+                path,
+                format!(
+                    "unsupported model version {ver} (this jphmm reads version {MODEL_VERSION})"
+                ),
+            ));
         }
     }
     if let Some(ct) = obj.get("covariance_type") {
         if ct.as_str() != Some("full") {
-            return Err(Error::parse(path, format!("covariance_type is {ct}; only \"full\" is supported")));
+            return Err(Error::parse(
+                path,
+                format!("covariance_type is {ct}; only \"full\" is supported"),
+            ));
         }
     }
     for key in ["startprob", "transmat", "means", "covars"] {
@@ -135,8 +177,8 @@ pub(crate) fn load_model(path: &Path) -> Result<GaussianHmm> {
             return Err(Error::parse(path, format!("missing key \"{key}\"")));
         }
     }
-    let m: GaussianHmm =
-        serde_json::from_value(v).map_err(|e| Error::parse(path, format!("malformed model: {e}")))?;
+    let m: GaussianHmm = serde_json::from_value(v)
+        .map_err(|e| Error::parse(path, format!("malformed model: {e}")))?;
     validate_model(&m).map_err(|e| Error::parse(path, e.to_string()))?;
     Ok(m)
 }
@@ -157,22 +199,36 @@ pub fn read_lengths(path: &Path, rows: usize, data_path: &Path) -> Result<Vec<us
         if t.is_empty() {
             continue;
         }
-        let v: usize = t
-            .parse()
-            .map_err(|_| Error::at_line(path, i + 1, format!("expected a positive integer length, found {t:?}")))?;
+        let v: usize = t.parse().map_err(|_| {
+            Error::at_line(
+                path,
+                i + 1,
+                format!("expected a positive integer length, found {t:?}"),
+            )
+        })?;
         if v == 0 {
-            return Err(Error::at_line(path, i + 1, "sequence length 0: lengths must be positive"));
+            return Err(Error::at_line(
+                path,
+                i + 1,
+                "sequence length 0: lengths must be positive",
+            ));
         }
         out.push(v);
     }
     if out.is_empty() {
-        return Err(Error::parse(path, "file is empty: expected one sequence length per line"));
+        return Err(Error::parse(
+            path,
+            "file is empty: expected one sequence length per line",
+        ));
     }
     let total: usize = out.iter().sum();
     if total != rows {
         return Err(Error::parse(
             path,
-            format!("lengths sum to {total} but {} has {rows} rows", data_path.display()),
+            format!(
+                "lengths sum to {total} but {} has {rows} rows",
+                data_path.display()
+            ),
         ));
     }
     Ok(out)

@@ -32,15 +32,17 @@ pub(crate) fn kmeans_plus_plus(x: &[f64], dim: usize, k: usize, rng: &mut ChaCha
     let mut d2: Vec<f64> = vec![f64::INFINITY; n];
     for c in 1..=k {
         let newest = &centres[(c - 1) * dim..c * dim].to_vec();
-        d2.par_chunks_mut(BLOCK_ROWS).enumerate().for_each(|(b, chunk)| {
-            for (i, v) in chunk.iter_mut().enumerate() {
-                let r = b * BLOCK_ROWS + i;
-                let d = dist2(&x[r * dim..(r + 1) * dim], newest);
-                if d < *v {
-                    *v = d;
+        d2.par_chunks_mut(BLOCK_ROWS)
+            .enumerate()
+            .for_each(|(b, chunk)| {
+                for (i, v) in chunk.iter_mut().enumerate() {
+                    let r = b * BLOCK_ROWS + i;
+                    let d = dist2(&x[r * dim..(r + 1) * dim], newest);
+                    if d < *v {
+                        *v = d;
+                    }
                 }
-            }
-        });
+            });
         if c == k {
             break;
         }
@@ -74,7 +76,10 @@ pub(crate) fn kmeans(x: &[f64], dim: usize, k: usize, seed: u64, max_iter: usize
     let mut centres = kmeans_plus_plus(x, dim, k, &mut rng);
     let mut assign = vec![usize::MAX; n];
     for _ in 0..max_iter {
-        let norms: Vec<f64> = centres.chunks_exact(dim).map(|c| c.iter().map(|v| v * v).sum()).collect();
+        let norms: Vec<f64> = centres
+            .chunks_exact(dim)
+            .map(|c| c.iter().map(|v| v * v).sum())
+            .collect();
         let cref = &centres;
         // Assignment step, per block; count the changes.
         let changed: usize = assign

@@ -58,7 +58,9 @@ impl<'a> Sequences<'a> {
     /// row count, finite values.
     pub fn check(&self) -> Result<()> {
         if self.dim == 0 {
-            return Err(Error::invalid("observations must have at least one dimension"));
+            return Err(Error::invalid(
+                "observations must have at least one dimension",
+            ));
         }
         if self.data.len() % self.dim != 0 {
             return Err(Error::invalid(format!(
@@ -76,10 +78,15 @@ impl<'a> Sequences<'a> {
         }
         let total = self.n_obs();
         if total != rows {
-            return Err(Error::invalid(format!("sequence lengths sum to {total} but there are {rows} observations")));
+            return Err(Error::invalid(format!(
+                "sequence lengths sum to {total} but there are {rows} observations"
+            )));
         }
         if let Some(i) = self.data.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!("observation {} contains NaN or infinity", i / self.dim + 1)));
+            return Err(Error::invalid(format!(
+                "observation {} contains NaN or infinity",
+                i / self.dim + 1
+            )));
         }
         Ok(())
     }
@@ -116,7 +123,13 @@ pub struct FitOptions {
 impl Default for FitOptions {
     /// 8 states, 20 iterations, `tol` 1e-2 (hmmlearn's defaults), `min_covar` 1e-3, seed 0.
     fn default() -> Self {
-        FitOptions { n_states: 8, n_iter: 20, tol: 1e-2, min_covar: 1e-3, seed: 0 }
+        FitOptions {
+            n_states: 8,
+            n_iter: 20,
+            tol: 1e-2,
+            min_covar: 1e-3,
+            seed: 0,
+        }
     }
 }
 
@@ -237,7 +250,10 @@ impl GaussianHmm {
             parts.push((a, &logb[s * k..(s + l) * k]));
             rest = b;
         }
-        let lp: Vec<f64> = parts.into_par_iter().map(|(p, lb)| forward_backward::viterbi(&c, lb, p)).collect();
+        let lp: Vec<f64> = parts
+            .into_par_iter()
+            .map(|(p, lb)| forward_backward::viterbi(&c, lb, p))
+            .collect();
         Ok((lp.iter().sum(), path))
     }
 
@@ -252,15 +268,19 @@ impl GaussianHmm {
         let mut gamma = vec![0.0; n * k];
         let mut e = vec![0.0; n * k];
         let mut beta = vec![0.0; n * k];
-        let lls: Vec<f64> = em::split_buffers(&seqs.spans(), k, &logb, &mut e, &mut gamma, &mut beta)
-            .into_par_iter()
-            .map(|b| {
-                let mut xi = vec![0.0; k * k];
-                forward_backward::forward_backward(&c, b, &mut xi)
-            })
-            .collect();
+        let lls: Vec<f64> =
+            em::split_buffers(&seqs.spans(), k, &logb, &mut e, &mut gamma, &mut beta)
+                .into_par_iter()
+                .map(|b| {
+                    let mut xi = vec![0.0; k * k];
+                    forward_backward::forward_backward(&c, b, &mut xi)
+                })
+                .collect();
         if let Some(i) = lls.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!("sequence {} has zero probability under the model", i + 1)));
+            return Err(Error::invalid(format!(
+                "sequence {} has zero probability under the model",
+                i + 1
+            )));
         }
         Ok(gamma)
     }
@@ -274,14 +294,19 @@ impl GaussianHmm {
             .map(|s| {
                 let mut c = self.cov_matrix(s);
                 gaussian::symmetrise(&mut c);
-                gaussian::cholesky_lower(&c).expect("sample: covariance not positive definite (validate the model)")
+                gaussian::cholesky_lower(&c)
+                    .expect("sample: covariance not positive definite (validate the model)")
             })
             .collect();
         let mut x = Vec::with_capacity(n * d);
         let mut states = Vec::with_capacity(n);
         let mut q = 0usize;
         for t in 0..n {
-            let probs = if t == 0 { &self.startprob } else { &self.transmat[q] };
+            let probs = if t == 0 {
+                &self.startprob
+            } else {
+                &self.transmat[q]
+            };
             q = categorical(probs, rng);
             states.push(q);
             let z: Vec<f64> = (0..d).map(|_| StandardNormal.sample(rng)).collect();

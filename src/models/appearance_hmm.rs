@@ -36,9 +36,14 @@ pub struct AppearanceHmm {
 impl AppearanceHmm {
     /// Trains on a track: holds out the end, builds pathlet space (for the
     /// points and `a`), fits the HMM on the points.
-    pub fn fit(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<AppearanceHmm> {
+    pub fn fit(
+        track: &Track,
+        opts: &TrainOptions,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<AppearanceHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        let (space, points) =
+            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
         Self::fit_in_space(&space, &points, info, opts, progress)
     }
 
@@ -51,20 +56,46 @@ impl AppearanceHmm {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<AppearanceHmm> {
         let p = space.point_dim();
-        let seqs = SeqSet { data: points.to_vec(), dim: p, lengths: vec![points.len() / p] };
-        let (hmm, fit) = super::fit_hmm(ModelName::AppearanceHmm, &seqs, opts.states_appearance, opts, progress)?;
-        Self::assemble(training, Body { space: space.clone(), hmm, fit })
+        let seqs = SeqSet {
+            data: points.to_vec(),
+            dim: p,
+            lengths: vec![points.len() / p],
+        };
+        let (hmm, fit) = super::fit_hmm(
+            ModelName::AppearanceHmm,
+            &seqs,
+            opts.states_appearance,
+            opts,
+            progress,
+        )?;
+        Self::assemble(
+            training,
+            Body {
+                space: space.clone(),
+                hmm,
+                fit,
+            },
+        )
     }
 
     fn assemble(training: TrainingInfo, body: Body) -> Result<AppearanceHmm> {
-        let states = (0..body.hmm.n_states()).map(|k| body.hmm.state_gaussian(k)).collect();
-        Ok(AppearanceHmm { training, body, states })
+        let states = (0..body.hmm.n_states())
+            .map(|k| body.hmm.state_gaussian(k))
+            .collect();
+        Ok(AppearanceHmm {
+            training,
+            body,
+            states,
+        })
     }
 
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<AppearanceHmm> {
-        let (training, body): (TrainingInfo, Body) = super::read_model_file(path, ModelName::AppearanceHmm)?;
-        body.space.validate().map_err(|e| crate::Error::parse(path, e.to_string()))?;
+        let (training, body): (TrainingInfo, Body) =
+            super::read_model_file(path, ModelName::AppearanceHmm)?;
+        body.space
+            .validate()
+            .map_err(|e| crate::Error::parse(path, e.to_string()))?;
         super::check_hmm(path, &body.hmm, body.space.point_dim(), "hmm")?;
         Self::assemble(training, body)
     }

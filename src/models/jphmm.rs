@@ -103,7 +103,28 @@ pub struct Jphmm {
     /// Transition Gaussians (aligned ones, then one marginal per state).
     gauss: Vec<Gaussian>,
     succ: Vec<Vec<Successor>>,
+    /// Marginal of each state's second block, and its log-density at the mean.
+    second: Vec<(Gaussian, f64)>,
 }
+
+/// Draws of `λ_{n+1}` tried before keeping the most typical one (see
+/// [`TYPICAL_D2_SIGMAS`]).
+pub const MAX_DRAWS: usize = 20;
+/// Stability guard (not in the paper): a draw of `λ_{n+1}` is accepted when its
+/// squared Mahalanobis distance under the marginal `N(m₂, k₂₂)` of the chosen
+/// state's second block is at most `m + TYPICAL_D2_SIGMAS·√(2m)` (about the
+/// 99.9 % point of χ²_m); otherwise it is redrawn, up to [`MAX_DRAWS`] times, and
+/// the most typical draw is kept. If even that is beyond
+/// `m + RESTART_D2_SIGMAS·√(2m)`, `λ_{n+1}` is drawn from the marginal instead
+/// (a restart, which breaks continuity once). Without it a chain of conditionals whose gain
+/// extrapolates can run away from the training data.
+pub const TYPICAL_D2_SIGMAS: f64 = 4.0;
+/// See [`TYPICAL_D2_SIGMAS`]: the distance beyond which generation restarts
+/// from the state's marginal.
+pub const RESTART_D2_SIGMAS: f64 = 12.0;
+
+/// Count, sum and sum of outer products of a transition's pathlets.
+type Moments = (usize, DVector<f64>, DMatrix<f64>);
 
 fn to_matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
     let d = rows.len();
@@ -113,10 +134,18 @@ fn to_matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
 impl Jphmm {
     /// Trains on a track: hold-out, pathlet space, HMM on long pathlets,
     /// Viterbi alignment, transition Gaussians.
-    pub fn fit(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<Jphmm> {
+    pub fn fit(
+        track: &Track,
+        opts: &TrainOptions,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Jphmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        progress(Progress::Stage { model: Some(ModelName::Jphmm), what: "pathlet space".into() });
-        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        progress(Progress::Stage {
+            model: Some(ModelName::Jphmm),
+            what: "pathlet space".into(),
+        });
+        let (space, points) =
+            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
         Self::fit_in_space(&space, &points, info, opts, progress)
     }
 
@@ -130,20 +159,32 @@ impl Jphmm {
     ) -> Result<Jphmm> {
         let long = space.pathlets(points, true, 2).long();
         if long.is_empty() {
-            return Err(Error::invalid("jphmm: the track is too short to form long pathlets"));
+            return Err(Error::invalid(
+                "jphmm: the track is too short to form long pathlets",
+            ));
         }
-        let (hmm, fit) = super::fit_hmm(ModelName::Jphmm, &long, opts.states_jphmm, opts, progress)?;
-        progress(Progress::Stage { model: Some(ModelName::Jphmm), what: "Viterbi alignment".into() });
-        let s = Sequences { data: &long.data, dim: long.dim, lengths: &long.lengths };
+        let (hmm, fit) =
+            super::fit_hmm(ModelName::Jphmm, &long, opts.states_jphmm, opts, progress)?;
+        progress(Progress::Stage {
+            model: Some(ModelName::Jphmm),
+            what: "Viterbi alignment".into(),
+        });
+        let s = Sequences {
+            data: &long.data,
+            dim: long.dim,
+            lengths: &long.lengths,
+        };
         let (_, path) = hmm.decode(&s)?;
         let m = space.dim();
         // per aligned transition: count, sum, sum of outer products of λ_n
-        let mut acc: BTreeMap<(usize, usize), (usize, DVector<f64>, DMatrix<f64>)> = BTreeMap::new();
+        let mut acc: BTreeMap<(usize, usize), Moments> = BTreeMap::new();
         for (start, &len) in long.starts().iter().zip(&long.lengths) {
-            for n in start + 0..start + len - 1 {
+            for n in *start..start + len - 1 {
                 let (j, k) = (path[n], path[n + 1]);
                 let lam = DVector::from_column_slice(&long.row(n)[m..]);
-                let e = acc.entry((j, k)).or_insert_with(|| (0, DVector::zeros(m), DMatrix::zeros(m, m)));
+                let e = acc
+                    .entry((j, k))
+                    .or_insert_with(|| (0, DVector::zeros(m), DMatrix::zeros(m, m)));
                 e.0 += 1;
                 e.1 += &lam;
                 e.2.ger(1.0, &lam, &lam, 1.0);
@@ -159,17 +200,31 @@ impl Jphmm {
             let scatter = &outer - &xbar * xbar.transpose() * cf;
             let dm = &xbar - &mu0;
             let mean = (&mu0 * kappa + &xbar * cf) / (kappa + cf);
-            let mut cov = (prior.cov() * kappa + scatter + &dm * dm.transpose() * (kappa * cf / (kappa + cf))) / (kappa + cf);
+            let mut cov = (prior.cov() * kappa
+                + scatter
+                + &dm * dm.transpose() * (kappa * cf / (kappa + cf)))
+                / (kappa + cf);
             cov = (&cov + cov.transpose()) * 0.5;
             transitions.push(TransitionGaussian {
                 from: j,
                 to: k,
                 count: c,
                 mean: mean.iter().copied().collect(),
-                cov: (0..m).map(|r| cov.row(r).iter().copied().collect()).collect(),
+                cov: (0..m)
+                    .map(|r| cov.row(r).iter().copied().collect())
+                    .collect(),
             });
         }
-        Self::assemble(training, Body { space: space.clone(), hmm, fit, prior_strength: kappa, transitions })
+        Self::assemble(
+            training,
+            Body {
+                space: space.clone(),
+                hmm,
+                fit,
+                prior_strength: kappa,
+                transitions,
+            },
+        )
     }
 
     fn assemble(training: TrainingInfo, body: Body) -> Result<Jphmm> {
@@ -177,16 +232,28 @@ impl Jphmm {
         let k = hmm.n_states();
         let m = body.space.dim();
         let start: Vec<Gaussian> = (0..k).map(|s| hmm.state_gaussian(s)).collect();
-        let cond = start.iter().map(|g| g.conditional(0..m)).collect::<Result<Vec<_>>>()?;
+        let cond = start
+            .iter()
+            .map(|g| g.conditional(0..m))
+            .collect::<Result<Vec<_>>>()?;
         let mut gauss = Vec::with_capacity(body.transitions.len() + k);
         let mut index = BTreeMap::new();
         for (i, t) in body.transitions.iter().enumerate() {
-            if t.from >= k || t.to >= k || t.mean.len() != m || t.cov.len() != m || t.cov.iter().any(|r| r.len() != m) {
-                return Err(Error::invalid(format!("transition {i} ({} → {}) has the wrong shape", t.from, t.to)));
+            if t.from >= k
+                || t.to >= k
+                || t.mean.len() != m
+                || t.cov.len() != m
+                || t.cov.iter().any(|r| r.len() != m)
+            {
+                return Err(Error::invalid(format!(
+                    "transition {i} ({} → {}) has the wrong shape",
+                    t.from, t.to
+                )));
             }
             gauss.push(
-                Gaussian::new(t.mean.clone(), to_matrix(&t.cov))
-                    .map_err(|e| Error::invalid(format!("transition {} → {}: {e}", t.from, t.to)))?,
+                Gaussian::new(t.mean.clone(), to_matrix(&t.cov)).map_err(|e| {
+                    Error::invalid(format!("transition {} → {}: {e}", t.from, t.to))
+                })?,
             );
             index.insert((t.from, t.to), i);
         }
@@ -206,13 +273,32 @@ impl Jphmm {
                     .collect()
             })
             .collect();
-        Ok(Jphmm { training, body, start, cond, gauss, succ })
+        let second = start
+            .iter()
+            .map(|g| {
+                let s = g.marginal(m..2 * m)?;
+                let top = s.log_pdf(s.mean());
+                Ok((s, top))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Jphmm {
+            training,
+            body,
+            start,
+            cond,
+            gauss,
+            succ,
+            second,
+        })
     }
 
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<Jphmm> {
-        let (training, body): (TrainingInfo, Body) = super::read_model_file(path, ModelName::Jphmm)?;
-        body.space.validate().map_err(|e| Error::parse(path, e.to_string()))?;
+        let (training, body): (TrainingInfo, Body) =
+            super::read_model_file(path, ModelName::Jphmm)?;
+        body.space
+            .validate()
+            .map_err(|e| Error::parse(path, e.to_string()))?;
         super::check_hmm(path, &body.hmm, 2 * body.space.dim(), "hmm")?;
         Self::assemble(training, body).map_err(|e| Error::parse(path, e.to_string()))
     }
@@ -241,11 +327,18 @@ impl Jphmm {
     /// Eq. 6: the normalised probabilities `P(q_{n+1} = k | λ_n, q_n = j)` over
     /// the successors of `j`, as `(k, probability)` pairs.
     pub fn transition_probabilities(&self, j: usize, lambda: &[f64]) -> Vec<(usize, f64)> {
-        let lw: Vec<f64> = self.succ[j].iter().map(|s| s.log_a + self.gauss[s.g].log_pdf(lambda)).collect();
+        let lw: Vec<f64> = self.succ[j]
+            .iter()
+            .map(|s| s.log_a + self.gauss[s.g].log_pdf(lambda))
+            .collect();
         let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let w: Vec<f64> = lw.iter().map(|v| (v - mx).exp()).collect();
         let tot: f64 = w.iter().sum();
-        self.succ[j].iter().zip(w).map(|(s, w)| (s.to, w / tot)).collect()
+        self.succ[j]
+            .iter()
+            .zip(w)
+            .map(|(s, w)| (s.to, w / tot))
+            .collect()
     }
 
     /// Draws pathlets for at least `seconds` of behaviour: returns the
@@ -277,20 +370,43 @@ impl Jphmm {
             w.extend(succ.iter().map(|s| s.log_a + self.gauss[s.g].log_pdf(prev)));
             let mx = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             if !mx.is_finite() {
-                return Err(Error::invalid("jphmm: no successor state can follow the current pathlet"));
+                return Err(Error::invalid(
+                    "jphmm: no successor state can follow the current pathlet",
+                ));
             }
             for v in w.iter_mut() {
                 *v = (*v - mx).exp();
             }
             let k = succ[super::draw(&w, &mut rng)].to;
-            let next = self.cond[k].sample_given(prev, &mut rng);
+            let limit = m as f64 + TYPICAL_D2_SIGMAS * (2.0 * m as f64).sqrt();
+            let (sg, top) = &self.second[k];
+            let mut best: Option<(f64, Vec<f64>)> = None;
+            for _ in 0..MAX_DRAWS {
+                let cand = self.cond[k].sample_given(prev, &mut rng);
+                let d2 = 2.0 * (top - sg.log_pdf(&cand));
+                if best.as_ref().map_or(true, |b| d2 < b.0) {
+                    best = Some((d2, cand));
+                }
+                if d2 <= limit {
+                    break;
+                }
+            }
+            let (d2, mut next) = best.expect("at least one draw");
+            if d2 > m as f64 + RESTART_D2_SIGMAS * (2.0 * m as f64).sqrt() {
+                // the conditional has left the state's support: restart from its marginal
+                next = sg.sample(&mut rng);
+            }
             space.decode_into(&next, out);
             lambdas.extend_from_slice(&next);
             states.push(k);
             q = k;
             Ok(())
         })?;
-        Ok(Generated { lambdas, states, points })
+        Ok(Generated {
+            lambdas,
+            states,
+            points,
+        })
     }
 }
 

@@ -75,8 +75,12 @@ impl ModelName {
         ModelName::SmoothedPathletHmm,
     ];
     /// The four trained (HMM-based) models.
-    pub const HMMS: [ModelName; 4] =
-        [ModelName::Jphmm, ModelName::AppearanceHmm, ModelName::PathletHmm, ModelName::SmoothedPathletHmm];
+    pub const HMMS: [ModelName; 4] = [
+        ModelName::Jphmm,
+        ModelName::AppearanceHmm,
+        ModelName::PathletHmm,
+        ModelName::SmoothedPathletHmm,
+    ];
 
     /// The snake_case name used in files, columns and on the command line.
     pub fn as_str(self) -> &'static str {
@@ -90,16 +94,23 @@ impl ModelName {
     }
     /// Parses a snake_case name.
     pub fn parse(s: &str) -> Result<ModelName> {
-        ModelName::ALL.into_iter().find(|m| m.as_str() == s.trim()).ok_or_else(|| {
-            Error::invalid(format!(
-                "unknown model {s:?}: expected one of {}",
-                ModelName::ALL.map(|m| m.as_str()).join(", ")
-            ))
-        })
+        ModelName::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s.trim())
+            .ok_or_else(|| {
+                Error::invalid(format!(
+                    "unknown model {s:?}: expected one of {}",
+                    ModelName::ALL.map(|m| m.as_str()).join(", ")
+                ))
+            })
     }
     /// Parses a comma-separated list (`jphmm,appearance_hmm`).
     pub fn parse_list(s: &str) -> Result<Vec<ModelName>> {
-        let mut v: Vec<ModelName> = s.split(',').filter(|x| !x.trim().is_empty()).map(ModelName::parse).collect::<Result<_>>()?;
+        let mut v: Vec<ModelName> = s
+            .split(',')
+            .filter(|x| !x.trim().is_empty())
+            .map(ModelName::parse)
+            .collect::<Result<_>>()?;
         v.sort();
         v.dedup();
         if v.is_empty() {
@@ -290,13 +301,17 @@ pub fn check_track_against(info: &TrainingInfo, track: &Track) -> Result<()> {
 /// `N − round(N · fraction)` frames) and its provenance record.
 pub fn split_holdout(track: &Track, fraction: f64) -> Result<(Track, TrainingInfo)> {
     if !(0.0..0.9).contains(&fraction) {
-        return Err(Error::invalid(format!("hold-out fraction must be in [0, 0.9), got {fraction}")));
+        return Err(Error::invalid(format!(
+            "hold-out fraction must be in [0, 0.9), got {fraction}"
+        )));
     }
     let n = track.frames();
     let hold = (n as f64 * fraction).round() as usize;
     let train = n - hold;
     if train < 3 {
-        return Err(Error::invalid(format!("track has only {n} frames: nothing left to train on")));
+        return Err(Error::invalid(format!(
+            "track has only {n} frames: nothing left to train on"
+        )));
     }
     let info = TrainingInfo {
         track_sha256: crate::io::sha256_hex(&track.to_bytes()),
@@ -322,7 +337,9 @@ pub(crate) fn fit_hmm(
 ) -> Result<(GaussianHmm, HmmFitInfo)> {
     let n = seqs.len();
     if n_states == 0 {
-        return Err(Error::invalid(format!("{model}: the number of states must be at least 1")));
+        return Err(Error::invalid(format!(
+            "{model}: the number of states must be at least 1"
+        )));
     }
     if n < 2 * n_states {
         return Err(Error::invalid(format!(
@@ -334,15 +351,35 @@ pub(crate) fn fit_hmm(
     let mut var = 0.0;
     for j in 0..d {
         let mu = (0..n).map(|i| seqs.data[i * d + j]).sum::<f64>() / n as f64;
-        var += (0..n).map(|i| (seqs.data[i * d + j] - mu).powi(2)).sum::<f64>() / n as f64;
+        var += (0..n)
+            .map(|i| (seqs.data[i * d + j] - mu).powi(2))
+            .sum::<f64>()
+            / n as f64;
     }
     let min_covar = (REL_MIN_COVAR * var / d as f64).max(1e-12);
-    let fo = FitOptions { n_states, n_iter: opts.iters.max(1), tol: opts.tol, min_covar, seed: opts.seed };
-    progress(Progress::FitStart { model, n_iter: fo.n_iter });
-    let s = Sequences { data: &seqs.data, dim: d, lengths: &seqs.lengths };
+    let fo = FitOptions {
+        n_states,
+        n_iter: opts.iters.max(1),
+        tol: opts.tol,
+        min_covar,
+        seed: opts.seed,
+    };
+    progress(Progress::FitStart {
+        model,
+        n_iter: fo.n_iter,
+    });
+    let s = Sequences {
+        data: &seqs.data,
+        dim: d,
+        lengths: &seqs.lengths,
+    };
     let t0 = Instant::now();
     let (hmm, rep): (GaussianHmm, FitReport) = GaussianHmm::fit(&s, &fo, &mut |it, ll| {
-        progress(Progress::EmIteration { model, iteration: it, log_likelihood: ll })
+        progress(Progress::EmIteration {
+            model,
+            iteration: it,
+            log_likelihood: ll,
+        })
     })
     .map_err(|e| Error::invalid(format!("{model}: HMM training failed: {e}")))?;
     let info = HmmFitInfo {
@@ -378,7 +415,9 @@ pub(crate) fn draw<R: rand::Rng>(w: &[f64], rng: &mut R) -> usize {
 /// Checks a `seconds` argument of `generate`.
 pub(crate) fn check_seconds(seconds: f64) -> Result<usize> {
     if !(seconds.is_finite() && seconds > 0.0 && seconds <= 24.0 * 3600.0) {
-        return Err(Error::invalid(format!("seconds must be in (0, 86400], got {seconds}")));
+        return Err(Error::invalid(format!(
+            "seconds must be in (0, 86400], got {seconds}"
+        )));
     }
     Ok((seconds * crate::pathlet::OUTPUT_FPS).round().max(1.0) as usize)
 }
@@ -424,14 +463,19 @@ pub(crate) fn generate_points(
         let n = pts.len() / p;
         while counted + 1 < n {
             let x = &pts[counted * p..(counted + 1) * p];
-            dur += (x[d] / space.time_scale).clamp(space.log_step_range[0], space.log_step_range[1]).exp() / space.fps;
+            dur += (x[d] / space.time_scale)
+                .clamp(space.log_step_range[0], space.log_step_range[1])
+                .exp()
+                / space.fps;
             counted += 1;
         }
         if dur >= need {
             return Ok(pts);
         }
         if n > max_points {
-            return Err(Error::invalid("generation does not advance in time (time steps too small)"));
+            return Err(Error::invalid(
+                "generation does not advance in time (time steps too small)",
+            ));
         }
     }
 }
@@ -445,25 +489,41 @@ struct Header {
 }
 
 /// Writes a model file: the envelope plus the model's fields.
-pub(crate) fn write_model_file<T: Serialize>(path: &Path, model: ModelName, training: &TrainingInfo, body: &T) -> Result<()> {
-    let mut v = serde_json::to_value(body).map_err(|e| Error::parse(path, format!("cannot serialise: {e}")))?;
+pub(crate) fn write_model_file<T: Serialize>(
+    path: &Path,
+    model: ModelName,
+    training: &TrainingInfo,
+    body: &T,
+) -> Result<()> {
+    let mut v = serde_json::to_value(body)
+        .map_err(|e| Error::parse(path, format!("cannot serialise: {e}")))?;
     let obj = v.as_object_mut().expect("model bodies are structs");
     obj.insert("format".into(), MODEL_FORMAT.into());
     obj.insert("version".into(), MODEL_VERSION.into());
     obj.insert("model".into(), model.as_str().into());
-    obj.insert("training".into(), serde_json::to_value(training).expect("training info serialises"));
-    let s = serde_json::to_string(&v).map_err(|e| Error::parse(path, format!("cannot serialise: {e}")))?;
+    obj.insert(
+        "training".into(),
+        serde_json::to_value(training).expect("training info serialises"),
+    );
+    let s = serde_json::to_string(&v)
+        .map_err(|e| Error::parse(path, format!("cannot serialise: {e}")))?;
     crate::io::write_bytes_atomic(path, s.as_bytes())
 }
 
 /// Reads a model file written by [`write_model_file`]: checks format, version
 /// and model name, then parses the body and the training info.
-pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(path: &Path, want: ModelName) -> Result<(TrainingInfo, T)> {
+pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    want: ModelName,
+) -> Result<(TrainingInfo, T)> {
     let s = crate::io::read_to_string(path)?;
     let h: Header = serde_json::from_str(&s)
         .map_err(|e| Error::at_line(path, e.line(), format!("not a jphmm model file: {e}")))?;
     if h.format != MODEL_FORMAT {
-        return Err(Error::parse(path, format!("format is {:?}, expected {MODEL_FORMAT:?}", h.format)));
+        return Err(Error::parse(
+            path,
+            format!("format is {:?}, expected {MODEL_FORMAT:?}", h.format),
+        ));
     }
     if h.version != MODEL_VERSION {
         return Err(Error::parse(
@@ -472,7 +532,10 @@ pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(path: &Path, want:
         ));
     }
     if h.model != want {
-        return Err(Error::parse(path, format!("file holds model {}, expected {want}", h.model)));
+        return Err(Error::parse(
+            path,
+            format!("file holds model {}, expected {want}", h.model),
+        ));
     }
     #[derive(Deserialize)]
     struct WithTraining<T> {
@@ -480,8 +543,8 @@ pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(path: &Path, want:
         #[serde(flatten)]
         body: T,
     }
-    let w: WithTraining<T> =
-        serde_json::from_str(&s).map_err(|e| Error::at_line(path, e.line(), format!("invalid {want} model: {e}")))?;
+    let w: WithTraining<T> = serde_json::from_str(&s)
+        .map_err(|e| Error::at_line(path, e.line(), format!("invalid {want} model: {e}")))?;
     if w.training.columns.is_empty() {
         return Err(Error::parse(path, "training.columns is empty"));
     }
@@ -490,9 +553,16 @@ pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(path: &Path, want:
 
 /// Validates an HMM read from a file and checks its dimension.
 pub(crate) fn check_hmm(path: &Path, hmm: &GaussianHmm, dim: usize, what: &str) -> Result<()> {
-    hmm.validate().map_err(|e| Error::parse(path, format!("{what}: {e}")))?;
+    hmm.validate()
+        .map_err(|e| Error::parse(path, format!("{what}: {e}")))?;
     if hmm.dim() != dim {
-        return Err(Error::parse(path, format!("{what} has dimension {} but pathlet space needs {dim}", hmm.dim())));
+        return Err(Error::parse(
+            path,
+            format!(
+                "{what} has dimension {} but pathlet space needs {dim}",
+                hmm.dim()
+            ),
+        ));
     }
     Ok(())
 }
@@ -500,20 +570,28 @@ pub(crate) fn check_hmm(path: &Path, hmm: &GaussianHmm, dim: usize, what: &str) 
 /// Loads model `name` from a models directory.
 pub fn load(models_dir: &Path, name: ModelName) -> Result<Box<dyn BehaviourModel>> {
     if !models_dir.is_dir() {
-        return Err(Error::parse(models_dir, "models directory does not exist (make it with `jphmm train`)"));
+        return Err(Error::parse(
+            models_dir,
+            "models directory does not exist (make it with `jphmm train`)",
+        ));
     }
     let path = models_dir.join(name.file_name());
     if !path.is_file() {
         return Err(Error::parse(
             &path,
-            format!("no {name} model here: train it with `jphmm train --only {name} --out {}`", models_dir.display()),
+            format!(
+                "no {name} model here: train it with `jphmm train --only {name} --out {}`",
+                models_dir.display()
+            ),
         ));
     }
     Ok(match name {
         ModelName::Jphmm => Box::new(jphmm::Jphmm::load(&path)?),
         ModelName::AppearanceHmm => Box::new(appearance_hmm::AppearanceHmm::load(&path)?),
         ModelName::PathletHmm => Box::new(pathlet_hmm::PathletHmm::load(&path)?),
-        ModelName::SmoothedPathletHmm => Box::new(smoothed_pathlet_hmm::SmoothedPathletHmm::load(&path)?),
+        ModelName::SmoothedPathletHmm => {
+            Box::new(smoothed_pathlet_hmm::SmoothedPathletHmm::load(&path)?)
+        }
         ModelName::Original => Box::new(original::Original::load(&path)?),
     })
 }
@@ -531,8 +609,11 @@ pub struct Trained {
 impl Trained {
     /// The summary written to `summary.json` and printed by `jphmm train --json`.
     pub fn summary(&self) -> serde_json::Value {
-        let models: serde_json::Map<String, serde_json::Value> =
-            self.models.iter().map(|m| (m.name().as_str().to_string(), m.summary())).collect();
+        let models: serde_json::Map<String, serde_json::Value> = self
+            .models
+            .iter()
+            .map(|m| (m.name().as_str().to_string(), m.summary()))
+            .collect();
         serde_json::json!({
             "format": SUMMARY_FORMAT,
             "version": MODEL_VERSION,
@@ -565,41 +646,84 @@ impl Trained {
 /// Trains the requested models on the training part of `track` (the last
 /// `opts.holdout` is held out), sharing one pathlet space and, for the pathlet
 /// and smoothed pathlet HMMs, one fitted HMM.
-pub fn train_all(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<Trained> {
+pub fn train_all(
+    track: &Track,
+    opts: &TrainOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Trained> {
     let (train, info) = split_holdout(track, opts.holdout)?;
     let want = |m: ModelName| opts.only.contains(&m);
     let needs_space = ModelName::HMMS.iter().any(|&m| want(m));
     let mut models: Vec<Box<dyn BehaviourModel>> = Vec::new();
     let mut space_out = None;
     if needs_space {
-        progress(Progress::Stage { model: None, what: "pathlet space".into() });
-        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        progress(Progress::Stage {
+            model: None,
+            what: "pathlet space".into(),
+        });
+        let (space, points) =
+            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
         if want(ModelName::Jphmm) {
             let t0 = Instant::now();
             let m = jphmm::Jphmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;
-            progress(Progress::Done { model: ModelName::Jphmm, seconds: t0.elapsed().as_secs_f64() });
+            progress(Progress::Done {
+                model: ModelName::Jphmm,
+                seconds: t0.elapsed().as_secs_f64(),
+            });
             models.push(Box::new(m));
         }
         if want(ModelName::AppearanceHmm) {
             let t0 = Instant::now();
-            let m = appearance_hmm::AppearanceHmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;
-            progress(Progress::Done { model: ModelName::AppearanceHmm, seconds: t0.elapsed().as_secs_f64() });
+            let m = appearance_hmm::AppearanceHmm::fit_in_space(
+                &space,
+                &points,
+                info.clone(),
+                opts,
+                progress,
+            )?;
+            progress(Progress::Done {
+                model: ModelName::AppearanceHmm,
+                seconds: t0.elapsed().as_secs_f64(),
+            });
             models.push(Box::new(m));
         }
         if want(ModelName::PathletHmm) || want(ModelName::SmoothedPathletHmm) {
             let t0 = Instant::now();
-            let name = if want(ModelName::PathletHmm) { ModelName::PathletHmm } else { ModelName::SmoothedPathletHmm };
-            let p = pathlet_hmm::PathletHmm::fit_in_space(&space, &points, info.clone(), opts, name, progress)?;
+            let name = if want(ModelName::PathletHmm) {
+                ModelName::PathletHmm
+            } else {
+                ModelName::SmoothedPathletHmm
+            };
+            let p = pathlet_hmm::PathletHmm::fit_in_space(
+                &space,
+                &points,
+                info.clone(),
+                opts,
+                name,
+                progress,
+            )?;
             if want(ModelName::SmoothedPathletHmm) {
-                let s = smoothed_pathlet_hmm::SmoothedPathletHmm::from_pathlet_hmm(p.clone(), opts.smoothing_period);
+                let s = smoothed_pathlet_hmm::SmoothedPathletHmm::from_pathlet_hmm(
+                    p.clone(),
+                    opts.smoothing_period,
+                );
                 if want(ModelName::PathletHmm) {
-                    progress(Progress::Done { model: ModelName::PathletHmm, seconds: t0.elapsed().as_secs_f64() });
+                    progress(Progress::Done {
+                        model: ModelName::PathletHmm,
+                        seconds: t0.elapsed().as_secs_f64(),
+                    });
                     models.push(Box::new(p));
                 }
-                progress(Progress::Done { model: ModelName::SmoothedPathletHmm, seconds: t0.elapsed().as_secs_f64() });
+                progress(Progress::Done {
+                    model: ModelName::SmoothedPathletHmm,
+                    seconds: t0.elapsed().as_secs_f64(),
+                });
                 models.push(Box::new(s));
             } else {
-                progress(Progress::Done { model: ModelName::PathletHmm, seconds: t0.elapsed().as_secs_f64() });
+                progress(Progress::Done {
+                    model: ModelName::PathletHmm,
+                    seconds: t0.elapsed().as_secs_f64(),
+                });
                 models.push(Box::new(p));
             }
         }
@@ -608,10 +732,17 @@ pub fn train_all(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Pr
     if want(ModelName::Original) {
         let t0 = Instant::now();
         models.push(Box::new(original::Original::new(train, info.clone())));
-        progress(Progress::Done { model: ModelName::Original, seconds: t0.elapsed().as_secs_f64() });
+        progress(Progress::Done {
+            model: ModelName::Original,
+            seconds: t0.elapsed().as_secs_f64(),
+        });
     }
     models.sort_by_key(|m| m.name());
-    Ok(Trained { models, space: space_out, training: info })
+    Ok(Trained {
+        models,
+        space: space_out,
+        training: info,
+    })
 }
 
 #[cfg(test)]
@@ -622,9 +753,15 @@ mod tests {
     fn names_round_trip() {
         for m in ModelName::ALL {
             assert_eq!(ModelName::parse(m.as_str()).unwrap(), m);
-            assert_eq!(serde_json::to_value(m).unwrap(), serde_json::json!(m.as_str()));
+            assert_eq!(
+                serde_json::to_value(m).unwrap(),
+                serde_json::json!(m.as_str())
+            );
         }
-        assert!(ModelName::parse("hmm").unwrap_err().to_string().contains("smoothed_pathlet_hmm"));
+        assert!(ModelName::parse("hmm")
+            .unwrap_err()
+            .to_string()
+            .contains("smoothed_pathlet_hmm"));
         assert_eq!(
             ModelName::parse_list("pathlet_hmm, jphmm,jphmm").unwrap(),
             vec![ModelName::Jphmm, ModelName::PathletHmm]
@@ -633,7 +770,12 @@ mod tests {
 
     #[test]
     fn holdout_is_the_end() {
-        let t = Track::new(25.0, vec!["a".into()], (0..100).map(|i| i as f64).collect(), "x");
+        let t = Track::new(
+            25.0,
+            vec!["a".into()],
+            (0..100).map(|i| i as f64).collect(),
+            "x",
+        );
         let (tr, info) = split_holdout(&t, 0.1).unwrap();
         assert_eq!(tr.frames(), 90);
         assert_eq!(tr.frame(89), &[89.0]);

@@ -42,18 +42,31 @@ impl Original {
 
     /// Reads `original.json` and its `original.track`, checking the hash.
     pub fn load(path: &Path) -> Result<Original> {
-        let (training, body): (TrainingInfo, Body) = super::read_model_file(path, ModelName::Original)?;
+        let (training, body): (TrainingInfo, Body) =
+            super::read_model_file(path, ModelName::Original)?;
         if body.clips_file.contains('/') || body.clips_file.contains('\\') {
-            return Err(Error::parse(path, "clips_file must be a file name in the models directory"));
+            return Err(Error::parse(
+                path,
+                "clips_file must be a file name in the models directory",
+            ));
         }
-        let tp = path.parent().unwrap_or(Path::new(".")).join(&body.clips_file);
+        let tp = path
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(&body.clips_file);
         let bytes = std::fs::read(&tp).map_err(|e| Error::io(&tp, e))?;
         if crate::io::sha256_hex(&bytes) != body.clips_sha256 {
-            return Err(Error::parse(&tp, format!("contents do not match the hash in {}", path.display())));
+            return Err(Error::parse(
+                &tp,
+                format!("contents do not match the hash in {}", path.display()),
+            ));
         }
         let train = Track::from_bytes(&bytes, &tp)?;
         if train.frames() != body.frames || train.columns != training.columns {
-            return Err(Error::parse(&tp, "frames or columns differ from the model file"));
+            return Err(Error::parse(
+                &tp,
+                "frames or columns differ from the model file",
+            ));
         }
         Ok(Original { training, train })
     }
@@ -96,8 +109,18 @@ impl BehaviourModel for Original {
             let d = self.train.dims();
             let x: Vec<f64> = (0..need).map(|i| i as f64 / fps).collect();
             let q: Vec<f64> = (0..frames).map(|k| k as f64 / OUTPUT_FPS).collect();
-            let data = crate::pathlet::spline::pchip(&x, &self.train.data[start * d..(start + need) * d], d, &q);
-            Track::new(OUTPUT_FPS, self.train.columns.clone(), data, self.train.aam_id.clone())
+            let data = crate::pathlet::spline::pchip(
+                &x,
+                &self.train.data[start * d..(start + need) * d],
+                d,
+                &q,
+            );
+            Track::new(
+                OUTPUT_FPS,
+                self.train.columns.clone(),
+                data,
+                self.train.aam_id.clone(),
+            )
         };
         t.meta = serde_json::json!({"source": "original", "model": "original", "seed": seed, "start_frame": start});
         Ok(t)
@@ -106,7 +129,11 @@ impl BehaviourModel for Original {
         let tp = dir.join(CLIPS_FILE);
         let bytes = self.train.to_bytes();
         crate::io::write_bytes_atomic(&tp, &bytes)?;
-        let body = Body { clips_file: CLIPS_FILE.into(), clips_sha256: crate::io::sha256_hex(&bytes), frames: self.train.frames() };
+        let body = Body {
+            clips_file: CLIPS_FILE.into(),
+            clips_sha256: crate::io::sha256_hex(&bytes),
+            frames: self.train.frames(),
+        };
         let p = dir.join(self.name().file_name());
         super::write_model_file(&p, self.name(), &self.training, &body)?;
         Ok(vec![p, tp])

@@ -33,9 +33,14 @@ pub struct PathletHmm {
 
 impl PathletHmm {
     /// Trains on a track (hold-out, pathlet space, HMM on pathlets).
-    pub fn fit(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<PathletHmm> {
+    pub fn fit(
+        track: &Track,
+        opts: &TrainOptions,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<PathletHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        let (space, points) =
+            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
         Self::fit_in_space(&space, &points, info, opts, ModelName::PathletHmm, progress)
     }
 
@@ -51,22 +56,38 @@ impl PathletHmm {
     ) -> Result<PathletHmm> {
         let seqs = space.pathlets(points, true, 1);
         let (hmm, fit) = super::fit_hmm(label, &seqs, opts.states_pathlet, opts, progress)?;
-        Self::assemble(training, Body { space: space.clone(), hmm, fit })
+        Self::assemble(
+            training,
+            Body {
+                space: space.clone(),
+                hmm,
+                fit,
+            },
+        )
     }
 
     pub(crate) fn assemble(training: TrainingInfo, body: Body) -> Result<PathletHmm> {
-        let states = (0..body.hmm.n_states()).map(|k| body.hmm.state_gaussian(k)).collect();
-        Ok(PathletHmm { training, body, states })
+        let states = (0..body.hmm.n_states())
+            .map(|k| body.hmm.state_gaussian(k))
+            .collect();
+        Ok(PathletHmm {
+            training,
+            body,
+            states,
+        })
     }
 
     pub(crate) fn check_body(path: &Path, body: &Body) -> Result<()> {
-        body.space.validate().map_err(|e| crate::Error::parse(path, e.to_string()))?;
+        body.space
+            .validate()
+            .map_err(|e| crate::Error::parse(path, e.to_string()))?;
         super::check_hmm(path, &body.hmm, body.space.dim(), "hmm")
     }
 
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<PathletHmm> {
-        let (training, body): (TrainingInfo, Body) = super::read_model_file(path, ModelName::PathletHmm)?;
+        let (training, body): (TrainingInfo, Body) =
+            super::read_model_file(path, ModelName::PathletHmm)?;
         Self::check_body(path, &body)?;
         Self::assemble(training, body)
     }

@@ -43,11 +43,22 @@ pub struct SmoothedPathletHmm {
 
 impl SmoothedPathletHmm {
     /// Trains on a track (the pathlet HMM, then the smoothing settings).
-    pub fn fit(track: &Track, opts: &TrainOptions, progress: &mut dyn FnMut(Progress)) -> Result<SmoothedPathletHmm> {
+    pub fn fit(
+        track: &Track,
+        opts: &TrainOptions,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<SmoothedPathletHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
         let (space, points) =
             crate::pathlet::PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
-        let p = PathletHmm::fit_in_space(&space, &points, info, opts, ModelName::SmoothedPathletHmm, progress)?;
+        let p = PathletHmm::fit_in_space(
+            &space,
+            &points,
+            info,
+            opts,
+            ModelName::SmoothedPathletHmm,
+            progress,
+        )?;
         Ok(Self::from_pathlet_hmm(p, opts.smoothing_period))
     }
 
@@ -55,18 +66,30 @@ impl SmoothedPathletHmm {
     /// (default: the pathlet length).
     pub fn from_pathlet_hmm(inner: PathletHmm, period: Option<f64>) -> SmoothedPathletHmm {
         let period = period.unwrap_or(inner.body.space.length as f64).max(2.0);
-        SmoothedPathletHmm { rho: whittaker_rho_for_period(period), period, inner }
+        SmoothedPathletHmm {
+            rho: whittaker_rho_for_period(period),
+            period,
+            inner,
+        }
     }
 
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<SmoothedPathletHmm> {
-        let (training, body): (TrainingInfo, SmoothBody) = super::read_model_file(path, ModelName::SmoothedPathletHmm)?;
+        let (training, body): (TrainingInfo, SmoothBody) =
+            super::read_model_file(path, ModelName::SmoothedPathletHmm)?;
         PathletHmm::check_body(path, &body.inner)?;
         if !(body.smoothing_period.is_finite() && body.smoothing_period >= 2.0) {
-            return Err(Error::parse(path, "smoothing_period must be at least 2 points"));
+            return Err(Error::parse(
+                path,
+                "smoothing_period must be at least 2 points",
+            ));
         }
         let inner = PathletHmm::assemble(training, body.inner)?;
-        Ok(SmoothedPathletHmm { rho: whittaker_rho_for_period(body.smoothing_period), period: body.smoothing_period, inner })
+        Ok(SmoothedPathletHmm {
+            rho: whittaker_rho_for_period(body.smoothing_period),
+            period: body.smoothing_period,
+            inner,
+        })
     }
 
     /// The underlying pathlet HMM.
@@ -88,7 +111,9 @@ impl BehaviourModel for SmoothedPathletHmm {
         let space = self.inner.space();
         let (p, d) = (space.point_dim(), space.dims());
         let m = pts.len() / p;
-        let c: Vec<f64> = (0..m).flat_map(|i| pts[i * p..i * p + d].to_vec()).collect();
+        let c: Vec<f64> = (0..m)
+            .flat_map(|i| pts[i * p..i * p + d].to_vec())
+            .collect();
         let z = whittaker(&c, d, self.rho);
         for i in 0..m {
             pts[i * p..i * p + d].copy_from_slice(&z[i * d..(i + 1) * d]);
@@ -97,7 +122,11 @@ impl BehaviourModel for SmoothedPathletHmm {
     }
     fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         let p = dir.join(self.name().file_name());
-        let body = SmoothBody { inner: self.inner.body.clone(), smoothing_period: self.period, smoothing_rho: self.rho };
+        let body = SmoothBody {
+            inner: self.inner.body.clone(),
+            smoothing_period: self.period,
+            smoothing_rho: self.rho,
+        };
         super::write_model_file(&p, self.name(), &self.inner.training, &body)?;
         Ok(vec![p])
     }

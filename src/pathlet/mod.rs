@@ -89,13 +89,20 @@ pub fn resample(track: &Track) -> Result<Resampled> {
     let mut cur = vec![0.0; d];
     for g in 1..g_n {
         spline.eval_into(g as f64 / ARC_SUBSTEPS as f64, &mut cur);
-        let step: f64 = cur.iter().zip(&prev).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+        let step: f64 = cur
+            .iter()
+            .zip(&prev)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
         cum[g] = cum[g - 1] + step;
         std::mem::swap(&mut prev, &mut cur);
     }
     let total = cum[g_n - 1];
     if total <= 1e-12 {
-        return Err(Error::invalid("track does not move (zero arc length): nothing to model"));
+        return Err(Error::invalid(
+            "track does not move (zero arc length): nothing to model",
+        ));
     }
     let m = n - 1;
     // τ at the M+1 equally spaced arc lengths s_i = i·L/M
@@ -107,7 +114,11 @@ pub fn resample(track: &Track) -> Result<Resampled> {
             g += 1;
         }
         let seg = cum[g + 1] - cum[g];
-        let frac = if seg > 0.0 { ((s - cum[g]) / seg).clamp(0.0, 1.0) } else { 0.0 };
+        let frac = if seg > 0.0 {
+            ((s - cum[g]) / seg).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         tau.push((g as f64 + frac) / ARC_SUBSTEPS as f64);
     }
     let mut c = vec![0.0; m * d];
@@ -163,13 +174,17 @@ impl SeqSet {
             if l < 2 {
                 continue;
             }
-            for i in s + 0..s + l - 1 {
+            for i in *s..s + l - 1 {
                 data.extend_from_slice(self.row(i));
                 data.extend_from_slice(self.row(i + 1));
             }
             lengths.push(l - 1);
         }
-        SeqSet { data, dim: 2 * self.dim, lengths }
+        SeqSet {
+            data,
+            dim: 2 * self.dim,
+            lengths,
+        }
     }
 }
 
@@ -178,7 +193,12 @@ impl SeqSet {
 /// `min_len` pathlets; all offsets when `all_offsets`, otherwise offset 0 only).
 /// Returns (offset, pathlet count) pairs; pathlet `j` of offset `o` is the
 /// contiguous slice `points[(o + j l)·p .. (o + (j+1) l)·p]`.
-pub fn pathlet_layout(m: usize, l: usize, all_offsets: bool, min_len: usize) -> Vec<(usize, usize)> {
+pub fn pathlet_layout(
+    m: usize,
+    l: usize,
+    all_offsets: bool,
+    min_len: usize,
+) -> Vec<(usize, usize)> {
     let offs = if all_offsets { l } else { 1 };
     (0..offs)
         .filter(|&o| o < m)
@@ -187,11 +207,14 @@ pub fn pathlet_layout(m: usize, l: usize, all_offsets: bool, min_len: usize) -> 
         .collect()
 }
 
+/// (mean, eigenvalues descending, eigenvectors as columns, sample count).
+type Eigen = (Vec<f64>, Vec<f64>, DMatrix<f64>, usize);
+
 /// The covariance eigen-spectrum (all eigenvalues, descending) and PCA of the
 /// pathlets of length `l` of a point sequence, computed in chunks so that the
 /// pathlet matrix is never held in memory. Returns (mean, eigenvalues,
 /// eigenvectors as columns, pathlet count).
-fn pathlet_eigen(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Result<(Vec<f64>, Vec<f64>, DMatrix<f64>, usize)> {
+fn pathlet_eigen(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Result<Eigen> {
     let m = points.len() / p;
     let layout = pathlet_layout(m, l, all_offsets, 1);
     let count: usize = layout.iter().map(|x| x.1).sum();
@@ -279,7 +302,11 @@ impl PathletSpace {
     /// Builds pathlet space from a training track: resampling, `a`, and the
     /// PCA over the pathlets of all `l` offsets. Returns the space and the
     /// training points `x_i` (M × (D+1), row-major).
-    pub fn fit(track: &Track, length: usize, variance_fraction: f64) -> Result<(PathletSpace, Vec<f64>)> {
+    pub fn fit(
+        track: &Track,
+        length: usize,
+        variance_fraction: f64,
+    ) -> Result<(PathletSpace, Vec<f64>)> {
         if length == 0 {
             return Err(Error::invalid("pathlet length must be at least 1"));
         }
@@ -304,7 +331,9 @@ impl PathletSpace {
         let k = modes_for_fraction(&vals, total, variance_fraction).clamp(1, vals.len());
         let pca = Pca {
             mean,
-            components: (0..k).map(|j| vecs.column(j).iter().copied().collect()).collect(),
+            components: (0..k)
+                .map(|j| vecs.column(j).iter().copied().collect())
+                .collect(),
             variances: vals[..k].to_vec(),
             total_variance: total,
         };
@@ -342,19 +371,27 @@ impl PathletSpace {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::invalid(format!("pathlet space: {m}")));
         if self.version != SPACE_VERSION {
-            return bad(format!("version {} is not supported (expected {SPACE_VERSION})", self.version));
+            return bad(format!(
+                "version {} is not supported (expected {SPACE_VERSION})",
+                self.version
+            ));
         }
         if self.columns.is_empty() || self.length == 0 || self.pca.n_modes() == 0 {
             return bad("empty columns, pathlet length or PCA".into());
         }
         let raw = self.length * self.point_dim();
         if self.pca.mean.len() != raw || self.pca.components.iter().any(|c| c.len() != raw) {
-            return bad(format!("PCA dimension does not match {} points × {} values", self.length, self.point_dim()));
+            return bad(format!(
+                "PCA dimension does not match {} points × {} values",
+                self.length,
+                self.point_dim()
+            ));
         }
         if !(self.time_scale.is_finite() && self.time_scale > 0.0 && self.fps > 0.0) {
             return bad("time scale and fps must be positive".into());
         }
-        if !(self.log_step_range[0] <= self.log_step_range[1]) {
+        let [lo, hi] = self.log_step_range;
+        if lo.is_nan() || hi.is_nan() || lo > hi {
             return bad("log step range is empty".into());
         }
         Ok(())
@@ -416,7 +453,11 @@ impl PathletSpace {
             }
             lengths.push(c);
         }
-        SeqSet { data, dim: k, lengths }
+        SeqSet {
+            data,
+            dim: k,
+            lengths,
+        }
     }
 
     /// Points (l × (D+1), appended to `out`) of the pathlet with coordinates `lambda`.
@@ -439,7 +480,12 @@ impl PathletSpace {
     /// `t = x_D / a` (clamped to [`Self::log_step_range`]), then PCHIP
     /// interpolation of `c` at the output frame times. At most `max_frames`
     /// frames are kept; the track is as long as the points last.
-    pub fn points_to_track(&self, points: &[f64], out_fps: f64, max_frames: Option<usize>) -> Result<Track> {
+    pub fn points_to_track(
+        &self,
+        points: &[f64],
+        out_fps: f64,
+        max_frames: Option<usize>,
+    ) -> Result<Track> {
         let p = self.point_dim();
         let d = self.dims();
         let m = points.len() / p;
@@ -465,8 +511,17 @@ impl PathletSpace {
             frames = frames.min(mx);
         }
         let q: Vec<f64> = (0..frames).map(|k| k as f64 / out_fps).collect();
-        let data = if m == 1 { c[..d].repeat(frames) } else { spline::pchip(&times, &c, d, &q) };
-        Ok(Track::new(out_fps, self.columns.clone(), data, self.aam_id.clone()))
+        let data = if m == 1 {
+            c[..d].repeat(frames)
+        } else {
+            spline::pchip(&times, &c, d, &q)
+        };
+        Ok(Track::new(
+            out_fps,
+            self.columns.clone(),
+            data,
+            self.aam_id.clone(),
+        ))
     }
 
     /// Total duration in seconds of a point sequence.
@@ -475,7 +530,12 @@ impl PathletSpace {
         let d = self.dims();
         points
             .chunks(p)
-            .map(|x| (x[d] / self.time_scale).clamp(self.log_step_range[0], self.log_step_range[1]).exp() / self.fps)
+            .map(|x| {
+                (x[d] / self.time_scale)
+                    .clamp(self.log_step_range[0], self.log_step_range[1])
+                    .exp()
+                    / self.fps
+            })
             .sum()
     }
 
@@ -504,7 +564,11 @@ pub fn scaled_points(track: &Track) -> Result<(Vec<f64>, f64, [f64; 2])> {
         var_c += (0..m).map(|i| (r.c[i * d + j] - mu).powi(2)).sum::<f64>() / m as f64;
     }
     var_c /= d as f64;
-    let a = if var_t > 1e-12 && var_c > 0.0 { (var_c / var_t).sqrt() } else { 1.0 };
+    let a = if var_t > 1e-12 && var_c > 0.0 {
+        (var_c / var_t).sqrt()
+    } else {
+        1.0
+    };
     let tmin = r.t.iter().copied().fold(f64::INFINITY, f64::min);
     let tmax = r.t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     Ok((join_points(&r.c, &r.t, d, a), a, [tmin, tmax]))
@@ -533,10 +597,12 @@ mod tests {
         // a helix traversed at varying speed θ(τ) = τ/10 + 0.5 sin(τ/10)
         let n = 600;
         let theta = |k: f64| k / 10.0 + 0.5 * (k / 10.0).sin();
-        let data: Vec<f64> = (0..n).flat_map(|k| {
-            let th = theta(k as f64);
-            [th.cos(), th.sin(), 0.1 * th]
-        }).collect();
+        let data: Vec<f64> = (0..n)
+            .flat_map(|k| {
+                let th = theta(k as f64);
+                [th.cos(), th.sin(), 0.1 * th]
+            })
+            .collect();
         let t = Track::new(25.0, vec!["a".into(), "b".into(), "c".into()], data, "");
         let r = resample(&t).unwrap();
         assert_eq!(r.t.len(), n - 1);
@@ -545,10 +611,17 @@ mod tests {
         // chords between successive points are equal (equal arc length)
         let d = r.dims;
         let chords: Vec<f64> = (0..r.t.len() - 1)
-            .map(|i| (0..d).map(|j| (r.c[(i + 1) * d + j] - r.c[i * d + j]).powi(2)).sum::<f64>().sqrt())
+            .map(|i| {
+                (0..d)
+                    .map(|j| (r.c[(i + 1) * d + j] - r.c[i * d + j]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
             .collect();
         let mu = chords.iter().sum::<f64>() / chords.len() as f64;
-        let cv = (chords.iter().map(|c| (c - mu).powi(2)).sum::<f64>() / chords.len() as f64).sqrt() / mu;
+        let cv = (chords.iter().map(|c| (c - mu).powi(2)).sum::<f64>() / chords.len() as f64)
+            .sqrt()
+            / mu;
         assert!(cv < 0.01, "chord cv {cv}");
         // the time step is long where the helix is slow: dθ/dτ = (1 + 0.5 cos(τ/10))/10
         // is smallest at τ/10 = π and largest at τ/10 = 0 (or 2π)
@@ -556,12 +629,21 @@ mod tests {
         let (mut slow, mut fast) = (Vec::new(), Vec::new());
         for &lt in &r.t {
             let ph = (tau / 10.0f64) % (2.0 * std::f64::consts::PI);
-            if (ph - std::f64::consts::PI).abs() < 0.3 { slow.push(lt.exp()) }
-            if ph < 0.3 || ph > 2.0 * std::f64::consts::PI - 0.3 { fast.push(lt.exp()) }
+            if (ph - std::f64::consts::PI).abs() < 0.3 {
+                slow.push(lt.exp())
+            }
+            if !(0.3..=2.0 * std::f64::consts::PI - 0.3).contains(&ph) {
+                fast.push(lt.exp())
+            }
             tau += lt.exp();
         }
         let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-        assert!(m(&slow) > 2.0 * m(&fast), "slow {} fast {}", m(&slow), m(&fast));
+        assert!(
+            m(&slow) > 2.0 * m(&fast),
+            "slow {} fast {}",
+            m(&slow),
+            m(&fast)
+        );
     }
 
     #[test]
@@ -596,14 +678,22 @@ mod tests {
             (0..d)
                 .map(|j| {
                     let mu = (0..n).map(|i| x.data[i * d + j]).sum::<f64>() / n as f64;
-                    (0..n).map(|i| (x.data[i * d + j] - mu).powi(2)).sum::<f64>() / n as f64
+                    (0..n)
+                        .map(|i| (x.data[i * d + j] - mu).powi(2))
+                        .sum::<f64>()
+                        / n as f64
                 })
                 .sum::<f64>()
         };
         // PCA pulls long (convex, exp) time steps toward the mean, so a little
         // time is lost overall; the shape of the behaviour is kept.
         let back = s.round_trip(&t).unwrap();
-        assert!(back.frames() as f64 >= 0.95 * t.frames() as f64, "{} vs {}", back.frames(), t.frames());
+        assert!(
+            back.frames() as f64 >= 0.95 * t.frames() as f64,
+            "{} vs {}",
+            back.frames(),
+            t.frames()
+        );
         // short horizon, before timing drift accumulates
         // Timing errors of the reconstructed `t` accumulate (a random walk in
         // time), so compare after dynamic time warping (band ±2 s): the
@@ -611,7 +701,9 @@ mod tests {
         let (n1, n2) = (t.frames(), back.frames());
         let band = 50usize;
         let cost = |i: usize, j: usize| -> f64 {
-            (0..d).map(|c| (t.data[i * d + c] - back.data[j * d + c]).powi(2)).sum()
+            (0..d)
+                .map(|c| (t.data[i * d + c] - back.data[j * d + c]).powi(2))
+                .sum()
         };
         let inf = f64::INFINITY;
         let mut dp = vec![inf; n1 * n2];
@@ -624,9 +716,15 @@ mod tests {
                     (0.0, 0)
                 } else {
                     let mut b = (inf, 0);
-                    if i > 0 && dp[(i - 1) * n2 + j] < b.0 { b = (dp[(i - 1) * n2 + j], len[(i - 1) * n2 + j]); }
-                    if j > 0 && dp[i * n2 + j - 1] < b.0 { b = (dp[i * n2 + j - 1], len[i * n2 + j - 1]); }
-                    if i > 0 && j > 0 && dp[(i - 1) * n2 + j - 1] < b.0 { b = (dp[(i - 1) * n2 + j - 1], len[(i - 1) * n2 + j - 1]); }
+                    if i > 0 && dp[(i - 1) * n2 + j] < b.0 {
+                        b = (dp[(i - 1) * n2 + j], len[(i - 1) * n2 + j]);
+                    }
+                    if j > 0 && dp[i * n2 + j - 1] < b.0 {
+                        b = (dp[i * n2 + j - 1], len[i * n2 + j - 1]);
+                    }
+                    if i > 0 && j > 0 && dp[(i - 1) * n2 + j - 1] < b.0 {
+                        b = (dp[(i - 1) * n2 + j - 1], len[(i - 1) * n2 + j - 1]);
+                    }
                     b
                 };
                 dp[i * n2 + j] = best + c;
@@ -635,14 +733,18 @@ mod tests {
         }
         let k = (n1 - 1) * n2 + n2 - 1;
         let dtw = dp[k] / len[k] as f64 / var_of(&t);
-        eprintln!("round trip: DTW mean squared error / track variance {dtw:.4}, frames {n2} vs {n1}");
+        eprintln!(
+            "round trip: DTW mean squared error / track variance {dtw:.4}, frames {n2} vs {n1}"
+        );
         assert!(dtw < 0.05, "DTW relative error {dtw}");
         // the points themselves are reconstructed closely (99 % variance kept)
         let pts = s.points(&t).unwrap();
         let bp = s.decode_sequence(&s.pathlets(&pts, false, 1).data);
         let p = s.point_dim();
         let (mut e, mut v) = (0.0, 0.0);
-        let mu: Vec<f64> = (0..p).map(|j| pts.chunks(p).map(|x| x[j]).sum::<f64>() / (pts.len() / p) as f64).collect();
+        let mu: Vec<f64> = (0..p)
+            .map(|j| pts.chunks(p).map(|x| x[j]).sum::<f64>() / (pts.len() / p) as f64)
+            .collect();
         for (a, b) in pts.chunks(p).zip(bp.chunks(p)) {
             for j in 0..p {
                 e += (a[j] - b[j]).powi(2);
@@ -660,8 +762,14 @@ mod tests {
         let e = s.points(&other).unwrap_err().to_string();
         assert!(e.contains("7 dimensions") && e.contains("6"), "{e}");
         let still = Track::new(25.0, vec!["a".into()], vec![1.0; 100], "");
-        assert!(resample(&still).unwrap_err().to_string().contains("does not move"));
+        assert!(resample(&still)
+            .unwrap_err()
+            .to_string()
+            .contains("does not move"));
         let short = t.slice(0, 20);
-        assert!(PathletSpace::fit(&short, 10, 0.99).unwrap_err().to_string().contains("too short"));
+        assert!(PathletSpace::fit(&short, 10, 0.99)
+            .unwrap_err()
+            .to_string()
+            .contains("too short"));
     }
 }

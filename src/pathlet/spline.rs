@@ -29,7 +29,7 @@ impl NaturalSpline {
         let mut m = vec![0.0; n * d];
         if n > 2 {
             let k = n - 2; // interior unknowns 1..=n-2
-            // forward elimination on the constant (1,4,1) system
+                           // forward elimination on the constant (1,4,1) system
             let mut cp = vec![0.0; k];
             let mut denom = vec![0.0; k];
             for i in 0..k {
@@ -53,7 +53,12 @@ impl NaturalSpline {
                 }
             }
         }
-        NaturalSpline { n, d, y: y.to_vec(), m }
+        NaturalSpline {
+            n,
+            d,
+            y: y.to_vec(),
+            m,
+        }
     }
 
     /// Evaluates all columns at `τ ∈ [0, n−1]` (clamped) into `out` (length d).
@@ -65,8 +70,14 @@ impl NaturalSpline {
         let a = 1.0 - b;
         let ca = (a * a * a - a) / 6.0;
         let cb = (b * b * b - b) / 6.0;
-        let (y0, y1) = (&self.y[k * d..(k + 1) * d], &self.y[(k + 1) * d..(k + 2) * d]);
-        let (m0, m1) = (&self.m[k * d..(k + 1) * d], &self.m[(k + 1) * d..(k + 2) * d]);
+        let (y0, y1) = (
+            &self.y[k * d..(k + 1) * d],
+            &self.y[(k + 1) * d..(k + 2) * d],
+        );
+        let (m0, m1) = (
+            &self.m[k * d..(k + 1) * d],
+            &self.m[(k + 1) * d..(k + 2) * d],
+        );
         for j in 0..d {
             out[j] = a * y0[j] + b * y1[j] + ca * m0[j] + cb * m1[j];
         }
@@ -105,7 +116,11 @@ pub fn pchip(x: &[f64], y: &[f64], d: usize, q: &[f64]) -> Vec<f64> {
         let (w1, w2) = (2.0 * h[i] + h[i - 1], h[i] + 2.0 * h[i - 1]);
         for j in 0..d {
             let (d0, d1) = (delta[(i - 1) * d + j], delta[i * d + j]);
-            der[i * d + j] = if d0 * d1 <= 0.0 { 0.0 } else { (w1 + w2) / (w1 / d0 + w2 / d1) };
+            der[i * d + j] = if d0 * d1 <= 0.0 {
+                0.0
+            } else {
+                (w1 + w2) / (w1 / d0 + w2 / d1)
+            };
         }
     }
     let mut k = 0;
@@ -219,7 +234,9 @@ mod tests {
 
     #[test]
     fn natural_spline_interpolates_and_is_smooth() {
-        let y: Vec<f64> = (0..20).flat_map(|k| [(k as f64 * 0.3).sin(), k as f64]).collect();
+        let y: Vec<f64> = (0..20)
+            .flat_map(|k| [(k as f64 * 0.3).sin(), k as f64])
+            .collect();
         let s = NaturalSpline::fit(&y, 2);
         let mut o = [0.0; 2];
         for k in 0..20 {
@@ -250,13 +267,17 @@ mod tests {
         let line: Vec<f64> = (0..n).map(|i| 0.5 * i as f64 - 3.0).collect();
         let z = whittaker(&line, 1, 50.0);
         assert!(line.iter().zip(&z).all(|(a, b)| (a - b).abs() < 1e-8));
-        let alt: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let alt: Vec<f64> = (0..n)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
         let z = whittaker(&alt, 1, whittaker_rho_for_period(10.0));
         let mid = z[n / 2].abs();
         assert!(mid < 0.01, "{mid}");
         // response at the cut-off period is one half
         let p = 20.0;
-        let sig: Vec<f64> = (0..2000).map(|i| (2.0 * std::f64::consts::PI * i as f64 / p).sin()).collect();
+        let sig: Vec<f64> = (0..2000)
+            .map(|i| (2.0 * std::f64::consts::PI * i as f64 / p).sin())
+            .collect();
         let z = whittaker(&sig, 1, whittaker_rho_for_period(p));
         let amp = z[900..1100].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!((amp - 0.5).abs() < 0.02, "{amp}");

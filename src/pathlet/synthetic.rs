@@ -45,14 +45,23 @@ pub fn track(seconds: f64, fps: f64, dims: usize, noise: f64, seed: u64) -> Synt
     }
     // c0 is the "eyelid" column: blink strong, posture and mouth weak;
     // elsewhere the blink is weak
-    for l in 0..3 {
-        w[l] *= 0.3;
+    for v in w.iter_mut().take(3) {
+        *v *= 0.3;
     }
     w[3] *= 0.1;
     for dcol in 0..dims {
-        w[dcol * nl + 4] = if dcol == 0 { 3.0 } else { 0.2 * w[dcol * nl + 4] };
+        w[dcol * nl + 4] = if dcol == 0 {
+            3.0
+        } else {
+            0.2 * w[dcol * nl + 4]
+        };
     }
-    let targets = [[1.5, 0.0, 0.5], [-1.0, 1.0, 0.0], [0.0, -1.5, 1.0], [0.5, 0.5, -1.5]];
+    let targets = [
+        [1.5, 0.0, 0.5],
+        [-1.0, 1.0, 0.0],
+        [0.0, -1.5, 1.0],
+        [0.5, 0.5, -1.5],
+    ];
     let talking = [true, true, false, false];
     let (omega, zeta, sigma) = (2.0 * std::f64::consts::PI * 0.6, 0.7, 1.5);
     let normal = Normal::new(0.0, 1.0).expect("unit normal");
@@ -83,7 +92,8 @@ pub fn track(seconds: f64, fps: f64, dims: usize, noise: f64, seed: u64) -> Synt
         }
         let want = if talking[regime] { 1.0 } else { 0.0 };
         mouth_amp += (want - mouth_amp) * (1.0 - (-dt / 0.15f64).exp());
-        mouth_phase += 2.0 * std::f64::consts::PI * 4.0 * dt * (1.0 + 0.1 * normal.sample(&mut rng));
+        mouth_phase +=
+            2.0 * std::f64::consts::PI * 4.0 * dt * (1.0 + 0.1 * normal.sample(&mut rng));
         if f == next_blink {
             blink_onsets.push(f);
             blink_t = Some(0);
@@ -111,7 +121,10 @@ pub fn track(seconds: f64, fps: f64, dims: usize, noise: f64, seed: u64) -> Synt
     let columns = (0..dims).map(|i| format!("c{i}")).collect();
     let mut track = Track::new(fps, columns, data, "synthetic");
     track.meta = serde_json::json!({"source": "synthetic", "seed": seed, "seconds": seconds, "noise": noise});
-    Synthetic { track, blink_onsets }
+    Synthetic {
+        track,
+        blink_onsets,
+    }
 }
 
 /// Blink onsets detected in column `c0` of a track: upward crossings of half
@@ -164,9 +177,22 @@ mod tests {
         assert_eq!(a.track.frames(), 1500);
         let det = detect_blinks(&a.track);
         // most true blinks are found within two frames, few false alarms
-        let hits = a.blink_onsets.iter().filter(|&&t| det.iter().any(|&d| d.abs_diff(t) <= 3)).count();
+        let hits = a
+            .blink_onsets
+            .iter()
+            .filter(|&&t| det.iter().any(|&d| d.abs_diff(t) <= 3))
+            .count();
         assert!(a.blink_onsets.len() >= 8, "{}", a.blink_onsets.len());
-        assert!(hits as f64 >= 0.8 * a.blink_onsets.len() as f64, "{hits}/{}", a.blink_onsets.len());
-        assert!(det.len() <= a.blink_onsets.len() + 3, "{} vs {}", det.len(), a.blink_onsets.len());
+        assert!(
+            hits as f64 >= 0.8 * a.blink_onsets.len() as f64,
+            "{hits}/{}",
+            a.blink_onsets.len()
+        );
+        assert!(
+            det.len() <= a.blink_onsets.len() + 3,
+            "{} vs {}",
+            det.len(),
+            a.blink_onsets.len()
+        );
     }
 }

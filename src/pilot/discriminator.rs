@@ -39,6 +39,9 @@
 //! A stimulus's realism score is the mean log-odds `β₀ + βᵀf` over its
 //! windows (stride `w/2`), in nats.
 
+// Index loops read more clearly than iterator chains in this numeric code.
+#![allow(clippy::needless_range_loop)]
+
 use super::features::{
     mean_sd, window_feature_len, window_features, window_starts, Clip, Projected, Space,
 };
@@ -124,10 +127,7 @@ impl DiscriminatorObserver {
             mean[j] = m;
             sd[j] = s.max(1e-6);
         }
-        let x: Vec<Vec<f64>> = feats
-            .iter()
-            .map(|f| standardise(f, &mean, &sd))
-            .collect();
+        let x: Vec<Vec<f64>> = feats.iter().map(|f| standardise(f, &mean, &sd)).collect();
         let (beta, bias) = fit_logistic(&x, &labels, L2_PENALTY)?;
         let correct = x
             .iter()
@@ -386,7 +386,9 @@ mod tests {
 
     #[test]
     fn phase_randomisation_keeps_the_spectrum() {
-        let x: Vec<f64> = (0..64).map(|t| ((t * t) as f64 * 0.01).sin() + 0.3).collect();
+        let x: Vec<f64> = (0..64)
+            .map(|t| ((t * t) as f64 * 0.01).sin() + 0.3)
+            .collect();
         let zero = vec![0.0; 33];
         let same = phase_randomise(&x, &zero);
         for (a, b) in x.iter().zip(&same) {

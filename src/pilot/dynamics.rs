@@ -220,7 +220,10 @@ mod tests {
         let s_fresh = obs.score(&fresh).unwrap();
         let s_jump = obs.score(&jumped_every(&fresh, 10, 1.0, 3)).unwrap();
         assert!(s_fresh > -10.0, "fresh footage scored {s_fresh}");
-        assert!(s_jump < s_fresh - 10.0, "jumped {s_jump} vs fresh {s_fresh}");
+        assert!(
+            s_jump < s_fresh - 10.0,
+            "jumped {s_jump} vs fresh {s_fresh}"
+        );
         // A frozen face is atypical too.
         let frozen = Clip::new(25.0, 4, fresh.row(0).repeat(100)).unwrap();
         assert!(obs.score(&frozen).unwrap() < s_fresh - 10.0);

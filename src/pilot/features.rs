@@ -9,6 +9,9 @@
 //! acceleration `a_t = v_{t+1} − v_t` (per frame, not per second, so the
 //! measures compare tracks at the same frame rate).
 
+// Index loops read more clearly than iterator chains in this numeric code.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 use crate::linalg::Pca;
 use nalgebra::{DMatrix, DVector};
@@ -36,7 +39,9 @@ impl Clip {
             )));
         }
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::invalid(format!("clip frame rate {fps} is not positive")));
+            return Err(Error::invalid(format!(
+                "clip frame rate {fps} is not positive"
+            )));
         }
         if let Some(i) = data.iter().position(|v| !v.is_finite()) {
             return Err(Error::invalid(format!(
@@ -156,7 +161,7 @@ impl Space {
         let m = DMatrix::from_row_slice(n, heldout.dims, &heldout.data);
         let pca = Pca::fit(&m, SPACE_VARIANCE, Some(MAX_COMPONENTS));
         let top = pca.variances.first().copied().unwrap_or(0.0);
-        if !(top > 0.0) {
+        if top.is_nan() || top <= 0.0 {
             return Err(Error::invalid(
                 "the held-out footage does not move (zero variance)",
             ));
@@ -554,7 +559,11 @@ mod tests {
             assert!((sd - 1.0).abs() < 0.01, "component {j}: sd {sd}");
         }
         let wrong = Clip::new(25.0, 2, vec![0.0; 10]).unwrap();
-        assert!(s.project(&wrong).unwrap_err().to_string().contains("2 values per frame"));
+        assert!(s
+            .project(&wrong)
+            .unwrap_err()
+            .to_string()
+            .contains("2 values per frame"));
     }
 
     #[test]

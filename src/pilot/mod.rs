@@ -196,7 +196,9 @@ pub fn run_pilot(
     use rayon::prelude::*;
 
     if opts.subjects == 0 {
-        return Err(Error::invalid("a pilot needs at least one simulated subject"));
+        return Err(Error::invalid(
+            "a pilot needs at least one simulated subject",
+        ));
     }
     if !(opts.noise.is_finite() && opts.noise > 0.0) {
         return Err(Error::invalid(format!(
@@ -233,7 +235,13 @@ pub fn run_pilot(
             }
             let clip = Clip::from_track(&track).slice(0, frames);
             let score = observer.score(&clip).map_err(|e| {
-                Error::parse(&path, format!("the {} observer cannot judge this track: {e}", opts.observer.name()))
+                Error::parse(
+                    &path,
+                    format!(
+                        "the {} observer cannot judge this track: {e}",
+                        opts.observer.name()
+                    ),
+                )
             })?;
             Ok((s.id.clone(), score))
         })
@@ -345,7 +353,11 @@ pub fn run_pilot(
     }
     let mut mean_score_by_model = Vec::new();
     for model in crate::stimuli::manifest::MODEL_NAMES {
-        let s: Vec<f64> = pool.manifest.of_model(model).map(|e| scores[&e.id]).collect();
+        let s: Vec<f64> = pool
+            .manifest
+            .of_model(model)
+            .map(|e| scores[&e.id])
+            .collect();
         if !s.is_empty() {
             mean_score_by_model.push((model.to_string(), s.iter().sum::<f64>() / s.len() as f64));
         }

@@ -26,10 +26,10 @@
 //!
 //! Nearest-neighbour windows: 2 s (or the stimulus length if shorter), every
 //! second frame, all perceptual components, concatenated into one vector;
-//! training windows at a stride of 5 frames; Euclidean distance.
+//! every training window (stride 1 frame); exact Euclidean nearest neighbour.
 
-use super::dynamics::DynamicsObserver;
 use super::discriminator::DiscriminatorObserver;
+use super::dynamics::DynamicsObserver;
 use super::features::{
     band_fractions, episode_durations, episode_thresholds, ks_distance, norms, quantile,
     window_starts, Clip, Projected, Space,
@@ -104,22 +104,32 @@ fn nn_vectors(p: &Projected, w: usize, stride: usize) -> Vec<Vec<f32>> {
         .collect()
 }
 
-fn median_nn(queries: &[Vec<f32>], refs: &[Vec<f32>]) -> f64 {
+fn median_nn(queries: &[Vec<f32>], refs: &[Vec<f32>], k: usize) -> f64 {
     if queries.is_empty() || refs.is_empty() {
         return f64::NAN;
     }
     let d: Vec<f64> = queries
         .par_iter()
         .map(|q| {
-            refs.iter()
-                .map(|r| {
-                    q.iter()
-                        .zip(r)
-                        .map(|(a, b)| ((a - b) * (a - b)) as f64)
-                        .sum::<f64>()
-                })
-                .fold(f64::INFINITY, f64::min)
-                .sqrt()
+            // Exhaustive search with early abandoning: a reference is dropped
+            // as soon as its partial distance (checked once per frame of k
+            // values) exceeds the best so far — exact, and much faster.
+            let mut best = f32::INFINITY;
+            for r in refs {
+                let mut acc = 0.0f32;
+                for (qc, rc) in q.chunks(k).zip(r.chunks(k)) {
+                    acc += qc
+                        .iter()
+                        .zip(rc)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f32>();
+                    if acc >= best {
+                        break;
+                    }
+                }
+                best = best.min(acc);
+            }
+            (best as f64).sqrt()
         })
         .collect();
     quantile(&d, 0.5)
@@ -149,9 +159,9 @@ pub fn realism_table(
     let thresholds = episode_thresholds(&ph);
     let h_dur = episode_durations(&ph, &thresholds);
     let nn_w = ((2.0 * held.fps).round() as usize).min(frames).max(2);
-    let h_bands = pooled_bands(&[ph.clone()], frames);
-    let train_vecs = nn_vectors(&pt, nn_w, 5);
-    let held_nn = median_nn(&nn_vectors(&ph, nn_w, nn_w), &train_vecs);
+    let h_bands = pooled_bands(std::slice::from_ref(&ph), frames);
+    let train_vecs = nn_vectors(&pt, nn_w, 1);
+    let held_nn = median_nn(&nn_vectors(&ph, nn_w, nn_w), &train_vecs, ph.k);
 
     let mut rows = Vec::new();
     for model in MODEL_NAMES {
@@ -190,9 +200,8 @@ pub fn realism_table(
             .sum::<f64>()
             / bands.len() as f64)
             .sqrt();
-        let jump = speeds.iter().filter(|&&s| s > q99).count() as f64
-            / speeds.len().max(1) as f64
-            / 0.01;
+        let jump =
+            speeds.iter().filter(|&&s| s > q99).count() as f64 / speeds.len().max(1) as f64 / 0.01;
         let scores: Vec<(f64, f64)> = clips
             .par_iter()
             .map(|c| Ok((dyn_obs.score(c)?, disc.score(c)?)))
@@ -209,7 +218,7 @@ pub fn realism_table(
                 jump,
                 spectral,
                 ks_distance(&durs, &h_dur),
-                median_nn(&vecs, &train_vecs) / held_nn,
+                median_nn(&vecs, &train_vecs, ph.k) / held_nn,
                 scores.iter().map(|s| s.0).sum::<f64>() / n,
                 scores.iter().map(|s| s.1).sum::<f64>() / n,
             ],

@@ -1,5 +1,8 @@
 //! Synthetic behaviour for the unit tests (test builds only).
 
+// Index loops read more clearly than iterator chains in this numeric code.
+#![allow(clippy::needless_range_loop)]
+
 use super::features::Clip;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};

@@ -776,3 +776,28 @@ impl Session {
         };
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refresh_meter_reports_the_median_rate() {
+        let mut m = RefreshMeter::default();
+        let mut t = 0.0;
+        for _ in 0..19 {
+            m.sample(t);
+            t += 1.0 / 60.0;
+        }
+        assert_eq!(m.hz(), None, "too few intervals");
+        // 60 Hz with an occasional stall: the median ignores the stalls.
+        for i in 0..100 {
+            m.sample(t);
+            t += if i % 10 == 0 { 0.1 } else { 1.0 / 60.0 };
+        }
+        assert!((m.hz().unwrap() - 60.0).abs() < 1e-6);
+        // A pause of over a second (e.g. a dialog) is not a frame interval.
+        m.sample(t + 5.0);
+        assert!((m.hz().unwrap() - 60.0).abs() < 1e-6);
+    }
+}

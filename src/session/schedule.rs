@@ -255,3 +255,31 @@ pub fn session_seed(pool_seed: u64, subject: &str, started_unix_ms: u64) -> u64 
     let h = crate::io::sha256_hex(format!("{pool_seed}:{subject}:{started_unix_ms}").as_bytes());
     u64::from_str_radix(&h[..16], 16).expect("hex digest")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decks_deal_every_id_before_repeating() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let ids: Vec<String> = (0..5).map(|i| format!("s{i}")).collect();
+        let mut d = Deck::new(ids.clone(), &mut rng);
+        for round in 0..4 {
+            let mut got: Vec<String> = (0..5).map(|_| d.deal(&mut rng)).collect();
+            got.sort();
+            assert_eq!(got, ids, "round {round}");
+        }
+    }
+
+    #[test]
+    fn session_seeds_are_stable() {
+        // Recorded seeds must mean the same schedule in every later version.
+        assert_eq!(session_seed(1, "a", 2), session_seed(1, "a", 2));
+        let h = crate::io::sha256_hex(b"1:a:2");
+        assert_eq!(
+            session_seed(1, "a", 2),
+            u64::from_str_radix(&h[..16], 16).unwrap()
+        );
+    }
+}

@@ -11,7 +11,11 @@ use std::io::Write;
 use std::path::Path;
 
 /// Renders every frame of `track` through `aam`, calling `each` with the frame index and image.
-pub fn render_frames(aam: &Aam, track: &Track, mut each: impl FnMut(usize, &RgbImage) -> Result<()>) -> Result<()> {
+pub fn render_frames(
+    aam: &Aam,
+    track: &Track,
+    mut each: impl FnMut(usize, &RgbImage) -> Result<()>,
+) -> Result<()> {
     let (w, h) = aam.image_size();
     let mut img = RgbImage::new(w, h);
     for i in 0..track.frames() {
@@ -42,7 +46,12 @@ pub fn write_gif_frames(frames: &[RgbImage], fps: f64, path: &Path) -> Result<()
             .map_err(|e| Error::invalid(format!("{}: GIF: {e}", path.display())))?;
         for f in frames {
             let rgba = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
-            let frame = image::Frame::from_parts(rgba, 0, 0, image::Delay::from_numer_denom_ms(delay_ms, 1));
+            let frame = image::Frame::from_parts(
+                rgba,
+                0,
+                0,
+                image::Delay::from_numer_denom_ms(delay_ms, 1),
+            );
             enc.encode_frame(frame)
                 .map_err(|e| Error::invalid(format!("{}: GIF: {e}", path.display())))?;
         }
@@ -83,12 +92,19 @@ pub fn write_mp4(aam: &Aam, track: &Track, path: &Path) -> Result<()> {
             }
         })?;
     let mut stdin = child.stdin.take().expect("piped stdin");
-    render_frames(aam, track, |_, img| stdin.write_all(img.as_raw()).map_err(|e| Error::io(path, e)))?;
+    render_frames(aam, track, |_, img| {
+        stdin
+            .write_all(img.as_raw())
+            .map_err(|e| Error::io(path, e))
+    })?;
     drop(stdin);
     let status = child.wait().map_err(|e| Error::io(path, e))?;
     if !status.success() {
         let _ = std::fs::remove_file(&tmp);
-        return Err(Error::invalid(format!("{}: ffmpeg failed ({status})", path.display())));
+        return Err(Error::invalid(format!(
+            "{}: ffmpeg failed ({status})",
+            path.display()
+        )));
     }
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }

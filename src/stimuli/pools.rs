@@ -108,14 +108,20 @@ pub fn sessions_using(results_root: &Path, experiment: &str, manifest_hash: &str
         })
         .collect();
     while let Some(d) = dirs.pop() {
-        let Ok(rd) = std::fs::read_dir(&d) else { continue };
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
         for e in rd.flatten() {
             let p = e.path();
             if p.is_dir() {
                 dirs.push(p);
             } else if p.extension().is_some_and(|x| x == "json") {
-                let Ok(text) = std::fs::read_to_string(&p) else { continue };
-                let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
+                let Ok(text) = std::fs::read_to_string(&p) else {
+                    continue;
+                };
+                let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+                    continue;
+                };
                 if v.get("pool_manifest_hash").and_then(|h| h.as_str()) == Some(manifest_hash) {
                     found.push(p);
                 }
@@ -261,7 +267,8 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
     let types = models
         .iter()
         .map(|m| {
-            let of: Vec<&(StimulusEntry, usize)> = built.iter().filter(|(e, _)| e.model == *m).collect();
+            let of: Vec<&(StimulusEntry, usize)> =
+                built.iter().filter(|(e, _)| e.model == *m).collect();
             TypeReport {
                 model: m.to_string(),
                 stimuli: of.len(),
@@ -273,7 +280,12 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
 
     // Contact sheets: 4 stimuli × 6 frames per type, at half size.
     models.par_iter().try_for_each(|m| -> Result<()> {
-        let entries: Vec<&StimulusEntry> = built.iter().map(|(e, _)| e).filter(|e| e.model == *m).take(4).collect();
+        let entries: Vec<&StimulusEntry> = built
+            .iter()
+            .map(|(e, _)| e)
+            .filter(|e| e.model == *m)
+            .take(4)
+            .collect();
         let tracks = entries
             .iter()
             .map(|e| Track::read(&tmp.path().join(&e.track)))
@@ -302,7 +314,9 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
     let tmp_path = tmp.keep();
     if dir.exists() {
         if old_in_use {
-            let a = inp.stimuli_root.join(format!("{}.old-{}", exp.name, now_unix_ms()));
+            let a = inp
+                .stimuli_root
+                .join(format!("{}.old-{}", exp.name, now_unix_ms()));
             std::fs::rename(&dir, &a).map_err(|e| Error::io(&dir, e))?;
             aside = Some(a);
         } else {
@@ -319,14 +333,20 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
 }
 
 fn absolute(p: &Path) -> String {
-    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
+    std::path::absolute(p)
+        .unwrap_or_else(|_| p.to_path_buf())
+        .display()
+        .to_string()
 }
 
 /// Saves an RGB image as PNG, atomically.
 pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| Error::invalid(format!("{}: cannot encode PNG: {e}", path.display())))?;
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| Error::invalid(format!("{}: cannot encode PNG: {e}", path.display())))?;
     crate::io::write_bytes_atomic(path, &bytes)
 }
 
@@ -336,14 +356,25 @@ pub fn contact_sheet(aam: &Aam, tracks: &[Track], per_row: usize) -> RgbImage {
     let (w, h) = aam.image_size();
     let (tw, th) = (w / 2, h / 2);
     let rows = tracks.len().max(1) as u32;
-    let mut sheet = RgbImage::from_pixel(tw * per_row as u32, th * rows, image::Rgb([255, 255, 255]));
+    let mut sheet =
+        RgbImage::from_pixel(tw * per_row as u32, th * rows, image::Rgb([255, 255, 255]));
     let mut frame = RgbImage::new(w, h);
     for (r, t) in tracks.iter().enumerate() {
         for c in 0..per_row {
-            let f = if per_row > 1 { c * (t.frames() - 1) / (per_row - 1) } else { 0 };
+            let f = if per_row > 1 {
+                c * (t.frames() - 1) / (per_row - 1)
+            } else {
+                0
+            };
             aam.render_into(t.frame(f), &mut frame);
-            let thumb = image::imageops::resize(&frame, tw, th, image::imageops::FilterType::Triangle);
-            image::imageops::replace(&mut sheet, &thumb, (c as u32 * tw) as i64, (r as u32 * th) as i64);
+            let thumb =
+                image::imageops::resize(&frame, tw, th, image::imageops::FilterType::Triangle);
+            image::imageops::replace(
+                &mut sheet,
+                &thumb,
+                (c as u32 * tw) as i64,
+                (r as u32 * th) as i64,
+            );
         }
     }
     sheet
@@ -367,7 +398,10 @@ impl ModelsGenerator {
         }
         Ok(ModelsGenerator { models })
     }
-    fn get(&self, model: &str) -> Result<&(String, Box<dyn crate::models::BehaviourModel>, String)> {
+    fn get(
+        &self,
+        model: &str,
+    ) -> Result<&(String, Box<dyn crate::models::BehaviourModel>, String)> {
         self.models
             .iter()
             .find(|(n, _, _)| n == model)

@@ -99,7 +99,10 @@ pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
                 let (da, db) = (&x[..i], &y[..j]);
                 let ta = da.iter().skip_while(|&&c| c == b'0').count();
                 let tb = db.iter().skip_while(|&&c| c == b'0').count();
-                let o = ta.cmp(&tb).then_with(|| da[i - ta..].cmp(&db[j - tb..])).then(i.cmp(&j));
+                let o = ta
+                    .cmp(&tb)
+                    .then_with(|| da[i - ta..].cmp(&db[j - tb..]))
+                    .then(i.cmp(&j));
                 if o != std::cmp::Ordering::Equal {
                     return o;
                 }
@@ -118,11 +121,16 @@ pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
 }
 
 fn ext_of(p: &Path) -> String {
-    p.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
+    p.extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase()
 }
 
 fn file_name(p: &Path) -> String {
-    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    p.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 fn sort_natural(v: &mut [PathBuf]) {
@@ -131,7 +139,10 @@ fn sort_natural(v: &mut [PathBuf]) {
 
 /// Parses an iBUG/FGNet `.pts` file; `one_based` subtracts 1 from every coordinate.
 pub fn parse_pts(text: &str, path: &Path, one_based: bool) -> Result<Landmarks> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     let mut n_points: Option<usize> = None;
     // header lines until "{"
     loop {
@@ -147,14 +158,28 @@ pub fn parse_pts(text: &str, path: &Path, one_based: bool) -> Result<Landmarks> 
                 "version" => {}
                 "n_points" => {
                     let n: usize = val.trim().parse().map_err(|_| {
-                        Error::at_line(path, i + 1, format!("n_points is not a whole number: {:?}", val.trim()))
+                        Error::at_line(
+                            path,
+                            i + 1,
+                            format!("n_points is not a whole number: {:?}", val.trim()),
+                        )
                     })?;
                     n_points = Some(n);
                 }
-                other => return Err(Error::at_line(path, i + 1, format!("unknown header field {other:?}"))),
+                other => {
+                    return Err(Error::at_line(
+                        path,
+                        i + 1,
+                        format!("unknown header field {other:?}"),
+                    ))
+                }
             }
         } else {
-            return Err(Error::at_line(path, i + 1, format!("expected 'key: value' or '{{', found {l:?}")));
+            return Err(Error::at_line(
+                path,
+                i + 1,
+                format!("expected 'key: value' or '{{', found {l:?}"),
+            ));
         }
     }
     let n = n_points.ok_or_else(|| Error::parse(path, "missing 'n_points:' header line"))?;
@@ -168,15 +193,23 @@ pub fn parse_pts(text: &str, path: &Path, one_based: bool) -> Result<Landmarks> 
         }
         let f: Vec<&str> = l.split_whitespace().collect();
         if f.len() != 2 {
-            return Err(Error::at_line(path, i + 1, format!("expected two numbers 'x y', found {l:?}")));
+            return Err(Error::at_line(
+                path,
+                i + 1,
+                format!("expected two numbers 'x y', found {l:?}"),
+            ));
         }
         let mut xy = [0.0; 2];
         for (k, s) in f.iter().enumerate() {
-            let v: f64 = s
-                .parse()
-                .map_err(|_| Error::at_line(path, i + 1, format!("coordinate is not a number: {s:?}")))?;
+            let v: f64 = s.parse().map_err(|_| {
+                Error::at_line(path, i + 1, format!("coordinate is not a number: {s:?}"))
+            })?;
             if !v.is_finite() {
-                return Err(Error::at_line(path, i + 1, format!("coordinate is not finite: {s}")));
+                return Err(Error::at_line(
+                    path,
+                    i + 1,
+                    format!("coordinate is not finite: {s}"),
+                ));
             }
             xy[k] = if one_based { v - 1.0 } else { v };
         }
@@ -186,13 +219,23 @@ pub fn parse_pts(text: &str, path: &Path, one_based: bool) -> Result<Landmarks> 
         return Err(Error::parse(path, "missing closing '}' (truncated file?)"));
     }
     if let Some((i, l)) = lines.next() {
-        return Err(Error::at_line(path, i + 1, format!("unexpected text after '}}': {:?}", l.trim())));
+        return Err(Error::at_line(
+            path,
+            i + 1,
+            format!("unexpected text after '}}': {:?}", l.trim()),
+        ));
     }
     if pts.len() != n {
-        return Err(Error::parse(path, format!("n_points says {n} but the file lists {} points", pts.len())));
+        return Err(Error::parse(
+            path,
+            format!("n_points says {n} but the file lists {} points", pts.len()),
+        ));
     }
     if n < 3 {
-        return Err(Error::parse(path, format!("{n} points: at least 3 are needed")));
+        return Err(Error::parse(
+            path,
+            format!("{n} points: at least 3 are needed"),
+        ));
     }
     Ok(pts)
 }
@@ -210,31 +253,55 @@ pub struct LandmarkCsv {
 
 /// Parses a landmark CSV (`frame,x0,y0,…` or OpenFace 2.x); see the module docs.
 pub fn parse_landmark_csv(text: &str, path: &Path) -> Result<LandmarkCsv> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, head) = lines.next().ok_or_else(|| Error::parse(path, "file is empty: expected a header row"))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, head) = lines
+        .next()
+        .ok_or_else(|| Error::parse(path, "file is empty: expected a header row"))?;
     let cols: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
     let find = |name: &str| cols.iter().position(|c| c == name);
     // (x column, y column) per point
     let (idx, kind): (Vec<(usize, usize)>, &'static str) = if find("x_0").is_some() {
         let mut v = Vec::new();
-        while let (Some(x), Some(y)) = (find(&format!("x_{}", v.len())), find(&format!("y_{}", v.len()))) {
+        while let (Some(x), Some(y)) = (
+            find(&format!("x_{}", v.len())),
+            find(&format!("y_{}", v.len())),
+        ) {
             v.push((x, y));
         }
         if find(&format!("x_{}", v.len())).is_some() || find(&format!("y_{}", v.len())).is_some() {
-            return Err(Error::at_line(path, 1, format!("OpenFace header has x_{0} without y_{0} or vice versa", v.len())));
+            return Err(Error::at_line(
+                path,
+                1,
+                format!(
+                    "OpenFace header has x_{0} without y_{0} or vice versa",
+                    v.len()
+                ),
+            ));
         }
         (v, "openface")
     } else if cols.first().map(|s| s.as_str()) == Some("frame") {
         let n = (cols.len() - 1) / 2;
         if cols.len() < 7 || (cols.len() - 1) % 2 != 0 {
-            return Err(Error::at_line(path, 1, "header must be frame,x0,y0,x1,y1,… with at least 3 points"));
+            return Err(Error::at_line(
+                path,
+                1,
+                "header must be frame,x0,y0,x1,y1,… with at least 3 points",
+            ));
         }
         for i in 0..n {
             if cols[1 + 2 * i] != format!("x{i}") || cols[2 + 2 * i] != format!("y{i}") {
                 return Err(Error::at_line(
                     path,
                     1,
-                    format!("header column {} should be x{i},y{i}, found {},{}", 2 + 2 * i, cols[1 + 2 * i], cols[2 + 2 * i]),
+                    format!(
+                        "header column {} should be x{i},y{i}, found {},{}",
+                        2 + 2 * i,
+                        cols[1 + 2 * i],
+                        cols[2 + 2 * i]
+                    ),
                 ));
             }
         }
@@ -247,30 +314,61 @@ pub fn parse_landmark_csv(text: &str, path: &Path) -> Result<LandmarkCsv> {
         ));
     };
     if idx.len() < 3 {
-        return Err(Error::at_line(path, 1, format!("{} landmark columns: at least 3 points needed", idx.len())));
+        return Err(Error::at_line(
+            path,
+            1,
+            format!("{} landmark columns: at least 3 points needed", idx.len()),
+        ));
     }
-    let success = if kind == "openface" { find("success") } else { None };
+    let success = if kind == "openface" {
+        find("success")
+    } else {
+        None
+    };
     let mut rows = Vec::new();
     let mut line_nos = Vec::new();
     for (i, l) in lines {
         let ln = i + 1;
         let f: Vec<&str> = l.split(',').map(|s| s.trim()).collect();
         if f.len() != cols.len() {
-            return Err(Error::at_line(path, ln, format!("expected {} fields (as in the header), found {}", cols.len(), f.len())));
+            return Err(Error::at_line(
+                path,
+                ln,
+                format!(
+                    "expected {} fields (as in the header), found {}",
+                    cols.len(),
+                    f.len()
+                ),
+            ));
         }
         let num = |k: usize| -> Result<f64> {
-            let v: f64 = f[k]
-                .parse()
-                .map_err(|_| Error::at_line(path, ln, format!("column {} ({}) is not a number: {:?}", k + 1, cols[k], f[k])))?;
+            let v: f64 = f[k].parse().map_err(|_| {
+                Error::at_line(
+                    path,
+                    ln,
+                    format!("column {} ({}) is not a number: {:?}", k + 1, cols[k], f[k]),
+                )
+            })?;
             if !v.is_finite() {
-                return Err(Error::at_line(path, ln, format!("column {} ({}) is not finite: {}", k + 1, cols[k], f[k])));
+                return Err(Error::at_line(
+                    path,
+                    ln,
+                    format!("column {} ({}) is not finite: {}", k + 1, cols[k], f[k]),
+                ));
             }
             Ok(v)
         };
         if kind == "csv" {
             let fr = num(0)?;
             if fr != rows.len() as f64 {
-                return Err(Error::at_line(path, ln, format!("frame is {fr}, expected {} (rows must be frames 0, 1, 2, … in order)", rows.len())));
+                return Err(Error::at_line(
+                    path,
+                    ln,
+                    format!(
+                        "frame is {fr}, expected {} (rows must be frames 0, 1, 2, … in order)",
+                        rows.len()
+                    ),
+                ));
             }
         }
         if let Some(s) = success {
@@ -288,7 +386,11 @@ pub fn parse_landmark_csv(text: &str, path: &Path) -> Result<LandmarkCsv> {
     if rows.is_empty() {
         return Err(Error::parse(path, "no data rows after the header"));
     }
-    Ok(LandmarkCsv { rows, lines: line_nos, kind })
+    Ok(LandmarkCsv {
+        rows,
+        lines: line_nos,
+        kind,
+    })
 }
 
 fn check_inside(pts: &Landmarks, size: (u32, u32), path: &Path, line: Option<usize>) -> Result<()> {
@@ -337,15 +439,28 @@ impl ImageSequence {
             }
         }
         if !any {
-            return Err(Error::parse(dir, "directory is empty: expected images with .pts files or a landmark CSV"));
+            return Err(Error::parse(
+                dir,
+                "directory is empty: expected images with .pts files or a landmark CSV",
+            ));
         }
         let vj_path = dir.join("video.json");
-        let vj: VideoJson = if vj_path.exists() { crate::io::read_json(&vj_path)? } else { VideoJson::default() };
+        let vj: VideoJson = if vj_path.exists() {
+            crate::io::read_json(&vj_path)?
+        } else {
+            VideoJson::default()
+        };
         let fps = opts.fps.or(vj.fps).ok_or_else(|| {
-            Error::parse(dir, "frame rate unknown: give --fps or write video.json with {\"fps\": 25}")
+            Error::parse(
+                dir,
+                "frame rate unknown: give --fps or write video.json with {\"fps\": 25}",
+            )
         })?;
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::parse(if opts.fps.is_some() { dir } else { &vj_path }, format!("fps must be positive, got {fps}")));
+            return Err(Error::parse(
+                if opts.fps.is_some() { dir } else { &vj_path },
+                format!("fps must be positive, got {fps}"),
+            ));
         }
         let one_based = opts.pts_one_based.or(vj.pts_one_based).unwrap_or(true);
         sort_natural(&mut images);
@@ -366,14 +481,31 @@ impl ImageSequence {
                     if l.len() != first.len() {
                         return Err(Error::parse(
                             p,
-                            format!("has {} points but {} has {}", l.len(), file_name(&pts[0]), first.len()),
+                            format!(
+                                "has {} points but {} has {}",
+                                l.len(),
+                                file_name(&pts[0]),
+                                first.len()
+                            ),
                         ));
                     }
                 }
-                let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                let img = images.iter().find(|i| i.file_stem().map(|s| s.to_string_lossy() == stem).unwrap_or(false));
+                let stem = p
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                let img = images.iter().find(|i| {
+                    i.file_stem()
+                        .map(|s| s.to_string_lossy() == stem)
+                        .unwrap_or(false)
+                });
                 let img = img.ok_or_else(|| {
-                    Error::parse(p, format!("no image with the same name ({stem}.png, {stem}.jpg or {stem}.jpeg)"))
+                    Error::parse(
+                        p,
+                        format!(
+                            "no image with the same name ({stem}.png, {stem}.jpg or {stem}.jpeg)"
+                        ),
+                    )
                 })?;
                 fr.push(img.clone());
                 lms.push(l);
@@ -411,10 +543,19 @@ impl ImageSequence {
             if images.len() != parsed.rows.len() {
                 return Err(Error::parse(
                     &csv,
-                    format!("has {} frames but {} holds {} images", parsed.rows.len(), dir.display(), images.len()),
+                    format!(
+                        "has {} frames but {} holds {} images",
+                        parsed.rows.len(),
+                        dir.display(),
+                        images.len()
+                    ),
                 ));
             }
-            origin = parsed.lines.iter().map(|&l| (csv.clone(), Some(l))).collect();
+            origin = parsed
+                .lines
+                .iter()
+                .map(|&l| (csv.clone(), Some(l)))
+                .collect();
             lms = parsed.rows;
             frames = images;
         }
@@ -428,7 +569,14 @@ impl ImageSequence {
                 Some(s) if s != d => {
                     return Err(Error::parse(
                         img,
-                        format!("image is {}×{} but {} is {}×{}: all frames must have one size", d.0, d.1, file_name(&frames[0]), s.0, s.1),
+                        format!(
+                            "image is {}×{} but {} is {}×{}: all frames must have one size",
+                            d.0,
+                            d.1,
+                            file_name(&frames[0]),
+                            s.0,
+                            s.1
+                        ),
                     ))
                 }
                 _ => {}
@@ -467,27 +615,46 @@ impl VideoSource for ImageSequence {
         self.n_points
     }
     fn landmarks(&self, i: usize) -> Result<Landmarks> {
-        self.landmarks
-            .get(i)
-            .cloned()
-            .ok_or_else(|| Error::invalid(format!("{}: frame {i} out of range (0..{})", self.describe(), self.len())))
+        self.landmarks.get(i).cloned().ok_or_else(|| {
+            Error::invalid(format!(
+                "{}: frame {i} out of range (0..{})",
+                self.describe(),
+                self.len()
+            ))
+        })
     }
     fn image(&self, i: usize) -> Result<RgbImage> {
-        let p = self
-            .images
-            .get(i)
-            .ok_or_else(|| Error::invalid(format!("{}: frame {i} out of range (0..{})", self.describe(), self.len())))?;
-        let img = image::open(p).map_err(|e| Error::parse(p, format!("cannot read image: {e}")))?.to_rgb8();
+        let p = self.images.get(i).ok_or_else(|| {
+            Error::invalid(format!(
+                "{}: frame {i} out of range (0..{})",
+                self.describe(),
+                self.len()
+            ))
+        })?;
+        let img = image::open(p)
+            .map_err(|e| Error::parse(p, format!("cannot read image: {e}")))?
+            .to_rgb8();
         if img.dimensions() != self.size {
             return Err(Error::parse(
                 p,
-                format!("image is {}×{}, expected {}×{}", img.width(), img.height(), self.size.0, self.size.1),
+                format!(
+                    "image is {}×{}, expected {}×{}",
+                    img.width(),
+                    img.height(),
+                    self.size.0,
+                    self.size.1
+                ),
             ));
         }
         Ok(img)
     }
     fn describe(&self) -> String {
-        format!("image sequence {} ({} frames, {} landmarks)", self.dir.display(), self.len(), self.kind)
+        format!(
+            "image sequence {} ({} frames, {} landmarks)",
+            self.dir.display(),
+            self.len(),
+            self.kind
+        )
     }
 }
 
@@ -509,7 +676,12 @@ mod tests {
         assert_eq!(p, vec![[0.0, 0.0], [9.5, 1.0], [2.0, 3.0]]);
         let p = parse_pts(t, Path::new("a.pts"), false).unwrap();
         assert_eq!(p[0], [1.0, 1.0]);
-        let e = parse_pts("version: 1\nn_points: 3\n{\n1 1\n2 x\n3 4\n}\n", Path::new("a.pts"), true).unwrap_err();
+        let e = parse_pts(
+            "version: 1\nn_points: 3\n{\n1 1\n2 x\n3 4\n}\n",
+            Path::new("a.pts"),
+            true,
+        )
+        .unwrap_err();
         assert_eq!(e.to_string(), "a.pts:5: coordinate is not a number: \"x\"");
     }
 
@@ -521,7 +693,12 @@ mod tests {
         let of = "frame, face_id, success, x_0, x_1, x_2, y_0, y_1, y_2\n1, 0, 1, 10, 11, 12, 20, 21, 22\n";
         let c = parse_landmark_csv(of, Path::new("o.csv")).unwrap();
         assert_eq!((c.kind, c.rows[0][1]), ("openface", [11.0, 21.0]));
-        let e = parse_landmark_csv(&of.replace("1, 0, 1,", "1, 0, 0,"), Path::new("o.csv")).unwrap_err();
-        assert!(e.to_string().starts_with("o.csv:2: OpenFace reports success = 0"), "{e}");
+        let e = parse_landmark_csv(&of.replace("1, 0, 1,", "1, 0, 0,"), Path::new("o.csv"))
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("o.csv:2: OpenFace reports success = 0"),
+            "{e}"
+        );
     }
 }

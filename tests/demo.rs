@@ -1,0 +1,172 @@
+//! End to end on the quick experiment: `jphmm demo --quick` from nothing to
+//! pools, figures, a pilot and its predicted Table 1; then the pools' rules
+//! (determinism, refusing to rebuild a pool that results refer to, keeping the
+//! old one aside with --force) and stimulus export.
+
+use std::path::Path;
+use std::process::Command;
+
+fn jphmm(dir: &Path, args: &[&str]) -> std::process::Output {
+    let root = env!("CARGO_MANIFEST_DIR");
+    Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .args(args)
+        .args(["--stimuli", &dir.join("stimuli").display().to_string()])
+        .args(["--results", &dir.join("results").display().to_string()])
+        .args(["--work", &dir.join("work").display().to_string()])
+        .current_dir(root)
+        .env("JPHMM_NO_PROGRESS", "1")
+        .output()
+        .expect("run jphmm")
+}
+
+fn ok(out: &std::process::Output) -> String {
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "jphmm failed\nstdout:\n{stdout}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn quick_demo_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+
+    // First run builds everything.
+    let out = ok(&jphmm(d, &["demo", "--quick", "--json"]));
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("demo --json prints JSON");
+    let stages = v["stages"].as_array().unwrap();
+    let names: Vec<&str> = stages
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["actor", "aam", "track", "models", "figures", "pools", "pilot"]
+    );
+    assert!(stages.iter().all(|s| s["skipped"] == false));
+
+    // The pool: 5 types × 6 stimuli of 2 s at 25 fps, contact sheets, tracks whose hashes match.
+    let pool = d.join("stimuli/quick");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pool.join("manifest.json")).unwrap())
+            .unwrap();
+    let stimuli = m["stimuli"].as_array().unwrap();
+    assert_eq!(stimuli.len(), 30);
+    for t in [
+        "jphmm",
+        "original",
+        "appearance_hmm",
+        "pathlet_hmm",
+        "smoothed_pathlet_hmm",
+    ] {
+        assert_eq!(stimuli.iter().filter(|s| s["model"] == t).count(), 6, "{t}");
+        let sheet = image::open(pool.join(format!("contact_{t}.png"))).expect("contact sheet");
+        assert!(sheet.width() > 100 && sheet.height() > 100);
+    }
+    for s in stimuli {
+        assert_eq!(s["frames"], 50);
+        let bytes = std::fs::read(pool.join(s["track"].as_str().unwrap())).unwrap();
+        assert_eq!(
+            jphmm::io::sha256_hex(&bytes),
+            s["track_hash"].as_str().unwrap()
+        );
+    }
+    // Figures and pilot results.
+    assert!(d.join("work/quick/figures/fig3a.png").exists());
+    assert!(d.join("work/quick/figures/fig3b.csv").exists());
+    let pilot = d.join("results/quick-pilot");
+    let n_csv = std::fs::read_dir(&pilot)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "csv"))
+        .count();
+    assert_eq!(n_csv, 2, "one session file per simulated subject");
+
+    // A second run skips every stage.
+    let out = ok(&jphmm(d, &["demo", "--quick", "--json"]));
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(
+        v["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s["skipped"] == true),
+        "{v}"
+    );
+
+    // The pilot's sessions refer to the pool: rebuilding it is refused …
+    let e = jphmm(d, &["pools", "--experiment", "experiments/quick.toml"]);
+    assert!(!e.status.success());
+    let msg = String::from_utf8_lossy(&e.stderr);
+    assert!(msg.contains("--force") && msg.lines().count() == 1, "{msg}");
+    // … and with --force the old pool is kept aside, and the new tracks are byte-identical (deterministic).
+    let out = ok(&jphmm(
+        d,
+        &[
+            "pools",
+            "--experiment",
+            "experiments/quick.toml",
+            "--force",
+            "--json",
+        ],
+    ));
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let aside = Path::new(r["old_pool_kept_at"].as_str().expect("old pool kept aside"));
+    assert!(aside.join("manifest.json").exists());
+    let m2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pool.join("manifest.json")).unwrap())
+            .unwrap();
+    let h1: Vec<&serde_json::Value> = stimuli.iter().map(|s| &s["track_hash"]).collect();
+    let h2: Vec<&serde_json::Value> = m2["stimuli"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| &s["track_hash"])
+        .collect();
+    assert_eq!(h1, h2);
+
+    // Export one stimulus as GIF and PNG frames; an unknown id is a clear error.
+    let gif = d.join("s.gif");
+    let png = d.join("frames");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .args([
+            "export",
+            "--experiment",
+            "experiments/quick.toml",
+            "--stimulus",
+            "jphmm-000",
+        ])
+        .args([
+            "--gif",
+            &gif.display().to_string(),
+            "--png-dir",
+            &png.display().to_string(),
+        ])
+        .args(["--stimuli", &d.join("stimuli").display().to_string()])
+        .current_dir(root)
+        .output()
+        .unwrap();
+    ok(&out);
+    assert!(std::fs::metadata(&gif).unwrap().len() > 1000);
+    assert_eq!(std::fs::read_dir(&png).unwrap().count(), 50);
+    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .args([
+            "export",
+            "--experiment",
+            "experiments/quick.toml",
+            "--stimulus",
+            "nope-1",
+            "--gif",
+            "x.gif",
+        ])
+        .args(["--stimuli", &d.join("stimuli").display().to_string()])
+        .current_dir(root)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no stimulus \"nope-1\""));
+}
