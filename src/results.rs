@@ -34,7 +34,7 @@
 //! | `chose_jphmm` | `1` if `response == jphmm_side`, `0` otherwise, empty on timeout |
 //! | `rt_ms` | response time in ms from the response window's onset (finite, ≥ 0); empty on timeout |
 //! | `onset_unix_ms` | wall-clock time of the stimulus onset, ms since the Unix epoch |
-//! | `frames_shown`, `frames_dropped` | playback frame counts (`frames_dropped ≤ frames_shown`) |
+//! | `frames_shown`, `frames_dropped` | playback frame counts (shown + dropped = the stimulus frames) |
 //!
 //! Extra columns after the seventeen are tolerated by the reader (and
 //! ignored), so later versions may add columns at the end.
@@ -221,8 +221,8 @@ impl TrialRecord {
     /// Checks the row's internal consistency: known model names, `jphmm` on
     /// `jphmm_side` and the comparison model on the other side, `chose_jphmm`
     /// equal to `response == jphmm_side` (empty exactly on timeout), `rt_ms`
-    /// finite and non-negative (empty exactly on timeout), `trial ≥ 1`,
-    /// `frames_dropped ≤ frames_shown`. Returns what is wrong, in words.
+    /// finite and non-negative (empty exactly on timeout), `trial ≥ 1`.
+    /// Returns what is wrong, in words.
     pub fn validate(&self) -> std::result::Result<(), String> {
         check_id("experiment", &self.experiment)?;
         check_id("subject", &self.subject)?;
@@ -297,12 +297,6 @@ impl TrialRecord {
                     return Err(format!("rt_ms is {t}; expected a finite number ≥ 0"));
                 }
             }
-        }
-        if self.frames_dropped > self.frames_shown {
-            return Err(format!(
-                "frames_dropped ({}) exceeds frames_shown ({})",
-                self.frames_dropped, self.frames_shown
-            ));
         }
         Ok(())
     }

@@ -777,16 +777,28 @@ fn simulated_sessions_are_flagged_from_sidecars() {
     meta.write(&d.path().join("s01_20261213T110800Z.json"))
         .unwrap();
     std::fs::write(d.path().join("s02_20261213T120000Z.json"), "{ not json").unwrap();
+    // Real and simulated sessions side by side: the simulated one is left out, and said so.
     let (ok, out, err) = run(&[d.path().to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(
-        out.contains("2 session(s), 38 rows read")
-            && out.contains("1 of the sessions simulated (jphmm pilot)"),
+        out.contains("1 simulated (jphmm pilot) session(s) left out"),
         "{out}"
     );
+    assert!(!out.contains("of the sessions simulated"), "{out}");
+    // A directory of simulated sessions only is analysed as the pilot it is.
+    let sim = tempfile::tempdir().unwrap();
+    for ext in ["csv", "json"] {
+        std::fs::copy(
+            d.path().join(format!("s01_20261213T110800Z.{ext}")),
+            sim.path().join(format!("s01_20261213T110800Z.{ext}")),
+        )
+        .unwrap();
+    }
+    let (ok, sim_out, err) = run(&[sim.path().to_str().unwrap()]);
+    assert!(ok, "{err}");
     assert!(
-        out.contains("warning: 1 simulated (pilot) session(s) are pooled with 1 real one(s)"),
-        "{out}"
+        sim_out.contains("1 of the sessions simulated (jphmm pilot)"),
+        "{sim_out}"
     );
     assert!(
         out.contains("Note: sidecar ignored: ")

@@ -158,6 +158,13 @@ pub fn notes(a: &Analysis) -> Vec<String> {
                 .map(|e| format!("  excluded row {e}")),
         );
     }
+    if a.excluded_simulated_sessions > 0 {
+        v.push(format!(
+            "{} simulated (jphmm pilot) session(s) left out: real sessions were found beside them \
+             (analyse the pilot's own directory to see its predicted table)",
+            a.excluded_simulated_sessions
+        ));
+    }
     for e in &a.experiments {
         v.push(format!(
             "experiment {:?}: {}",
@@ -380,6 +387,14 @@ fn human(a: &Analysis, by_subject: bool, md: bool) -> String {
     }
     for e in &a.sidecar_problems {
         let _ = writeln!(out, "Note: sidecar ignored: {e}");
+    }
+    if a.excluded_simulated_sessions > 0 {
+        let _ = writeln!(
+            out,
+            "Note: {} simulated (jphmm pilot) session(s) left out: real sessions were found beside them \
+             (analyse the pilot's own directory to see its predicted table).",
+            a.excluded_simulated_sessions
+        );
     }
     out.push('\n');
     for e in &a.experiments {

@@ -47,13 +47,33 @@ pub struct Analysis {
     pub excluded_rows: Vec<String>,
     /// Sidecars that could not be read (not fatal), one message each.
     pub sidecar_problems: Vec<String>,
+    /// Simulated (pilot) sessions left out because real sessions were found
+    /// beside them: a pilot predicts an experiment, it is not data of it.
+    pub excluded_simulated_sessions: usize,
 }
 
 /// Reads and analyses every session CSV under `dir` (see the module docs).
 /// With `skip_bad`, bad files and rows are excluded and listed instead of
 /// being errors.
 pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result<Analysis> {
-    let loaded = load::load_dir(dir, skip_bad)?;
+    let mut loaded = load::load_dir(dir, skip_bad)?;
+    // A directory holding both real and simulated sessions (e.g. `results/`
+    // with `results/<exp>-pilot/` inside) is analysed on the real ones; a
+    // directory of simulated sessions only is analysed as the pilot it is.
+    let is_sim = |r: &crate::results::TrialRecord| {
+        loaded
+            .simulated
+            .contains(&(r.subject.clone(), r.session.clone()))
+    };
+    let any_real = loaded.trials.iter().any(|r| !is_sim(r));
+    let mut excluded_simulated_sessions = 0;
+    if any_real && !loaded.simulated.is_empty() {
+        excluded_simulated_sessions = loaded.simulated.len();
+        let sim = std::mem::take(&mut loaded.simulated);
+        loaded
+            .trials
+            .retain(|r| !sim.contains(&(r.subject.clone(), r.session.clone())));
+    }
     let mut by_exp: BTreeMap<&str, Vec<crate::results::TrialRecord>> = BTreeMap::new();
     for r in &loaded.trials {
         by_exp
@@ -73,5 +93,6 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
         excluded_files: loaded.excluded_files,
         excluded_rows: loaded.excluded_rows,
         sidecar_problems: loaded.sidecar_problems,
+        excluded_simulated_sessions,
     })
 }

@@ -712,17 +712,12 @@ impl Session {
         let trial = active.schedule.trials[index].clone();
         let n = self.shown.len() as u32;
         let shown = self.shown.iter().filter(|&&s| s).count() as u32;
-        let mut dropped = n - shown;
+        let dropped = n - shown;
         if dropped > 0 {
             self.log.push(format!(
                 "trial {}: {dropped} of {n} frames dropped",
                 trial.trial
             ));
-        }
-        if dropped > shown {
-            // The results schema requires frames_dropped ≤ frames_shown; such a
-            // trial (most frames lost) is logged above with the true count.
-            dropped = shown;
         }
         let onset_unix_ms = (active.unix0 as f64 + (self.t0 - active.clock0) * 1000.0)
             .round()
