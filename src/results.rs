@@ -35,6 +35,7 @@
 //! | `rt_ms` | response time in ms from the response window's onset (finite, ≥ 0); empty on timeout |
 //! | `onset_unix_ms` | wall-clock time of the stimulus onset, ms since the Unix epoch |
 //! | `frames_shown`, `frames_dropped` | playback frame counts (shown + dropped = the stimulus frames) |
+//! | `playback_ms` | measured playback duration in ms (optional column: older files stop at `frames_dropped`) |
 //!
 //! Extra columns after the seventeen are tolerated by the reader (and
 //! ignored), so later versions may add columns at the end.
@@ -50,8 +51,13 @@ use std::str::FromStr;
 /// Version of the results schema, recorded in every [`SessionMeta`].
 pub const RESULTS_VERSION: u32 = 1;
 
-/// The CSV columns, in order.
-pub const COLUMNS: [&str; 17] = [
+/// Number of required leading columns; files written before `playback_ms`
+/// existed have exactly these and are still read.
+pub const REQUIRED_COLUMNS: usize = 17;
+
+/// The CSV columns, in order. The first [`REQUIRED_COLUMNS`] are required;
+/// `playback_ms` (the measured playback duration) may be absent in older files.
+pub const COLUMNS: [&str; 18] = [
     "experiment",
     "subject",
     "session",
@@ -69,6 +75,7 @@ pub const COLUMNS: [&str; 17] = [
     "onset_unix_ms",
     "frames_shown",
     "frames_dropped",
+    "playback_ms",
 ];
 
 /// The name of the model whose preference Table 1 measures.
@@ -195,6 +202,9 @@ pub struct TrialRecord {
     pub frames_shown: u32,
     /// Frames presented late or dropped during playback.
     pub frames_dropped: u32,
+    /// Measured playback duration in ms (first frame's onset to the end of the last);
+    /// `None` in files that predate the column or when not measured.
+    pub playback_ms: Option<f64>,
 }
 
 fn check_id(what: &str, s: &str) -> std::result::Result<(), String> {
@@ -302,7 +312,7 @@ impl TrialRecord {
     }
 
     /// The row's fields as CSV strings, in [`COLUMNS`] order.
-    pub fn to_fields(&self) -> [String; 17] {
+    pub fn to_fields(&self) -> [String; 18] {
         [
             self.experiment.clone(),
             self.subject.clone(),
@@ -323,6 +333,7 @@ impl TrialRecord {
             self.onset_unix_ms.to_string(),
             self.frames_shown.to_string(),
             self.frames_dropped.to_string(),
+            self.playback_ms.map_or(String::new(), |t| format!("{t}")),
         ]
     }
 
@@ -332,13 +343,20 @@ impl TrialRecord {
         fields: impl IntoIterator<Item = &'a str>,
     ) -> std::result::Result<TrialRecord, String> {
         let f: Vec<&str> = fields.into_iter().collect();
-        if f.len() < COLUMNS.len() {
+        if f.len() < REQUIRED_COLUMNS {
             return Err(format!(
                 "expected {} fields, found {}",
-                COLUMNS.len(),
+                REQUIRED_COLUMNS,
                 f.len()
             ));
         }
+        let playback_ms = match f.get(17).map(|s| s.trim()) {
+            None | Some("") => None,
+            Some(s) => match s.parse::<f64>() {
+                Ok(t) if t.is_finite() && t >= 0.0 => Some(t),
+                _ => return Err(format!("playback_ms {s:?} is not a finite number ≥ 0")),
+            },
+        };
         fn num<T: FromStr>(col: &str, s: &str) -> std::result::Result<T, String> {
             s.parse::<T>()
                 .map_err(|_| format!("{col} {s:?} is not a non-negative integer"))
@@ -383,6 +401,7 @@ impl TrialRecord {
             onset_unix_ms: num("onset_unix_ms", f[14])?,
             frames_shown: num("frames_shown", f[15])?,
             frames_dropped: num("frames_dropped", f[16])?,
+            playback_ms,
         };
         r.validate()?;
         Ok(r)
@@ -401,6 +420,9 @@ pub struct ParsedRow {
 
 fn check_header(path: &Path, header: &csv::StringRecord) -> Result<()> {
     for (i, want) in COLUMNS.iter().enumerate() {
+        if i >= REQUIRED_COLUMNS && header.get(i).is_none() {
+            break; // optional trailing column absent (an older file)
+        }
         match header.get(i) {
             Some(got) if got == *want => {}
             Some(got) => {
@@ -845,6 +867,7 @@ mod tests {
             onset_unix_ms: 1_797_160_080_000 + u64::from(trial) * 16_000,
             frames_shown: 250,
             frames_dropped: 1,
+            playback_ms: Some(2040.5),
         }
     }
 

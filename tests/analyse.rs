@@ -81,6 +81,7 @@ fn paper_sessions(dir: &Path) {
                 onset_unix_ms: 1_797_160_080_000 + u64::from(t) * 16_000,
                 frames_shown: 250,
                 frames_dropped: 0,
+                playback_ms: Some(10_000.0),
             }
         };
         for p in 0..3 {

@@ -64,6 +64,9 @@ fn whole_session_rows_match_schedule() {
         }
         // 5 frames at 25 fps presented with a 100 Hz clock: none dropped.
         assert_eq!((r.frames_shown, r.frames_dropped), (5, 0));
+        // Measured playback: 5 frames at 25 fps ≈ 200 ms.
+        let p = r.playback_ms.expect("playback duration recorded");
+        assert!((150.0..=220.0).contains(&p), "playback_ms {p}");
         assert!(r.onset_unix_ms > 1_700_000_000_000);
     }
     // Onsets are ordered and at least a trial apart.

@@ -220,6 +220,7 @@ fn trials_become_valid_rows() {
         onset_unix_ms: 10,
         frames_shown: 50,
         frames_dropped: 0,
+        playback_ms: Some(2000.0),
     };
     let r = t.record("quick", "s01", "20261213T000000Z", &o);
     assert_eq!(r.chose_jphmm, Some(true));

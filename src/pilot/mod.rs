@@ -339,6 +339,8 @@ pub fn run_pilot(
                 onset_unix_ms: onset,
                 frames_shown: frames as u32,
                 frames_dropped: 0,
+                // The simulated display keeps time exactly.
+                playback_ms: Some(experiment.stimulus_seconds * 1000.0),
             };
             writer.append(&trial.record(&experiment.name, &subject, &meta.session, &outcome))?;
             trials += 1;

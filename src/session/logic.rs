@@ -728,6 +728,7 @@ impl Session {
             onset_unix_ms,
             frames_shown: shown,
             frames_dropped: dropped,
+            playback_ms: self.last_playback_seconds.map(|s| s * 1000.0),
         };
         let rec = trial.record(
             &active.meta.experiment,

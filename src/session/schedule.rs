@@ -71,6 +71,8 @@ pub struct Outcome {
     pub frames_shown: u32,
     /// Stimulus frames never presented (the display fell behind).
     pub frames_dropped: u32,
+    /// Measured playback duration in ms, when measured.
+    pub playback_ms: Option<f64>,
 }
 
 impl PlannedTrial {
@@ -101,6 +103,7 @@ impl PlannedTrial {
             onset_unix_ms: o.onset_unix_ms,
             frames_shown: o.frames_shown,
             frames_dropped: o.frames_dropped,
+            playback_ms: o.playback_ms,
         }
     }
 
