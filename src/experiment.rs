@@ -185,10 +185,25 @@ pub struct ModelOptions {
     pub pathlet_length: u32,
     /// Fraction of the pathlet variance retained by the pathlet PCA (paper: 0.99).
     pub pathlet_variance: f64,
+    /// Upper bound on the pathlet PCA dimension; 0 = none; absent =
+    /// [`crate::pathlet::DEFAULT_MAX_DIMS`] (not in the paper).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pathlet_max_dims: Option<u32>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
     pub seed: u64,
+}
+
+impl ModelOptions {
+    /// The pathlet dimension bound to train with (`None`: no bound).
+    pub fn pathlet_max_dims(&self) -> Option<usize> {
+        match self.pathlet_max_dims {
+            None => Some(crate::pathlet::DEFAULT_MAX_DIMS),
+            Some(0) => None,
+            Some(n) => Some(n as usize),
+        }
+    }
 }
 
 /// Where an experiment's training data comes from.

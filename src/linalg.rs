@@ -1,4 +1,5 @@
-//! Shared linear algebra: principal component analysis.
+//! Shared linear algebra: principal component analysis and a strided GEMM
+//! over plain `f64` slices (used by the AAM projection and the HMM engine).
 //!
 //! PCA is used twice in the paper: for the shape, texture and combined
 //! appearance models of the AAM (section 4) and for pathlet space (section 5.1).
@@ -148,6 +149,90 @@ impl Pca {
     /// The modes as a D × M matrix (columns are modes).
     pub fn basis(&self) -> DMatrix<f64> {
         DMatrix::from_fn(self.dim(), self.n_modes(), |r, c| self.components[c][r])
+    }
+}
+
+/// A read-only strided matrix: element `(i, j)` is `data[i * rs + j * cs]`.
+#[derive(Clone, Copy)]
+pub(crate) struct MatRef<'a> {
+    pub data: &'a [f64],
+    pub rows: usize,
+    pub cols: usize,
+    pub rs: usize,
+    pub cs: usize,
+}
+
+impl<'a> MatRef<'a> {
+    /// A row-major `rows × cols` matrix.
+    pub fn row_major(data: &'a [f64], rows: usize, cols: usize) -> Self {
+        MatRef {
+            data,
+            rows,
+            cols,
+            rs: cols,
+            cs: 1,
+        }
+    }
+    /// The transpose (swaps the strides; no copy).
+    pub fn t(self) -> Self {
+        MatRef {
+            data: self.data,
+            rows: self.cols,
+            cols: self.rows,
+            rs: self.cs,
+            cs: self.rs,
+        }
+    }
+}
+
+/// `C ← α A B + β C` for a row-major `C` (`a.rows × b.cols`, leading dimension
+/// `b.cols`). `C` is not read when `β = 0`. Runs `matrixmultiply::dgemm` on
+/// the strided operands (no copies for transposes).
+pub(crate) fn gemm(alpha: f64, a: MatRef, b: MatRef, beta: f64, c: &mut [f64]) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    assert_eq!(k, b.rows, "gemm: inner dimensions differ");
+    assert!(c.len() >= m * n, "gemm: output too small");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        for v in &mut c[..m * n] {
+            *v = if beta == 0.0 { 0.0 } else { *v * beta };
+        }
+        return;
+    }
+    a.check();
+    b.check();
+    // SAFETY: the bounds of A and B were checked above; C is m × n row-major
+    // inside `c`; the three slices cannot alias (one is `&mut`).
+    unsafe {
+        matrixmultiply::dgemm(
+            m,
+            k,
+            n,
+            alpha,
+            a.data.as_ptr(),
+            a.rs as isize,
+            a.cs as isize,
+            b.data.as_ptr(),
+            b.rs as isize,
+            b.cs as isize,
+            beta,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+impl MatRef<'_> {
+    /// Panics unless every element lies inside `data`.
+    fn check(&self) {
+        let last = (self.rows - 1) * self.rs + (self.cols - 1) * self.cs;
+        assert!(
+            last < self.data.len(),
+            "gemm: strided operand exceeds its slice"
+        );
     }
 }
 

@@ -184,7 +184,10 @@ fn build_project_render_round_trip() {
         (t.frames(), t.dims(), t.aam_id.as_str()),
         (80, aam.behaviour_dims(), aam.id())
     );
-    assert_eq!(t.frame(8), b8.as_slice());
+    // batched projection (one GEMM per batch) agrees with the single frame to round-off
+    for (a, b) in t.frame(8).iter().zip(&b8) {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+    }
 }
 
 #[test]
@@ -275,18 +278,80 @@ fn ok(args: &[&str]) -> String {
 
 /// Writes frames as PNG + 1-based iBUG .pts files (FGNet naming).
 fn write_pts_sequence(dir: &Path, n: usize) {
+    write_pts_sequence_offset(dir, n, 1.0);
+}
+
+/// `.pts` files written with `offset` added to every 0-based coordinate (1: the
+/// iBUG convention, 0: a 0-based writer).
+fn write_pts_sequence_offset(dir: &Path, n: usize, offset: f64) {
     std::fs::create_dir_all(dir).unwrap();
     for i in 0..n {
         let (img, lm) = synth_frame(i, 96, 96);
         img.save(dir.join(format!("face_{i:05}.png"))).unwrap();
         let mut s = format!("version: 1\nn_points: {}\n{{\n", lm.len());
         for p in &lm {
-            s += &format!("{} {}\n", p[0] + 1.0, p[1] + 1.0);
+            s += &format!("{} {}\n", p[0] + offset, p[1] + offset);
         }
         s += "}\n";
         std::fs::write(dir.join(format!("face_{i:05}.pts")), s).unwrap();
     }
     std::fs::write(dir.join("video.json"), r#"{"fps": 25}"#).unwrap();
+}
+
+#[test]
+fn cli_pts_zero_based_flag_reads_zero_based_files_like_one_based_ones() {
+    let t = tempfile::tempdir().unwrap();
+    let one = t.path().join("one");
+    let zero = t.path().join("zero");
+    write_pts_sequence_offset(&one, 30, 1.0);
+    write_pts_sequence_offset(&zero, 30, 0.0);
+    let aam = t.path().join("aam");
+    let s = aam.to_str().unwrap();
+    ok(&[
+        "aam",
+        "build",
+        "--video",
+        one.to_str().unwrap(),
+        "--out",
+        s,
+        "--frames",
+        "20",
+    ]);
+    let project = |video: &Path, name: &str, extra: &[&str]| {
+        let out = t.path().join(name);
+        let mut args = vec![
+            "aam",
+            "project",
+            "--aam",
+            s,
+            "--video",
+            video.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        ok(&args);
+        jphmm::track::Track::read(&out).unwrap()
+    };
+    let a = project(&one, "a.track", &[]);
+    let b = project(&zero, "b.track", &["--pts-zero-based"]);
+    let c = project(&zero, "c.track", &[]);
+    let diff = |x: &jphmm::track::Track, y: &jphmm::track::Track| {
+        x.data
+            .iter()
+            .zip(&y.data)
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        diff(&a, &b) < 1e-9,
+        "0-based files with the flag: {}",
+        diff(&a, &b)
+    );
+    assert!(
+        diff(&a, &c) > 1e-3,
+        "without the flag the 1-pixel shift must show"
+    );
 }
 
 #[test]

@@ -14,9 +14,16 @@
 
 use super::{model::raw_pose, procrustes, texture, Aam, Progress};
 use crate::error::{Error, Result};
+use crate::linalg::{gemm, MatRef};
 use crate::track::Track;
 use crate::video::VideoSource;
 use rayon::prelude::*;
+
+/// Frames projected together: their centred textures form one matrix, so
+/// step 3 is two matrix products (GEMM) instead of a matrix–vector product
+/// per frame, which would stream the whole texture basis from memory for
+/// every frame.
+const BATCH: usize = 48;
 
 impl Aam {
     /// One frame's behaviour vector (`behaviour_dims()` numbers).
@@ -25,56 +32,86 @@ impl Aam {
         image: &image::RgbImage,
         landmarks: &[[f64; 2]],
     ) -> Result<Vec<f64>> {
-        if landmarks.len() != self.n_points {
-            return Err(Error::invalid(format!(
-                "frame has {} landmarks but the AAM was built with {}",
-                landmarks.len(),
-                self.n_points
-            )));
-        }
-        if landmarks
-            .iter()
-            .any(|p| !p[0].is_finite() || !p[1].is_finite())
-        {
-            return Err(Error::invalid("frame has non-finite landmarks"));
-        }
-        if image.width() == 0 || image.height() == 0 {
-            return Err(Error::invalid("frame image is empty"));
-        }
-        let np = self.n_points;
-        let mean: Vec<[f64; 2]> = self.shape_mean.chunks(2).map(|c| [c[0], c[1]]).collect();
-        let (pose, x) = procrustes::align(&mean, landmarks);
-        let mut g = vec![0.0; 3 * self.frame.n_texels()];
-        self.frame.sample(image, landmarks, &mut g);
-        let (alpha, beta) = texture::normalise(&mut g);
-        let m = self.n_modes();
-        let r2 = self.r * self.r;
-        let d = g.len();
-        let mut out = Vec::with_capacity(self.behaviour_dims());
-        for mi in 0..m {
-            let qs = &self.shape_modes[mi * 2 * np..(mi + 1) * 2 * np];
-            let mut c = 0.0;
-            for (j, p) in x.iter().enumerate() {
-                c += qs[2 * j] * (p[0] - self.shape_mean[2 * j])
-                    + qs[2 * j + 1] * (p[1] - self.shape_mean[2 * j + 1]);
-            }
-            c *= r2;
-            let qg = &self.texture_modes[mi * d..(mi + 1) * d];
-            c += qg
-                .iter()
-                .zip(&g)
-                .zip(&self.texture_mean)
-                .map(|((q, v), m0)| q * (v - m0))
-                .sum::<f64>();
-            out.push(c);
-        }
-        out.extend(self.pose.to_behaviour(&raw_pose(&pose, alpha, beta)));
+        let mut out = vec![0.0; self.behaviour_dims()];
+        self.project_batch(&[(image, landmarks)], &mut out)?;
         Ok(out)
     }
 
-    /// Projects every frame of `video` (in parallel) into a behaviour
-    /// [`Track`] tagged with this model's [`Aam::id`]. `progress` receives one
-    /// unit per frame.
+    /// Projects several frames at once into `out` (row-major, one row of
+    /// `behaviour_dims()` per frame).
+    pub fn project_batch(
+        &self,
+        frames: &[(&image::RgbImage, &[[f64; 2]])],
+        out: &mut [f64],
+    ) -> Result<()> {
+        let nb = frames.len();
+        let dims = self.behaviour_dims();
+        assert_eq!(out.len(), nb * dims, "project_batch: output size");
+        let np = self.n_points;
+        let m = self.n_modes();
+        let d = 3 * self.frame.n_texels();
+        let mean: Vec<[f64; 2]> = self.shape_mean.chunks(2).map(|c| [c[0], c[1]]).collect();
+        // Centred textures g − g₀ and aligned shapes x − x₀, one row per frame.
+        let mut g = vec![0.0; nb * d];
+        let mut xs = vec![0.0; nb * 2 * np];
+        let mut poses = Vec::with_capacity(nb);
+        for (j, (image, landmarks)) in frames.iter().enumerate() {
+            if landmarks.len() != np {
+                return Err(Error::invalid(format!(
+                    "frame has {} landmarks but the AAM was built with {}",
+                    landmarks.len(),
+                    np
+                )));
+            }
+            if landmarks
+                .iter()
+                .any(|p| !p[0].is_finite() || !p[1].is_finite())
+            {
+                return Err(Error::invalid("frame has non-finite landmarks"));
+            }
+            if image.width() == 0 || image.height() == 0 {
+                return Err(Error::invalid("frame image is empty"));
+            }
+            let (pose, x) = procrustes::align(&mean, landmarks);
+            let gj = &mut g[j * d..(j + 1) * d];
+            self.frame.sample(image, landmarks, gj);
+            let (alpha, beta) = texture::normalise(gj);
+            for (v, m0) in gj.iter_mut().zip(&self.texture_mean) {
+                *v -= m0;
+            }
+            let xj = &mut xs[j * 2 * np..(j + 1) * 2 * np];
+            for (k, p) in x.iter().enumerate() {
+                xj[2 * k] = p[0] - self.shape_mean[2 * k];
+                xj[2 * k + 1] = p[1] - self.shape_mean[2 * k + 1];
+            }
+            poses.push(raw_pose(&pose, alpha, beta));
+        }
+        // C = (g − g₀) Q_gᵀ + r² (x − x₀) Q_sᵀ, both bases stored as rows.
+        let mut c = vec![0.0; nb * m];
+        gemm(
+            1.0,
+            MatRef::row_major(&g, nb, d),
+            MatRef::row_major(&self.texture_modes, m, d).t(),
+            0.0,
+            &mut c,
+        );
+        gemm(
+            self.r * self.r,
+            MatRef::row_major(&xs, nb, 2 * np),
+            MatRef::row_major(&self.shape_modes, m, 2 * np).t(),
+            1.0,
+            &mut c,
+        );
+        for (j, row) in out.chunks_mut(dims).enumerate() {
+            row[..m].copy_from_slice(&c[j * m..(j + 1) * m]);
+            row[m..].copy_from_slice(&self.pose.to_behaviour(&poses[j]));
+        }
+        Ok(())
+    }
+
+    /// Projects every frame of `video` (in parallel, [`BATCH`] frames at a
+    /// time) into a behaviour [`Track`] tagged with this model's [`Aam::id`].
+    /// `progress` receives one unit per frame.
     pub fn project(&self, video: &dyn VideoSource, progress: Progress) -> Result<Track> {
         let n = video.len();
         if n == 0 {
@@ -93,16 +130,37 @@ impl Aam {
         }
         let dims = self.behaviour_dims();
         let mut data = vec![0.0; n * dims];
-        data.par_chunks_mut(dims)
+        data.par_chunks_mut(dims * BATCH)
             .enumerate()
-            .try_for_each(|(i, row)| -> Result<()> {
-                let img = video.image(i)?;
-                let lm = video.landmarks(i)?;
-                let b = self
-                    .project_frame(&img, &lm)
-                    .map_err(|e| Error::invalid(format!("{}: frame {i}: {e}", video.describe())))?;
-                row.copy_from_slice(&b);
-                progress(1);
+            .try_for_each(|(ci, rows)| -> Result<()> {
+                let first = ci * BATCH;
+                let nb = rows.len() / dims;
+                let mut imgs = Vec::with_capacity(nb);
+                let mut lms = Vec::with_capacity(nb);
+                for i in first..first + nb {
+                    imgs.push(video.image(i)?);
+                    lms.push(video.landmarks(i)?);
+                }
+                let frames: Vec<(&image::RgbImage, &[[f64; 2]])> = imgs
+                    .iter()
+                    .zip(&lms)
+                    .map(|(im, lm)| (im, lm.as_slice()))
+                    .collect();
+                if let Err(e) = self.project_batch(&frames, rows) {
+                    // Name the offending frame: re-run the batch frame by frame.
+                    for (j, f) in frames.iter().enumerate() {
+                        self.project_batch(&[*f], &mut rows[j * dims..(j + 1) * dims])
+                            .map_err(|e| {
+                                Error::invalid(format!(
+                                    "{}: frame {}: {e}",
+                                    video.describe(),
+                                    first + j
+                                ))
+                            })?;
+                    }
+                    return Err(e);
+                }
+                progress(nb as u64);
                 Ok(())
             })?;
         let mut t = Track::new(video.fps(), self.column_names(), data, self.id.clone());

@@ -198,13 +198,30 @@ impl ActorVideo {
     }
 }
 
-/// Tracker-like landmark jitter, standard deviation in pixels at 256 pixels:
-/// larger on the jaw line, where real trackers are least certain.
-fn jitter_sd(point: usize) -> f64 {
+/// Tracker-like landmark jitter, standard deviations in pixels at 256 pixels:
+/// `(group translation, per point)`. A real tracker fits a shape model, so
+/// its errors are correlated within a facial feature (a whole eye or the
+/// mouth shifts by a fraction of a pixel) with only a little independent
+/// per-point noise; it is least certain on the jaw line.
+fn jitter_sd(point: usize) -> (f64, f64) {
     if point < 17 {
-        0.45
+        (0.35, 0.1)
     } else {
-        0.2
+        (0.15, 0.05)
+    }
+}
+
+/// The facial feature (iBUG 68 layout) a landmark belongs to: jaw, brows,
+/// nose, eyes, mouth — the groups that share a jitter translation.
+fn jitter_group(point: usize) -> usize {
+    match point {
+        0..=16 => 0,
+        17..=21 => 1,
+        22..=26 => 2,
+        27..=35 => 3,
+        36..=41 => 4,
+        42..=47 => 5,
+        _ => 6,
     }
 }
 
@@ -228,14 +245,23 @@ impl VideoSource for ActorVideo {
         let mut rng = ChaCha8Rng::seed_from_u64(self.params.seed ^ 0x6a09_e667_f3bc_c908);
         rng.set_stream(i as u64);
         let k = self.params.width.min(self.params.height) as f64 / 256.0;
+        let mut shift = [[0.0f64; 2]; 7];
+        for s in shift.iter_mut() {
+            s[0] = StandardNormal.sample(&mut rng);
+            s[1] = StandardNormal.sample(&mut rng);
+        }
         Ok(f.lm
             .iter()
             .enumerate()
             .map(|(p, xy)| {
-                let sd = jitter_sd(p) * k;
+                let (sg, sp) = jitter_sd(p);
+                let g = shift[jitter_group(p)];
                 let jx: f64 = StandardNormal.sample(&mut rng);
                 let jy: f64 = StandardNormal.sample(&mut rng);
-                [quantise(xy[0] + sd * jx), quantise(xy[1] + sd * jy)]
+                [
+                    quantise(xy[0] + k * (sg * g[0] + sp * jx)),
+                    quantise(xy[1] + k * (sg * g[1] + sp * jy)),
+                ]
             })
             .collect())
     }

@@ -311,6 +311,21 @@ fn add(a: P2, d: P2) -> P2 {
     [a[0] + d[0], a[1] + d[1]]
 }
 
+/// `a` where `w = 0`, `b` where `w = 1`.
+fn mix(a: Rgb, b: Rgb, w: f32) -> Rgb {
+    [
+        a[0] + (b[0] - a[0]) * w,
+        a[1] + (b[1] - a[1]) * w,
+        a[2] + (b[2] - a[2]) * w,
+    ]
+}
+
+/// 0 inside radius `r`, 1 outside, a smoothstep over one pixel across it.
+fn edge(r: f64, d: f64) -> f32 {
+    let u = ((d - r) + 0.5).clamp(0.0, 1.0);
+    (u * u * (3.0 - 2.0 * u)) as f32
+}
+
 fn scale(c: Rgb, f: f32) -> Rgb {
     [c[0] * f, c[1] * f, c[2] * f]
 }
@@ -580,22 +595,24 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         cv.fill(&eye, 1.0, |x, y| {
             let lidsh = (0.6 + 0.4 * ((y - top) / (0.35 * r)).clamp(0.0, 1.0)) as f32;
             let (dx, dy) = (x - ic[0], y - ic[1]);
-            let d = (dx * dx + dy * dy).sqrt() / r;
-            let c = if d < 1.0 {
-                let (hx, hy) = (dx / r + 0.32, dy / r + 0.35);
-                if hx * hx + hy * hy < 0.05 {
-                    [0.97, 0.97, 0.97]
-                } else if d < 0.42 {
-                    [0.04, 0.03, 0.03]
-                } else if d > 0.86 {
-                    scale(IRIS, 0.45)
-                } else {
-                    scale(IRIS, (0.8 + 0.6 * (d - 0.42)) as f32)
-                }
-            } else {
-                let t = ((x - ecx) / ehw) as f32;
-                scale([0.93, 0.9, 0.87], 1.0 - 0.25 * t * t)
-            };
+            let dp = (dx * dx + dy * dy).sqrt();
+            let d = dp / r;
+            // The iris, pupil, limbal ring and highlight are composited with
+            // one-pixel smooth edges (a camera pixel integrates over its area):
+            // point-sampled hard edges would flicker under sub-pixel gaze
+            // motion, texture "noise" no real video has.
+            let t = ((x - ecx) / ehw) as f32;
+            let sclera = scale([0.93, 0.9, 0.87], 1.0 - 0.25 * t * t);
+            let ring = scale(IRIS, (0.8 + 0.6 * (d.clamp(0.42, 0.86) - 0.42)) as f32);
+            let iris = mix(ring, scale(IRIS, 0.45), edge(0.86 * r, dp));
+            let iris = mix([0.04, 0.03, 0.03], iris, edge(0.42 * r, dp));
+            let (hx, hy) = (dx + 0.32 * r, dy + 0.35 * r);
+            let iris = mix(
+                [0.97, 0.97, 0.97],
+                iris,
+                edge(0.05f64.sqrt() * r, (hx * hx + hy * hy).sqrt()),
+            );
+            let c = mix(iris, sclera, edge(r, dp));
             scale(c, lidsh)
         });
         // Lid crease above, lash line on the upper lid, soft lower lid line.

@@ -51,6 +51,10 @@ struct BuildArgs {
     /// Frame rate of an image sequence (else read from video.json).
     #[arg(long)]
     fps: Option<f64>,
+    /// `.pts` coordinates are 0-based (default: 1-based, the iBUG/Matlab
+    /// convention; overrides `pts_one_based` in video.json).
+    #[arg(long)]
+    pts_zero_based: bool,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -70,6 +74,10 @@ struct ProjectArgs {
     /// Frame rate of an image sequence (else read from video.json).
     #[arg(long)]
     fps: Option<f64>,
+    /// `.pts` coordinates are 0-based (default: 1-based, the iBUG/Matlab
+    /// convention; overrides `pts_one_based` in video.json).
+    #[arg(long)]
+    pts_zero_based: bool,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -126,7 +134,7 @@ pub fn run(args: AamArgs) -> anyhow::Result<()> {
 }
 
 fn build(a: BuildArgs) -> anyhow::Result<()> {
-    let video = super::open_video(&a.video, a.fps)?;
+    let video = super::open_video(&a.video, a.fps, a.pts_zero_based.then_some(false))?;
     let opts = BuildOptions {
         frames: a.frames,
         variance: a.variance,
@@ -183,7 +191,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
 
 fn project(a: ProjectArgs) -> anyhow::Result<()> {
     let aam = Aam::load(&a.aam)?;
-    let video = super::open_video(&a.video, a.fps)?;
+    let video = super::open_video(&a.video, a.fps, a.pts_zero_based.then_some(false))?;
     let t0 = Instant::now();
     let pb = super::progress(video.len() as u64, "aam project");
     let track = aam.project(video.as_ref(), &|n| pb.inc(n))?;

@@ -183,7 +183,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let aam_dir = work.aam_dir();
     let aam_file = crate::aam::format::model_path(&aam_dir);
     st.run("aam", &k_aam, &aam_file, || {
-        let video = super::open_video(&video_dir, Some(exp.fps))?;
+        let video = super::open_video(&video_dir, Some(exp.fps), None)?;
         let pb = super::progress(aam_opts.work(video.as_ref()), "aam build");
         let (aam, report) = Aam::build(video.as_ref(), &aam_opts, &|n| pb.inc(n))?;
         pb.finish_and_clear();
@@ -205,7 +205,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let k_track = key(&[&k_aam, "track"]);
     let track_path = work.track();
     st.run("track", &k_track, &track_path, || {
-        let video = super::open_video(&video_dir, Some(exp.fps))?;
+        let video = super::open_video(&video_dir, Some(exp.fps), None)?;
         let aam = Aam::load(&aam_dir)?;
         let pb = super::progress(video.len() as u64, "aam project");
         let track = aam.project(video.as_ref(), &|n| pb.inc(n))?;
@@ -228,6 +228,13 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             Ok(())
         },
     )?;
+
+    // What follows depends on the models as built, not only on the options
+    // that built them: a retrain (e.g. by a newer jphmm) redoes figures and pools.
+    let k_models = key(&[
+        &k_models,
+        &crate::io::sha256_file(&models_dir.join("summary.json"))?,
+    ]);
 
     // 5. The figures.
     let k_fig = key(&[&k_models, "figures"]);
@@ -340,6 +347,7 @@ pub fn train_options_for(exp: &Experiment) -> TrainOptions {
         states_pathlet: exp.models.pathlet_hmm_states as usize,
         pathlet_length: exp.models.pathlet_length as usize,
         pathlet_variance: exp.models.pathlet_variance,
+        pathlet_max_dims: exp.models.pathlet_max_dims(),
         holdout: exp.models.holdout,
         seed: exp.models.seed,
         ..TrainOptions::default()

@@ -37,6 +37,9 @@ pub struct TrainArgs {
     /// Fraction of pathlet variance kept by the PCA.
     #[arg(long, default_value_t = 0.99)]
     pub pathlet_variance: f64,
+    /// Upper bound on the pathlet PCA dimension (0: none; not in the paper, see docs/models.md).
+    #[arg(long, default_value_t = crate::pathlet::DEFAULT_MAX_DIMS)]
+    pub pathlet_max_dims: usize,
     /// Fraction of the track held out at its end (never trained on).
     #[arg(long, default_value_t = 0.1)]
     pub holdout: f64,
@@ -66,6 +69,7 @@ impl TrainArgs {
             states_pathlet: self.states_pathlet,
             pathlet_length: self.pathlet_length,
             pathlet_variance: self.pathlet_variance,
+            pathlet_max_dims: (self.pathlet_max_dims > 0).then_some(self.pathlet_max_dims),
             holdout: self.holdout,
             iters: self.iters,
             tol: self.tol,

@@ -42,8 +42,12 @@ impl AppearanceHmm {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<AppearanceHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) =
-            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        let (space, points) = PathletSpace::fit(
+            &train,
+            opts.pathlet_length,
+            opts.pathlet_variance,
+            opts.pathlet_max_dims,
+        )?;
         Self::fit_in_space(&space, &points, info, opts, progress)
     }
 
@@ -122,7 +126,7 @@ impl BehaviourModel for AppearanceHmm {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let hmm = &self.body.hmm;
         let mut q: Option<usize> = None;
-        let pts = super::generate_points(&self.body.space, seconds, |out| {
+        let pts = super::generate_points(&self.body.space, seconds, None, |out| {
             let w = match q {
                 None => &hmm.startprob,
                 Some(j) => &hmm.transmat[j],

@@ -144,8 +144,12 @@ impl Jphmm {
             model: Some(ModelName::Jphmm),
             what: "pathlet space".into(),
         });
-        let (space, points) =
-            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        let (space, points) = PathletSpace::fit(
+            &train,
+            opts.pathlet_length,
+            opts.pathlet_variance,
+            opts.pathlet_max_dims,
+        )?;
         Self::fit_in_space(&space, &points, info, opts, progress)
     }
 
@@ -354,7 +358,7 @@ impl Jphmm {
         let mut states = Vec::new();
         let mut q = 0usize;
         let mut w = Vec::with_capacity(self.start.len());
-        let points = super::generate_points(space, seconds, |out| {
+        let points = super::generate_points(space, seconds, Some(seed), |out| {
             if states.is_empty() {
                 q = super::draw(&self.body.hmm.startprob, &mut rng);
                 let big = self.start[q].sample(&mut rng);

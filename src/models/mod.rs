@@ -35,6 +35,8 @@ use crate::error::{Error, Result};
 use crate::hmm::{FitOptions, FitReport, GaussianHmm, Sequences};
 use crate::pathlet::{PathletSpace, SeqSet};
 use crate::track::Track;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -193,6 +195,9 @@ pub struct TrainOptions {
     pub pathlet_length: usize,
     /// Pathlet variance retained (0.99).
     pub pathlet_variance: f64,
+    /// Upper bound on the pathlet PCA dimension (not in the paper; default
+    /// [`crate::pathlet::DEFAULT_MAX_DIMS`]; `None`: no bound).
+    pub pathlet_max_dims: Option<usize>,
     /// Hold-out fraction at the end of the track (0.1).
     pub holdout: f64,
     /// EM iterations per HMM.
@@ -214,6 +219,7 @@ impl Default for TrainOptions {
             states_pathlet: 200,
             pathlet_length: crate::pathlet::DEFAULT_LENGTH,
             pathlet_variance: crate::pathlet::DEFAULT_VARIANCE,
+            pathlet_max_dims: Some(crate::pathlet::DEFAULT_MAX_DIMS),
             holdout: 0.1,
             iters: 10,
             tol: 1e-2,
@@ -442,14 +448,24 @@ pub(crate) fn finish_track(
     Ok(t)
 }
 
+/// Seed offset of the residual-noise stream of [`generate_points`].
+const RESIDUAL_STREAM: u64 = 0x7265_7369_6475_616c;
+
 /// Draws points from `step` (which appends one or more points to the buffer)
 /// until they last at least `seconds` plus one frame; guards against a model
 /// whose time steps never add up.
+///
+/// `residual_seed`: for models that draw whole pathlets, the seed of the PCA
+/// residual noise added to each step's new pathlets
+/// ([`PathletSpace::add_residual`]; its own stream, so the model's draws do
+/// not depend on it); `None` for models that draw points.
 pub(crate) fn generate_points(
     space: &PathletSpace,
     seconds: f64,
+    residual_seed: Option<u64>,
     mut step: impl FnMut(&mut Vec<f64>) -> Result<()>,
 ) -> Result<Vec<f64>> {
+    let mut noise = residual_seed.map(|s| ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM));
     let p = space.point_dim();
     let d = space.dims();
     let need = seconds + 2.0 / crate::pathlet::OUTPUT_FPS;
@@ -458,7 +474,11 @@ pub(crate) fn generate_points(
     let mut counted = 0;
     let max_points = ((need * space.fps) as usize + 10) * 1000;
     loop {
+        let before = pts.len();
         step(&mut pts)?;
+        if let Some(rng) = noise.as_mut() {
+            space.add_residual(&mut pts[before..], rng);
+        }
         // duration of all points but the last (the last has no successor)
         let n = pts.len() / p;
         while counted + 1 < n {
@@ -661,8 +681,12 @@ pub fn train_all(
             model: None,
             what: "pathlet space".into(),
         });
-        let (space, points) =
-            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        let (space, points) = PathletSpace::fit(
+            &train,
+            opts.pathlet_length,
+            opts.pathlet_variance,
+            opts.pathlet_max_dims,
+        )?;
         if want(ModelName::Jphmm) {
             let t0 = Instant::now();
             let m = jphmm::Jphmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;

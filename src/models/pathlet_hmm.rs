@@ -39,8 +39,12 @@ impl PathletHmm {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<PathletHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) =
-            PathletSpace::fit(&train, opts.pathlet_length, opts.pathlet_variance)?;
+        let (space, points) = PathletSpace::fit(
+            &train,
+            opts.pathlet_length,
+            opts.pathlet_variance,
+            opts.pathlet_max_dims,
+        )?;
         Self::fit_in_space(&space, &points, info, opts, ModelName::PathletHmm, progress)
     }
 
@@ -112,7 +116,7 @@ impl PathletHmm {
         let mut q: Option<usize> = None;
         let mut joins = Vec::new();
         let p = space.point_dim();
-        let pts = super::generate_points(space, seconds, |out| {
+        let pts = super::generate_points(space, seconds, Some(seed), |out| {
             let w = match q {
                 None => &hmm.startprob,
                 Some(j) => &hmm.transmat[j],

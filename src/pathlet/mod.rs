@@ -37,6 +37,7 @@ use crate::error::{Error, Result};
 use crate::linalg::{modes_for_fraction, Pca};
 use crate::track::Track;
 use nalgebra::{DMatrix, SymmetricEigen};
+use rand_distr::Distribution;
 use serde::{Deserialize, Serialize};
 
 /// Version of the serialised [`PathletSpace`].
@@ -52,6 +53,18 @@ pub const ARC_SUBSTEPS: usize = 4;
 pub const DEFAULT_LENGTH: usize = 10;
 /// Default fraction of pathlet variance retained by the PCA.
 pub const DEFAULT_VARIANCE: f64 = 0.99;
+
+/// Default upper bound on the pathlet-space dimension (not in the paper).
+///
+/// The paper's 99 % of pathlet variance took 30 dimensions on its tracked
+/// video. On the synthetic actor (93 AAM modes + pose, l = 10) 99 % takes
+/// ~360 dimensions, 60 keep ~93 % (docs/models.md): the tail is tracker
+/// jitter and the fine structure of texture modes. Full-covariance HMMs in
+/// 2 × 360-dimensional long-pathlet space, with ~1,000 long pathlets per
+/// state, could not be estimated reliably (a covariance has 260,000
+/// parameters) and would take hours to train, so the PCA stops at this
+/// many dimensions unless asked otherwise (`--pathlet-max-dims 0`: no cap).
+pub const DEFAULT_MAX_DIMS: usize = 60;
 
 /// A track resampled equally in arc length: `c_i` (M × D, row-major) and
 /// `t_i = ln Δτ_i` (M), before scaling by `a`.
@@ -296,16 +309,27 @@ pub struct PathletSpace {
     pub n_pathlets: usize,
     /// PCA of raw pathlets (`l·(D+1)` → `dim()`).
     pub pca: Pca,
+    /// Standard deviation of what the PCA discards, per raw pathlet
+    /// coordinate: `√(Σ_{k>K} λ_k v_{jk}²)` over the dropped modes `k`.
+    /// Generation from pathlet space adds it back as independent Gaussian
+    /// noise on the behaviour columns (the probabilistic reading of PCA,
+    /// Tipping & Bishop 1999; see [`PathletSpace::add_residual`]). Empty in
+    /// files written before it existed: no noise is added then.
+    #[serde(default)]
+    pub residual_sd: Vec<f64>,
 }
 
 impl PathletSpace {
     /// Builds pathlet space from a training track: resampling, `a`, and the
     /// PCA over the pathlets of all `l` offsets. Returns the space and the
-    /// training points `x_i` (M × (D+1), row-major).
+    /// training points `x_i` (M × (D+1), row-major). The PCA keeps the fewest
+    /// modes that retain `variance_fraction` of the pathlet variance, but at
+    /// most `max_dims` when given (see [`DEFAULT_MAX_DIMS`]).
     pub fn fit(
         track: &Track,
         length: usize,
         variance_fraction: f64,
+        max_dims: Option<usize>,
     ) -> Result<(PathletSpace, Vec<f64>)> {
         if length == 0 {
             return Err(Error::invalid("pathlet length must be at least 1"));
@@ -328,7 +352,18 @@ impl PathletSpace {
         let p = d + 1;
         let (mean, vals, vecs, count) = pathlet_eigen(&points, p, length, true)?;
         let total: f64 = vals.iter().sum();
-        let k = modes_for_fraction(&vals, total, variance_fraction).clamp(1, vals.len());
+        let k = modes_for_fraction(&vals, total, variance_fraction)
+            .min(max_dims.unwrap_or(usize::MAX))
+            .clamp(1, vals.len());
+        let residual_sd: Vec<f64> = (0..vecs.nrows())
+            .map(|j| {
+                (k..vals.len())
+                    .map(|c| vals[c] * vecs[(j, c)] * vecs[(j, c)])
+                    .sum::<f64>()
+                    .max(0.0)
+                    .sqrt()
+            })
+            .collect();
         let pca = Pca {
             mean,
             components: (0..k)
@@ -349,6 +384,7 @@ impl PathletSpace {
                 variance_fraction,
                 n_pathlets: count,
                 pca,
+                residual_sd,
             },
             points,
         ))
@@ -389,6 +425,14 @@ impl PathletSpace {
         }
         if !(self.time_scale.is_finite() && self.time_scale > 0.0 && self.fps > 0.0) {
             return bad("time scale and fps must be positive".into());
+        }
+        if !self.residual_sd.is_empty()
+            && (self.residual_sd.len() != raw
+                || self.residual_sd.iter().any(|s| !s.is_finite() || *s < 0.0))
+        {
+            return bad(format!(
+                "residual_sd must hold {raw} finite non-negative numbers"
+            ));
         }
         let [lo, hi] = self.log_step_range;
         if lo.is_nan() || hi.is_nan() || lo > hi {
@@ -474,6 +518,44 @@ impl PathletSpace {
             self.decode_into(l, &mut out);
         }
         out
+    }
+
+    /// Adds the PCA residual back to freshly decoded pathlets: `points` holds
+    /// whole pathlets (a multiple of `l` points, the first at a pathlet
+    /// boundary); every behaviour value gets independent noise
+    /// `N(0, residual_sd_j²)` for its raw pathlet coordinate `j`. The time
+    /// column is left alone, so timing stays a function of the pathlets.
+    ///
+    /// Why: the PCA keeps the smooth, correlated part of the motion; what it
+    /// drops is mostly frame-to-frame variation (tracker jitter, fine texture
+    /// detail). Decoding without it makes every pathlet model visibly
+    /// smoother than the data it was trained on (the pilot's velocity
+    /// measures showed generated motion at a quarter of the data's speed).
+    pub fn add_residual<R: rand::Rng>(&self, points: &mut [f64], rng: &mut R) {
+        let p = self.point_dim();
+        let raw = self.length * p;
+        if self.residual_sd.len() != raw {
+            return;
+        }
+        let d = self.dims();
+        for pathlet in points.chunks_mut(raw) {
+            for (j, (v, sd)) in pathlet.iter_mut().zip(&self.residual_sd).enumerate() {
+                if j % p != d && *sd > 0.0 {
+                    let z: f64 = rand_distr::StandardNormal.sample(rng);
+                    *v += sd * z;
+                }
+            }
+        }
+    }
+
+    /// Fraction of the pathlet variance that [`Self::residual_sd`] carries.
+    pub fn residual_fraction(&self) -> f64 {
+        let r: f64 = self.residual_sd.iter().map(|s| s * s).sum();
+        if self.pca.total_variance > 0.0 {
+            r / self.pca.total_variance
+        } else {
+            0.0
+        }
     }
 
     /// Converts points back to a behaviour track at `out_fps`: times from
@@ -593,6 +675,43 @@ mod tests {
     }
 
     #[test]
+    fn residual_carries_the_discarded_variance_and_spares_time() {
+        use rand::SeedableRng;
+        let t = demo(120.0, 4);
+        let (s, _) = PathletSpace::fit(&t, 5, 0.99, Some(6)).unwrap();
+        assert_eq!(s.dim(), 6);
+        let dropped = 1.0 - s.pca.variance_retained();
+        assert!(dropped > 0.005, "the cap should drop variance: {dropped}");
+        assert!(
+            (s.residual_fraction() - dropped).abs() < 1e-9 * (1.0 + dropped),
+            "residual {} vs dropped {dropped}",
+            s.residual_fraction()
+        );
+        // Monte Carlo: the added noise has the stored sd, the time column none.
+        let raw = s.length * s.point_dim();
+        let n = 4000;
+        let mut pts = vec![0.0; n * raw];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        s.add_residual(&mut pts, &mut rng);
+        let p = s.point_dim();
+        for j in 0..raw {
+            let var = (0..n).map(|i| pts[i * raw + j].powi(2)).sum::<f64>() / n as f64;
+            if j % p == s.dims() {
+                assert_eq!(var, 0.0, "time coordinate {j} got noise");
+            } else {
+                let want = s.residual_sd[j].powi(2);
+                assert!(
+                    (var - want).abs() <= 0.1 * want + 1e-15,
+                    "coordinate {j}: variance {var} vs {want}"
+                );
+            }
+        }
+        // no cap and 100 %: nothing is dropped, nothing is added
+        let (full, _) = PathletSpace::fit(&t, 5, 1.0, None).unwrap();
+        assert!(full.residual_fraction() < 1e-9);
+    }
+
+    #[test]
     fn resampling_has_unit_mean_step_and_equal_arc() {
         // a helix traversed at varying speed θ(τ) = τ/10 + 0.5 sin(τ/10)
         let n = 600;
@@ -649,7 +768,7 @@ mod tests {
     #[test]
     fn space_is_consistent_and_time_scale_balances_variance() {
         let t = demo(60.0, 2);
-        let (s, pts) = PathletSpace::fit(&t, 10, 0.99).unwrap();
+        let (s, pts) = PathletSpace::fit(&t, 10, 0.99, None).unwrap();
         s.validate().unwrap();
         let p = s.point_dim();
         let m = pts.len() / p;
@@ -671,7 +790,7 @@ mod tests {
     #[test]
     fn round_trip_is_close() {
         let t = demo(60.0, 3);
-        let (s, _) = PathletSpace::fit(&t, 10, 0.99).unwrap();
+        let (s, _) = PathletSpace::fit(&t, 10, 0.99, None).unwrap();
         let d = t.dims();
         let var_of = |x: &Track| {
             let n = x.frames();
@@ -757,7 +876,7 @@ mod tests {
     #[test]
     fn refuses_other_dimensions_and_degenerate_tracks() {
         let t = demo(20.0, 4);
-        let (s, _) = PathletSpace::fit(&t, 5, 0.99).unwrap();
+        let (s, _) = PathletSpace::fit(&t, 5, 0.99, None).unwrap();
         let other = synthetic::track(20.0, 25.0, 7, 0.01, 4).track;
         let e = s.points(&other).unwrap_err().to_string();
         assert!(e.contains("7 dimensions") && e.contains("6"), "{e}");
@@ -767,7 +886,7 @@ mod tests {
             .to_string()
             .contains("does not move"));
         let short = t.slice(0, 20);
-        assert!(PathletSpace::fit(&short, 10, 0.99)
+        assert!(PathletSpace::fit(&short, 10, 0.99, None)
             .unwrap_err()
             .to_string()
             .contains("too short"));

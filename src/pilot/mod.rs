@@ -33,9 +33,9 @@ use std::path::Path;
 /// The simulated observers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ObserverKind {
-    /// [`dynamics::DynamicsObserver`].
+    /// Likelihood of short-term motion and episode structure under held-out footage (`dynamics::DynamicsObserver`).
     Dynamics,
-    /// [`discriminator::DiscriminatorObserver`].
+    /// A classifier of held-out vs generated windows (`discriminator::DiscriminatorObserver`).
     Discriminator,
 }
 

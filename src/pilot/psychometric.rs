@@ -16,10 +16,14 @@
 //! is the same for every observer and every comparison, and the command line
 //! can change it (`--noise`).
 //!
-//! Response times follow a descriptive model (not fitted to data): harder
-//! decisions are slower,
-//! `rt = 250 ms + 1200 ms · exp(−|S_L − S_R| / (σ √2)) · LogNormal(0, 0.4)`,
+//! Response times follow a descriptive model (not fitted to data): a motor
+//! and non-decision time, a base decision time that even obvious choices
+//! need (moving to and clicking a button), and a part that grows as the
+//! decision gets harder,
+//! `rt = 300 ms + 400 ms · LogNormal(0, 0.5) + 1200 ms · exp(−|S_L − S_R| / (σ √2)) · LogNormal(0, 0.4)`,
 //! and a response later than the response window is recorded as a timeout.
+//! (A first version had no base term, so the easy comparisons of a pilot all
+//! answered at the 250 ms floor, which no person does.)
 
 use crate::results::Side;
 use rand::Rng;
@@ -82,8 +86,9 @@ impl Psychometric {
             Side::Right
         };
         let ease = ((s_left - s_right).abs() / (self.sigma * std::f64::consts::SQRT_2)).min(50.0);
+        let base = LogNormal::new(0.0, 0.5).expect("valid lognormal");
         let ln = LogNormal::new(0.0, 0.4).expect("valid lognormal");
-        let rt = 250.0 + 1200.0 * (-ease).exp() * ln.sample(rng);
+        let rt = 300.0 + 400.0 * base.sample(rng) + 1200.0 * (-ease).exp() * ln.sample(rng);
         if rt > window_ms {
             Decision {
                 response: None,
@@ -134,6 +139,27 @@ mod tests {
     }
 
     #[test]
+    fn easy_choices_still_take_a_person_like_time() {
+        let p = Psychometric { sigma: 1.0 };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut easy: Vec<f64> = (0..2000)
+            .map(|_| p.decide(60.0, 0.0, 1e9, &mut rng).rt_ms.unwrap())
+            .collect();
+        let mut hard: Vec<f64> = (0..2000)
+            .map(|_| p.decide(0.0, 0.0, 1e9, &mut rng).rt_ms.unwrap())
+            .collect();
+        easy.sort_by(f64::total_cmp);
+        hard.sort_by(f64::total_cmp);
+        let (me, mh) = (easy[1000], hard[1000]);
+        assert!((600.0..800.0).contains(&me), "easy median {me}");
+        assert!(mh > me + 800.0, "hard median {mh} vs easy {me}");
+        assert!(
+            easy[100] > easy[0] + 50.0,
+            "easy RTs must spread, not sit at a floor"
+        );
+    }
+
+    #[test]
     fn late_responses_time_out() {
         let p = Psychometric { sigma: 1.0 };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -141,6 +167,6 @@ mod tests {
         assert_eq!(d.response, None);
         assert_eq!(d.rt_ms, None);
         let d = p.decide(0.0, 0.0, 1e6, &mut rng);
-        assert!(d.rt_ms.unwrap() >= 250.0);
+        assert!(d.rt_ms.unwrap() >= 300.0);
     }
 }
