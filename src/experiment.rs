@@ -189,6 +189,10 @@ pub struct ModelOptions {
     /// [`crate::pathlet::DEFAULT_MAX_DIMS`] (not in the paper).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pathlet_max_dims: Option<u32>,
+    /// Exponent of the evidence term of the JPHMM's eq. 6; absent = 1 (the
+    /// paper). See [`crate::models::TrainOptions::jphmm_evidence_weight`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jphmm_evidence_weight: Option<f64>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -394,6 +398,14 @@ impl Experiment {
         };
         fraction("aam.variance", self.aam.variance)?;
         fraction("models.pathlet_variance", self.models.pathlet_variance)?;
+        if let Some(w) = self.models.jphmm_evidence_weight {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(self.bad(
+                    "models.jphmm_evidence_weight",
+                    format!("{w} must be a finite number ≥ 0"),
+                ));
+            }
+        }
         if !(self.models.holdout.is_finite() && (0.0..1.0).contains(&self.models.holdout)) {
             return Err(self.bad(
                 "models.holdout",

@@ -162,6 +162,61 @@ fn transition_probabilities_follow_eq6() {
     assert!(j.transitions().iter().all(|t| t.count >= 1));
 }
 
+#[test]
+fn evidence_weight_zero_draws_states_from_the_transition_matrix() {
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm],
+        jphmm_evidence_weight: 0.0,
+        ..opts()
+    };
+    let t = models::train_all(track(), &opts, &mut |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    t.models[0].save(dir.path()).unwrap();
+    let j0 = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
+    assert_eq!(j0.evidence_weight(), 0.0, "the weight survives save/load");
+    assert_eq!(
+        jphmm_model().evidence_weight(),
+        1.0,
+        "the paper's eq. 6 is the default"
+    );
+    let pts = j0.space().points(&track().slice(0, 1_000)).unwrap();
+    let seqs = j0.space().pathlets(&pts, false, 1);
+    let (mut moved, mut differs) = (0.0f64, false);
+    for q in 0..j0.hmm().n_states() {
+        let row = &j0.hmm().transmat[q];
+        let tot: f64 = row.iter().sum();
+        for r in [2, 7] {
+            for (k, p) in j0.transition_probabilities(q, seqs.row(r)) {
+                assert!(
+                    (p - row[k] / tot).abs() < 1e-12,
+                    "state {q}→{k}: {p} vs {}",
+                    row[k]
+                );
+            }
+        }
+        // with the paper's weight the evidence moves the probabilities
+        let j1 = jphmm_model();
+        for (k, p) in j1.transition_probabilities(q, seqs.row(2)) {
+            let a = j1.hmm().transmat[q][k] / j1.hmm().transmat[q].iter().sum::<f64>();
+            moved = moved.max((p - a).abs());
+            differs = true;
+        }
+    }
+    assert!(
+        differs && moved > 0.05,
+        "eq. 6 evidence changed nothing: {moved}"
+    );
+    // a negative weight is refused
+    let bad = TrainOptions {
+        jphmm_evidence_weight: -1.0,
+        ..opts
+    };
+    let e = models::train_all(track(), &bad, &mut |_| {})
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("evidence weight"), "{e}");
+}
+
 /// Mean frame-to-frame step of the behaviour part of a point sequence, at
 /// pathlet joins and inside pathlets.
 fn join_ratio(points: &[f64], p: usize, d: usize, l: usize) -> (f64, f64) {

@@ -348,6 +348,7 @@ pub fn train_options_for(exp: &Experiment) -> TrainOptions {
         pathlet_length: exp.models.pathlet_length as usize,
         pathlet_variance: exp.models.pathlet_variance,
         pathlet_max_dims: exp.models.pathlet_max_dims(),
+        jphmm_evidence_weight: exp.models.jphmm_evidence_weight.unwrap_or(1.0),
         holdout: exp.models.holdout,
         seed: exp.models.seed,
         ..TrainOptions::default()

@@ -55,6 +55,9 @@ pub struct TrainArgs {
     /// Smoothing cut-off period of the smoothed pathlet HMM, in points (default: the pathlet length).
     #[arg(long)]
     pub smoothing_period: Option<f64>,
+    /// Exponent of the evidence term of the JPHMM's eq. 6 (1: the paper; 0: states from the transition matrix alone; see docs/models.md).
+    #[arg(long, default_value_t = 1.0)]
+    pub jphmm_evidence_weight: f64,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -75,6 +78,7 @@ impl TrainArgs {
             tol: self.tol,
             seed: self.seed,
             smoothing_period: self.smoothing_period,
+            jphmm_evidence_weight: self.jphmm_evidence_weight,
         })
     }
 }

@@ -69,6 +69,15 @@ struct Body {
     fit: HmmFitInfo,
     prior_strength: f64,
     transitions: Vec<TransitionGaussian>,
+    /// Exponent `w` of the evidence term of eq. 6 (see
+    /// [`crate::models::TrainOptions::jphmm_evidence_weight`]); 1 in files
+    /// written before it existed.
+    #[serde(default = "one")]
+    evidence_weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// One possible successor of a state in generation.
@@ -161,6 +170,12 @@ impl Jphmm {
         opts: &TrainOptions,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Jphmm> {
+        let w = opts.jphmm_evidence_weight;
+        if !(w.is_finite() && w >= 0.0) {
+            return Err(Error::invalid(format!(
+                "jphmm: the evidence weight of eq. 6 must be a finite number ≥ 0, got {w}"
+            )));
+        }
         let long = space.pathlets(points, true, 2).long();
         if long.is_empty() {
             return Err(Error::invalid(
@@ -227,11 +242,18 @@ impl Jphmm {
                 fit,
                 prior_strength: kappa,
                 transitions,
+                evidence_weight: opts.jphmm_evidence_weight,
             },
         )
     }
 
     fn assemble(training: TrainingInfo, body: Body) -> Result<Jphmm> {
+        let w = body.evidence_weight;
+        if !(w.is_finite() && w >= 0.0) {
+            return Err(Error::invalid(format!(
+                "evidence_weight must be a finite number ≥ 0, got {w}"
+            )));
+        }
         let hmm = &body.hmm;
         let k = hmm.n_states();
         let m = body.space.dim();
@@ -323,17 +345,34 @@ impl Jphmm {
     pub fn prior_strength(&self) -> f64 {
         self.body.prior_strength
     }
+    /// The exponent `w` of eq. 6's evidence term (1: the paper).
+    pub fn evidence_weight(&self) -> f64 {
+        self.body.evidence_weight
+    }
+
+    /// `w · ln p(λ_n | q_{n+1} = s.to, q_n)`; exactly 0 when `w = 0`.
+    fn evidence(&self, s: &Successor, lambda: &[f64]) -> f64 {
+        let w = self.body.evidence_weight;
+        if w == 0.0 {
+            0.0
+        } else {
+            w * self.gauss[s.g].log_pdf(lambda)
+        }
+    }
+
     /// `p(λ_{n+1} | λ_n, q_{n+1} = k)` (eqs. 10–11).
     pub fn state_conditional(&self, k: usize) -> &ConditionalGaussian {
         &self.cond[k]
     }
 
     /// Eq. 6: the normalised probabilities `P(q_{n+1} = k | λ_n, q_n = j)` over
-    /// the successors of `j`, as `(k, probability)` pairs.
+    /// the successors of `j`, as `(k, probability)` pairs:
+    /// `∝ a_{jk} · p(λ_n | q_{n+1} = k, q_n = j)^w` with the model's
+    /// [`Self::evidence_weight`] `w` (the paper: `w = 1`).
     pub fn transition_probabilities(&self, j: usize, lambda: &[f64]) -> Vec<(usize, f64)> {
         let lw: Vec<f64> = self.succ[j]
             .iter()
-            .map(|s| s.log_a + self.gauss[s.g].log_pdf(lambda))
+            .map(|s| s.log_a + self.evidence(s, lambda))
             .collect();
         let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let w: Vec<f64> = lw.iter().map(|v| (v - mx).exp()).collect();
@@ -371,7 +410,7 @@ impl Jphmm {
             let prev = &lambdas[lambdas.len() - m..];
             let succ = &self.succ[q];
             w.clear();
-            w.extend(succ.iter().map(|s| s.log_a + self.gauss[s.g].log_pdf(prev)));
+            w.extend(succ.iter().map(|s| s.log_a + self.evidence(s, prev)));
             let mx = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             if !mx.is_finite() {
                 return Err(Error::invalid(
@@ -439,6 +478,7 @@ impl BehaviourModel for Jphmm {
             "dim": self.body.hmm.dim(),
             "pathlet_dim": self.body.space.dim(),
             "aligned_transitions": counts.len(),
+            "evidence_weight": self.body.evidence_weight,
             "transitions_below_dim_samples": counts.iter().filter(|&&c| c < self.body.space.dim()).count(),
             "prior_strength": self.body.prior_strength,
             "fit": self.body.fit,

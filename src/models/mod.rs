@@ -208,6 +208,13 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Smoothing cut-off of the smoothed pathlet HMM, in points (`None`: `l`).
     pub smoothing_period: Option<f64>,
+    /// Exponent `w` of the evidence term of the JPHMM's eq. 6:
+    /// `P(q_{n+1} = k) ∝ a_{q_n k} · p(λ_n | q_{n+1} = k, q_n)^w`. 1 is the
+    /// paper. 0 draws the state from the transition matrix alone (λ_{n+1} is
+    /// still drawn conditioned on λ_n, eqs. 7–11). Not in the paper; see
+    /// docs/models.md for why it exists (in 120-dimensional long-pathlet
+    /// space, `w = 1` collapses the chain onto a few states).
+    pub jphmm_evidence_weight: f64,
 }
 
 impl Default for TrainOptions {
@@ -225,6 +232,7 @@ impl Default for TrainOptions {
             tol: 1e-2,
             seed: 0,
             smoothing_period: None,
+            jphmm_evidence_weight: 1.0,
         }
     }
 }
