@@ -28,11 +28,31 @@ enum AamCmd {
     Export(ExportArgs),
 }
 
+/// The `--video` options shared by the commands that read a video.
 #[derive(Debug, clap::Args)]
-struct BuildArgs {
+struct VideoArgs {
     /// Video directory: an actor directory or an image sequence with landmarks.
     #[arg(long)]
     video: PathBuf,
+    /// Frame rate of an image sequence (else read from video.json).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// `.pts` coordinates are 0-based (default: 1-based, the iBUG/Matlab
+    /// convention; overrides `pts_one_based` in video.json).
+    #[arg(long)]
+    pts_zero_based: bool,
+}
+
+impl VideoArgs {
+    fn open(&self) -> crate::Result<Box<dyn crate::video::VideoSource>> {
+        super::open_video(&self.video, self.fps, self.pts_zero_based.then_some(false))
+    }
+}
+
+#[derive(Debug, clap::Args)]
+struct BuildArgs {
+    #[command(flatten)]
+    video: VideoArgs,
     /// Output model directory (gets aam.aam and build.json).
     #[arg(long)]
     out: PathBuf,
@@ -48,13 +68,6 @@ struct BuildArgs {
     /// Held-out frames used to measure the reconstruction PSNR.
     #[arg(long, default_value_t = 50)]
     held_out: usize,
-    /// Frame rate of an image sequence (else read from video.json).
-    #[arg(long)]
-    fps: Option<f64>,
-    /// `.pts` coordinates are 0-based (default: 1-based, the iBUG/Matlab
-    /// convention; overrides `pts_one_based` in video.json).
-    #[arg(long)]
-    pts_zero_based: bool,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -65,19 +78,11 @@ struct ProjectArgs {
     /// Model directory (or aam.aam file).
     #[arg(long)]
     aam: PathBuf,
-    /// Video directory.
-    #[arg(long)]
-    video: PathBuf,
+    #[command(flatten)]
+    video: VideoArgs,
     /// Output track file.
     #[arg(long)]
     out: PathBuf,
-    /// Frame rate of an image sequence (else read from video.json).
-    #[arg(long)]
-    fps: Option<f64>,
-    /// `.pts` coordinates are 0-based (default: 1-based, the iBUG/Matlab
-    /// convention; overrides `pts_one_based` in video.json).
-    #[arg(long)]
-    pts_zero_based: bool,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -134,7 +139,7 @@ pub fn run(args: AamArgs) -> anyhow::Result<()> {
 }
 
 fn build(a: BuildArgs) -> anyhow::Result<()> {
-    let video = super::open_video(&a.video, a.fps, a.pts_zero_based.then_some(false))?;
+    let video = a.video.open()?;
     let opts = BuildOptions {
         frames: a.frames,
         variance: a.variance,
@@ -191,7 +196,7 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
 
 fn project(a: ProjectArgs) -> anyhow::Result<()> {
     let aam = Aam::load(&a.aam)?;
-    let video = super::open_video(&a.video, a.fps, a.pts_zero_based.then_some(false))?;
+    let video = a.video.open()?;
     let t0 = Instant::now();
     let pb = super::progress(video.len() as u64, "aam project");
     let track = aam.project(video.as_ref(), &|n| pb.inc(n))?;

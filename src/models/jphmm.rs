@@ -153,12 +153,7 @@ impl Jphmm {
             model: Some(ModelName::Jphmm),
             what: "pathlet space".into(),
         });
-        let (space, points) = PathletSpace::fit(
-            &train,
-            opts.pathlet_length,
-            opts.pathlet_variance,
-            opts.pathlet_max_dims,
-        )?;
+        let (space, points) = super::fit_space(&train, opts)?;
         Self::fit_in_space(&space, &points, info, opts, progress)
     }
 

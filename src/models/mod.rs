@@ -311,6 +311,17 @@ pub fn check_track_against(info: &TrainingInfo, track: &Track) -> Result<()> {
     Ok(())
 }
 
+/// Pathlet space with the options' length, variance and dimension cap,
+/// fitted on a training track; returns it and the training points.
+pub(crate) fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Vec<f64>)> {
+    PathletSpace::fit(
+        train,
+        opts.pathlet_length,
+        opts.pathlet_variance,
+        opts.pathlet_max_dims,
+    )
+}
+
 /// Splits off the hold-out: returns the training part (the first
 /// `N − round(N · fraction)` frames) and its provenance record.
 pub fn split_holdout(track: &Track, fraction: f64) -> Result<(Track, TrainingInfo)> {
@@ -689,12 +700,7 @@ pub fn train_all(
             model: None,
             what: "pathlet space".into(),
         });
-        let (space, points) = PathletSpace::fit(
-            &train,
-            opts.pathlet_length,
-            opts.pathlet_variance,
-            opts.pathlet_max_dims,
-        )?;
+        let (space, points) = fit_space(&train, opts)?;
         if want(ModelName::Jphmm) {
             let t0 = Instant::now();
             let m = jphmm::Jphmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;

@@ -39,12 +39,7 @@ impl PathletHmm {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<PathletHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = PathletSpace::fit(
-            &train,
-            opts.pathlet_length,
-            opts.pathlet_variance,
-            opts.pathlet_max_dims,
-        )?;
+        let (space, points) = super::fit_space(&train, opts)?;
         Self::fit_in_space(&space, &points, info, opts, ModelName::PathletHmm, progress)
     }
 

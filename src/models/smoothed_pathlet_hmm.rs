@@ -49,12 +49,7 @@ impl SmoothedPathletHmm {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<SmoothedPathletHmm> {
         let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = crate::pathlet::PathletSpace::fit(
-            &train,
-            opts.pathlet_length,
-            opts.pathlet_variance,
-            opts.pathlet_max_dims,
-        )?;
+        let (space, points) = super::fit_space(&train, opts)?;
         let p = PathletHmm::fit_in_space(
             &space,
             &points,
