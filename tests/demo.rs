@@ -128,6 +128,31 @@ fn quick_demo_end_to_end() {
         .collect();
     assert_eq!(h1, h2);
 
+    // `demo --rebuild`: sessions of the demo's own pilot do not block a pool
+    // rebuild (the old pool is kept aside, the pilot redone and its old results moved aside) …
+    let asides = |prefix: &str, root: &Path| {
+        std::fs::read_dir(root)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+            .count()
+    };
+    // (the first rebuild's pilot uses the pool --force made; the second must rebuild that one)
+    ok(&jphmm(d, &["demo", "--quick", "--rebuild"]));
+    let pools_before = asides("quick.old-", &d.join("stimuli"));
+    ok(&jphmm(d, &["demo", "--quick", "--rebuild"]));
+    assert_eq!(asides("quick.old-", &d.join("stimuli")), pools_before + 1);
+    assert_eq!(asides("quick-pilot.old-", &d.join("results")), 2);
+    // … but a real subject's session does.
+    let real = d.join("results/quick");
+    std::fs::create_dir_all(&real).unwrap();
+    for e in std::fs::read_dir(&pilot).unwrap().flatten() {
+        std::fs::copy(e.path(), real.join(e.file_name())).unwrap();
+    }
+    let e = jphmm(d, &["demo", "--quick", "--rebuild"]);
+    assert!(!e.status.success(), "a real session's pool was rebuilt");
+    assert!(String::from_utf8_lossy(&e.stderr).contains("--force"));
+
     // Export one stimulus as GIF and PNG frames; an unknown id is a clear error.
     let gif = d.join("s.gif");
     let png = d.join("frames");

@@ -700,3 +700,38 @@ fn zero_transitions_are_exact_and_underflow_falls_back_to_log_space() {
     assert_eq!(path, vec![0, 0, 0, 0]);
     assert!(rel(lp, want) < 1e-10);
 }
+
+#[test]
+fn stationary_distribution_solves_p_equals_p_a() {
+    let mut m = GaussianHmm {
+        startprob: vec![1.0, 0.0, 0.0],
+        transmat: vec![],
+        means: vec![vec![0.0], vec![1.0], vec![2.0]],
+        covars: vec![vec![vec![1.0]]; 3],
+    };
+    // a periodic chain (0 → 1 → 2 → 0) still has the uniform stationary law
+    m.transmat = vec![
+        vec![0.0, 1.0, 0.0],
+        vec![0.0, 0.0, 1.0],
+        vec![1.0, 0.0, 0.0],
+    ];
+    let p = m.stationary_distribution();
+    assert!(p.iter().all(|v| (v - 1.0 / 3.0).abs() < 1e-9), "{p:?}");
+    // a general chain: p A = p, independent of π
+    m.transmat = vec![
+        vec![0.9, 0.1, 0.0],
+        vec![0.2, 0.5, 0.3],
+        vec![0.05, 0.05, 0.9],
+    ];
+    m.startprob = vec![1.0, 0.0, 0.0];
+    let p = m.stationary_distribution();
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    for j in 0..3 {
+        let pa: f64 = (0..3).map(|i| p[i] * m.transmat[i][j]).sum();
+        assert!((pa - p[j]).abs() < 1e-10, "{p:?}");
+    }
+    // solved by hand: p = (3.5, 1, 3) / 7.5
+    for (got, want) in p.iter().zip([3.5 / 7.5, 1.0 / 7.5, 3.0 / 7.5]) {
+        assert!((got - want).abs() < 1e-10, "{p:?}");
+    }
+}

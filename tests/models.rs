@@ -72,6 +72,49 @@ fn all_models_generate_25fps_tracks_in_the_training_space() {
     }
 }
 
+/// Standard deviation of column 0 over the first frames of `n` clips.
+fn first_frame_sd(name: ModelName, n: u64) -> f64 {
+    let v: Vec<f64> = (0..n)
+        .map(|s| model(name).generate(1.0, 500 + s).unwrap().frame(0)[0])
+        .collect();
+    let mu = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+#[test]
+fn clips_start_anywhere_in_the_behaviour_not_at_the_recordings_first_state() {
+    // Premise: all l offset sequences start at frame 0, so the fitted π is one-hot.
+    let j = jphmm_model();
+    let pi_max = j.hmm().startprob.iter().copied().fold(0.0, f64::max);
+    assert!(
+        pi_max > 0.8,
+        "fitted π is not concentrated here ({pi_max}); the test needs rethinking"
+    );
+    // The first state of generation follows the stationary distribution instead.
+    let firsts: std::collections::BTreeSet<usize> = (0..40)
+        .map(|s| j.generate_pathlets(1.0, 700 + s).unwrap().states[0])
+        .collect();
+    assert!(
+        firsts.len() >= 8,
+        "40 clips started in only {} states",
+        firsts.len()
+    );
+    // …so the first frames of the HMM models' clips spread like the data do.
+    let train = track().slice(0, 9_000);
+    let col: Vec<f64> = train.rows().map(|r| r[0]).collect();
+    let mu = col.iter().sum::<f64>() / col.len() as f64;
+    let sd = (col.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / col.len() as f64).sqrt();
+    for name in [
+        ModelName::Jphmm,
+        ModelName::AppearanceHmm,
+        ModelName::PathletHmm,
+    ] {
+        let r = first_frame_sd(name, 30) / sd;
+        eprintln!("{name}: first-frame spread {r:.2}");
+        assert!(r > 0.4, "{name}: first frames spread {r:.2} × the data's");
+    }
+}
+
 #[test]
 fn holdout_is_never_trained_on() {
     let info = &trained().training;
@@ -297,7 +340,7 @@ fn blink_stats(t: &Track) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "fails at test scale (12 states, 6 EM iterations): JPHMM ACF distance 14.2 vs appearance HMM 1.9; see docs/models.md"]
+#[ignore = "fails at test scale (12 states, 6 EM iterations): JPHMM ACF distance 16.1 vs appearance HMM 1.9 over 300 s; see docs/models.md"]
 fn jphmm_reproduces_temporal_structure_better_than_the_appearance_hmm() {
     let train = track().slice(0, 9_000);
     let gj = model(ModelName::Jphmm).generate(300.0, 1).unwrap();

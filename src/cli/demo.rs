@@ -123,6 +123,29 @@ impl Stages {
     }
 }
 
+/// True when the pool exists and every session that used it is a simulated
+/// one of the demo's pilot (under `results/<experiment>-pilot` or a
+/// `<experiment>-pilot.old-*` directory it was moved aside to).
+fn used_only_by_pilots(pool_dir: &Path, results: &Path, experiment: &str) -> anyhow::Result<bool> {
+    if !pool_dir
+        .join(crate::stimuli::manifest::MANIFEST_FILE)
+        .exists()
+    {
+        return Ok(false);
+    }
+    let h = crate::stimuli::manifest::Manifest::hash_file(pool_dir)?;
+    let using = crate::stimuli::pools::sessions_using(results, experiment, &h);
+    let pilot = format!("{experiment}-pilot");
+    let is_pilot = |p: &PathBuf| {
+        p.strip_prefix(results)
+            .ok()
+            .and_then(|r| r.components().next())
+            .and_then(|c| c.as_os_str().to_str())
+            .is_some_and(|d| d == pilot || d.starts_with(&format!("{pilot}.old-")))
+    };
+    Ok(!using.is_empty() && using.iter().all(is_pilot))
+}
+
 /// The key of a stage: SHA-256 over its options and its inputs' keys.
 fn key(parts: &[&str]) -> String {
     crate::io::sha256_hex(parts.join("\u{1f}").as_bytes())
@@ -251,10 +274,18 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     })?;
 
     // 6. The pools.
-    let k_pools = key(&[&k_models, "pools", &exp.hash]);
+    let k_pools = key(&[
+        &k_models,
+        "pools",
+        &exp.hash,
+        &crate::models::GENERATOR_REVISION.to_string(),
+    ]);
     let pool_dir = exp.pool_dir(&args.roots.stimuli);
     st.run("pools", &k_pools, &pool_dir.join("manifest.json"), || {
-        let r = super::stimuli::build_pools(&exp, &args.roots, None, None, None, args.force)?;
+        // The demo's own simulated sessions need not block a rebuild: the old
+        // pool is kept aside (as with --force) and the pilot is redone below.
+        let force = args.force || used_only_by_pilots(&pool_dir, &args.roots.results, &exp.name)?;
+        let r = super::stimuli::build_pools(&exp, &args.roots, None, None, None, force)?;
         for t in &r.types {
             eprintln!(
                 "          {:<22} {:>3} stimuli, {:>5} frames outside ±3 s.d.",

@@ -322,6 +322,42 @@ impl GaussianHmm {
         (x, states)
     }
 
+    /// The stationary distribution `p = p A` of the transition matrix: the
+    /// state occupancy of a window cut from the middle of a long run of
+    /// behaviour, as opposed to `π`, the distribution of the *first* state of
+    /// a training sequence.
+    ///
+    /// Computed by power iteration of the lazy chain `½(I + A)` (same
+    /// stationary distribution, aperiodic, so the iteration converges even for
+    /// a periodic `A`) from the uniform distribution, until the L1 change is
+    /// below 1e-13 or after 20,000 iterations. A reducible `A` gives the
+    /// mixture of its closed classes reached from the uniform start.
+    pub fn stationary_distribution(&self) -> Vec<f64> {
+        let k = self.n_states();
+        let mut p = vec![1.0 / k as f64; k];
+        let mut next = vec![0.0; k];
+        for _ in 0..20_000 {
+            next.iter_mut().zip(&p).for_each(|(n, &pi)| *n = 0.5 * pi);
+            for (i, row) in self.transmat.iter().enumerate() {
+                let h = 0.5 * p[i];
+                for (n, &a) in next.iter_mut().zip(row) {
+                    *n += h * a;
+                }
+            }
+            let tot: f64 = next.iter().sum();
+            let mut change = 0.0;
+            for (pi, n) in p.iter_mut().zip(&next) {
+                let v = n / tot;
+                change += (v - *pi).abs();
+                *pi = v;
+            }
+            if change < 1e-13 {
+                break;
+            }
+        }
+        p
+    }
+
     /// State `k`'s emission density `N(μₖ, Σₖ)`. Panics if `k` is out of range
     /// or the covariance is not positive definite (call [`Self::validate`]).
     pub fn state_gaussian(&self, k: usize) -> Gaussian {

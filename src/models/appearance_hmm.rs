@@ -31,6 +31,9 @@ pub struct AppearanceHmm {
     training: TrainingInfo,
     body: Body,
     states: Vec<Gaussian>,
+    /// First-state distribution of generation: the stationary distribution of
+    /// `A` (see *The first state* in [`crate::models`]).
+    start: Vec<f64>,
 }
 
 impl AppearanceHmm {
@@ -81,10 +84,12 @@ impl AppearanceHmm {
         let states = (0..body.hmm.n_states())
             .map(|k| body.hmm.state_gaussian(k))
             .collect();
+        let start = body.hmm.stationary_distribution();
         Ok(AppearanceHmm {
             training,
             body,
             states,
+            start,
         })
     }
 
@@ -123,7 +128,7 @@ impl BehaviourModel for AppearanceHmm {
         let mut q: Option<usize> = None;
         let pts = super::generate_points(&self.body.space, seconds, None, |out| {
             let w = match q {
-                None => &hmm.startprob,
+                None => &self.start,
                 Some(j) => &hmm.transmat[j],
             };
             let k = super::draw(w, &mut rng);

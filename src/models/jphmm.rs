@@ -22,7 +22,8 @@
 //! occurs in the alignment (`c = 0`) uses the marginal itself.
 //!
 //! # Generation (the paper's four steps)
-//! 1. `q_1 ~ π`; draw a long pathlet `Λ ~ N(μ_{q_1}, K_{q_1})`, giving `λ_0, λ_1`.
+//! 1. `q_1 ~ p_∞` (the stationary distribution of `A`, see *The first state*
+//!    in [`crate::models`]); draw a long pathlet `Λ ~ N(μ_{q_1}, K_{q_1})`, giving `λ_0, λ_1`.
 //! 2. Choose `q_{n+1} = k` with probability ∝ `a_{q_n,k} · p(λ_n | q_{n+1}=k, q_n)`
 //!    (eq. 6's numerator; normalised in log space).
 //! 3. Draw `λ_{n+1}` from state `k`'s long-pathlet Gaussian conditioned on its
@@ -114,6 +115,9 @@ pub struct Jphmm {
     succ: Vec<Vec<Successor>>,
     /// Marginal of each state's second block, and its log-density at the mean.
     second: Vec<(Gaussian, f64)>,
+    /// First-state distribution of generation: the stationary distribution of
+    /// `A` (see *The first state* in [`crate::models`]).
+    first: Vec<f64>,
 }
 
 /// Draws of `λ_{n+1}` tried before keeping the most typical one (see
@@ -302,6 +306,7 @@ impl Jphmm {
                 Ok((s, top))
             })
             .collect::<Result<Vec<_>>>()?;
+        let first = body.hmm.stationary_distribution();
         Ok(Jphmm {
             training,
             body,
@@ -310,6 +315,7 @@ impl Jphmm {
             gauss,
             succ,
             second,
+            first,
         })
     }
 
@@ -394,7 +400,7 @@ impl Jphmm {
         let mut w = Vec::with_capacity(self.start.len());
         let points = super::generate_points(space, seconds, Some(seed), |out| {
             if states.is_empty() {
-                q = super::draw(&self.body.hmm.startprob, &mut rng);
+                q = super::draw(&self.first, &mut rng);
                 let big = self.start[q].sample(&mut rng);
                 space.decode_into(&big[..m], out);
                 space.decode_into(&big[m..], out);

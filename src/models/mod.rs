@@ -18,6 +18,20 @@
 //! 90 %, [`split_holdout`]); the held-out end is never seen and is kept for
 //! objective evaluation.
 //!
+//! # The first state
+//! The paper's generation starts with `q_1 ~ π` (section 5.2, step 1). Fitted
+//! here, `π` is the distribution of the state at the *start of the recording*:
+//! all `l` offset sequences begin within `l` points of frame 0, so Baum–Welch
+//! makes `π` one-hot (on the bmvc2003 track the JPHMM's largest `π_k` is
+//! 0.99999996), and every generated clip would begin in the same state, from
+//! the pose the actor happened to hold at frame 0. A stimulus is ten seconds
+//! from the middle of ongoing behaviour, like the original clips cut at random
+//! places, so the HMM-based models draw their first state from the stationary
+//! distribution `p_∞ = p_∞ A` of the transition matrix
+//! ([`crate::hmm::GaussianHmm::stationary_distribution`]) — the state
+//! occupancy of a window cut at a random time. `π` itself stays in the model
+//! file (it is part of the fitted HMM and of its likelihood).
+//!
 //! # Model files (version 1)
 //! `MODELSDIR/<name>.json`, a JSON object with `"format": "jphmm-behaviour-model"`,
 //! `"version": 1`, `"model": "<name>"`, `"training"` ([`TrainingInfo`]) and the
@@ -45,6 +59,11 @@ use std::time::Instant;
 pub const MODEL_FORMAT: &str = "jphmm-behaviour-model";
 /// Current model file version.
 pub const MODEL_VERSION: u32 = 1;
+/// Revision of the generation code: bumped whenever the same model file and
+/// seed would generate a different track (so `jphmm demo` rebuilds pools made
+/// by an older generator). 2: first states drawn from the stationary
+/// distribution (see *The first state*).
+pub const GENERATOR_REVISION: u32 = 2;
 /// `format` field of `summary.json`.
 pub const SUMMARY_FORMAT: &str = "jphmm-models-summary";
 /// Covariance floor of every HMM, relative to the mean per-dimension variance

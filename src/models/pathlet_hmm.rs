@@ -1,6 +1,7 @@
 //! The simple pathlet HMM (section 5.2): a Gaussian HMM (default 200 states)
 //! on the pathlet sequences of all `l` offsets, used by the standard four-step
-//! generation — choose `q_1 ~ π`; draw `λ_n ~ N(μ_{q_n}, K_{q_n})`
+//! generation — choose `q_1` (from the stationary distribution of `A`, see
+//! *The first state* in [`crate::models`]); draw `λ_n ~ N(μ_{q_n}, K_{q_n})`
 //! independently of `λ_{n−1}`; choose `q_{n+1} ~ a_{q_n,·}`; repeat — with the
 //! pathlets' points concatenated as drawn (so joins need not be continuous).
 //!
@@ -29,6 +30,9 @@ pub struct PathletHmm {
     pub(crate) training: TrainingInfo,
     pub(crate) body: Body,
     states: Vec<Gaussian>,
+    /// First-state distribution of generation: the stationary distribution of
+    /// `A` (see *The first state* in [`crate::models`]).
+    start: Vec<f64>,
 }
 
 impl PathletHmm {
@@ -69,10 +73,12 @@ impl PathletHmm {
         let states = (0..body.hmm.n_states())
             .map(|k| body.hmm.state_gaussian(k))
             .collect();
+        let start = body.hmm.stationary_distribution();
         Ok(PathletHmm {
             training,
             body,
             states,
+            start,
         })
     }
 
@@ -113,7 +119,7 @@ impl PathletHmm {
         let p = space.point_dim();
         let pts = super::generate_points(space, seconds, Some(seed), |out| {
             let w = match q {
-                None => &hmm.startprob,
+                None => &self.start,
                 Some(j) => &hmm.transmat[j],
             };
             let k = super::draw(w, &mut rng);

@@ -43,7 +43,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::features::{
-    mean_sd, window_feature_len, window_features, window_starts, Clip, Projected, Space,
+    mean_sd, window_feature_len, window_feature_names, window_features, window_starts, Clip,
+    Projected, Space,
 };
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVector};
@@ -171,6 +172,35 @@ impl DiscriminatorObserver {
             })
             .sum();
         Ok(total / starts.len() as f64)
+    }
+
+    /// Why a clip scored as it did: per feature of [`window_features`] (names
+    /// from [`window_feature_names`]), the mean over the clip's windows of
+    /// `β_i f_i` (standardised feature times weight, nats). They sum to
+    /// [`Self::score`] minus the intercept.
+    pub fn contributions(&self, clip: &Clip) -> Result<Vec<f64>> {
+        if clip.frames() < 8 {
+            return Err(Error::invalid(format!(
+                "a stimulus of {} frames is too short to judge (at least 8)",
+                clip.frames()
+            )));
+        }
+        let p = self.space.project(clip)?;
+        let w = self.window.min(p.frames());
+        let starts = window_starts(p.frames(), w, (w / 2).max(1));
+        let mut out = vec![0.0; self.beta.len()];
+        for &s in &starts {
+            let f = standardise(&window_features(&p.slice(s, s + w)), &self.mean, &self.sd);
+            for ((o, b), x) in out.iter_mut().zip(&self.beta).zip(&f) {
+                *o += b * x / starts.len() as f64;
+            }
+        }
+        Ok(out)
+    }
+
+    /// Names of the features, in [`window_features`] order.
+    pub fn feature_names(&self) -> Vec<String> {
+        window_feature_names(self.space.k())
     }
 }
 
@@ -422,5 +452,23 @@ mod tests {
         let a = obs.score(&fresh).unwrap();
         let b = obs.score(&jumped_every(&fresh, 10, 1.0, 4)).unwrap();
         assert!(a > b + 1.0, "real {a} vs jumped {b}");
+    }
+
+    #[test]
+    fn contributions_add_up_to_the_score() {
+        let h = smooth_clip(1500, 4, 21);
+        let obs = DiscriminatorObserver::fit(&h, 100, 1).unwrap();
+        let fresh = smooth_clip(150, 4, 23);
+        let jumped = jumped_every(&fresh, 10, 1.0, 4);
+        let names = obs.feature_names();
+        let intercept = |c: &Clip| {
+            let con = obs.contributions(c).unwrap();
+            assert_eq!(con.len(), names.len());
+            obs.score(c).unwrap() - con.iter().sum::<f64>()
+        };
+        // score − Σ contributions is the intercept, the same for every clip
+        let (i1, i2) = (intercept(&fresh), intercept(&jumped));
+        assert!((i1 - i2).abs() < 1e-9, "{i1} vs {i2}");
+        assert!(names.iter().any(|n| n == "max_jump") && names[0] == "amplitude_0");
     }
 }

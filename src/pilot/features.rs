@@ -428,6 +428,20 @@ pub fn window_feature_len(k: usize) -> usize {
     3 * k + 4 + BANDS_HZ.len()
 }
 
+/// Names of the [`window_features`] of a space of `k` components:
+/// `amplitude_j`, `speed_j`, `jerk_j` per component, then `max_jump`,
+/// `speed_kurtosis`, `jitter`, `velocity_lag1`, and `band_b` per band of
+/// [`band_fractions`].
+pub fn window_feature_names(k: usize) -> Vec<String> {
+    let mut n = Vec::with_capacity(window_feature_len(k));
+    for what in ["amplitude", "speed", "jerk"] {
+        n.extend((0..k).map(|j| format!("{what}_{j}")));
+    }
+    n.extend(["max_jump", "speed_kurtosis", "jitter", "velocity_lag1"].map(String::from));
+    n.extend((0..BANDS_HZ.len()).map(|b| format!("band_{b}")));
+    n
+}
+
 /// Summary features of one window (at least 4 frames) in perceptual space,
 /// the discriminator's input (all scale-free or logarithmic):
 ///
