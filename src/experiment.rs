@@ -193,6 +193,11 @@ pub struct ModelOptions {
     /// paper). See [`crate::models::TrainOptions::jphmm_evidence_weight`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jphmm_evidence_weight: Option<f64>,
+    /// Covariance prior of every HMM, pseudo-observations per dimension;
+    /// absent = 0 (maximum likelihood, the paper). See
+    /// [`crate::models::TrainOptions::covariance_prior`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance_prior: Option<f64>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -406,6 +411,14 @@ impl Experiment {
                 ));
             }
         }
+        if let Some(t) = self.models.covariance_prior {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(self.bad(
+                    "models.covariance_prior",
+                    format!("{t} must be a finite number ≥ 0"),
+                ));
+            }
+        }
         if !(self.models.holdout.is_finite() && (0.0..1.0).contains(&self.models.holdout)) {
             return Err(self.bad(
                 "models.holdout",
@@ -604,6 +617,11 @@ mod tests {
         assert!(e.contains("`stimulus_seconds`"), "{e}");
         let e = replace("actor_seed = ", "video = \"v\"\nactor_seed = ");
         assert!(e.contains("`source.video`"), "{e}");
+        let e = replace("[models]\n", "[models]\ncovariance_prior = -2\n");
+        assert!(e.contains("`models.covariance_prior`"), "{e}");
+        let ok = base().replacen("[models]\n", "[models]\ncovariance_prior = 0.5\n", 1);
+        let x = Experiment::from_toml_str(&ok, Path::new("x.toml")).unwrap();
+        assert_eq!(x.models.covariance_prior, Some(0.5));
         // A missing required key is named too.
         let e = replace("response_seconds = 3.0\n", "");
         assert!(e.contains("response_seconds"), "{e}");

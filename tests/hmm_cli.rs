@@ -445,6 +445,7 @@ fn em_log_likelihood_never_decreases() {
             n_iter: 40,
             tol: 0.0,
             min_covar: 1e-3,
+            covariance_prior: 0.0,
             seed: k as u64,
         };
         let mut seen = Vec::new();
@@ -480,6 +481,7 @@ fn fit_is_deterministic_and_tol_stops_early() {
         n_iter: 100,
         tol: 1e-2,
         min_covar: 1e-3,
+        covariance_prior: 0.0,
         seed: 9,
     };
     let (a, ra) = GaussianHmm::fit(&seqs, &opts, &mut |_, _| {}).unwrap();
@@ -503,6 +505,7 @@ fn degenerate_inputs_never_produce_nan() {
         n_iter: 15,
         tol: 0.0,
         min_covar: 1e-3,
+        covariance_prior: 0.0,
         seed: 0,
     };
     let (m, _) = GaussianHmm::fit(
@@ -529,6 +532,7 @@ fn degenerate_inputs_never_produce_nan() {
         n_iter: 10,
         tol: 0.0,
         min_covar: 1e-6,
+        covariance_prior: 0.0,
         seed: 1,
     };
     let (m, _) = GaussianHmm::fit(
@@ -550,6 +554,7 @@ fn degenerate_inputs_never_produce_nan() {
         n_iter: 5,
         tol: 0.0,
         min_covar: 1e-3,
+        covariance_prior: 0.0,
         seed: 2,
     };
     let (m, _) = GaussianHmm::fit(
@@ -579,6 +584,7 @@ fn degenerate_inputs_never_produce_nan() {
         n_iter: 5,
         tol: 0.0,
         min_covar: 1e-3,
+        covariance_prior: 0.0,
         seed: 3,
     };
     let (m, _) = GaussianHmm::fit(
@@ -733,5 +739,65 @@ fn stationary_distribution_solves_p_equals_p_a() {
     // solved by hand: p = (3.5, 1, 3) / 7.5
     for (got, want) in p.iter().zip([3.5 / 7.5, 1.0 / 7.5, 3.0 / 7.5]) {
         assert!((got - want).abs() < 1e-10, "{p:?}");
+    }
+}
+
+#[test]
+fn covariance_prior_shrinks_states_toward_the_pooled_covariance() {
+    let (_, x) = sample_truth(600, 4);
+    let lengths = [600];
+    let seqs = Sequences {
+        data: &x,
+        dim: 4,
+        lengths: &lengths,
+    };
+    let fit = |tau: f64| {
+        let opts = FitOptions {
+            n_states: 4,
+            n_iter: 8,
+            tol: 0.0,
+            min_covar: 1e-3,
+            covariance_prior: tau,
+            seed: 9,
+        };
+        GaussianHmm::fit(&seqs, &opts, &mut |_, _| {})
+    };
+    // spread of the state covariances around their average (Frobenius)
+    let spread = |m: &GaussianHmm| {
+        let k = m.n_states() as f64;
+        let mut mean = [[0.0; 4]; 4];
+        for c in &m.covars {
+            for i in 0..4 {
+                for j in 0..4 {
+                    mean[i][j] += c[i][j] / k;
+                }
+            }
+        }
+        m.covars
+            .iter()
+            .map(|c| {
+                (0..4)
+                    .flat_map(|i| (0..4).map(move |j| (i, j)))
+                    .map(|(i, j)| (c[i][j] - mean[i][j]).powi(2))
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (ml, _) = fit(0.0).unwrap();
+    let (mid, _) = fit(100.0).unwrap();
+    let (tied, _) = fit(1e9).unwrap();
+    assert_finite_valid(&mid);
+    assert_finite_valid(&tied);
+    let (s0, s1, s2) = (spread(&ml), spread(&mid), spread(&tied));
+    assert!(s1 < 0.8 * s0, "τ = 100 did not shrink: {s1} vs {s0}");
+    assert!(
+        s2 < 1e-3 * s0,
+        "τ → ∞ should tie the covariances: {s2} vs {s0}"
+    );
+    // a negative or NaN prior is refused with a message naming it
+    for bad in [-1.0, f64::NAN] {
+        let e = fit(bad).unwrap_err().to_string();
+        assert!(e.contains("covariance_prior"), "{e}");
     }
 }

@@ -206,6 +206,58 @@ fn transition_probabilities_follow_eq6() {
 }
 
 #[test]
+fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm],
+        covariance_prior: 2.0,
+        ..opts()
+    };
+    let t = models::train_all(track(), &opts, &mut |_| {}).unwrap();
+    let s = t.models[0].summary();
+    let dim = s["dim"].as_u64().unwrap() as f64;
+    assert_eq!(
+        s["fit"]["covariance_prior"].as_f64(),
+        Some(2.0 * dim),
+        "{s}"
+    );
+    assert_eq!(
+        jphmm_model().summary()["fit"]["covariance_prior"].as_f64(),
+        Some(0.0),
+        "maximum likelihood is the default"
+    );
+    // shrinkage toward the pooled covariance: the states' log-determinants spread less
+    let spread = |h: &jphmm::hmm::GaussianHmm| {
+        let ld: Vec<f64> = (0..h.n_states())
+            .map(|k| {
+                2.0 * h
+                    .state_gaussian(k)
+                    .chol()
+                    .diagonal()
+                    .iter()
+                    .map(|v| v.ln())
+                    .sum::<f64>()
+            })
+            .collect();
+        let mu = ld.iter().sum::<f64>() / ld.len() as f64;
+        (ld.iter().map(|v| (v - mu).powi(2)).sum::<f64>() / ld.len() as f64).sqrt()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    t.models[0].save(dir.path()).unwrap();
+    let j = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
+    let (a, b) = (spread(j.hmm()), spread(jphmm_model().hmm()));
+    assert!(
+        a < 0.8 * b,
+        "log-det spread {a} with the prior vs {b} without"
+    );
+    assert!(j
+        .generate(4.0, 1)
+        .unwrap()
+        .data
+        .iter()
+        .all(|v| v.is_finite()));
+}
+
+#[test]
 fn evidence_weight_zero_draws_states_from_the_transition_matrix() {
     let opts = TrainOptions {
         only: vec![ModelName::Jphmm],

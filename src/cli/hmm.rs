@@ -59,6 +59,9 @@ struct FitArgs {
     /// Added to the diagonal of every covariance (floor).
     #[arg(long, default_value_t = 1e-3)]
     min_covar: f64,
+    /// Shrinkage of each state's covariance toward the pooled within-state covariance, in pseudo-observations (0: maximum likelihood, as hmmlearn).
+    #[arg(long, default_value_t = 0.0)]
+    covariance_prior: f64,
     /// Seed of the k-means++ initialisation.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -182,6 +185,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
         n_iter: a.iters,
         tol: a.tol,
         min_covar: a.min_covar,
+        covariance_prior: a.covariance_prior,
         seed: a.seed,
     };
     let pb = super::progress(a.iters as u64, "EM");
@@ -494,6 +498,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             n_iter: args.iters,
             tol: 0.0,
             min_covar: 1e-3,
+            covariance_prior: 0.0,
             seed: args.seed,
         };
         let pb = super::progress(args.iters as u64, &format!("workload {}", w.name));

@@ -10,6 +10,15 @@
 //! sparse in high dimension, and skipping the rest changes a sum by at most
 //! `1e-13·N` in weight.
 //!
+//! **Covariance prior** (optional, `FitOptions::covariance_prior = τ > 0`):
+//! with `Sₖ` the state's weighted scatter `Σₙ γₙₖ (xₙ − μₖ)(xₙ − μₖ)ᵀ` and
+//! `W = Σₖ Sₖ / Σₖ Γₖ` the pooled within-state covariance of this M-step,
+//! `Σₖ = (Sₖ + τ W) / (Γₖ + τ) + min_covar·I` — regularised discriminant
+//! analysis (Friedman 1989) with a per-state weight `τ / (Γₖ + τ)`: a state
+//! with few (or highly redundant) samples borrows the shape shared by all
+//! states instead of fitting its sampling noise. `τ = 0` is the ML update.
+//! The log-likelihood is then no longer guaranteed to rise every iteration.
+//!
 //! Degenerate cases: a state whose total responsibility falls below `1e-10`
 //! keeps its previous mean and covariance; a transition row with no mass keeps
 //! its previous values; a covariance that is not numerically positive definite
@@ -69,6 +78,12 @@ fn check_options(opts: &FitOptions) -> Result<()> {
         return Err(Error::invalid(format!(
             "tol must be finite and ≥ 0, got {}",
             opts.tol
+        )));
+    }
+    if !(opts.covariance_prior.is_finite() && opts.covariance_prior >= 0.0) {
+        return Err(Error::invalid(format!(
+            "covariance_prior must be finite and ≥ 0, got {}",
+            opts.covariance_prior
         )));
     }
     if !(opts.min_covar.is_finite() && opts.min_covar >= 0.0) {
@@ -164,15 +179,7 @@ pub(crate) fn fit(
         }
         lls.push(ll);
         progress(it, ll);
-        m_step(
-            &mut model,
-            seqs,
-            &spans,
-            &alpha,
-            &mut beta,
-            &xi,
-            opts.min_covar,
-        );
+        m_step(&mut model, seqs, &spans, &alpha, &mut beta, &xi, opts);
         iterations = it + 1;
         if lls.len() >= 2 && lls[lls.len() - 1] - lls[lls.len() - 2] < opts.tol {
             converged = true;
@@ -191,6 +198,8 @@ pub(crate) fn fit(
 
 /// A state's new mean and covariance.
 type StateUpdate = (Vec<f64>, Vec<Vec<f64>>);
+/// A state's new mean, weighted scatter `Sₖ` and total responsibility `Γₖ`.
+type Scatter = (Vec<f64>, DMatrix<f64>, f64);
 
 /// The M-step. `gamma` is `N × K`; `scratch` (same size) receives its transpose.
 fn m_step(
@@ -200,8 +209,9 @@ fn m_step(
     gamma: &[f64],
     scratch: &mut [f64],
     xi: &[f64],
-    min_covar: f64,
+    opts: &FitOptions,
 ) {
+    let (min_covar, prior) = (opts.min_covar, opts.covariance_prior);
     let (d, k) = (seqs.dim, model.n_states());
     let n = seqs.n_obs();
     // Start probabilities.
@@ -231,7 +241,7 @@ fn m_step(
     });
     let gt: &[f64] = scratch;
     let x = seqs.data;
-    let updates: Vec<Option<StateUpdate>> = (0..k)
+    let updates: Vec<Option<Scatter>> = (0..k)
         .into_par_iter()
         .map_init(
             || (Vec::<u32>::new(), vec![0.0; COV_BLOCK * d]),
@@ -262,25 +272,46 @@ fn m_step(
                     let yb = MatRef::row_major(&y[..blk.len() * d], blk.len(), d);
                     gemm(1.0, yb.t(), yb, if bi == 0 { 0.0 } else { 1.0 }, &mut sacc);
                 }
-                let mut cov =
-                    DMatrix::from_fn(d, d, |i, j| 0.5 * (sacc[i * d + j] + sacc[j * d + i]) / w);
-                for i in 0..d {
-                    cov[(i, i)] += min_covar;
-                }
-                let cov = make_positive_definite(cov)?;
                 if mean.iter().any(|v| !v.is_finite()) {
                     return None;
                 }
-                Some((
-                    mean,
-                    (0..d)
-                        .map(|i| (0..d).map(|j| cov[(i, j)]).collect())
-                        .collect(),
-                ))
+                let scatter =
+                    DMatrix::from_fn(d, d, |i, j| 0.5 * (sacc[i * d + j] + sacc[j * d + i]));
+                Some((mean, scatter, w))
             },
         )
         .collect();
-    for (s, u) in updates.into_iter().enumerate() {
+    // Pooled within-state covariance W (only needed with a prior).
+    let pooled = (prior > 0.0).then(|| {
+        let mut wsum = 0.0;
+        let mut acc = DMatrix::zeros(d, d);
+        for (_, sc, w) in updates.iter().flatten() {
+            acc += sc;
+            wsum += w;
+        }
+        acc / wsum
+    });
+    let finals: Vec<Option<StateUpdate>> = updates
+        .into_par_iter()
+        .map(|u| {
+            let (mean, scatter, w) = u?;
+            let mut cov = match &pooled {
+                Some(pw) => (scatter + pw * prior) / (w + prior),
+                None => scatter / w,
+            };
+            for i in 0..d {
+                cov[(i, i)] += min_covar;
+            }
+            let cov = make_positive_definite(cov)?;
+            Some((
+                mean,
+                (0..d)
+                    .map(|i| (0..d).map(|j| cov[(i, j)]).collect())
+                    .collect(),
+            ))
+        })
+        .collect();
+    for (s, u) in finals.into_iter().enumerate() {
         if let Some((m, c)) = u {
             model.means[s] = m;
             model.covars[s] = c;

@@ -116,18 +116,26 @@ pub struct FitOptions {
     pub tol: f64,
     /// Added to the diagonal of every covariance estimate (a floor).
     pub min_covar: f64,
+    /// Strength `τ ≥ 0` (pseudo-observations) of the shrinkage of each
+    /// state's covariance toward the pooled within-state covariance in the
+    /// M-step (regularised discriminant analysis, Friedman 1989; see the
+    /// `em` module docs). 0 (the default) is the maximum-likelihood update,
+    /// as in hmmlearn.
+    pub covariance_prior: f64,
     /// Seed of the k-means++ initialisation.
     pub seed: u64,
 }
 
 impl Default for FitOptions {
-    /// 8 states, 20 iterations, `tol` 1e-2 (hmmlearn's defaults), `min_covar` 1e-3, seed 0.
+    /// 8 states, 20 iterations, `tol` 1e-2 (hmmlearn's defaults), `min_covar` 1e-3,
+    /// no covariance prior, seed 0.
     fn default() -> Self {
         FitOptions {
             n_states: 8,
             n_iter: 20,
             tol: 1e-2,
             min_covar: 1e-3,
+            covariance_prior: 0.0,
             seed: 0,
         }
     }

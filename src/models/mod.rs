@@ -187,6 +187,10 @@ pub struct HmmFitInfo {
     pub n_iter: usize,
     /// Covariance floor used.
     pub min_covar: f64,
+    /// Covariance prior `τ` used, in pseudo-observations (0 in files written
+    /// before it existed).
+    #[serde(default)]
+    pub covariance_prior: f64,
     /// Seed of the initialisation.
     pub seed: u64,
     /// Training log-likelihood per EM iteration.
@@ -234,6 +238,10 @@ pub struct TrainOptions {
     /// docs/models.md for why it exists (in 120-dimensional long-pathlet
     /// space, `w = 1` collapses the chain onto a few states).
     pub jphmm_evidence_weight: f64,
+    /// Covariance prior of every HMM, in pseudo-observations *per dimension*
+    /// of the data it is fitted to: `τ = covariance_prior · D` (see
+    /// [`crate::hmm::FitOptions::covariance_prior`]). 0: maximum likelihood.
+    pub covariance_prior: f64,
 }
 
 impl Default for TrainOptions {
@@ -252,6 +260,7 @@ impl Default for TrainOptions {
             seed: 0,
             smoothing_period: None,
             jphmm_evidence_weight: 1.0,
+            covariance_prior: 0.0,
         }
     }
 }
@@ -406,6 +415,7 @@ pub(crate) fn fit_hmm(
         n_iter: opts.iters.max(1),
         tol: opts.tol,
         min_covar,
+        covariance_prior: opts.covariance_prior * d as f64,
         seed: opts.seed,
     };
     progress(Progress::FitStart {
@@ -433,6 +443,7 @@ pub(crate) fn fit_hmm(
         n_sequences: seqs.lengths.len(),
         n_iter: fo.n_iter,
         min_covar,
+        covariance_prior: fo.covariance_prior,
         seed: opts.seed,
         log_likelihoods: rep.log_likelihoods.clone(),
         iterations: rep.iterations,
