@@ -194,7 +194,8 @@ pub struct ModelOptions {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jphmm_evidence_weight: Option<f64>,
     /// Covariance prior of every HMM, pseudo-observations per dimension;
-    /// absent = 0 (maximum likelihood, the paper). See
+    /// absent = [`crate::models::DEFAULT_COVARIANCE_PRIOR`]; 0 = maximum
+    /// likelihood (the paper). See
     /// [`crate::models::TrainOptions::covariance_prior`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance_prior: Option<f64>,

@@ -740,6 +740,16 @@ fn stationary_distribution_solves_p_equals_p_a() {
     for (got, want) in p.iter().zip([3.5 / 7.5, 1.0 / 7.5, 3.0 / 7.5]) {
         assert!((got - want).abs() < 1e-10, "{p:?}");
     }
+    // a reducible chain (two absorbing states): no unique answer; the
+    // iteration's mixture is still a stationary distribution
+    m.transmat = vec![
+        vec![1.0, 0.0, 0.0],
+        vec![0.25, 0.5, 0.25],
+        vec![0.0, 0.0, 1.0],
+    ];
+    let p = m.stationary_distribution();
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{p:?}");
+    assert!(p[1] < 1e-9 && (p[0] - p[2]).abs() < 1e-9, "{p:?}");
 }
 
 #[test]

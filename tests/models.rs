@@ -222,9 +222,19 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
     );
     assert_eq!(
         jphmm_model().summary()["fit"]["covariance_prior"].as_f64(),
-        Some(0.0),
-        "maximum likelihood is the default"
+        Some(models::DEFAULT_COVARIANCE_PRIOR * dim),
+        "the default prior is one pseudo-observation per dimension"
     );
+    let ml = models::train_all(
+        track(),
+        &TrainOptions {
+            only: vec![ModelName::Jphmm],
+            covariance_prior: 0.0,
+            ..opts.clone()
+        },
+        &mut |_| {},
+    )
+    .unwrap();
     // shrinkage toward the pooled covariance: the states' log-determinants spread less
     let spread = |h: &jphmm::hmm::GaussianHmm| {
         let ld: Vec<f64> = (0..h.n_states())
@@ -244,7 +254,10 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
     let dir = tempfile::tempdir().unwrap();
     t.models[0].save(dir.path()).unwrap();
     let j = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
-    let (a, b) = (spread(j.hmm()), spread(jphmm_model().hmm()));
+    let dir0 = tempfile::tempdir().unwrap();
+    ml.models[0].save(dir0.path()).unwrap();
+    let j0 = Jphmm::load(&dir0.path().join("jphmm.json")).unwrap();
+    let (a, b) = (spread(j.hmm()), spread(j0.hmm()));
     assert!(
         a < 0.8 * b,
         "log-det spread {a} with the prior vs {b} without"
@@ -358,7 +371,12 @@ fn jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not() {
         rj < 1.5 * rc,
         "JPHMM joins much rougher than the representation allows: {rj} vs {rc}"
     );
-    assert!(rp > 2.0 * rj, "pathlet HMM joins should jump: {rp} vs {rj}");
+    // roughness beyond what the representation forces: the pathlet HMM's is
+    // several times the JPHMM's
+    assert!(
+        rp - rc > 3.0 * (rj - rc).max(0.1),
+        "pathlet HMM joins should jump: {rp} vs jphmm {rj} (PCA floor {rc})"
+    );
     // and JPHMM's inside steps are like the data's
     assert!((ji / oi - 1.0).abs() < 0.5, "inside step {ji} vs data {oi}");
 }

@@ -380,7 +380,10 @@ pub fn train_options_for(exp: &Experiment) -> TrainOptions {
         pathlet_variance: exp.models.pathlet_variance,
         pathlet_max_dims: exp.models.pathlet_max_dims(),
         jphmm_evidence_weight: exp.models.jphmm_evidence_weight.unwrap_or(1.0),
-        covariance_prior: exp.models.covariance_prior.unwrap_or(0.0),
+        covariance_prior: exp
+            .models
+            .covariance_prior
+            .unwrap_or(crate::models::DEFAULT_COVARIANCE_PRIOR),
         holdout: exp.models.holdout,
         seed: exp.models.seed,
         ..TrainOptions::default()

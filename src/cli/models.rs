@@ -58,8 +58,8 @@ pub struct TrainArgs {
     /// Exponent of the evidence term of the JPHMM's eq. 6 (1: the paper; 0: states from the transition matrix alone; see docs/models.md).
     #[arg(long, default_value_t = 1.0)]
     pub jphmm_evidence_weight: f64,
-    /// Shrinkage of every HMM state's covariance toward the pooled within-state covariance, in pseudo-observations per data dimension (0: maximum likelihood; see docs/models.md).
-    #[arg(long, default_value_t = 0.0)]
+    /// Shrinkage of every HMM state's covariance toward the pooled within-state covariance, in pseudo-observations per data dimension (0: maximum likelihood, the paper; see docs/models.md).
+    #[arg(long, default_value_t = crate::models::DEFAULT_COVARIANCE_PRIOR)]
     pub covariance_prior: f64,
     /// Print the summary as one JSON object.
     #[arg(long)]

@@ -60,13 +60,16 @@ pub(crate) fn log_norm_from_chol(l: &DMatrix<f64>) -> f64 {
 
 /// Solves `L z = r` in place by forward substitution (`L` lower triangular).
 pub(crate) fn forward_substitute(l: &DMatrix<f64>, r: &mut [f64]) {
+    // Column-oriented (axpy) form: nalgebra stores columns contiguously, so
+    // each update streams one column instead of striding across a row.
     let d = l.nrows();
-    for i in 0..d {
-        let mut s = r[i];
-        for (j, rj) in r.iter().enumerate().take(i) {
-            s -= l[(i, j)] * rj;
+    for j in 0..d {
+        let col = &l.as_slice()[j * d..(j + 1) * d];
+        let rj = r[j] / col[j];
+        r[j] = rj;
+        for (ri, lij) in r[j + 1..].iter_mut().zip(&col[j + 1..]) {
+            *ri -= lij * rj;
         }
-        r[i] = s / l[(i, i)];
     }
 }
 
@@ -74,9 +77,15 @@ pub(crate) fn forward_substitute(l: &DMatrix<f64>, r: &mut [f64]) {
 fn sample_with<R: rand::Rng + ?Sized>(mean: &[f64], l: &DMatrix<f64>, rng: &mut R) -> Vec<f64> {
     let d = mean.len();
     let z: Vec<f64> = (0..d).map(|_| StandardNormal.sample(rng)).collect();
-    (0..d)
-        .map(|i| mean[i] + (0..=i).map(|j| l[(i, j)] * z[j]).sum::<f64>())
-        .collect()
+    // column-oriented, as in forward_substitute
+    let mut y = mean.to_vec();
+    for (j, zj) in z.iter().enumerate() {
+        let col = &l.as_slice()[j * d..(j + 1) * d];
+        for (yi, lij) in y[j..].iter_mut().zip(&col[j..]) {
+            *yi += lij * zj;
+        }
+    }
+    y
 }
 
 impl Gaussian {
@@ -322,14 +331,16 @@ impl ConditionalGaussian {
             .zip(&self.given_mean)
             .map(|(a, b)| a - b)
             .collect();
-        (0..self.rest_mean.len())
-            .map(|i| {
-                self.rest_mean[i]
-                    + (0..dx.len())
-                        .map(|j| self.gain[(i, j)] * dx[j])
-                        .sum::<f64>()
-            })
-            .collect()
+        // column by column: the gain is stored column-major
+        let n = self.rest_mean.len();
+        let mut y = self.rest_mean.clone();
+        for (j, dj) in dx.iter().enumerate() {
+            let col = &self.gain.as_slice()[j * n..(j + 1) * n];
+            for (yi, g) in y.iter_mut().zip(col) {
+                *yi += g * dj;
+            }
+        }
+        y
     }
 
     /// Eq. 11: `K₂|₁ = k₂₂ − k₂₁ k₁₁⁻¹ k₂₁ᵀ` (independent of the given values).

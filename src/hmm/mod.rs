@@ -335,12 +335,41 @@ impl GaussianHmm {
     /// behaviour, as opposed to `π`, the distribution of the *first* state of
     /// a training sequence.
     ///
-    /// Computed by power iteration of the lazy chain `½(I + A)` (same
-    /// stationary distribution, aperiodic, so the iteration converges even for
-    /// a periodic `A`) from the uniform distribution, until the L1 change is
-    /// below 1e-13 or after 20,000 iterations. A reducible `A` gives the
-    /// mixture of its closed classes reached from the uniform start.
+    /// Solved directly (LU) from `(Aᵀ − I) p = 0` with one equation replaced
+    /// by `Σ p = 1`. When that system is singular or its solution is not a
+    /// distribution (a reducible `A`), falls back to power iteration of the
+    /// lazy chain `½(I + A)` (same stationary distribution, aperiodic) from
+    /// the uniform distribution, until the L1 change is below 1e-13 or after
+    /// 20,000 iterations: the mixture of the closed classes reached from the
+    /// uniform start.
     pub fn stationary_distribution(&self) -> Vec<f64> {
+        let k = self.n_states();
+        let mut m = DMatrix::from_fn(k, k, |i, j| {
+            self.transmat[j][i] - if i == j { 1.0 } else { 0.0 }
+        });
+        for j in 0..k {
+            m[(k - 1, j)] = 1.0;
+        }
+        let mut rhs = nalgebra::DVector::zeros(k);
+        rhs[k - 1] = 1.0;
+        if let Some(p) = m.lu().solve(&rhs) {
+            if p.iter().all(|v| v.is_finite() && *v > -1e-9) {
+                let p: Vec<f64> = p.iter().map(|v| v.max(0.0)).collect();
+                let tot: f64 = p.iter().sum();
+                // accept only a solution that really is stationary
+                let resid: f64 = (0..k)
+                    .map(|j| ((0..k).map(|i| p[i] * self.transmat[i][j]).sum::<f64>() - p[j]).abs())
+                    .sum::<f64>()
+                    / tot;
+                if tot > 0.0 && resid < 1e-9 {
+                    return p.iter().map(|v| v / tot).collect();
+                }
+            }
+        }
+        self.stationary_by_iteration()
+    }
+
+    fn stationary_by_iteration(&self) -> Vec<f64> {
         let k = self.n_states();
         let mut p = vec![1.0 / k as f64; k];
         let mut next = vec![0.0; k];

@@ -62,8 +62,14 @@ pub const MODEL_VERSION: u32 = 1;
 /// Revision of the generation code: bumped whenever the same model file and
 /// seed would generate a different track (so `jphmm demo` rebuilds pools made
 /// by an older generator). 2: first states drawn from the stationary
-/// distribution (see *The first state*).
-pub const GENERATOR_REVISION: u32 = 2;
+/// distribution (see *The first state*); 3: column-oriented Gaussian
+/// sampling and conditional means (same distribution, different rounding).
+pub const GENERATOR_REVISION: u32 = 3;
+/// Default [`TrainOptions::covariance_prior`]: one pseudo-observation per
+/// dimension (not in the paper, whose fits are maximum likelihood; chosen by
+/// the JPHMM's held-out long-pathlet log-likelihood on the bmvc2003 track,
+/// see docs/models.md, "Covariance prior").
+pub const DEFAULT_COVARIANCE_PRIOR: f64 = 1.0;
 /// `format` field of `summary.json`.
 pub const SUMMARY_FORMAT: &str = "jphmm-models-summary";
 /// Covariance floor of every HMM, relative to the mean per-dimension variance
@@ -240,7 +246,8 @@ pub struct TrainOptions {
     pub jphmm_evidence_weight: f64,
     /// Covariance prior of every HMM, in pseudo-observations *per dimension*
     /// of the data it is fitted to: `τ = covariance_prior · D` (see
-    /// [`crate::hmm::FitOptions::covariance_prior`]). 0: maximum likelihood.
+    /// [`crate::hmm::FitOptions::covariance_prior`]). Default
+    /// [`DEFAULT_COVARIANCE_PRIOR`]; 0: maximum likelihood (the paper).
     pub covariance_prior: f64,
 }
 
@@ -260,7 +267,7 @@ impl Default for TrainOptions {
             seed: 0,
             smoothing_period: None,
             jphmm_evidence_weight: 1.0,
-            covariance_prior: 0.0,
+            covariance_prior: DEFAULT_COVARIANCE_PRIOR,
         }
     }
 }
