@@ -446,6 +446,25 @@ fn cli_pilot_realism_and_analyse() {
     );
     // Frames drawn independently jump far more often than smooth footage.
     assert!(value("appearance_hmm", "jump_ratio") > 3.0 * value("jphmm", "jump_ratio").max(0.5));
+    // The discriminator's evidence: at most 3 features, negative, most negative first;
+    // against i.i.d. frames it is not empty.
+    for r in rows {
+        let e = r["discriminator_evidence"].as_array().unwrap();
+        assert!(e.len() <= 3);
+        let nats: Vec<f64> = e.iter().map(|x| x["nats"].as_f64().unwrap()).collect();
+        assert!(
+            nats.iter().all(|v| *v < 0.0) && nats.windows(2).all(|w| w[0] <= w[1]),
+            "{r}"
+        );
+    }
+    let app = rows
+        .iter()
+        .find(|r| r["model"] == "appearance_hmm")
+        .unwrap();
+    assert!(
+        !app["discriminator_evidence"].as_array().unwrap().is_empty(),
+        "{app}"
+    );
 
     let r = bin()
         .args(["realism", "--experiment"])

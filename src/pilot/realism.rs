@@ -20,6 +20,12 @@
 //! | `dynamics_score` | mean dynamics-observer score (nats) | ≈ 0 … −4 |
 //! | `discriminator_logit` | mean discriminator log-odds "real" | > 0 |
 //!
+//! Each row also lists the discriminator's strongest evidence against the
+//! model (`discriminator_evidence`): the window features whose mean
+//! contribution to the log-odds falls furthest below the same feature's
+//! contribution on held-out footage, e.g. `speed_0 -1.6` (component 0 moves
+//! unlike held-out footage) or `max_jump -0.9`.
+//!
 //! `jump_ratio` is the blind form of the models issue's join-discontinuity
 //! ratio: the observer cannot know where a model joined its pathlets, but
 //! joins that jump show up as an excess of unusually large steps.
@@ -64,7 +70,26 @@ pub struct RealismRow {
     pub stimuli: usize,
     /// Values in [`MEASURES`] order.
     pub values: Vec<f64>,
+    /// The discriminator's strongest evidence that this model's stimuli are
+    /// artificial: the (up to) [`EVIDENCE_FEATURES`] window features whose
+    /// mean contribution `β_i f_i` (nats, mean over the stimuli,
+    /// [`DiscriminatorObserver::contributions`]) falls furthest below the
+    /// same feature's mean contribution on the held-out footage; most
+    /// negative first.
+    pub discriminator_evidence: Vec<Evidence>,
 }
+
+/// One feature's mean contribution to the discriminator's log-odds "real".
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Evidence {
+    /// Feature name ([`crate::pilot::features::window_feature_names`]).
+    pub feature: String,
+    /// Mean contribution, nats (negative: evidence of "artificial").
+    pub nats: f64,
+}
+
+/// How many features [`RealismRow::discriminator_evidence`] lists.
+pub const EVIDENCE_FEATURES: usize = 3;
 
 /// The whole table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -150,6 +175,9 @@ pub fn realism_table(
     let pt = space.project(&train)?;
     let dyn_obs = DynamicsObserver::fit(&held, frames)?;
     let disc = DiscriminatorObserver::fit(&held, frames, experiment.models.seed)?;
+    let names = disc.feature_names();
+    // what held-out footage itself contributes, so the evidence is relative to real footage
+    let held_contrib = disc.contributions(&held)?;
     let hv = ph.diff();
     let ha = hv.diff();
     let h_speed = norms(&hv);
@@ -207,6 +235,23 @@ pub fn realism_table(
             .map(|c| Ok((dyn_obs.score(c)?, disc.score(c)?)))
             .collect::<Result<_>>()?;
         let n = scores.len() as f64;
+        let mut contrib: Vec<f64> = held_contrib.iter().map(|v| -v).collect();
+        for c in &clips {
+            for (a, b) in contrib.iter_mut().zip(disc.contributions(c)?) {
+                *a += b / n;
+            }
+        }
+        let mut order: Vec<usize> = (0..names.len()).collect();
+        order.sort_by(|&a, &b| contrib[a].total_cmp(&contrib[b]));
+        let evidence = order
+            .into_iter()
+            .take(EVIDENCE_FEATURES)
+            .filter(|&i| contrib[i] < 0.0)
+            .map(|i| Evidence {
+                feature: names[i].clone(),
+                nats: contrib[i],
+            })
+            .collect();
         rows.push(RealismRow {
             model: model.to_string(),
             stimuli: clips.len(),
@@ -222,6 +267,7 @@ pub fn realism_table(
                 scores.iter().map(|s| s.0).sum::<f64>() / n,
                 scores.iter().map(|s| s.1).sum::<f64>() / n,
             ],
+            discriminator_evidence: evidence,
         });
     }
     if rows.is_empty() {
@@ -287,6 +333,20 @@ impl RealismTable {
                 s += &format!(" {:>w$.3}", v, w = m.len().max(8));
             }
             s.push('\n');
+        }
+        s += "\nThe discriminator's strongest evidence of \"artificial\" (mean contribution to its log-odds minus held-out footage's, nats):\n";
+        for r in &self.rows {
+            let e: Vec<String> = r
+                .discriminator_evidence
+                .iter()
+                .map(|e| format!("{} {:.2}", e.feature, e.nats))
+                .collect();
+            let e = if e.is_empty() {
+                "none".to_string()
+            } else {
+                e.join(", ")
+            };
+            s += &format!("{:<w0$} {e}\n", r.model);
         }
         s
     }
