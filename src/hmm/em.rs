@@ -285,7 +285,13 @@ fn m_step(
     let pooled = (prior > 0.0).then(|| {
         let mut wsum = 0.0;
         let mut acc = DMatrix::zeros(d, d);
-        for (_, sc, w) in updates.iter().flatten() {
+        // (a state with a non-finite scatter is skipped: it keeps its old
+        // parameters below and must not poison the others)
+        for (_, sc, w) in updates
+            .iter()
+            .flatten()
+            .filter(|(_, sc, _)| sc.iter().all(|v| v.is_finite()))
+        {
             acc += sc;
             wsum += w;
         }
