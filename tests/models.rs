@@ -268,6 +268,17 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
         .data
         .iter()
         .all(|v| v.is_finite()));
+    // a negative or NaN prior is refused before any work is done
+    for bad in [-1.0, f64::NAN] {
+        let o = TrainOptions {
+            covariance_prior: bad,
+            ..opts.clone()
+        };
+        let e = models::train_all(track(), &o, &mut |_| {})
+            .err()
+            .expect("refused");
+        assert!(e.to_string().contains("covariance prior"), "{e}");
+    }
 }
 
 #[test]

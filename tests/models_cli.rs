@@ -154,4 +154,21 @@ fn train_generate_figures() {
         !out.status.success() && err.contains("missing.track"),
         "{err}"
     );
+    // a negative covariance prior: one line, before any training
+    let out = jphmm(&[
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md),
+        "--covariance-prior",
+        "-2",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success()
+            && err.contains("covariance prior")
+            && err.trim().lines().count() == 1,
+        "{err}"
+    );
 }

@@ -60,7 +60,7 @@ struct FitArgs {
     #[arg(long, default_value_t = 1e-3)]
     min_covar: f64,
     /// Shrinkage of each state's covariance toward the pooled within-state covariance, in pseudo-observations (0: maximum likelihood, as hmmlearn).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     covariance_prior: f64,
     /// Seed of the k-means++ initialisation.
     #[arg(long, default_value_t = 0)]

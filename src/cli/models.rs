@@ -59,7 +59,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 1.0)]
     pub jphmm_evidence_weight: f64,
     /// Shrinkage of every HMM state's covariance toward the pooled within-state covariance, in pseudo-observations per data dimension (0: maximum likelihood, the paper; see docs/models.md).
-    #[arg(long, default_value_t = crate::models::DEFAULT_COVARIANCE_PRIOR)]
+    #[arg(long, default_value_t = crate::models::DEFAULT_COVARIANCE_PRIOR, allow_hyphen_values = true)]
     pub covariance_prior: f64,
     /// Print the summary as one JSON object.
     #[arg(long)]

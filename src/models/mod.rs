@@ -272,6 +272,25 @@ impl Default for TrainOptions {
     }
 }
 
+impl TrainOptions {
+    /// Checks the numeric options that would otherwise fail only after the
+    /// pathlet space is built: the covariance prior and the JPHMM's evidence
+    /// weight must be finite and ≥ 0.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("covariance prior", self.covariance_prior),
+            ("JPHMM evidence weight", self.jphmm_evidence_weight),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(format!(
+                    "the {name} must be a finite number ≥ 0, got {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Progress events of [`train_all`].
 #[derive(Debug, Clone)]
 pub enum Progress {
@@ -727,6 +746,7 @@ pub fn train_all(
     opts: &TrainOptions,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Trained> {
+    opts.validate()?;
     let (train, info) = split_holdout(track, opts.holdout)?;
     let want = |m: ModelName| opts.only.contains(&m);
     let needs_space = ModelName::HMMS.iter().any(|&m| want(m));
