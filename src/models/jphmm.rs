@@ -169,12 +169,7 @@ impl Jphmm {
         opts: &TrainOptions,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Jphmm> {
-        let w = opts.jphmm_evidence_weight;
-        if !(w.is_finite() && w >= 0.0) {
-            return Err(Error::invalid(format!(
-                "jphmm: the evidence weight of eq. 6 must be a finite number ≥ 0, got {w}"
-            )));
-        }
+        opts.validate()?;
         let long = space.pathlets(points, true, 2).long();
         if long.is_empty() {
             return Err(Error::invalid(

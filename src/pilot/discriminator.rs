@@ -152,9 +152,9 @@ impl DiscriminatorObserver {
         self.window
     }
 
-    /// The realism score: mean log-odds "real" over the clip's windows
-    /// (stride `w/2`; a clip shorter than a window is judged as one window).
-    pub fn score(&self, clip: &Clip) -> Result<f64> {
+    /// The standardised [`window_features`] of a clip's windows (stride `w/2`;
+    /// a clip shorter than a window is one window).
+    fn standardised_windows(&self, clip: &Clip) -> Result<Vec<Vec<f64>>> {
         if clip.frames() < 8 {
             return Err(Error::invalid(format!(
                 "a stimulus of {} frames is too short to judge (at least 8)",
@@ -163,15 +163,21 @@ impl DiscriminatorObserver {
         }
         let p = self.space.project(clip)?;
         let w = self.window.min(p.frames());
-        let starts = window_starts(p.frames(), w, (w / 2).max(1));
-        let total: f64 = starts
+        Ok(window_starts(p.frames(), w, (w / 2).max(1))
+            .into_iter()
+            .map(|s| standardise(&window_features(&p.slice(s, s + w)), &self.mean, &self.sd))
+            .collect())
+    }
+
+    /// The realism score: mean log-odds "real" over the clip's windows
+    /// (stride `w/2`; a clip shorter than a window is judged as one window).
+    pub fn score(&self, clip: &Clip) -> Result<f64> {
+        let windows = self.standardised_windows(clip)?;
+        let total: f64 = windows
             .iter()
-            .map(|&s| {
-                let f = standardise(&window_features(&p.slice(s, s + w)), &self.mean, &self.sd);
-                logit(&self.beta, self.bias, &f)
-            })
+            .map(|f| logit(&self.beta, self.bias, f))
             .sum();
-        Ok(total / starts.len() as f64)
+        Ok(total / windows.len() as f64)
     }
 
     /// Why a clip scored as it did: per feature of [`window_features`] (names
@@ -179,20 +185,12 @@ impl DiscriminatorObserver {
     /// `β_i f_i` (standardised feature times weight, nats). They sum to
     /// [`Self::score`] minus the intercept.
     pub fn contributions(&self, clip: &Clip) -> Result<Vec<f64>> {
-        if clip.frames() < 8 {
-            return Err(Error::invalid(format!(
-                "a stimulus of {} frames is too short to judge (at least 8)",
-                clip.frames()
-            )));
-        }
-        let p = self.space.project(clip)?;
-        let w = self.window.min(p.frames());
-        let starts = window_starts(p.frames(), w, (w / 2).max(1));
+        let windows = self.standardised_windows(clip)?;
+        let n = windows.len() as f64;
         let mut out = vec![0.0; self.beta.len()];
-        for &s in &starts {
-            let f = standardise(&window_features(&p.slice(s, s + w)), &self.mean, &self.sd);
-            for ((o, b), x) in out.iter_mut().zip(&self.beta).zip(&f) {
-                *o += b * x / starts.len() as f64;
+        for f in &windows {
+            for ((o, b), x) in out.iter_mut().zip(&self.beta).zip(f) {
+                *o += b * x / n;
             }
         }
         Ok(out)

@@ -230,14 +230,14 @@ pub fn realism_table(
             .sqrt();
         let jump =
             speeds.iter().filter(|&&s| s > q99).count() as f64 / speeds.len().max(1) as f64 / 0.01;
-        let scores: Vec<(f64, f64)> = clips
+        let scores: Vec<(f64, f64, Vec<f64>)> = clips
             .par_iter()
-            .map(|c| Ok((dyn_obs.score(c)?, disc.score(c)?)))
+            .map(|c| Ok((dyn_obs.score(c)?, disc.score(c)?, disc.contributions(c)?)))
             .collect::<Result<_>>()?;
         let n = scores.len() as f64;
         let mut contrib: Vec<f64> = held_contrib.iter().map(|v| -v).collect();
-        for c in &clips {
-            for (a, b) in contrib.iter_mut().zip(disc.contributions(c)?) {
+        for (_, _, con) in &scores {
+            for (a, b) in contrib.iter_mut().zip(con) {
                 *a += b / n;
             }
         }
