@@ -199,6 +199,11 @@ pub struct ModelOptions {
     /// [`crate::models::TrainOptions::covariance_prior`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance_prior: Option<f64>,
+    /// Make the JPHMM's unsupported states unreachable; absent = `false`
+    /// (the paper). See
+    /// [`crate::models::TrainOptions::jphmm_prune_unsupported`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jphmm_prune_unsupported: Option<bool>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -623,6 +628,14 @@ mod tests {
         let ok = base().replacen("[models]\n", "[models]\ncovariance_prior = 0.5\n", 1);
         let x = Experiment::from_toml_str(&ok, Path::new("x.toml")).unwrap();
         assert_eq!(x.models.covariance_prior, Some(0.5));
+        assert_eq!(x.models.jphmm_prune_unsupported, None);
+        let ok = base().replacen(
+            "[models]\n",
+            "[models]\njphmm_prune_unsupported = false\n",
+            1,
+        );
+        let x = Experiment::from_toml_str(&ok, Path::new("x.toml")).unwrap();
+        assert_eq!(x.models.jphmm_prune_unsupported, Some(false));
         // A missing required key is named too.
         let e = replace("response_seconds = 3.0\n", "");
         assert!(e.contains("response_seconds"), "{e}");

@@ -753,6 +753,46 @@ fn stationary_distribution_solves_p_equals_p_a() {
 }
 
 #[test]
+fn states_made_unreachable_lose_every_path_in_and_their_occupancy() {
+    let mut m = GaussianHmm {
+        startprob: vec![0.5, 0.25, 0.25],
+        transmat: vec![
+            vec![0.5, 0.25, 0.25],
+            vec![0.0, 0.0, 1.0],
+            vec![0.2, 0.3, 0.5],
+        ],
+        means: vec![vec![0.0], vec![5.0], vec![10.0]],
+        covars: vec![vec![vec![1.0]]; 3],
+    };
+    // occupancies are the summed posteriors: one observation per sequence here
+    let x = [0.0, 0.1, 10.0, 9.9];
+    let lengths = [4];
+    let seqs = Sequences {
+        data: &x,
+        dim: 1,
+        lengths: &lengths,
+    };
+    let occ = m.state_occupancy(&seqs).unwrap();
+    assert!((occ.iter().sum::<f64>() - 4.0).abs() < 1e-9, "{occ:?}");
+    assert!(occ[1] < 1e-3 && occ[0] > 1.9 && occ[2] > 1.9, "{occ:?}");
+    let mut bad = m.clone();
+    assert!(bad
+        .make_unreachable(&[3])
+        .unwrap_err()
+        .to_string()
+        .contains("state 3"));
+    assert!(bad.make_unreachable(&[0, 1, 2]).is_err());
+    m.make_unreachable(&[2]).unwrap();
+    // into 2: nothing; rows renormalised; state 1 led only into 2, so its row becomes uniform
+    assert_eq!(m.transmat[0], vec![2.0 / 3.0, 1.0 / 3.0, 0.0]);
+    assert_eq!(m.transmat[1], vec![0.5, 0.5, 0.0]);
+    assert_eq!(m.transmat[2][2], 0.0);
+    assert_eq!(m.startprob, vec![2.0 / 3.0, 1.0 / 3.0, 0.0]);
+    assert!(m.stationary_distribution()[2] < 1e-12);
+    m.validate().unwrap();
+}
+
+#[test]
 fn covariance_prior_shrinks_states_toward_the_pooled_covariance() {
     let (_, x) = sample_truth(600, 4);
     let lengths = [600];

@@ -281,6 +281,66 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
     }
 }
 
+/// Trains a JPHMM with many states on the first 100 s, so that some states
+/// get too few long pathlets to support their covariance.
+fn sparse_jphmm(prune: bool) -> Jphmm {
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm],
+        states_jphmm: 60,
+        jphmm_prune_unsupported: prune,
+        ..opts()
+    };
+    let t = models::train_all(&track().slice(0, 2_500), &opts, &mut |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    t.models[0].save(dir.path()).unwrap();
+    Jphmm::load(&dir.path().join("jphmm.json")).unwrap()
+}
+
+#[test]
+fn unsupported_jphmm_states_are_made_unreachable() {
+    let j = sparse_jphmm(true);
+    let h = j.hmm();
+    let k = h.n_states();
+    let occ = j.state_occupancy();
+    assert_eq!(occ.len(), k, "occupancies survive save/load");
+    let want = models::DEFAULT_COVARIANCE_PRIOR.max(1.0) * h.dim() as f64;
+    assert_eq!(j.min_support(), want);
+    let expect: Vec<usize> = (0..k).filter(|&s| occ[s] < want).collect();
+    eprintln!(
+        "pruned {} of {k} states (Γ < {want}): {:?}",
+        expect.len(),
+        j.pruned_states()
+    );
+    assert!(
+        !expect.is_empty(),
+        "the sparse fit must have unsupported states"
+    );
+    assert_eq!(j.pruned_states(), &expect[..]);
+    for &s in j.pruned_states() {
+        assert!(
+            h.transmat.iter().all(|row| row[s] == 0.0),
+            "a path into {s}"
+        );
+        assert_eq!(h.startprob[s], 0.0);
+        assert!(j.transitions().iter().all(|t| t.to != s && t.from != s));
+    }
+    for row in &h.transmat {
+        assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+    }
+    let g = j.generate_pathlets(300.0, 3).unwrap();
+    assert!(
+        g.states.iter().all(|q| !j.pruned_states().contains(q)),
+        "generation visited a pruned state"
+    );
+    // the paper's model keeps them, and reaches them
+    let kept = sparse_jphmm(false);
+    assert!(kept.pruned_states().is_empty());
+    assert_eq!(kept.min_support(), 0.0);
+    assert!(expect
+        .iter()
+        .any(|&s| kept.hmm().transmat.iter().any(|row| row[s] > 0.0)));
+}
+
 #[test]
 fn evidence_weight_zero_draws_states_from_the_transition_matrix() {
     let opts = TrainOptions {

@@ -54,6 +54,37 @@ fn train_generate_figures() {
         2 * v["pathlet_space"]["dim"].as_u64().unwrap()
     );
     assert_eq!(v["training"]["holdout_frames"], 300);
+    // unsupported JPHMM states are kept by default (the paper)
+    assert_eq!(v["models"]["jphmm"]["min_support"].as_f64(), Some(0.0));
+    assert_eq!(v["models"]["jphmm"]["pruned_states"], serde_json::json!([]));
+    let md2 = dir.path().join("models-pruned");
+    let out = jphmm(&[
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md2),
+        "--only",
+        "jphmm",
+        "--states-jphmm",
+        "4",
+        "--iters",
+        "1",
+        "--jphmm-prune-unsupported-states",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v2: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // the threshold is max(τ, 1)·2m with the default τ = 1
+    assert_eq!(
+        v2["models"]["jphmm"]["min_support"].as_f64(),
+        v2["models"]["jphmm"]["dim"].as_f64()
+    );
+    assert!(v2["models"]["jphmm"]["pruned_states"].is_array());
     for name in [
         "jphmm",
         "original",

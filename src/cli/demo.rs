@@ -384,6 +384,7 @@ pub fn train_options_for(exp: &Experiment) -> TrainOptions {
             .models
             .covariance_prior
             .unwrap_or(crate::models::DEFAULT_COVARIANCE_PRIOR),
+        jphmm_prune_unsupported: exp.models.jphmm_prune_unsupported.unwrap_or(false),
         holdout: exp.models.holdout,
         seed: exp.models.seed,
         ..TrainOptions::default()
@@ -395,4 +396,29 @@ fn now_ms() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_millis() as u64)
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn experiment_model_options_reach_training() {
+        let text = include_str!("../../experiments/bmvc2003.toml");
+        let exp = Experiment::from_toml_str(text, Path::new("bmvc2003.toml")).unwrap();
+        let o = train_options_for(&exp);
+        assert_eq!(
+            (o.states_jphmm, o.states_appearance, o.states_pathlet),
+            (80, 300, 200)
+        );
+        assert_eq!(o.covariance_prior, 1.0);
+        assert!(!o.jphmm_prune_unsupported);
+        let paper = text.replacen(
+            "jphmm_prune_unsupported = false",
+            "jphmm_prune_unsupported = true",
+            1,
+        );
+        let exp = Experiment::from_toml_str(&paper, Path::new("x.toml")).unwrap();
+        assert!(train_options_for(&exp).jphmm_prune_unsupported);
+    }
 }

@@ -293,6 +293,64 @@ impl GaussianHmm {
         Ok(gamma)
     }
 
+    /// Expected number of observations in each state, `Γₖ = Σₙ γₙₖ` (the
+    /// state occupancies of the E-step). Errors like [`Self::posteriors`].
+    pub fn state_occupancy(&self, seqs: &Sequences) -> Result<Vec<f64>> {
+        let k = self.n_states();
+        let gamma = self.posteriors(seqs)?;
+        let mut occ = vec![0.0; k];
+        for row in gamma.chunks_exact(k) {
+            for (o, g) in occ.iter_mut().zip(row) {
+                *o += g;
+            }
+        }
+        Ok(occ)
+    }
+
+    /// Makes the states in `states` unreachable: every transition into them and
+    /// their start probability become 0, and each row of `A` (and `π`) is
+    /// renormalised over the remaining states. A row left with no mass (a
+    /// state that only led into removed states) becomes uniform over the
+    /// remaining states. The removed states keep their emissions and their own
+    /// rows, so the state numbering and the file layout are unchanged. Errors if
+    /// `states` names every state or one out of range.
+    pub fn make_unreachable(&mut self, states: &[usize]) -> Result<()> {
+        let k = self.n_states();
+        let mut gone = vec![false; k];
+        for &s in states {
+            if s >= k {
+                return Err(Error::invalid(format!(
+                    "state {s} does not exist (the model has {k})"
+                )));
+            }
+            gone[s] = true;
+        }
+        let kept = gone.iter().filter(|g| !**g).count();
+        if kept == 0 {
+            return Err(Error::invalid("cannot make every state unreachable"));
+        }
+        let renormalise = |row: &mut Vec<f64>| {
+            for (v, &g) in row.iter_mut().zip(&gone) {
+                if g {
+                    *v = 0.0;
+                }
+            }
+            let tot: f64 = row.iter().sum();
+            if tot > 0.0 {
+                row.iter_mut().for_each(|v| *v /= tot);
+            } else {
+                for (v, &g) in row.iter_mut().zip(&gone) {
+                    *v = if g { 0.0 } else { 1.0 / kept as f64 };
+                }
+            }
+        };
+        for row in self.transmat.iter_mut() {
+            renormalise(row);
+        }
+        renormalise(&mut self.startprob);
+        Ok(())
+    }
+
     /// Draws one sequence of `n` observations: returns the `n × D` row-major
     /// observations and the hidden states.
     pub fn sample<R: rand::Rng + ?Sized>(&self, n: usize, rng: &mut R) -> (Vec<f64>, Vec<usize>) {

@@ -4,6 +4,24 @@
 //! 1. A Gaussian HMM (default 80 states) is fitted by Baum–Welch to the long
 //!    pathlets `Λ_{n+1} = [λ_n, λ_{n+1}]` (eq. 4) of all `l` offset sequences:
 //!    `p(Λ_{n+1} | q_{n+1}) = N(Λ; μ_{q_{n+1}}, K_{q_{n+1}})` (eq. 7).
+//!    **Unsupported states** (not in the paper; off by default, see
+//!    [`crate::models::TrainOptions::jphmm_prune_unsupported`]): a state whose
+//!    expected number of training long pathlets `Γₖ = Σₙ γₙₖ` is below
+//!    `max(τ, 1)·D` — `D = 2m` the long-pathlet dimension, `τ` the covariance
+//!    prior per dimension — is made unreachable (transitions into it and its
+//!    start probability set to 0, rows renormalised). With fewer than `D`
+//!    observations its maximum-likelihood covariance is singular, and with
+//!    fewer than `τD` the pooled covariance of the prior outweighs its own
+//!    data: it is not a state learned from the behaviour. Left in, such a
+//!    state has a broad, nearly pooled covariance, so eq. 6 favours it for
+//!    any atypical `λ_n` and a long generated run drifts into it (one state
+//!    with 0.1 % of the stationary mass took 20 % of a 2,000 s run). The
+//!    occupancies, the threshold and the states removed are kept in the model
+//!    file (`state_occupancy`, `min_support`, `pruned_states`). It is off by
+//!    default because it trades one defect for another: on the bmvc2003
+//!    JPHMM it halves the long-run occupancy drift, but the chain then spends
+//!    that time in other broad states whose motion decorrelates faster than
+//!    the data's (docs/models.md).
 //! 2. Viterbi aligns the training long pathlets to states `q_1, q_2, …`.
 //! 3. For every transition `j → k` seen in the alignment, the pathlets `λ_n`
 //!    shared by `Λ_n` (state `j`) and `Λ_{n+1}` (state `k`) estimate the
@@ -75,6 +93,17 @@ struct Body {
     /// written before it existed.
     #[serde(default = "one")]
     evidence_weight: f64,
+    /// Expected training long pathlets per state, `Γₖ` (empty in files
+    /// written before pruning existed).
+    #[serde(default)]
+    state_occupancy: Vec<f64>,
+    /// The occupancy below which a state is unsupported, `max(τ, 1)·2m`
+    /// (0: no pruning).
+    #[serde(default)]
+    min_support: f64,
+    /// States made unreachable because `Γₖ < min_support`.
+    #[serde(default)]
+    pruned_states: Vec<usize>,
 }
 
 fn one() -> f64 {
@@ -176,7 +205,7 @@ impl Jphmm {
                 "jphmm: the track is too short to form long pathlets",
             ));
         }
-        let (hmm, fit) =
+        let (mut hmm, fit) =
             super::fit_hmm(ModelName::Jphmm, &long, opts.states_jphmm, opts, progress)?;
         progress(Progress::Stage {
             model: Some(ModelName::Jphmm),
@@ -186,6 +215,22 @@ impl Jphmm {
             data: &long.data,
             dim: long.dim,
             lengths: &long.lengths,
+        };
+        let state_occupancy = hmm.state_occupancy(&s)?;
+        let (min_support, pruned_states) = if opts.jphmm_prune_unsupported {
+            let min = opts.covariance_prior.max(1.0) * long.dim as f64;
+            let pruned: Vec<usize> = (0..hmm.n_states())
+                .filter(|&k| state_occupancy[k] < min)
+                .collect();
+            // a track too short to support any state keeps them all
+            if pruned.len() < hmm.n_states() {
+                hmm.make_unreachable(&pruned)?;
+                (min, pruned)
+            } else {
+                (min, Vec::new())
+            }
+        } else {
+            (0.0, Vec::new())
         };
         let (_, path) = hmm.decode(&s)?;
         let m = space.dim();
@@ -237,6 +282,9 @@ impl Jphmm {
                 prior_strength: kappa,
                 transitions,
                 evidence_weight: opts.jphmm_evidence_weight,
+                state_occupancy,
+                min_support,
+                pruned_states,
             },
         )
     }
@@ -340,6 +388,19 @@ impl Jphmm {
     /// The shrinkage strength κ of the back-off.
     pub fn prior_strength(&self) -> f64 {
         self.body.prior_strength
+    }
+    /// Expected training long pathlets per state, `Γₖ` (empty for files
+    /// written before pruning existed).
+    pub fn state_occupancy(&self) -> &[f64] {
+        &self.body.state_occupancy
+    }
+    /// The occupancy below which a state was made unreachable (0: no pruning).
+    pub fn min_support(&self) -> f64 {
+        self.body.min_support
+    }
+    /// The states made unreachable for want of support (see the module docs).
+    pub fn pruned_states(&self) -> &[usize] {
+        &self.body.pruned_states
     }
     /// The exponent `w` of eq. 6's evidence term (1: the paper).
     pub fn evidence_weight(&self) -> f64 {
@@ -475,6 +536,8 @@ impl BehaviourModel for Jphmm {
             "pathlet_dim": self.body.space.dim(),
             "aligned_transitions": counts.len(),
             "evidence_weight": self.body.evidence_weight,
+            "min_support": self.body.min_support,
+            "pruned_states": self.body.pruned_states,
             "transitions_below_dim_samples": counts.iter().filter(|&&c| c < self.body.space.dim()).count(),
             "prior_strength": self.body.prior_strength,
             "fit": self.body.fit,

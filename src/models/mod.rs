@@ -249,6 +249,12 @@ pub struct TrainOptions {
     /// [`crate::hmm::FitOptions::covariance_prior`]). Default
     /// [`DEFAULT_COVARIANCE_PRIOR`]; 0: maximum likelihood (the paper).
     pub covariance_prior: f64,
+    /// Make the JPHMM's unsupported states unreachable before the Viterbi
+    /// alignment (not in the paper; default `false`, as the paper). A state is unsupported
+    /// when its expected number of training long pathlets is below
+    /// `max(covariance_prior, 1) · 2m`; see *Unsupported states* in
+    /// [`crate::models::jphmm`].
+    pub jphmm_prune_unsupported: bool,
 }
 
 impl Default for TrainOptions {
@@ -268,6 +274,7 @@ impl Default for TrainOptions {
             smoothing_period: None,
             jphmm_evidence_weight: 1.0,
             covariance_prior: DEFAULT_COVARIANCE_PRIOR,
+            jphmm_prune_unsupported: false,
         }
     }
 }
