@@ -204,6 +204,10 @@ pub struct ModelOptions {
     /// [`crate::models::TrainOptions::jphmm_prune_unsupported`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jphmm_prune_unsupported: Option<bool>,
+    /// Look-ahead candidates per JPHMM generation step; absent = 0 (the
+    /// paper). See [`crate::models::TrainOptions::jphmm_lookahead`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jphmm_lookahead: Option<u32>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.

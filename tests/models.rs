@@ -341,6 +341,46 @@ fn unsupported_jphmm_states_are_made_unreachable() {
         .any(|&s| kept.hmm().transmat.iter().any(|row| row[s] > 0.0)));
 }
 
+/// KL divergence of a generated run's state occupancy from the stationary
+/// distribution of `A`.
+fn occupancy_kl(j: &Jphmm, states: &[usize]) -> f64 {
+    let st = j.hmm().stationary_distribution();
+    let mut occ = vec![0.0; st.len()];
+    for &q in states {
+        occ[q] += 1.0 / states.len() as f64;
+    }
+    occ.iter()
+        .zip(&st)
+        .filter(|(o, _)| **o > 0.0)
+        .map(|(o, s)| o * (o / s).ln())
+        .sum()
+}
+
+#[test]
+fn lookahead_keeps_long_runs_in_the_stationary_occupancy() {
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm],
+        jphmm_lookahead: 32,
+        ..opts()
+    };
+    let t = models::train_all(track(), &opts, &mut |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    t.models[0].save(dir.path()).unwrap();
+    let look = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
+    assert_eq!(look.lookahead(), 32, "stored in the model file");
+    let paper = jphmm_model();
+    assert_eq!(paper.lookahead(), 0, "the paper's single draw by default");
+    let (kp, kl) = (
+        occupancy_kl(paper, &paper.generate_pathlets(300.0, 1).unwrap().states),
+        occupancy_kl(&look, &look.generate_pathlets(300.0, 1).unwrap().states),
+    );
+    eprintln!("300 s occupancy KL: single draw {kp:.3}, look-ahead 32 {kl:.3}");
+    assert!(kl < 0.6 * kp, "look-ahead {kl} vs single draw {kp}");
+    // and the same model, same seed, is reproducible
+    let a = look.generate(4.0, 9).unwrap();
+    assert_eq!(a, look.generate(4.0, 9).unwrap());
+}
+
 #[test]
 fn evidence_weight_zero_draws_states_from_the_transition_matrix() {
     let opts = TrainOptions {

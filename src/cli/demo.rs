@@ -385,6 +385,7 @@ pub fn train_options_for(exp: &Experiment) -> TrainOptions {
             .covariance_prior
             .unwrap_or(crate::models::DEFAULT_COVARIANCE_PRIOR),
         jphmm_prune_unsupported: exp.models.jphmm_prune_unsupported.unwrap_or(false),
+        jphmm_lookahead: exp.models.jphmm_lookahead.unwrap_or(0) as usize,
         holdout: exp.models.holdout,
         seed: exp.models.seed,
         ..TrainOptions::default()
@@ -413,6 +414,10 @@ mod tests {
         );
         assert_eq!(o.covariance_prior, 1.0);
         assert!(!o.jphmm_prune_unsupported);
+        assert_eq!(o.jphmm_lookahead, 0);
+        let look = text.replacen("[models]\n", "[models]\njphmm_lookahead = 16\n", 1);
+        let exp = Experiment::from_toml_str(&look, Path::new("x.toml")).unwrap();
+        assert_eq!(train_options_for(&exp).jphmm_lookahead, 16);
         let paper = text.replacen(
             "jphmm_prune_unsupported = false",
             "jphmm_prune_unsupported = true",

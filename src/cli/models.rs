@@ -61,6 +61,9 @@ pub struct TrainArgs {
     /// Shrinkage of every HMM state's covariance toward the pooled within-state covariance, in pseudo-observations per data dimension (0: maximum likelihood, the paper; see docs/models.md).
     #[arg(long, default_value_t = crate::models::DEFAULT_COVARIANCE_PRIOR, allow_hyphen_values = true)]
     pub covariance_prior: f64,
+    /// Look-ahead candidates per JPHMM generation step, stored in the model (0: the paper's single draw; see docs/models.md, "look-ahead").
+    #[arg(long, default_value_t = 0)]
+    pub jphmm_lookahead: usize,
     /// Make the JPHMM states the training data does not support unreachable (not in the paper; see docs/models.md, "unsupported states").
     #[arg(long)]
     pub jphmm_prune_unsupported_states: bool,
@@ -87,6 +90,7 @@ impl TrainArgs {
             jphmm_evidence_weight: self.jphmm_evidence_weight,
             covariance_prior: self.covariance_prior,
             jphmm_prune_unsupported: self.jphmm_prune_unsupported_states,
+            jphmm_lookahead: self.jphmm_lookahead,
         })
     }
 }

@@ -50,6 +50,18 @@
 //!    cross block), via [`crate::hmm::Gaussian::conditional`].
 //! 4. Repeat from 2; decode the pathlets to points and the points to a track.
 //!
+//! **Look-ahead resampling** (not in the paper; off by default,
+//! [`crate::models::TrainOptions::jphmm_lookahead`] = `M`). Step 3's
+//! Gaussian conditional has the same noise whatever comes next, but in the
+//! data a `λ_{n+1}` that leads into a tight, long-dwelling state is itself
+//! smooth; eq. 6's sharp transition Gaussians then steer the chain away from
+//! tight states into broad ones (docs/models.md, "The mechanism"). With
+//! `M > 0`, step 3 draws `M` candidates from the conditional and keeps one
+//! with probability ∝ `Σ_{k'} a_{k k'} p(λ_{n+1} | q_{n+2}=k', q_{n+1}=k) /
+//! N(λ_{n+1}; m₂, k₂₂)`: importance resampling toward the `λ` that state
+//! `k`'s successors are seen to start from, relative to the state's own
+//! second-block marginal (which that mixture decomposes in the data).
+//!
 //! Model file fields: `space`, `hmm` (over long pathlets, dimension `2m`),
 //! `fit`, `prior_strength` (κ), `transitions` (list of `{from, to, count,
 //! mean, cov}` for the aligned transitions, after shrinkage).
@@ -104,6 +116,10 @@ struct Body {
     /// States made unreachable because `Γₖ < min_support`.
     #[serde(default)]
     pruned_states: Vec<usize>,
+    /// Look-ahead candidates per step (0: the paper's single draw; see the
+    /// module docs).
+    #[serde(default)]
+    lookahead: usize,
 }
 
 fn one() -> f64 {
@@ -285,6 +301,7 @@ impl Jphmm {
                 state_occupancy,
                 min_support,
                 pruned_states,
+                lookahead: opts.jphmm_lookahead,
             },
         )
     }
@@ -407,6 +424,23 @@ impl Jphmm {
         self.body.evidence_weight
     }
 
+    /// Look-ahead candidates per step (0: the paper).
+    pub fn lookahead(&self) -> usize {
+        self.body.lookahead
+    }
+
+    /// Log look-ahead weight of a candidate `λ_{n+1}` drawn for state `k`:
+    /// `ln Σ_{k'} a_{kk'} p(λ | k', k) − ln N(λ; m₂, k₂₂)`.
+    fn lookahead_weight(&self, k: usize, cand: &[f64]) -> f64 {
+        let t: Vec<f64> = self.succ[k]
+            .iter()
+            .map(|s| s.log_a + self.gauss[s.g].log_pdf(cand))
+            .collect();
+        let mx = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lse = mx + t.iter().map(|v| (v - mx).exp()).sum::<f64>().ln();
+        lse - self.second[k].0.log_pdf(cand)
+    }
+
     /// `w · ln p(λ_n | q_{n+1} = s.to, q_n)`; exactly 0 when `w = 0`.
     fn evidence(&self, s: &Successor, lambda: &[f64]) -> f64 {
         let w = self.body.evidence_weight;
@@ -495,6 +529,20 @@ impl Jphmm {
             if d2 > m as f64 + RESTART_D2_SIGMAS * (2.0 * m as f64).sqrt() {
                 // the conditional has left the state's support: restart from its marginal
                 next = sg.sample(&mut rng);
+            } else if self.body.lookahead > 1 {
+                let mut cands = vec![next];
+                for _ in 1..self.body.lookahead {
+                    cands.push(self.cond[k].sample_given(prev, &mut rng));
+                }
+                let lw: Vec<f64> = cands.iter().map(|c| self.lookahead_weight(k, c)).collect();
+                let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let pick = if mx.is_finite() {
+                    let wts: Vec<f64> = lw.iter().map(|v| (v - mx).exp()).collect();
+                    super::draw(&wts, &mut rng)
+                } else {
+                    0
+                };
+                next = cands.swap_remove(pick);
             }
             space.decode_into(&next, out);
             lambdas.extend_from_slice(&next);
@@ -536,6 +584,7 @@ impl BehaviourModel for Jphmm {
             "pathlet_dim": self.body.space.dim(),
             "aligned_transitions": counts.len(),
             "evidence_weight": self.body.evidence_weight,
+            "lookahead": self.body.lookahead,
             "min_support": self.body.min_support,
             "pruned_states": self.body.pruned_states,
             "transitions_below_dim_samples": counts.iter().filter(|&&c| c < self.body.space.dim()).count(),

@@ -249,6 +249,10 @@ pub struct TrainOptions {
     /// [`crate::hmm::FitOptions::covariance_prior`]). Default
     /// [`DEFAULT_COVARIANCE_PRIOR`]; 0: maximum likelihood (the paper).
     pub covariance_prior: f64,
+    /// Look-ahead candidates per JPHMM generation step (not in the paper;
+    /// default 0 = the paper's single draw; see *Look-ahead resampling* in
+    /// [`crate::models::jphmm`]). Stored in the model file.
+    pub jphmm_lookahead: usize,
     /// Make the JPHMM's unsupported states unreachable before the Viterbi
     /// alignment (not in the paper; default `false`, as the paper). A state is unsupported
     /// when its expected number of training long pathlets is below
@@ -275,6 +279,7 @@ impl Default for TrainOptions {
             jphmm_evidence_weight: 1.0,
             covariance_prior: DEFAULT_COVARIANCE_PRIOR,
             jphmm_prune_unsupported: false,
+            jphmm_lookahead: 0,
         }
     }
 }
