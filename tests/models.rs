@@ -41,6 +41,19 @@ fn model(name: ModelName) -> &'static dyn BehaviourModel {
         .as_ref()
 }
 
+/// Trains with `opts` on `t` and returns the JPHMM as read back from its file.
+fn fit_jphmm(t: &Track, opts: &TrainOptions) -> Jphmm {
+    let trained = models::train_all(t, opts, &mut |_| {}).expect("training works");
+    let m = trained
+        .models
+        .iter()
+        .find(|m| m.name() == ModelName::Jphmm)
+        .expect("jphmm trained");
+    let dir = tempfile::tempdir().unwrap();
+    m.save(dir.path()).unwrap();
+    Jphmm::load(&dir.path().join("jphmm.json")).unwrap()
+}
+
 fn jphmm_model() -> &'static Jphmm {
     static J: OnceLock<Jphmm> = OnceLock::new();
     J.get_or_init(|| {
@@ -290,10 +303,7 @@ fn sparse_jphmm(prune: bool) -> Jphmm {
         jphmm_prune_unsupported: prune,
         ..opts()
     };
-    let t = models::train_all(&track().slice(0, 2_500), &opts, &mut |_| {}).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    t.models[0].save(dir.path()).unwrap();
-    Jphmm::load(&dir.path().join("jphmm.json")).unwrap()
+    fit_jphmm(&track().slice(0, 2_500), &opts)
 }
 
 #[test]
@@ -363,10 +373,7 @@ fn lookahead_keeps_long_runs_in_the_stationary_occupancy() {
         jphmm_lookahead: 32,
         ..opts()
     };
-    let t = models::train_all(track(), &opts, &mut |_| {}).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    t.models[0].save(dir.path()).unwrap();
-    let look = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
+    let look = fit_jphmm(track(), &opts);
     assert_eq!(look.lookahead(), 32, "stored in the model file");
     let paper = jphmm_model();
     assert_eq!(paper.lookahead(), 0, "the paper's single draw by default");
@@ -388,10 +395,7 @@ fn evidence_weight_zero_draws_states_from_the_transition_matrix() {
         jphmm_evidence_weight: 0.0,
         ..opts()
     };
-    let t = models::train_all(track(), &opts, &mut |_| {}).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    t.models[0].save(dir.path()).unwrap();
-    let j0 = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
+    let j0 = fit_jphmm(track(), &opts);
     assert_eq!(j0.evidence_weight(), 0.0, "the weight survives save/load");
     assert_eq!(
         jphmm_model().evidence_weight(),

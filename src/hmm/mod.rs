@@ -29,6 +29,8 @@ pub use emission::nominal_flops_per_iteration;
 pub use gaussian::{ConditionalGaussian, Gaussian};
 pub use io::{read_data, read_lengths};
 
+pub(crate) use dense::log_sum_exp;
+
 use crate::error::{Error, Result};
 use emission::Compiled;
 use nalgebra::DMatrix;

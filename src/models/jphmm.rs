@@ -431,14 +431,15 @@ impl Jphmm {
 
     /// Log look-ahead weight of a candidate `λ_{n+1}` drawn for state `k`:
     /// `ln Σ_{k'} a_{kk'} p(λ | k', k) − ln N(λ; m₂, k₂₂)`.
-    fn lookahead_weight(&self, k: usize, cand: &[f64]) -> f64 {
-        let t: Vec<f64> = self.succ[k]
-            .iter()
-            .map(|s| s.log_a + self.gauss[s.g].log_pdf(cand))
-            .collect();
-        let mx = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let lse = mx + t.iter().map(|v| (v - mx).exp()).sum::<f64>().ln();
-        lse - self.second[k].0.log_pdf(cand)
+    /// `scratch` holds the per-successor terms.
+    fn lookahead_weight(&self, k: usize, cand: &[f64], scratch: &mut Vec<f64>) -> f64 {
+        scratch.clear();
+        scratch.extend(
+            self.succ[k]
+                .iter()
+                .map(|s| s.log_a + self.gauss[s.g].log_pdf(cand)),
+        );
+        crate::hmm::log_sum_exp(scratch) - self.second[k].0.log_pdf(cand)
     }
 
     /// `w · ln p(λ_n | q_{n+1} = s.to, q_n)`; exactly 0 when `w = 0`.
@@ -465,13 +466,11 @@ impl Jphmm {
             .iter()
             .map(|s| s.log_a + self.evidence(s, lambda))
             .collect();
-        let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let w: Vec<f64> = lw.iter().map(|v| (v - mx).exp()).collect();
-        let tot: f64 = w.iter().sum();
+        let lse = crate::hmm::log_sum_exp(&lw);
         self.succ[j]
             .iter()
-            .zip(w)
-            .map(|(s, w)| (s.to, w / tot))
+            .zip(lw)
+            .map(|(s, v)| (s.to, (v - lse).exp()))
             .collect()
     }
 
@@ -488,6 +487,7 @@ impl Jphmm {
         let mut states = Vec::new();
         let mut q = 0usize;
         let mut w = Vec::with_capacity(self.start.len());
+        let mut scratch = Vec::with_capacity(self.start.len());
         let points = super::generate_points(space, seconds, Some(seed), |out| {
             if states.is_empty() {
                 q = super::draw(&self.first, &mut rng);
@@ -502,16 +502,12 @@ impl Jphmm {
             let succ = &self.succ[q];
             w.clear();
             w.extend(succ.iter().map(|s| s.log_a + self.evidence(s, prev)));
-            let mx = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            if !mx.is_finite() {
+            let Some(pick) = super::draw_log(&mut w, &mut rng) else {
                 return Err(Error::invalid(
                     "jphmm: no successor state can follow the current pathlet",
                 ));
-            }
-            for v in w.iter_mut() {
-                *v = (*v - mx).exp();
-            }
-            let k = succ[super::draw(&w, &mut rng)].to;
+            };
+            let k = succ[pick].to;
             let limit = m as f64 + TYPICAL_D2_SIGMAS * (2.0 * m as f64).sqrt();
             let (sg, top) = &self.second[k];
             let mut best: Option<(f64, Vec<f64>)> = None;
@@ -534,14 +530,11 @@ impl Jphmm {
                 for _ in 1..self.body.lookahead {
                     cands.push(self.cond[k].sample_given(prev, &mut rng));
                 }
-                let lw: Vec<f64> = cands.iter().map(|c| self.lookahead_weight(k, c)).collect();
-                let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                let pick = if mx.is_finite() {
-                    let wts: Vec<f64> = lw.iter().map(|v| (v - mx).exp()).collect();
-                    super::draw(&wts, &mut rng)
-                } else {
-                    0
-                };
+                let mut lw: Vec<f64> = cands
+                    .iter()
+                    .map(|c| self.lookahead_weight(k, c, &mut scratch))
+                    .collect();
+                let pick = super::draw_log(&mut lw, &mut rng).unwrap_or(0);
                 next = cands.swap_remove(pick);
             }
             space.decode_into(&next, out);

@@ -492,6 +492,20 @@ pub(crate) fn fit_hmm(
 }
 
 /// A categorical draw from non-negative weights (need not sum to 1).
+/// Draws an index with probability ∝ `exp(lw[i])`, turning `lw` into the
+/// shifted weights in place (stable: the maximum is subtracted first). `None`
+/// if no weight is finite.
+pub(crate) fn draw_log<R: rand::Rng>(lw: &mut [f64], rng: &mut R) -> Option<usize> {
+    let mx = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !mx.is_finite() {
+        return None;
+    }
+    for v in lw.iter_mut() {
+        *v = (*v - mx).exp();
+    }
+    Some(draw(lw, rng))
+}
+
 pub(crate) fn draw<R: rand::Rng>(w: &[f64], rng: &mut R) -> usize {
     let total: f64 = w.iter().sum();
     let u = rng.gen::<f64>() * total;
