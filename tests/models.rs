@@ -512,51 +512,128 @@ fn acf(t: &Track, j: usize, max_lag: usize) -> Vec<f64> {
         .collect()
 }
 
-fn blink_stats(t: &Track) -> (f64, f64) {
-    let b = synthetic::detect_blinks(t);
-    let rate = b.len() as f64 / t.seconds() * 60.0;
-    let gaps: Vec<f64> = b.windows(2).map(|w| (w[1] - w[0]) as f64 / t.fps).collect();
-    if gaps.len() < 2 {
-        return (rate, f64::NAN);
+/// The actor's ground-truth behaviour signals (`jphmm::actor::behaviour`) as
+/// a track: the shipped talking head's blinks, mouth movements and head
+/// turns, without the rendering and AAM in between.
+fn actor_track(seconds: f64, seed: u64) -> Track {
+    use jphmm::actor::behaviour::{simulate, N_SIGNALS};
+    let tl = simulate(seed, seconds, 25.0);
+    let data = tl.signals.iter().flat_map(|r| r.iter().copied()).collect();
+    let columns = (0..N_SIGNALS).map(|i| format!("signal_{i}")).collect();
+    Track::new(25.0, columns, data, "actor-signals")
+}
+
+fn column(t: &Track, j: usize) -> Vec<f64> {
+    (0..t.frames()).map(|i| t.data[i * t.dims() + j]).collect()
+}
+
+/// Durations (s) of the runs of `x` above `th`, and the times (s) between
+/// the starts of consecutive runs.
+fn episodes(x: &[f64], th: f64, fps: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut durations = Vec::new();
+    let mut onsets = Vec::new();
+    let mut open: Option<usize> = None;
+    for (i, &v) in x.iter().enumerate() {
+        match (open, v > th) {
+            (None, true) => {
+                open = Some(i);
+                onsets.push(i);
+            }
+            (Some(s), false) => {
+                durations.push((i - s) as f64 / fps);
+                open = None;
+            }
+            _ => {}
+        }
     }
-    let mu = gaps.iter().sum::<f64>() / gaps.len() as f64;
-    let sd = (gaps.iter().map(|g| (g - mu).powi(2)).sum::<f64>() / gaps.len() as f64).sqrt();
-    (rate, sd / mu)
+    let gaps = onsets
+        .windows(2)
+        .map(|w| (w[1] - w[0]) as f64 / fps)
+        .collect();
+    (durations, gaps)
+}
+
+/// Sum over every column of the squared ACF differences at lags 1..=50 (2 s).
+fn acf_distance(a: &Track, b: &Track) -> f64 {
+    (0..a.dims())
+        .map(|c| {
+            acf(a, c, 50)
+                .iter()
+                .zip(acf(b, c, 50))
+                .map(|(p, q)| (p - q).powi(2))
+                .sum::<f64>()
+        })
+        .sum()
 }
 
 #[test]
-#[ignore = "fails at test scale (12 states, 6 EM iterations): JPHMM ACF distance 16.1 vs appearance HMM 1.9 over 300 s; see docs/models.md"]
 fn jphmm_reproduces_temporal_structure_better_than_the_appearance_hmm() {
-    let train = track().slice(0, 9_000);
-    let gj = model(ModelName::Jphmm).generate(300.0, 1).unwrap();
-    let ga = model(ModelName::AppearanceHmm).generate(300.0, 1).unwrap();
-    let lags = 50; // 2 s
-    let mut dj = 0.0;
-    let mut da = 0.0;
-    for c in 0..DIMS {
-        let a0 = acf(&train, c, lags);
-        let aj = acf(&gj, c, lags);
-        let aa = acf(&ga, c, lags);
-        dj += a0
+    use jphmm::actor::behaviour::sig;
+    use jphmm::pilot::features::ks_distance;
+    // The structure the issue names lives in the actor's behaviour (blinks,
+    // mouth-opening episodes), so the test trains on the actor's ground truth.
+    // (The 6-dimensional synthetic track of the other tests has no such
+    // episodes, and there a 12-state JPHMM does not beat the appearance HMM:
+    // docs/models.md, "The mechanism".)
+    let track = actor_track(600.0, 1);
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm, ModelName::AppearanceHmm],
+        ..opts()
+    };
+    let t = models::train_all(&track, &opts, &mut |_| {}).expect("training works");
+    let (train, _) = models::split_holdout(&track, 0.1).unwrap();
+    let gen = |name| {
+        t.models
             .iter()
-            .zip(&aj)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>();
-        da += a0
-            .iter()
-            .zip(&aa)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>();
-    }
-    let (r0, cv0) = blink_stats(&train);
-    let (rj, cvj) = blink_stats(&gj);
-    let (ra, cva) = blink_stats(&ga);
-    eprintln!("ACF distance: jphmm {dj:.3}, appearance_hmm {da:.3}");
-    eprintln!("blinks/min (cv of gaps): data {r0:.1} ({cv0:.2}), jphmm {rj:.1} ({cvj:.2}), appearance_hmm {ra:.1} ({cva:.2})");
-    assert!(dj < 0.5 * da, "ACF distance jphmm {dj} vs appearance {da}");
+            .find(|m| m.name() == name)
+            .unwrap()
+            .generate(300.0, 1)
+            .unwrap()
+    };
+    let (gj, ga) = (gen(ModelName::Jphmm), gen(ModelName::AppearanceHmm));
+
+    let (dj, da) = (acf_distance(&train, &gj), acf_distance(&train, &ga));
+    // mouth-opening episodes: the jaw above its training upper quartile
+    let mut jaw = column(&train, sig::JAW);
+    jaw.sort_by(|a, b| a.total_cmp(b));
+    let th = jaw[jaw.len() * 3 / 4];
+    let mouth = |t: &Track| episodes(&column(t, sig::JAW), th, 25.0).0;
+    let blinks = |t: &Track| episodes(&column(t, sig::LID), 0.5, 25.0).1;
+    let (m0, b0) = (mouth(&train), blinks(&train));
     assert!(
-        (rj - r0).abs() < (ra - r0).abs(),
-        "blink rate jphmm {rj}, appearance {ra}, data {r0}"
+        m0.len() > 100 && b0.len() > 50,
+        "the training track has episodes"
+    );
+    let rate = |n: usize, t: &Track| n as f64 / t.seconds() * 60.0;
+    let (mj, ma) = (mouth(&gj), mouth(&ga));
+    let (kmj, kma) = (ks_distance(&m0, &mj), ks_distance(&m0, &ma));
+    let (kbj, kba) = (
+        ks_distance(&b0, &blinks(&gj)),
+        ks_distance(&b0, &blinks(&ga)),
+    );
+    let (r0, rj, ra) = (
+        rate(m0.len(), &train),
+        rate(mj.len(), &gj),
+        rate(ma.len(), &ga),
+    );
+    eprintln!("ACF distance (17 signals, lags ≤ 2 s): jphmm {dj:.2}, appearance_hmm {da:.2}");
+    eprintln!(
+        "mouth-opening durations KS: jphmm {kmj:.3}, appearance_hmm {kma:.3}; \
+         per minute: data {r0:.0}, jphmm {rj:.0}, appearance_hmm {ra:.0}"
+    );
+    eprintln!("time between blinks KS: jphmm {kbj:.3}, appearance_hmm {kba:.3}");
+    assert!(dj < 0.25 * da, "ACF distance: jphmm {dj}, appearance {da}");
+    assert!(
+        kmj < 0.8 * kma,
+        "mouth episode KS: jphmm {kmj}, appearance {kma}"
+    );
+    assert!(
+        kbj < 0.8 * kba,
+        "blink gap KS: jphmm {kbj}, appearance {kba}"
+    );
+    assert!(
+        (rj - r0).abs() < 0.5 * (ra - r0).abs(),
+        "mouth episodes per minute: data {r0}, jphmm {rj}, appearance {ra}"
     );
 }
 

@@ -204,9 +204,16 @@ impl Gaussian {
     ///
     /// Panics if `x` does not have `D` entries (a programming error).
     pub fn log_pdf(&self, x: &[f64]) -> f64 {
+        self.log_pdf_with(x, &mut Vec::with_capacity(x.len()))
+    }
+
+    /// [`Self::log_pdf`] with a caller-owned buffer for the residual, for
+    /// inner loops that would otherwise allocate once per evaluation.
+    pub fn log_pdf_with(&self, x: &[f64], r: &mut Vec<f64>) -> f64 {
         assert_eq!(x.len(), self.dim(), "Gaussian::log_pdf: dimension mismatch");
-        let mut r: Vec<f64> = x.iter().zip(&self.mean).map(|(a, b)| a - b).collect();
-        forward_substitute(&self.chol, &mut r);
+        r.clear();
+        r.extend(x.iter().zip(&self.mean).map(|(a, b)| a - b));
+        forward_substitute(&self.chol, r);
         self.log_norm - 0.5 * r.iter().map(|v| v * v).sum::<f64>()
     }
 
@@ -354,6 +361,20 @@ impl ConditionalGaussian {
         sample_with(&m, &self.chol, rng)
     }
 
+    /// One draw from `N(mean, K₂|₁)` for a conditional mean already computed
+    /// by [`Self::mean_given`]: several draws given the same `x₁` then share
+    /// one evaluation of eq. 10.
+    ///
+    /// Panics if `mean` does not have the output block's length.
+    pub fn sample_around<R: rand::Rng + ?Sized>(&self, mean: &[f64], rng: &mut R) -> Vec<f64> {
+        assert_eq!(
+            mean.len(),
+            self.dim(),
+            "ConditionalGaussian::sample_around: dimension mismatch"
+        );
+        sample_with(mean, &self.chol, rng)
+    }
+
     /// `log N(x; μ₂|₁(x₁), K₂|₁)` for `x` over the remaining coordinates.
     pub fn log_pdf_given(&self, x: &[f64], x_given: &[f64]) -> f64 {
         assert_eq!(
@@ -377,6 +398,24 @@ mod tests {
     fn example() -> Gaussian {
         let cov = DMatrix::from_row_slice(3, 3, &[4.0, 1.2, 0.5, 1.2, 3.0, -0.7, 0.5, -0.7, 2.0]);
         Gaussian::new(vec![1.0, -2.0, 0.5], cov).unwrap()
+    }
+
+    #[test]
+    fn buffered_density_and_shared_mean_draws_match_the_plain_ones() {
+        let g = example();
+        let mut buf = vec![99.0; 7]; // stale contents must not matter
+        for x in [[0.3, -1.0, 2.0], [5.0, 1.0, -3.0]] {
+            assert_eq!(g.log_pdf_with(&x, &mut buf), g.log_pdf(&x));
+        }
+        let c = g.conditional(0..1).unwrap();
+        let mean = c.mean_given(&[0.7]);
+        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(3), ChaCha8Rng::seed_from_u64(3));
+        for _ in 0..5 {
+            assert_eq!(
+                c.sample_around(&mean, &mut r1),
+                c.sample_given(&[0.7], &mut r2)
+            );
+        }
     }
 
     #[test]

@@ -431,15 +431,19 @@ impl Jphmm {
 
     /// Log look-ahead weight of a candidate `λ_{n+1}` drawn for state `k`:
     /// `ln Σ_{k'} a_{kk'} p(λ | k', k) − ln N(λ; m₂, k₂₂)`.
-    /// `scratch` holds the per-successor terms.
-    fn lookahead_weight(&self, k: usize, cand: &[f64], scratch: &mut Vec<f64>) -> f64 {
-        scratch.clear();
-        scratch.extend(
-            self.succ[k]
-                .iter()
-                .map(|s| s.log_a + self.gauss[s.g].log_pdf(cand)),
-        );
-        crate::hmm::log_sum_exp(scratch) - self.second[k].0.log_pdf(cand)
+    /// `terms` (the per-successor terms) and `buf` are scratch.
+    fn lookahead_weight(
+        &self,
+        k: usize,
+        cand: &[f64],
+        terms: &mut Vec<f64>,
+        buf: &mut Vec<f64>,
+    ) -> f64 {
+        terms.clear();
+        for s in &self.succ[k] {
+            terms.push(s.log_a + self.gauss[s.g].log_pdf_with(cand, buf));
+        }
+        crate::hmm::log_sum_exp(terms) - self.second[k].0.log_pdf_with(cand, buf)
     }
 
     /// `w · ln p(λ_n | q_{n+1} = s.to, q_n)`; exactly 0 when `w = 0`.
@@ -488,6 +492,7 @@ impl Jphmm {
         let mut q = 0usize;
         let mut w = Vec::with_capacity(self.start.len());
         let mut scratch = Vec::with_capacity(self.start.len());
+        let mut buf = Vec::with_capacity(m);
         let points = super::generate_points(space, seconds, Some(seed), |out| {
             if states.is_empty() {
                 q = super::draw(&self.first, &mut rng);
@@ -510,9 +515,11 @@ impl Jphmm {
             let k = succ[pick].to;
             let limit = m as f64 + TYPICAL_D2_SIGMAS * (2.0 * m as f64).sqrt();
             let (sg, top) = &self.second[k];
+            // eq. 10's mean is shared by every draw below
+            let mean = self.cond[k].mean_given(prev);
             let mut best: Option<(f64, Vec<f64>)> = None;
             for _ in 0..MAX_DRAWS {
-                let cand = self.cond[k].sample_given(prev, &mut rng);
+                let cand = self.cond[k].sample_around(&mean, &mut rng);
                 let d2 = 2.0 * (top - sg.log_pdf(&cand));
                 if best.as_ref().map_or(true, |b| d2 < b.0) {
                     best = Some((d2, cand));
@@ -528,11 +535,11 @@ impl Jphmm {
             } else if self.body.lookahead > 1 {
                 let mut cands = vec![next];
                 for _ in 1..self.body.lookahead {
-                    cands.push(self.cond[k].sample_given(prev, &mut rng));
+                    cands.push(self.cond[k].sample_around(&mean, &mut rng));
                 }
                 let mut lw: Vec<f64> = cands
                     .iter()
-                    .map(|c| self.lookahead_weight(k, c, &mut scratch))
+                    .map(|c| self.lookahead_weight(k, c, &mut scratch, &mut buf))
                     .collect();
                 let pick = super::draw_log(&mut lw, &mut rng).unwrap_or(0);
                 next = cands.swap_remove(pick);
