@@ -40,6 +40,8 @@ enum Command {
     Pilot(cli::pilot::PilotArgs),
     /// Objective realism measures per model type.
     Realism(cli::pilot::RealismArgs),
+    /// Long-run temporal structure of each model's behaviour (autocorrelation, episodes, state occupancy).
+    Structure(cli::pilot::StructureArgs),
     /// Analyse session results: the paper's Table 1.
     Analyse(cli::analyse::AnalyseArgs),
     /// Speed benchmarks.
@@ -62,6 +64,7 @@ fn main() {
         Command::Session(a) => cli::session::run(a),
         Command::Pilot(a) => cli::pilot::pilot(a),
         Command::Realism(a) => cli::pilot::realism(a),
+        Command::Structure(a) => cli::pilot::structure(a),
         Command::Analyse(a) => cli::analyse::run(a),
         Command::Bench(a) => cli::bench::run(a),
     };

@@ -497,21 +497,6 @@ fn jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not() {
 }
 
 /// Autocorrelation of column `j` at lags 1..=max_lag frames.
-fn acf(t: &Track, j: usize, max_lag: usize) -> Vec<f64> {
-    let d = t.dims();
-    let x: Vec<f64> = (0..t.frames()).map(|i| t.data[i * d + j]).collect();
-    let mu = x.iter().sum::<f64>() / x.len() as f64;
-    let var = x.iter().map(|v| (v - mu).powi(2)).sum::<f64>();
-    (1..=max_lag)
-        .map(|lag| {
-            (0..x.len() - lag)
-                .map(|i| (x[i] - mu) * (x[i + lag] - mu))
-                .sum::<f64>()
-                / var
-        })
-        .collect()
-}
-
 /// The actor's ground-truth behaviour signals (`jphmm::actor::behaviour`) as
 /// a track: the shipped talking head's blinks, mouth movements and head
 /// turns, without the rendering and AAM in between.
@@ -555,11 +540,12 @@ fn episodes(x: &[f64], th: f64, fps: f64) -> (Vec<f64>, Vec<f64>) {
 
 /// Sum over every column of the squared ACF differences at lags 1..=50 (2 s).
 fn acf_distance(a: &Track, b: &Track) -> f64 {
+    use jphmm::pilot::structure::autocorrelation;
     (0..a.dims())
         .map(|c| {
-            acf(a, c, 50)
+            autocorrelation(&column(a, c), 50)
                 .iter()
-                .zip(acf(b, c, 50))
+                .zip(autocorrelation(&column(b, c), 50))
                 .map(|(p, q)| (p - q).powi(2))
                 .sum::<f64>()
         })

@@ -1,4 +1,4 @@
-//! CLI tests of `jphmm train`, `jphmm generate` and `jphmm figures`.
+//! CLI tests of `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm structure`.
 
 use jphmm::pathlet::synthetic;
 use jphmm::track::Track;
@@ -142,6 +142,77 @@ fn train_generate_figures() {
     ] {
         assert!(fd.join(f).is_file(), "{f}");
     }
+    // long-run structure of every model against the held-out end
+    let png = dir.path().join("acf.png");
+    let out = jphmm(&[
+        "structure",
+        "--models",
+        s(&md),
+        "--track",
+        s(&tp),
+        "--seconds",
+        "30",
+        "--seeds",
+        "1,2",
+        "--plot",
+        s(&png),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["format"], "jphmm-structure");
+    assert_eq!(v["heldout_seconds"].as_f64(), Some(12.0));
+    let summary = v["summary"].as_array().unwrap();
+    let names: Vec<&str> = summary
+        .iter()
+        .map(|r| r["model"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "training_data",
+            "jphmm",
+            "original",
+            "appearance_hmm",
+            "pathlet_hmm",
+            "smoothed_pathlet_hmm"
+        ]
+    );
+    assert_eq!(v["runs"].as_array().unwrap().len(), 1 + 5 * 2);
+    for r in summary {
+        assert!(r["acf_distance"].as_f64().unwrap() >= 0.0, "{r}");
+        let ks = r["episode_ks"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&ks), "{r}");
+        assert_eq!(r["occupancy_kl"].is_null(), r["model"] != "jphmm", "{r}");
+    }
+    assert!(png.is_file());
+    let csv = std::fs::read_to_string(dir.path().join("acf.csv")).unwrap();
+    assert!(
+        csv.starts_with("source,component,lag,acf\nheldout,0,1,"),
+        "{csv}"
+    );
+    // a track the models were not trained on, and a directory without models
+    let same_dims = dir.path().join("same-dims.track");
+    synthetic::track(120.0, 25.0, 4, 0.02, 3)
+        .track
+        .write(&same_dims)
+        .unwrap();
+    let out = jphmm(&["structure", "--models", s(&md), "--track", s(&same_dims)]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success() && err.contains("not the one"),
+        "{err}"
+    );
+    let out = jphmm(&["structure", "--models", s(dir.path()), "--track", s(&tp)]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success() && err.contains("no model files"),
+        "{err}"
+    );
     // errors
     let out = jphmm(&[
         "generate",

@@ -1,5 +1,6 @@
-//! `jphmm pilot` (simulated subjects run the whole experiment) and
-//! `jphmm realism` (objective measures per model type). See `docs/pilot.md`.
+//! `jphmm pilot` (simulated subjects run the whole experiment),
+//! `jphmm realism` (objective measures per model type) and `jphmm structure`
+//! (long-run structure of each model's behaviour). See `docs/pilot.md`.
 
 use crate::experiment::Experiment;
 use crate::pilot::{self, ObserverKind, PilotOptions};
@@ -130,6 +131,60 @@ pub fn realism(args: RealismArgs) -> anyhow::Result<()> {
         super::print_json(&serde_json::to_value(&table)?);
     } else {
         print!("{}", table.to_text());
+    }
+    Ok(())
+}
+
+/// Arguments of `jphmm structure`.
+#[derive(Debug, clap::Args)]
+pub struct StructureArgs {
+    /// Directory of trained models (`jphmm train --out`).
+    #[arg(long)]
+    pub models: PathBuf,
+    /// The track the models were trained on (its held-out end is the reference).
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Seconds generated per run.
+    #[arg(long, default_value_t = 600.0)]
+    pub seconds: f64,
+    /// Seeds, one run each (comma-separated).
+    #[arg(long, default_value = "1,2,3", value_delimiter = ',')]
+    pub seeds: Vec<u64>,
+    /// Largest autocorrelation lag, in frames.
+    #[arg(long, default_value_t = 50)]
+    pub max_lag: usize,
+    /// Also write the autocorrelation figure here (PNG; the numbers go beside it as CSV).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print the table as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Prints the long-run structure table of every model in a directory.
+pub fn structure(args: StructureArgs) -> anyhow::Result<()> {
+    let track = crate::track::Track::read(&args.track)?;
+    let opts = pilot::structure::StructureOptions {
+        seconds: args.seconds,
+        seeds: args.seeds,
+        max_lag: args.max_lag,
+    };
+    let n_models = crate::models::ModelName::ALL
+        .iter()
+        .filter(|m| args.models.join(m.file_name()).is_file())
+        .count();
+    let pb = super::progress((n_models * opts.seeds.len()) as u64, "structure");
+    let report = pilot::structure::structure_table(&args.models, &track, &opts, &|| pb.inc(1))?;
+    pb.finish_and_clear();
+    if let Some(png) = &args.plot {
+        let csv = png.with_extension("csv");
+        report.write_acf_figure(png, &csv)?;
+        eprintln!("figure: {} (numbers: {})", png.display(), csv.display());
+    }
+    if args.json {
+        super::print_json(&serde_json::to_value(&report)?);
+    } else {
+        print!("{}", report.to_text());
     }
     Ok(())
 }

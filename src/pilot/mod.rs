@@ -1,5 +1,6 @@
 //! Simulated observers: the whole experiment without people (`jphmm pilot`),
-//! and the objective realism measures behind them (`jphmm realism`).
+//! the objective realism measures behind them (`jphmm realism`), and the
+//! long-run structure of generated behaviour (`jphmm structure`).
 //!
 //! A simulated observer is blind: it sees each stimulus only as the
 //! behaviour track it is rendered from — the numbers, as a [`Clip`], never
@@ -14,12 +15,15 @@
 //! * [`psychometric`] — scores to choices and response times, with internal noise.
 //! * [`features`] — the measures they are built on.
 //! * [`realism`] — the per-model table of objective measures.
+//! * [`structure`] — autocorrelations, episodes and state occupancy over
+//!   minutes of generated behaviour (no observer, no pool).
 
 pub mod discriminator;
 pub mod dynamics;
 pub mod features;
 pub mod psychometric;
 pub mod realism;
+pub mod structure;
 #[cfg(test)]
 pub(crate) mod testdata;
 
