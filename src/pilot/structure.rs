@@ -21,7 +21,7 @@
 
 use super::features::{self, episode_durations, episode_thresholds, ks_distance, Clip, Space};
 use crate::error::{Error, Result};
-use crate::models::{self, jphmm::Jphmm, ModelName};
+use crate::models::{self, jphmm::Jphmm, BehaviourModel, ModelName};
 use crate::track::Track;
 use serde::Serialize;
 use std::path::Path;
@@ -235,13 +235,29 @@ pub fn structure_table(
         .into_iter()
         .filter(|m| models_dir.join(m.file_name()).is_file())
         .collect();
-    let Some(&first) = present.first() else {
+    if present.is_empty() {
         return Err(Error::parse(
             models_dir,
             "no model files here (make them with `jphmm train`)",
         ));
-    };
-    let info = models::load(models_dir, first)?.training().clone();
+    }
+    // The JPHMM is loaded as itself (its state sequence is measured too), the
+    // others through the shared trait; each file is read once.
+    let mut jphmm: Option<Jphmm> = None;
+    let mut others: Vec<Box<dyn BehaviourModel>> = Vec::new();
+    for &name in &present {
+        if name == ModelName::Jphmm {
+            jphmm = Some(Jphmm::load(&models_dir.join(name.file_name()))?);
+        } else {
+            others.push(models::load(models_dir, name)?);
+        }
+    }
+    let loaded: Vec<&dyn BehaviourModel> = jphmm
+        .iter()
+        .map(|j| j as &dyn BehaviourModel)
+        .chain(others.iter().map(|m| m.as_ref()))
+        .collect();
+    let info = loaded[0].training().clone();
     models::check_track_against(&info, track)?;
     if info.track_frames != track.frames()
         || info.track_sha256 != crate::io::sha256_hex(&track.to_bytes())
@@ -290,17 +306,13 @@ pub fn structure_table(
     curves("training_data", &data_acf);
     let mut runs = vec![data_row.clone()];
     let mut summary = vec![data_row];
-    for name in present {
-        let model = models::load(models_dir, name)?;
-        let jphmm = match name {
-            ModelName::Jphmm => Some(Jphmm::load(&models_dir.join(name.file_name()))?),
-            _ => None,
-        };
+    for model in loaded {
+        let name = model.name();
         let mut mine = Vec::new();
         for (i, &seed) in opts.seeds.iter().enumerate() {
             let g = model.generate(opts.seconds, seed)?;
             let (mut row, a) = reference.row(name.as_str(), Some(seed), &g)?;
-            if let Some(j) = &jphmm {
+            if let Some(j) = jphmm.as_ref().filter(|_| name == ModelName::Jphmm) {
                 let states = j.generate_pathlets(opts.seconds, seed)?.states;
                 let (kl, top) = occupancy_kl(&states, &j.hmm().stationary_distribution());
                 row.occupancy_kl = Some(kl);
