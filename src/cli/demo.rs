@@ -365,6 +365,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         "  jphmm analyse {}                          # Table 1 from real sessions",
         args.roots.results.join(&exp.name).display()
     );
+    println!(
+        "  jphmm structure --models {} --track {} --plot acf.png     # minutes of each model against held-out footage",
+        models_dir.display(),
+        track_path.display()
+    );
     Ok(())
 }
 
