@@ -354,16 +354,7 @@ fn unsupported_jphmm_states_are_made_unreachable() {
 /// KL divergence of a generated run's state occupancy from the stationary
 /// distribution of `A`.
 fn occupancy_kl(j: &Jphmm, states: &[usize]) -> f64 {
-    let st = j.hmm().stationary_distribution();
-    let mut occ = vec![0.0; st.len()];
-    for &q in states {
-        occ[q] += 1.0 / states.len() as f64;
-    }
-    occ.iter()
-        .zip(&st)
-        .filter(|(o, _)| **o > 0.0)
-        .map(|(o, s)| o * (o / s).ln())
-        .sum()
+    jphmm::pilot::structure::occupancy_kl(states, &j.hmm().stationary_distribution()).0
 }
 
 #[test]

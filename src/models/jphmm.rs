@@ -556,6 +556,15 @@ impl Jphmm {
             points,
         })
     }
+
+    /// [`BehaviourModel::generate`] together with the state of each pathlet
+    /// behind the track (as in [`Jphmm::generate_pathlets`]), from one run.
+    pub fn generate_with_states(&self, seconds: f64, seed: u64) -> Result<(Track, Vec<usize>)> {
+        let frames = super::check_seconds(seconds)?;
+        let g = self.generate_pathlets(seconds, seed)?;
+        let track = super::finish_track(&self.body.space, &g.points, frames, self.name(), seed)?;
+        Ok((track, g.states))
+    }
 }
 
 impl BehaviourModel for Jphmm {
@@ -566,9 +575,7 @@ impl BehaviourModel for Jphmm {
         &self.training
     }
     fn generate(&self, seconds: f64, seed: u64) -> Result<Track> {
-        let frames = super::check_seconds(seconds)?;
-        let g = self.generate_pathlets(seconds, seed)?;
-        super::finish_track(&self.body.space, &g.points, frames, self.name(), seed)
+        Ok(self.generate_with_states(seconds, seed)?.0)
     }
     fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         let p = dir.join(self.name().file_name());

@@ -182,17 +182,13 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
+/// Median of the values that are not NaN (NaN if there are none).
 fn median(mut v: Vec<f64>) -> f64 {
     v.retain(|x| !x.is_nan());
     if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
+        f64::NAN
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        features::quantile(&v, 0.5)
     }
 }
 
@@ -310,10 +306,15 @@ pub fn structure_table(
         let name = model.name();
         let mut mine = Vec::new();
         for (i, &seed) in opts.seeds.iter().enumerate() {
-            let g = model.generate(opts.seconds, seed)?;
+            let (g, states) = match jphmm.as_ref().filter(|_| name == ModelName::Jphmm) {
+                Some(j) => {
+                    let (g, states) = j.generate_with_states(opts.seconds, seed)?;
+                    (g, Some(states))
+                }
+                None => (model.generate(opts.seconds, seed)?, None),
+            };
             let (mut row, a) = reference.row(name.as_str(), Some(seed), &g)?;
-            if let Some(j) = jphmm.as_ref().filter(|_| name == ModelName::Jphmm) {
-                let states = j.generate_pathlets(opts.seconds, seed)?.states;
+            if let (Some(j), Some(states)) = (&jphmm, states) {
                 let (kl, top) = occupancy_kl(&states, &j.hmm().stationary_distribution());
                 row.occupancy_kl = Some(kl);
                 row.largest_state_share = Some(top);
