@@ -10,6 +10,7 @@
 use crate::error::Result;
 use image::RgbImage;
 
+pub mod annotations;
 pub mod sequence;
 
 /// One frame's landmark points, in pixel coordinates with the origin at the
