@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# jphmm's Gaussian HMM vs hmmlearn 0.3.3 on the paper's workloads (issue 3).
+# jphmm's Gaussian HMM vs hmmlearn 0.3.3 on the paper's workloads.
 #
 #   A: 80 states, 60 dims, 88,000 observations in 10 sequences   (JPHMM)
 #   B: 300 states, 54 dims, 88,000 observations in 1 sequence    (appearance HMM)

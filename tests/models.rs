@@ -1,4 +1,4 @@
-//! Property tests of the behaviour models (issue 4) on a small synthetic track.
+//! Property tests of the behaviour models on a small synthetic track.
 //! Sizes are small (few states, few EM iterations); every test can fail.
 
 use jphmm::models::jphmm::Jphmm;
@@ -547,8 +547,8 @@ fn acf_distance(a: &Track, b: &Track) -> f64 {
 fn jphmm_reproduces_temporal_structure_better_than_the_appearance_hmm() {
     use jphmm::actor::behaviour::sig;
     use jphmm::pilot::features::ks_distance;
-    // The structure the issue names lives in the actor's behaviour (blinks,
-    // mouth-opening episodes), so the test trains on the actor's ground truth.
+    // Temporal structure (blinks, mouth-opening episodes) lives in the actor's
+    // behaviour, so the test trains on the actor's ground truth.
     // (The 6-dimensional synthetic track of the other tests has no such
     // episodes, and there a 12-state JPHMM does not beat the appearance HMM:
     // docs/models.md, "The mechanism".)

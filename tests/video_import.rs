@@ -1,6 +1,6 @@
 //! Importing image sequences: the three landmark formats, the `.pts`
-//! coordinate convention, and every bad input of the issue, each rejected with
-//! a message naming the file (and line).
+//! coordinate convention, and every bad input docs/aam.md lists, each rejected
+//! with a message naming the file (and line).
 
 use image::RgbImage;
 use jphmm::video::sequence::{ImageSequence, SequenceOptions};

@@ -143,7 +143,7 @@ pub(crate) fn log_densities(c: &Compiled, x: &[f64], out: &mut [f64]) {
 }
 
 /// The arithmetic lower bound on one EM iteration's floating-point work, as
-/// used for the GFLOP/s figures of `jphmm bench hmm` (issue 3): `KND²` for the
+/// used for the GFLOP/s figures of `jphmm bench hmm`: `KND²` for the
 /// Mahalanobis terms (a triangular solve, `D²/2` multiply–adds per row and
 /// state), `KND²` for the covariance sums (a symmetric rank update), `6NK²`
 /// for forward, backward and the ξ sums, `4NKD` for centring and the means.

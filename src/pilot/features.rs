@@ -77,7 +77,7 @@ impl Clip {
         }
     }
     /// The last `fraction` of the frames (at least one frame): the held-out
-    /// part of a training track (the models issue holds out the track's end).
+    /// part of a training track (the models hold out the track's end).
     pub fn tail_fraction(&self, fraction: f64) -> Clip {
         let n = self.frames();
         let k = ((n as f64) * fraction).round().clamp(1.0, n as f64) as usize;

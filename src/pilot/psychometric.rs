@@ -22,7 +22,7 @@
 //! decision gets harder,
 //! `rt = 300 ms + 400 ms · LogNormal(0, 0.5) + 1200 ms · exp(−|S_L − S_R| / (σ √2)) · LogNormal(0, 0.4)`,
 //! and a response later than the response window is recorded as a timeout.
-//! (A first version had no base term, so the easy comparisons of a pilot all
+//! (Without the base term the easy comparisons of a pilot would all be
 //! answered at the 250 ms floor, which no person does.)
 
 use crate::results::Side;

@@ -26,8 +26,8 @@
 //! contribution on held-out footage, e.g. `speed_0 -1.6` (component 0 moves
 //! unlike held-out footage) or `max_jump -0.9`.
 //!
-//! `jump_ratio` is the blind form of the models issue's join-discontinuity
-//! ratio: the observer cannot know where a model joined its pathlets, but
+//! `jump_ratio` is the blind form of the models' join-discontinuity
+//! ratio (`tests/models.rs`, `jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not`): the observer cannot know where a model joined its pathlets, but
 //! joins that jump show up as an excess of unusually large steps.
 //!
 //! Nearest-neighbour windows: 2 s (or the stimulus length if shorter), every
