@@ -26,9 +26,10 @@
 //! contribution on held-out footage, e.g. `speed_0 -1.6` (component 0 moves
 //! unlike held-out footage) or `max_jump -0.9`.
 //!
-//! `jump_ratio` is the blind form of the models' join-discontinuity
-//! ratio (`tests/models.rs`, `jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not`): the observer cannot know where a model joined its pathlets, but
-//! joins that jump show up as an excess of unusually large steps.
+//! `jump_ratio` is the blind form of the join-discontinuity ratio of
+//! `tests/models.rs` (`jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not`):
+//! the observer cannot know where a model joined its pathlets, but joins that
+//! jump show up as an excess of unusually large steps.
 //!
 //! Nearest-neighbour windows: 2 s (or the stimulus length if shorter), every
 //! second frame, all perceptual components, concatenated into one vector;
