@@ -1,4 +1,4 @@
-//! `jphmm bench …`: the speed benchmarks whose numbers go in the README.
+//! `jphmm bench …`: the speed benchmarks whose numbers are in docs/measurements.md.
 //! Each stage's benchmark lives beside its commands; this module dispatches.
 
 use clap::Subcommand;
