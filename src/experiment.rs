@@ -57,17 +57,20 @@
 //! session refuses a pool built for a different file.
 
 use crate::error::{Error, Result};
+use crate::models::{ModelName, TrainOptions};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The snake_case model (stimulus type) names an experiment may use.
-pub const KNOWN_MODELS: [&str; 5] = [
-    "jphmm",
-    "original",
-    "appearance_hmm",
-    "pathlet_hmm",
-    "smoothed_pathlet_hmm",
-];
+/// `unknown model "x"; known: jphmm, original, …` unless `name` is a
+/// [`ModelName`].
+fn known_model(name: &str) -> std::result::Result<ModelName, String> {
+    ModelName::parse(name).map_err(|_| {
+        format!(
+            "unknown model {name:?}; known: {}",
+            ModelName::ALL.map(ModelName::as_str).join(", ")
+        )
+    })
+}
 
 fn default_neutral() -> f64 {
     1.0
@@ -218,9 +221,38 @@ impl ModelOptions {
     /// The pathlet dimension bound to train with (`None`: no bound).
     pub fn pathlet_max_dims(&self) -> Option<usize> {
         match self.pathlet_max_dims {
-            None => Some(crate::pathlet::DEFAULT_MAX_DIMS),
+            None => Some(TrainOptions::DEFAULT_PATHLET_MAX_DIMS),
             Some(0) => None,
             Some(n) => Some(n as usize),
+        }
+    }
+
+    /// The training options of this `[models]` table: each key is the
+    /// [`TrainOptions`] field of the same name; what the file leaves out has
+    /// the [`TrainOptions`] default. Every model is trained.
+    pub fn train_options(&self) -> TrainOptions {
+        let d = TrainOptions::default();
+        TrainOptions {
+            only: ModelName::ALL.to_vec(),
+            jphmm_states: self.jphmm_states as usize,
+            appearance_hmm_states: self.appearance_hmm_states as usize,
+            pathlet_hmm_states: self.pathlet_hmm_states as usize,
+            pathlet_length: self.pathlet_length as usize,
+            pathlet_variance: self.pathlet_variance,
+            pathlet_max_dims: self.pathlet_max_dims(),
+            jphmm_evidence_weight: self
+                .jphmm_evidence_weight
+                .unwrap_or(d.jphmm_evidence_weight),
+            covariance_prior: self.covariance_prior.unwrap_or(d.covariance_prior),
+            jphmm_prune_unsupported: self
+                .jphmm_prune_unsupported
+                .unwrap_or(d.jphmm_prune_unsupported),
+            jphmm_lookahead: self
+                .jphmm_lookahead
+                .map_or(d.jphmm_lookahead, |n| n as usize),
+            holdout: self.holdout,
+            seed: self.seed,
+            ..d
         }
     }
 }
@@ -319,17 +351,10 @@ impl Experiment {
                 ),
             ));
         }
-        if !KNOWN_MODELS.contains(&self.reference.as_str()) {
-            return Err(self.bad(
-                "reference",
-                format!(
-                    "unknown model {:?}; known: {}",
-                    self.reference,
-                    KNOWN_MODELS.join(", ")
-                ),
-            ));
+        if let Err(e) = known_model(&self.reference) {
+            return Err(self.bad("reference", e));
         }
-        if self.reference != "jphmm" {
+        if self.reference != ModelName::Jphmm.as_str() {
             return Err(self.bad(
                 "reference",
                 format!(
@@ -342,11 +367,8 @@ impl Experiment {
             return Err(self.bad("comparisons", "must list at least one comparison type"));
         }
         for (i, c) in self.comparisons.iter().enumerate() {
-            if !KNOWN_MODELS.contains(&c.as_str()) {
-                return Err(self.bad(
-                    "comparisons",
-                    format!("unknown model {c:?}; known: {}", KNOWN_MODELS.join(", ")),
-                ));
+            if let Err(e) = known_model(c) {
+                return Err(self.bad("comparisons", e));
             }
             if c == &self.reference {
                 return Err(self.bad("comparisons", format!("{c:?} is the reference model")));
@@ -469,6 +491,15 @@ impl Experiment {
     }
 
     /// Every model a pool for this experiment must contain: the reference, then the comparisons.
+    pub fn model_names_needed(&self) -> Result<Vec<ModelName>> {
+        self.models_needed()
+            .into_iter()
+            .map(ModelName::parse)
+            .collect()
+    }
+
+    /// The model names the pool needs, as spelled in the file (see
+    /// [`Experiment::model_names_needed`]).
     pub fn models_needed(&self) -> Vec<&str> {
         std::iter::once(self.reference.as_str())
             .chain(self.comparisons.iter().map(|s| s.as_str()))
@@ -508,6 +539,35 @@ impl Experiment {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn model_options_reach_training() {
+        let text = include_str!("../experiments/bmvc2003.toml");
+        let exp = Experiment::from_toml_str(text, Path::new("bmvc2003.toml")).unwrap();
+        let o = exp.models.train_options();
+        assert_eq!(
+            (
+                o.jphmm_states,
+                o.appearance_hmm_states,
+                o.pathlet_hmm_states
+            ),
+            (80, 300, 200)
+        );
+        assert_eq!(o.covariance_prior, 1.0);
+        assert!(!o.jphmm_prune_unsupported);
+        assert_eq!(o.jphmm_lookahead, 0);
+        assert_eq!(o.only, ModelName::ALL.to_vec());
+        let look = text.replacen("[models]\n", "[models]\njphmm_lookahead = 16\n", 1);
+        let exp = Experiment::from_toml_str(&look, Path::new("x.toml")).unwrap();
+        assert_eq!(exp.models.train_options().jphmm_lookahead, 16);
+        let paper = text.replacen(
+            "jphmm_prune_unsupported = false",
+            "jphmm_prune_unsupported = true",
+            1,
+        );
+        let exp = Experiment::from_toml_str(&paper, Path::new("x.toml")).unwrap();
+        assert!(exp.models.train_options().jphmm_prune_unsupported);
+    }
 
     fn repo_file(name: &str) -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))

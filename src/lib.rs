@@ -23,17 +23,20 @@
 //! 12. [`session`] — the timed side-by-side forced-choice harness.
 //! 13. [`pilot`] — simulated observers.
 //! 14. [`analyse`] — Table 1 and its statistics.
+//! 15. [`demo`] — every stage above on one experiment file, with a stage cache.
 //!
-//! [`cli`] holds the command-line front end; [`error`], [`io`] and [`linalg`]
-//! are shared helpers.
+//! [`cli`] holds the command-line front end; [`error`], [`io`], [`linalg`] and
+//! [`progress`] are shared helpers.
 
 pub mod error;
 pub mod io;
 pub mod linalg;
+pub mod progress;
 
 pub mod aam;
 pub mod actor;
 pub mod analyse;
+pub mod demo;
 pub mod experiment;
 pub mod figures;
 pub mod hmm;

@@ -19,9 +19,9 @@ fn track() -> &'static Track {
 
 fn opts() -> TrainOptions {
     TrainOptions {
-        states_jphmm: 12,
-        states_appearance: 12,
-        states_pathlet: 12,
+        jphmm_states: 12,
+        appearance_hmm_states: 12,
+        pathlet_hmm_states: 12,
         iters: 6,
         ..TrainOptions::default()
     }
@@ -299,7 +299,7 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
 fn sparse_jphmm(prune: bool) -> Jphmm {
     let opts = TrainOptions {
         only: vec![ModelName::Jphmm],
-        states_jphmm: 60,
+        jphmm_states: 60,
         jphmm_prune_unsupported: prune,
         ..opts()
     };

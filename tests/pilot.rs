@@ -142,7 +142,7 @@ fn make_pool(root: &Path, make: &dyn Fn(&str, usize) -> Vec<f64>) -> (Experiment
             track(make(model, i)).write(&dir.join(&rel)).unwrap();
             entries.push(StimulusEntry {
                 id,
-                model: model.to_string(),
+                model: model.parse().unwrap(),
                 seed: i as u64,
                 seconds: 2.0,
                 frames: STIM_FRAMES,
@@ -210,7 +210,7 @@ fn pilot_files_are_accepted_by_analysis_and_resume() {
         &exp,
         &stimuli,
         &options(out.clone(), ObserverKind::Dynamics, 3, 5),
-        &|| {},
+        &|_| {},
     )
     .unwrap();
     assert_eq!(s.files.len(), 3);
@@ -281,7 +281,7 @@ fn pilot_is_deterministic_by_seed_and_refuses_to_mix_results() {
             &exp,
             &stimuli,
             &options(out, ObserverKind::Discriminator, 2, seed),
-            &|| {},
+            &|_| {},
         )
         .unwrap();
         s.files
@@ -298,7 +298,7 @@ fn pilot_is_deterministic_by_seed_and_refuses_to_mix_results() {
         &exp,
         &stimuli,
         &options(tmp.path().join("a"), ObserverKind::Dynamics, 1, 9),
-        &|| {},
+        &|_| {},
     )
     .unwrap_err();
     assert!(e.to_string().contains("already holds session files"), "{e}");
@@ -315,7 +315,7 @@ fn exact_copies_are_chosen_half_the_time() {
         .enumerate()
     {
         let out = tmp.path().join(format!("copies-{k}"));
-        let s = run_pilot(&exp, &stimuli, &options(out, obs, 40, 3), &|| {}).unwrap();
+        let s = run_pilot(&exp, &stimuli, &options(out, obs, 40, 3), &|_| {}).unwrap();
         let rows: Vec<_> = s
             .files
             .iter()
@@ -487,7 +487,7 @@ fn bad_pools_are_clear_errors() {
     let mut m = Manifest::read(&dir).unwrap();
     m.holdout_fraction = 0.0;
     m.write(&dir).unwrap();
-    let e = run_pilot(&exp, &stimuli, &out(), &|| {})
+    let e = run_pilot(&exp, &stimuli, &out(), &|_| {})
         .unwrap_err()
         .to_string();
     assert!(e.contains("observers need held-out footage"), "{e}");
@@ -503,7 +503,7 @@ fn bad_pools_are_clear_errors() {
     )
     .write(&dir.join("training.track"))
     .unwrap();
-    let e = run_pilot(&exp, &stimuli, &out(), &|| {})
+    let e = run_pilot(&exp, &stimuli, &out(), &|_| {})
         .unwrap_err()
         .to_string();
     assert!(
@@ -515,7 +515,7 @@ fn bad_pools_are_clear_errors() {
         .write(&dir.join("training.track"))
         .unwrap();
     std::fs::write(dir.join("tracks/jphmm-001.track"), b"JPHMMTRK").unwrap();
-    let e = run_pilot(&exp, &stimuli, &out(), &|| {})
+    let e = run_pilot(&exp, &stimuli, &out(), &|_| {})
         .unwrap_err()
         .to_string();
     assert!(e.contains("jphmm-001.track"), "{e}");

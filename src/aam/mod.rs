@@ -47,9 +47,8 @@ pub mod warp;
 
 pub use model::{BuildOptions, BuildReport};
 
-/// Progress callback: called with the number of work items just finished
-/// (frames sampled or projected). Pass `&|_| {}` to ignore.
-pub type Progress<'a> = &'a (dyn Fn(u64) + Sync);
+/// Progress callback (frames sampled or projected); see [`crate::progress`].
+pub use crate::progress::Progress;
 
 /// Names of the six pose dimensions appended to the appearance parameters.
 pub const POSE_NAMES: [&str; 6] = [

@@ -44,7 +44,7 @@ use std::time::Instant;
 pub const AUTO_MAX_TEXTURE_WIDTH: f64 = 110.0;
 
 /// Options of [`Aam::build`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct BuildOptions {
     /// Number of build frames, spread over the video (default 1000).
     pub frames: usize,

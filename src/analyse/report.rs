@@ -4,15 +4,10 @@ use super::stats::{self, ChiSquare};
 use crate::results::{Side, TrialRecord, COMPARISONS};
 use std::collections::{BTreeMap, BTreeSet};
 
-/// The paper's row label for a comparison model (Table 1's first column).
+/// The paper's row label for a comparison model (Table 1's first column,
+/// [`crate::models::ModelName::label`]).
 pub fn label(comparison: &str) -> &'static str {
-    match comparison {
-        "original" => "Original Sequences",
-        "appearance_hmm" => "Appearance HMM",
-        "pathlet_hmm" => "Pathlet HMM",
-        "smoothed_pathlet_hmm" => "Smoothed Pathlet HMM",
-        _ => "(unknown)",
-    }
+    crate::models::ModelName::parse(comparison).map_or("(unknown)", |m| m.label())
 }
 
 /// A heterogeneity warning is printed when the homogeneity test's p is below this.

@@ -1,8 +1,6 @@
 //! The command-line front end: one submodule per group of subcommands, each
 //! with its clap `Args` and a `run` function. `main.rs` parses and dispatches.
 
-use std::path::Path;
-
 pub mod aam;
 pub mod actor;
 pub mod analyse;
@@ -41,20 +39,4 @@ pub fn print_json(v: &serde_json::Value) {
     );
 }
 
-/// Opens a `--video DIR`: an actor directory (has `actor.json`) or an
-/// image-sequence directory with landmarks. `pts_one_based` overrides the
-/// `.pts` convention of `video.json` (`None`: as the file says, default 1-based).
-pub fn open_video(
-    dir: &Path,
-    fps: Option<f64>,
-    pts_one_based: Option<bool>,
-) -> crate::Result<Box<dyn crate::video::VideoSource>> {
-    // An actor directory carries its own frame rate in actor.json; `fps` applies to image sequences.
-    if dir.join("actor.json").is_file() {
-        return Ok(Box::new(crate::actor::ActorVideo::open(dir)?));
-    }
-    let opts = crate::video::sequence::SequenceOptions { fps, pts_one_based };
-    Ok(Box::new(crate::video::sequence::ImageSequence::open(
-        dir, &opts,
-    )?))
-}
+pub use crate::demo::open_video;

@@ -1,13 +1,13 @@
 //! `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm bench models`.
 
-use crate::models::{self, BehaviourModel, ModelName, Progress, TrainOptions};
+use crate::models::{self, BehaviourModel, ModelName, TrainOptions};
 use crate::track::Track;
 use anyhow::Context;
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// `jphmm train`: fits the behaviour models on a track.
+/// `jphmm train`: fits the behaviour models on a track. Each option is
+/// spelled as the experiment file's `[models]` key of the same name.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
     /// Behaviour track (`.track`) to train on.
@@ -16,57 +16,54 @@ pub struct TrainArgs {
     /// Output models directory (one `<name>.json` per model plus `summary.json`).
     #[arg(long)]
     pub out: PathBuf,
-    /// Comma-separated subset of jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm.
-    #[arg(
-        long,
-        default_value = "jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm"
-    )]
-    pub only: String,
+    /// Comma-separated subset of jphmm,original,appearance_hmm,pathlet_hmm,smoothed_pathlet_hmm [default: all five].
+    #[arg(long)]
+    pub only: Option<String>,
     /// JPHMM hidden states.
-    #[arg(long, default_value_t = 80)]
-    pub states_jphmm: usize,
+    #[arg(long, alias = "states-jphmm", default_value_t = TrainOptions::DEFAULT_JPHMM_STATES)]
+    pub jphmm_states: usize,
     /// Appearance HMM hidden states.
-    #[arg(long, default_value_t = 300)]
-    pub states_appearance: usize,
+    #[arg(long, alias = "states-appearance", default_value_t = TrainOptions::DEFAULT_APPEARANCE_HMM_STATES)]
+    pub appearance_hmm_states: usize,
     /// Pathlet HMM (and smoothed pathlet HMM) hidden states.
-    #[arg(long, default_value_t = 200)]
-    pub states_pathlet: usize,
+    #[arg(long, alias = "states-pathlet", default_value_t = TrainOptions::DEFAULT_PATHLET_HMM_STATES)]
+    pub pathlet_hmm_states: usize,
     /// Pathlet length l (points per pathlet).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_PATHLET_LENGTH)]
     pub pathlet_length: usize,
     /// Fraction of pathlet variance kept by the PCA.
-    #[arg(long, default_value_t = 0.99)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_PATHLET_VARIANCE)]
     pub pathlet_variance: f64,
     /// Upper bound on the pathlet PCA dimension (0: none; not in the paper, see docs/models.md).
-    #[arg(long, default_value_t = crate::pathlet::DEFAULT_MAX_DIMS)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_PATHLET_MAX_DIMS)]
     pub pathlet_max_dims: usize,
     /// Fraction of the track held out at its end (never trained on).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_HOLDOUT)]
     pub holdout: f64,
     /// EM iterations per HMM.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_ITERS)]
     pub iters: usize,
     /// EM tolerance on the log-likelihood gain per iteration.
-    #[arg(long, default_value_t = 1e-2)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_TOL)]
     pub tol: f64,
     /// Seed of the HMM initialisations.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_SEED)]
     pub seed: u64,
     /// Smoothing cut-off period of the smoothed pathlet HMM, in points (default: the pathlet length).
     #[arg(long)]
     pub smoothing_period: Option<f64>,
     /// Exponent of the evidence term of the JPHMM's eq. 6 (1: the paper; 0: states from the transition matrix alone; see docs/models.md).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_JPHMM_EVIDENCE_WEIGHT)]
     pub jphmm_evidence_weight: f64,
     /// Shrinkage of every HMM state's covariance toward the pooled within-state covariance, in pseudo-observations per data dimension (0: maximum likelihood, the paper; see docs/models.md).
-    #[arg(long, default_value_t = crate::models::DEFAULT_COVARIANCE_PRIOR, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_COVARIANCE_PRIOR, allow_hyphen_values = true)]
     pub covariance_prior: f64,
     /// Look-ahead candidates per JPHMM generation step, stored in the model (0: the paper's single draw; see docs/models.md, "look-ahead").
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_JPHMM_LOOKAHEAD)]
     pub jphmm_lookahead: usize,
     /// Make the JPHMM states the training data does not support unreachable (not in the paper; see docs/models.md, "unsupported states").
-    #[arg(long)]
-    pub jphmm_prune_unsupported_states: bool,
+    #[arg(long, alias = "jphmm-prune-unsupported-states")]
+    pub jphmm_prune_unsupported: bool,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -75,10 +72,13 @@ pub struct TrainArgs {
 impl TrainArgs {
     fn options(&self) -> anyhow::Result<TrainOptions> {
         Ok(TrainOptions {
-            only: ModelName::parse_list(&self.only)?,
-            states_jphmm: self.states_jphmm,
-            states_appearance: self.states_appearance,
-            states_pathlet: self.states_pathlet,
+            only: match &self.only {
+                Some(list) => ModelName::parse_list(list)?,
+                None => ModelName::ALL.to_vec(),
+            },
+            jphmm_states: self.jphmm_states,
+            appearance_hmm_states: self.appearance_hmm_states,
+            pathlet_hmm_states: self.pathlet_hmm_states,
             pathlet_length: self.pathlet_length,
             pathlet_variance: self.pathlet_variance,
             pathlet_max_dims: (self.pathlet_max_dims > 0).then_some(self.pathlet_max_dims),
@@ -89,76 +89,27 @@ impl TrainArgs {
             smoothing_period: self.smoothing_period,
             jphmm_evidence_weight: self.jphmm_evidence_weight,
             covariance_prior: self.covariance_prior,
-            jphmm_prune_unsupported: self.jphmm_prune_unsupported_states,
+            jphmm_prune_unsupported: self.jphmm_prune_unsupported,
             jphmm_lookahead: self.jphmm_lookahead,
         })
     }
 }
 
-/// Progress bars for [`models::train_all`]: one bar per HMM fit (EM
-/// iterations), a one-step bar for the other stages.
-fn progress_printer() -> impl FnMut(Progress) {
-    let mut bar: Option<indicatif::ProgressBar> = None;
-    move |p| match p {
-        Progress::Stage { model, what } => {
-            if let Some(b) = bar.take() {
-                b.finish();
-            }
-            let name = model.map_or("models".to_string(), |m| m.to_string());
-            let b = super::progress(1, &name);
-            b.set_message(format!("{name}: {what}"));
-            bar = Some(b);
-        }
-        Progress::FitStart { model, n_iter } => {
-            if let Some(b) = bar.take() {
-                b.inc(1);
-                b.finish();
-            }
-            bar = Some(super::progress(n_iter as u64, model.as_str()));
-        }
-        Progress::EmIteration {
-            model,
-            iteration,
-            log_likelihood,
-        } => {
-            if let Some(b) = &bar {
-                b.set_position(iteration as u64);
-                b.set_message(format!("{model} ll {log_likelihood:.4e}"));
-            }
-        }
-        Progress::Done { .. } => {
-            if let Some(b) = bar.take() {
-                b.finish();
-            }
-        }
-    }
-}
-
-/// Trains the models of `opts` on `track` (read from `track_path`) with
-/// progress bars, writes them and `summary.json` into `out`, and returns
-/// the trained models and the summary. Shared by `jphmm train` and `jphmm demo`.
+/// Trains the models of `opts` on `track` with a progress bar, and writes
+/// them and `summary.json` (recording `track_path`) into `out`. Shared by
+/// `jphmm train` and `jphmm demo`.
 pub fn train_and_save(
     track: &Track,
     track_path: &std::path::Path,
     opts: &TrainOptions,
     out: &std::path::Path,
-) -> anyhow::Result<(models::Trained, Vec<PathBuf>, serde_json::Value)> {
-    let t0 = Instant::now();
-    let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
-    let mut bars = progress_printer();
-    let trained = models::train_all(track, opts, &mut |p| {
-        if let Progress::Done { model, seconds: s } = &p {
-            seconds.insert(model.to_string(), *s);
-        }
-        bars(p)
-    })?;
+) -> anyhow::Result<(models::Trained, Vec<PathBuf>)> {
+    let pb = super::progress(opts.work(), "models");
+    let mut trained = models::train_all(track, opts, &|n| pb.inc(n))?;
+    pb.finish_and_clear();
+    trained.track_path = Some(track_path.to_path_buf());
     let files = trained.save(out)?;
-    let mut summary = trained.summary();
-    summary["track"] = serde_json::json!(track_path.display().to_string());
-    summary["seconds_per_model"] = serde_json::json!(seconds);
-    summary["seconds_total"] = serde_json::json!(t0.elapsed().as_secs_f64());
-    crate::io::write_json(&out.join("summary.json"), &summary)?;
-    Ok((trained, files, summary))
+    Ok((trained, files))
 }
 
 /// Runs `jphmm train`.
@@ -166,17 +117,9 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let opts = args.options()?;
     let track = Track::read(&args.track)?;
     let t0 = Instant::now();
-    let (trained, files, summary) = train_and_save(&track, &args.track, &opts, &args.out)?;
-    let seconds: BTreeMap<String, f64> = summary["seconds_per_model"]
-        .as_object()
-        .map(|o| {
-            o.iter()
-                .map(|(k, v)| (k.clone(), v.as_f64().unwrap_or(0.0)))
-                .collect()
-        })
-        .unwrap_or_default();
+    let (trained, files) = train_and_save(&track, &args.track, &opts, &args.out)?;
     if args.json {
-        super::print_json(&summary);
+        super::print_json(&trained.summary());
     } else {
         if let Some(s) = &trained.space {
             println!(
@@ -200,7 +143,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                     "{:.6e}",
                     v.as_f64().unwrap_or(f64::NAN)
                 )),
-                seconds.get(m.name().as_str()).copied().unwrap_or(0.0)
+                trained.seconds.get(&m.name()).copied().unwrap_or(0.0)
             );
         }
         println!(
@@ -464,25 +407,12 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             iters: args.iters,
             ..TrainOptions::default()
         };
-        let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
-        let mut bars = progress_printer();
-        let t0 = Instant::now();
-        let mut last = Instant::now();
-        let trained = models::train_all(&track, &opts, &mut |p| {
-            match &p {
-                Progress::FitStart { .. } => last = Instant::now(),
-                Progress::Done { model, seconds: s } => {
-                    seconds.insert(model.to_string(), *s);
-                }
-                _ => {}
-            }
-            bars(p)
-        })?;
-        let _ = last;
-        let total = t0.elapsed().as_secs_f64();
+        let pb = super::progress(opts.work(), "models");
+        let trained = models::train_all(&track, &opts, &|n| pb.inc(n))?;
+        pb.finish_and_clear();
         trained.save(&dir)?;
-        out.insert("train_seconds_total".into(), total.into());
-        out.insert("train_seconds".into(), serde_json::json!(seconds));
+        out.insert("train_seconds_total".into(), trained.seconds_total.into());
+        out.insert("train_seconds".into(), serde_json::json!(trained.seconds));
         out.insert("iters".into(), args.iters.into());
         if let Some(s) = &trained.space {
             out.insert("pathlet_dim".into(), s.dim().into());

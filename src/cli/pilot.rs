@@ -55,7 +55,7 @@ pub fn pilot(args: PilotArgs) -> anyhow::Result<()> {
             .unwrap_or(0),
     };
     let pb = super::progress(subjects as u64, "pilot");
-    let summary = pilot::run_pilot(&experiment, &args.stimuli, &opts, &|| pb.inc(1))?;
+    let summary = pilot::run_pilot(&experiment, &args.stimuli, &opts, &|n| pb.inc(n))?;
     pb.finish_and_clear();
     let analysis = crate::analyse::analyse_dir(&out, false, false)?;
     if args.json {
@@ -174,7 +174,7 @@ pub fn structure(args: StructureArgs) -> anyhow::Result<()> {
         .filter(|m| args.models.join(m.file_name()).is_file())
         .count();
     let pb = super::progress((n_models * opts.seeds.len()) as u64, "structure");
-    let report = pilot::structure::structure_table(&args.models, &track, &opts, &|| pb.inc(1))?;
+    let report = pilot::structure::structure_table(&args.models, &track, &opts, &|n| pb.inc(n))?;
     pb.finish_and_clear();
     if let Some(png) = &args.plot {
         let csv = png.with_extension("csv");

@@ -4,7 +4,7 @@ use crate::aam::Aam;
 use crate::experiment::Experiment;
 use crate::stimuli::layout::{WorkDir, DEFAULT_WORK_ROOT};
 use crate::stimuli::manifest::Manifest;
-use crate::stimuli::pools::{build_pool, ModelsGenerator, PoolInputs, PoolReport};
+use crate::stimuli::pools::PoolReport;
 use crate::track::Track;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
@@ -63,24 +63,17 @@ pub fn build_pools(
         .unwrap_or_else(|| work.models_dir());
     let aam_path = aam.map(Path::to_path_buf).unwrap_or_else(|| work.aam_dir());
     let track_path = track.map(Path::to_path_buf).unwrap_or_else(|| work.track());
-    let model = Aam::load(&aam_path)?;
-    let aam_file = crate::aam::format::model_path(&aam_path);
-    let training = Track::read(&track_path)?;
-    let generator = ModelsGenerator::load(&models_dir, &exp.models_needed())?;
-    let n = (exp.models_needed().len() as u64) * exp.pool.size as u64;
-    let pb = super::progress(n, "pools");
-    let report = build_pool(
-        &PoolInputs {
-            experiment: exp,
-            generator: &generator,
-            aam: &model,
-            aam_file: &aam_file,
-            training_track: &training,
-            training_track_file: &track_path,
+    let pb = super::progress(crate::stimuli::pools::pool_work(exp), "pools");
+    let report = crate::stimuli::pools::build_pools(
+        exp,
+        &crate::stimuli::pools::PoolPaths {
+            models_dir: &models_dir,
+            aam: &aam_path,
+            track: &track_path,
             stimuli_root: &roots.stimuli,
             results_root: &roots.results,
-            force,
         },
+        force,
         &|k| pb.inc(k),
     )?;
     pb.finish_and_clear();

@@ -8,9 +8,12 @@
 //! (the [`PathletSpace`], used for `a` and the way back to a track), `hmm` (a
 //! [`GaussianHmm`] over points, hmmlearn key names), `fit` ([`HmmFitInfo`]).
 
-use super::{BehaviourModel, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo};
+use super::{
+    BehaviourModel, Fit, HmmFitInfo, ModelName, Progress, StateSampler, TrainOptions, TrainingInfo,
+    TrainingSet,
+};
 use crate::error::Result;
-use crate::hmm::{Gaussian, GaussianHmm};
+use crate::hmm::GaussianHmm;
 use crate::pathlet::{PathletSpace, SeqSet};
 use crate::track::Track;
 use rand::SeedableRng;
@@ -30,33 +33,15 @@ struct Body {
 pub struct AppearanceHmm {
     training: TrainingInfo,
     body: Body,
-    states: Vec<Gaussian>,
-    /// First-state distribution of generation: the stationary distribution of
-    /// `A` (see *The first state* in [`crate::models`]).
-    start: Vec<f64>,
+    sampler: StateSampler,
 }
 
-impl AppearanceHmm {
-    /// Trains on a track: holds out the end, builds pathlet space (for the
-    /// points and `a`), fits the HMM on the points.
-    pub fn fit(
-        track: &Track,
-        opts: &TrainOptions,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<AppearanceHmm> {
-        let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = super::fit_space(&train, opts)?;
-        Self::fit_in_space(&space, &points, info, opts, progress)
-    }
-
-    /// Trains on the training points of an existing pathlet space.
-    pub fn fit_in_space(
-        space: &PathletSpace,
-        points: &[f64],
-        training: TrainingInfo,
-        opts: &TrainOptions,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<AppearanceHmm> {
+impl Fit for AppearanceHmm {
+    const NAME: ModelName = ModelName::AppearanceHmm;
+    /// Fits the HMM on the training points of the shared pathlet space (the
+    /// space gives the points and `a`).
+    fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<AppearanceHmm> {
+        let (space, points) = data.space(opts, progress)?;
         let p = space.point_dim();
         let seqs = SeqSet {
             data: points.to_vec(),
@@ -64,33 +49,30 @@ impl AppearanceHmm {
             lengths: vec![points.len() / p],
         };
         let (hmm, fit) = super::fit_hmm(
-            ModelName::AppearanceHmm,
+            Self::NAME,
             &seqs,
-            opts.states_appearance,
+            opts.appearance_hmm_states,
             opts,
             progress,
         )?;
-        Self::assemble(
-            training,
+        Ok(Self::assemble(
+            data.info.clone(),
             Body {
                 space: space.clone(),
                 hmm,
                 fit,
             },
-        )
+        ))
     }
+}
 
-    fn assemble(training: TrainingInfo, body: Body) -> Result<AppearanceHmm> {
-        let states = (0..body.hmm.n_states())
-            .map(|k| body.hmm.state_gaussian(k))
-            .collect();
-        let start = body.hmm.stationary_distribution();
-        Ok(AppearanceHmm {
+impl AppearanceHmm {
+    fn assemble(training: TrainingInfo, body: Body) -> AppearanceHmm {
+        AppearanceHmm {
             training,
+            sampler: StateSampler::new(&body.hmm),
             body,
-            states,
-            start,
-        })
+        }
     }
 
     /// Reads a model file.
@@ -101,7 +83,7 @@ impl AppearanceHmm {
             .validate()
             .map_err(|e| crate::Error::parse(path, e.to_string()))?;
         super::check_hmm(path, &body.hmm, body.space.point_dim(), "hmm")?;
-        Self::assemble(training, body)
+        Ok(Self::assemble(training, body))
     }
 
     /// The fitted HMM.
@@ -127,13 +109,8 @@ impl BehaviourModel for AppearanceHmm {
         let hmm = &self.body.hmm;
         let mut q: Option<usize> = None;
         let pts = super::generate_points(&self.body.space, seconds, None, |out| {
-            let w = match q {
-                None => &self.start,
-                Some(j) => &hmm.transmat[j],
-            };
-            let k = super::draw(w, &mut rng);
-            q = Some(k);
-            out.extend(self.states[k].sample(&mut rng));
+            let g = self.sampler.next(hmm, &mut q, &mut rng);
+            out.extend(g.sample(&mut rng));
             Ok(())
         })?;
         super::finish_track(&self.body.space, &pts, frames, self.name(), seed)

@@ -66,7 +66,9 @@
 //! `fit`, `prior_strength` (κ), `transitions` (list of `{from, to, count,
 //! mean, cov}` for the aligned transitions, after shrinkage).
 
-use super::{BehaviourModel, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo};
+use super::{
+    BehaviourModel, Fit, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo, TrainingSet,
+};
 use crate::error::{Error, Result};
 use crate::hmm::{ConditionalGaussian, Gaussian, GaussianHmm, Sequences};
 use crate::pathlet::PathletSpace;
@@ -189,30 +191,26 @@ fn to_matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
     DMatrix::from_fn(d, d, |i, j| rows[i][j])
 }
 
-impl Jphmm {
-    /// Trains on a track: hold-out, pathlet space, HMM on long pathlets,
-    /// Viterbi alignment, transition Gaussians.
-    pub fn fit(
-        track: &Track,
-        opts: &TrainOptions,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<Jphmm> {
-        let (train, info) = super::split_holdout(track, opts.holdout)?;
-        progress(Progress::Stage {
-            model: Some(ModelName::Jphmm),
-            what: "pathlet space".into(),
-        });
-        let (space, points) = super::fit_space(&train, opts)?;
-        Self::fit_in_space(&space, &points, info, opts, progress)
+impl Fit for Jphmm {
+    const NAME: ModelName = ModelName::Jphmm;
+    /// HMM on the long pathlets of the shared pathlet space, Viterbi
+    /// alignment, transition Gaussians (the last one unit of progress).
+    fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<Jphmm> {
+        let (space, points) = data.space(opts, progress)?;
+        let m = Self::fit_in_space(space, points, data.info.clone(), opts, progress)?;
+        progress(1);
+        Ok(m)
     }
+}
 
+impl Jphmm {
     /// Trains on the training points of an existing pathlet space.
-    pub fn fit_in_space(
+    fn fit_in_space(
         space: &PathletSpace,
         points: &[f64],
         training: TrainingInfo,
         opts: &TrainOptions,
-        progress: &mut dyn FnMut(Progress),
+        progress: Progress,
     ) -> Result<Jphmm> {
         opts.validate()?;
         let long = space.pathlets(points, true, 2).long();
@@ -222,11 +220,7 @@ impl Jphmm {
             ));
         }
         let (mut hmm, fit) =
-            super::fit_hmm(ModelName::Jphmm, &long, opts.states_jphmm, opts, progress)?;
-        progress(Progress::Stage {
-            model: Some(ModelName::Jphmm),
-            what: "Viterbi alignment".into(),
-        });
+            super::fit_hmm(ModelName::Jphmm, &long, opts.jphmm_states, opts, progress)?;
         let s = Sequences {
             data: &long.data,
             dim: long.dim,

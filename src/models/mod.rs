@@ -9,10 +9,12 @@
 //! | `smoothed_pathlet_hmm` | the pathlet HMM's output smoothed in appearance space | [`smoothed_pathlet_hmm`] |
 //! | `original` | clips cut from the training part of the parameterised track | [`original`] |
 //!
-//! Training follows a linfa-like pattern: `Model::fit(...)` builds a model from
-//! a track, [`BehaviourModel::generate`] draws a new [`Track`] at 25 fps in the
-//! same columns and AAM as the training track. [`train_all`] builds several
-//! models sharing one pathlet space, [`load`] reads one back.
+//! Every model has the same two sides, as linfa's `Fit` and `Predict`:
+//! [`Fit::fit`] builds it from a [`TrainingSet`] (the training part of a
+//! track, and the pathlet space every model shares), and
+//! [`BehaviourModel::generate`] draws a new [`Track`] at 25 fps in the same
+//! columns and AAM as the training track. [`train_all`] fits the requested
+//! models in one loop over [`ModelName`], [`load`] reads one back.
 //!
 //! Every model is trained on the first `1 − holdout` of the track only (default
 //! 90 %, [`split_holdout`]); the held-out end is never seen and is kept for
@@ -46,14 +48,20 @@ pub mod pathlet_hmm;
 pub mod smoothed_pathlet_hmm;
 
 use crate::error::{Error, Result};
-use crate::hmm::{FitOptions, FitReport, GaussianHmm, Sequences};
+use crate::hmm::{FitOptions, FitReport, Gaussian, GaussianHmm, Sequences};
 use crate::pathlet::{PathletSpace, SeqSet};
 use crate::track::Track;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::cell::OnceCell;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Progress of [`train_all`] and [`Fit::fit`], in the work units of
+/// [`TrainOptions::work`]; see [`crate::progress`].
+pub use crate::progress::Progress;
 
 /// `format` field of every model file.
 pub const MODEL_FORMAT: &str = "jphmm-behaviour-model";
@@ -109,14 +117,35 @@ impl ModelName {
         ModelName::SmoothedPathletHmm,
     ];
 
-    /// The snake_case name used in files, columns and on the command line.
-    pub fn as_str(self) -> &'static str {
+    /// The snake_case name used in files, columns and on the command line
+    /// (the one spelling; serde, [`std::str::FromStr`] and `Display` use it).
+    pub const fn as_str(self) -> &'static str {
         match self {
             ModelName::Jphmm => "jphmm",
             ModelName::Original => "original",
             ModelName::AppearanceHmm => "appearance_hmm",
             ModelName::PathletHmm => "pathlet_hmm",
             ModelName::SmoothedPathletHmm => "smoothed_pathlet_hmm",
+        }
+    }
+    /// The paper's display label (Table 1's row labels, plot legends).
+    pub const fn label(self) -> &'static str {
+        match self {
+            ModelName::Jphmm => "JPHMM",
+            ModelName::Original => "Original Sequences",
+            ModelName::AppearanceHmm => "Appearance HMM",
+            ModelName::PathletHmm => "Pathlet HMM",
+            ModelName::SmoothedPathletHmm => "Smoothed Pathlet HMM",
+        }
+    }
+    /// The colour of the model's curves in every plot, as RGB.
+    pub const fn colour(self) -> [u8; 3] {
+        match self {
+            ModelName::Jphmm => [215, 25, 28],
+            ModelName::Original => [44, 123, 182],
+            ModelName::AppearanceHmm => [253, 174, 97],
+            ModelName::PathletHmm => [94, 60, 153],
+            ModelName::SmoothedPathletHmm => [77, 175, 74],
         }
     }
     /// Parses a snake_case name.
@@ -153,7 +182,32 @@ impl ModelName {
 
 impl std::fmt::Display for ModelName {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
+        f.pad(self.as_str())
+    }
+}
+
+impl std::str::FromStr for ModelName {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<ModelName> {
+        ModelName::parse(s)
+    }
+}
+
+impl PartialEq<str> for ModelName {
+    fn eq(&self, other: &str) -> bool {
+        self.as_str() == other
+    }
+}
+
+impl PartialEq<&str> for ModelName {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<String> for ModelName {
+    fn eq(&self, other: &String) -> bool {
+        self.as_str() == other
     }
 }
 
@@ -209,17 +263,20 @@ pub struct HmmFitInfo {
     pub seconds: f64,
 }
 
-/// Options of [`train_all`]; the defaults are the paper's values.
-#[derive(Debug, Clone)]
+/// Options of [`train_all`]; the defaults (the `DEFAULT_*` constants) are the
+/// paper's values. Each option has one spelling on every surface: the field
+/// `jphmm_states` is the experiment file's `[models] jphmm_states` and the
+/// command line's `--jphmm-states`.
+#[derive(Debug, Clone, Serialize)]
 pub struct TrainOptions {
     /// Models to build (default: the four HMM models and `original`).
     pub only: Vec<ModelName>,
     /// JPHMM states (80).
-    pub states_jphmm: usize,
+    pub jphmm_states: usize,
     /// Appearance HMM states (300).
-    pub states_appearance: usize,
+    pub appearance_hmm_states: usize,
     /// Pathlet HMM states (200), also used by the smoothed pathlet HMM.
-    pub states_pathlet: usize,
+    pub pathlet_hmm_states: usize,
     /// Pathlet length `l` (10).
     pub pathlet_length: usize,
     /// Pathlet variance retained (0.99).
@@ -265,26 +322,81 @@ impl Default for TrainOptions {
     fn default() -> Self {
         TrainOptions {
             only: ModelName::ALL.to_vec(),
-            states_jphmm: 80,
-            states_appearance: 300,
-            states_pathlet: 200,
-            pathlet_length: crate::pathlet::DEFAULT_LENGTH,
-            pathlet_variance: crate::pathlet::DEFAULT_VARIANCE,
-            pathlet_max_dims: Some(crate::pathlet::DEFAULT_MAX_DIMS),
-            holdout: 0.1,
-            iters: 10,
-            tol: 1e-2,
-            seed: 0,
+            jphmm_states: Self::DEFAULT_JPHMM_STATES,
+            appearance_hmm_states: Self::DEFAULT_APPEARANCE_HMM_STATES,
+            pathlet_hmm_states: Self::DEFAULT_PATHLET_HMM_STATES,
+            pathlet_length: Self::DEFAULT_PATHLET_LENGTH,
+            pathlet_variance: Self::DEFAULT_PATHLET_VARIANCE,
+            pathlet_max_dims: Some(Self::DEFAULT_PATHLET_MAX_DIMS),
+            holdout: Self::DEFAULT_HOLDOUT,
+            iters: Self::DEFAULT_ITERS,
+            tol: Self::DEFAULT_TOL,
+            seed: Self::DEFAULT_SEED,
             smoothing_period: None,
-            jphmm_evidence_weight: 1.0,
-            covariance_prior: DEFAULT_COVARIANCE_PRIOR,
-            jphmm_prune_unsupported: false,
-            jphmm_lookahead: 0,
+            jphmm_evidence_weight: Self::DEFAULT_JPHMM_EVIDENCE_WEIGHT,
+            covariance_prior: Self::DEFAULT_COVARIANCE_PRIOR,
+            jphmm_prune_unsupported: Self::DEFAULT_JPHMM_PRUNE_UNSUPPORTED,
+            jphmm_lookahead: Self::DEFAULT_JPHMM_LOOKAHEAD,
         }
     }
 }
 
 impl TrainOptions {
+    /// Default [`TrainOptions::jphmm_states`] (the paper: 80).
+    pub const DEFAULT_JPHMM_STATES: usize = 80;
+    /// Default [`TrainOptions::appearance_hmm_states`] (the paper: 300).
+    pub const DEFAULT_APPEARANCE_HMM_STATES: usize = 300;
+    /// Default [`TrainOptions::pathlet_hmm_states`] (the paper: 200).
+    pub const DEFAULT_PATHLET_HMM_STATES: usize = 200;
+    /// Default [`TrainOptions::pathlet_length`] (the paper: 10).
+    pub const DEFAULT_PATHLET_LENGTH: usize = crate::pathlet::DEFAULT_LENGTH;
+    /// Default [`TrainOptions::pathlet_variance`] (the paper: 0.99).
+    pub const DEFAULT_PATHLET_VARIANCE: f64 = crate::pathlet::DEFAULT_VARIANCE;
+    /// Default bound [`TrainOptions::pathlet_max_dims`].
+    pub const DEFAULT_PATHLET_MAX_DIMS: usize = crate::pathlet::DEFAULT_MAX_DIMS;
+    /// Default [`TrainOptions::holdout`].
+    pub const DEFAULT_HOLDOUT: f64 = 0.1;
+    /// Default [`TrainOptions::iters`].
+    pub const DEFAULT_ITERS: usize = 10;
+    /// Default [`TrainOptions::tol`].
+    pub const DEFAULT_TOL: f64 = 1e-2;
+    /// Default [`TrainOptions::seed`].
+    pub const DEFAULT_SEED: u64 = 0;
+    /// Default [`TrainOptions::jphmm_evidence_weight`] (the paper: 1).
+    pub const DEFAULT_JPHMM_EVIDENCE_WEIGHT: f64 = 1.0;
+    /// Default [`TrainOptions::covariance_prior`] ([`DEFAULT_COVARIANCE_PRIOR`]).
+    pub const DEFAULT_COVARIANCE_PRIOR: f64 = DEFAULT_COVARIANCE_PRIOR;
+    /// Default [`TrainOptions::jphmm_prune_unsupported`] (the paper: off).
+    pub const DEFAULT_JPHMM_PRUNE_UNSUPPORTED: bool = false;
+    /// Default [`TrainOptions::jphmm_lookahead`] (the paper: 0).
+    pub const DEFAULT_JPHMM_LOOKAHEAD: usize = 0;
+
+    /// The work units [`train_all`] reports to its [`Progress`] in all: one
+    /// for the pathlet space, one per EM iteration of each HMM fit (the
+    /// pathlet and smoothed pathlet HMMs share one), one for the JPHMM's
+    /// alignment and transition Gaussians, one for `original`.
+    pub fn work(&self) -> u64 {
+        let want = |m: ModelName| self.only.contains(&m);
+        let iters = self.iters.max(1) as u64;
+        let mut w = 0;
+        if ModelName::HMMS.iter().any(|&m| want(m)) {
+            w += 1;
+        }
+        if want(ModelName::Jphmm) {
+            w += iters + 1;
+        }
+        if want(ModelName::AppearanceHmm) {
+            w += iters;
+        }
+        if want(ModelName::PathletHmm) || want(ModelName::SmoothedPathletHmm) {
+            w += iters;
+        }
+        if want(ModelName::Original) {
+            w += 1;
+        }
+        w
+    }
+
     /// Checks the numeric options that would otherwise fail only after the
     /// pathlet space is built: the covariance prior and the JPHMM's evidence
     /// weight must be finite and ≥ 0.
@@ -301,41 +413,6 @@ impl TrainOptions {
         }
         Ok(())
     }
-}
-
-/// Progress events of [`train_all`].
-#[derive(Debug, Clone)]
-pub enum Progress {
-    /// A stage without iterations started (pathlet space, Viterbi alignment, …).
-    Stage {
-        /// Model concerned (`None` for shared stages).
-        model: Option<ModelName>,
-        /// What is being done.
-        what: String,
-    },
-    /// An HMM fit started.
-    FitStart {
-        /// Model.
-        model: ModelName,
-        /// Maximum EM iterations.
-        n_iter: usize,
-    },
-    /// One EM iteration finished.
-    EmIteration {
-        /// Model.
-        model: ModelName,
-        /// Iteration (1-based).
-        iteration: usize,
-        /// Log-likelihood of that iteration's E-step.
-        log_likelihood: f64,
-    },
-    /// A model is complete.
-    Done {
-        /// Model.
-        model: ModelName,
-        /// Seconds spent on it.
-        seconds: f64,
-    },
 }
 
 /// A trained generative model of behaviour.
@@ -355,6 +432,122 @@ pub trait BehaviourModel: Send + Sync {
     /// Refuses a track of another parameter space (different dimension or AAM).
     fn check_track(&self, track: &Track) -> Result<()> {
         check_track_against(self.training(), track)
+    }
+}
+
+/// Training of a model (linfa's `Fit`): every model is built the same way,
+/// from the same [`TrainingSet`] and options.
+pub trait Fit: BehaviourModel + Sized + 'static {
+    /// Which model this trains.
+    const NAME: ModelName;
+    /// Fits the model on `data`, reporting its share of
+    /// [`TrainOptions::work`] to `progress`.
+    fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<Self>;
+}
+
+/// Fits one model on a track: holds out its end (`opts.holdout`) and fits on
+/// the rest (see [`Fit`]).
+pub fn fit_track<M: Fit>(track: &Track, opts: &TrainOptions, progress: Progress) -> Result<M> {
+    opts.validate()?;
+    M::fit(&TrainingSet::new(track, opts.holdout)?, opts, progress)
+}
+
+/// What every model is fitted to: the training part of a track and its
+/// provenance, plus what models share, each built once on first use: the
+/// pathlet space (with the training points in it) and the one HMM of the
+/// pathlet and smoothed pathlet HMMs.
+pub struct TrainingSet {
+    /// The training frames, `0..info.train_frames`.
+    pub train: Track,
+    /// Where the frames came from and how they were split.
+    pub info: TrainingInfo,
+    space: OnceCell<(PathletSpace, Vec<f64>)>,
+    pathlet_hmm: OnceCell<pathlet_hmm::PathletHmm>,
+}
+
+impl TrainingSet {
+    /// Splits off the hold-out of `track` ([`split_holdout`]).
+    pub fn new(track: &Track, holdout: f64) -> Result<TrainingSet> {
+        let (train, info) = split_holdout(track, holdout)?;
+        Ok(TrainingSet {
+            train,
+            info,
+            space: OnceCell::new(),
+            pathlet_hmm: OnceCell::new(),
+        })
+    }
+
+    /// The pathlet space with the options' length, variance and dimension
+    /// cap, and the training points; fitted on the first call (one unit of
+    /// progress), shared by every later one.
+    pub fn space(
+        &self,
+        opts: &TrainOptions,
+        progress: Progress,
+    ) -> Result<&(PathletSpace, Vec<f64>)> {
+        if self.space.get().is_none() {
+            let fitted = fit_space(&self.train, opts)?;
+            progress(1);
+            let _ = self.space.set(fitted);
+        }
+        Ok(self.space.get().expect("set above"))
+    }
+
+    /// The pathlet HMM of these options, fitted on the first call (`label`
+    /// names the model in errors) and shared by the pathlet and smoothed
+    /// pathlet HMMs ("identical to the previous case, except…").
+    pub(crate) fn pathlet_hmm(
+        &self,
+        opts: &TrainOptions,
+        label: ModelName,
+        progress: Progress,
+    ) -> Result<&pathlet_hmm::PathletHmm> {
+        if self.pathlet_hmm.get().is_none() {
+            let fitted = pathlet_hmm::PathletHmm::fit_shared(self, opts, label, progress)?;
+            let _ = self.pathlet_hmm.set(fitted);
+        }
+        Ok(self.pathlet_hmm.get().expect("set above"))
+    }
+
+    /// The pathlet space, if a model has fitted it.
+    pub fn fitted_space(&self) -> Option<&PathletSpace> {
+        self.space.get().map(|(s, _)| s)
+    }
+}
+
+/// A fitted Gaussian HMM ready for standard generation: its state Gaussians
+/// and the first-state distribution (the stationary distribution of `A`, see
+/// *The first state*). Shared by the appearance and pathlet HMMs.
+#[derive(Debug, Clone)]
+pub(crate) struct StateSampler {
+    states: Vec<Gaussian>,
+    start: Vec<f64>,
+}
+
+impl StateSampler {
+    /// From a fitted HMM.
+    pub(crate) fn new(hmm: &GaussianHmm) -> StateSampler {
+        StateSampler {
+            states: (0..hmm.n_states()).map(|k| hmm.state_gaussian(k)).collect(),
+            start: hmm.stationary_distribution(),
+        }
+    }
+
+    /// Draws the next state (`q_1 ~ p_∞` when `q` is `None`, else
+    /// `q_{n+1} ~ a_{q_n,·}`), stores it in `q` and returns its Gaussian.
+    pub(crate) fn next<R: rand::Rng>(
+        &self,
+        hmm: &GaussianHmm,
+        q: &mut Option<usize>,
+        rng: &mut R,
+    ) -> &Gaussian {
+        let w = match *q {
+            None => &self.start,
+            Some(j) => &hmm.transmat[j],
+        };
+        let k = draw(w, rng);
+        *q = Some(k);
+        &self.states[k]
     }
 }
 
@@ -379,7 +572,7 @@ pub fn check_track_against(info: &TrainingInfo, track: &Track) -> Result<()> {
 
 /// Pathlet space with the options' length, variance and dimension cap,
 /// fitted on a training track; returns it and the training points.
-pub(crate) fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Vec<f64>)> {
+fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Vec<f64>)> {
     PathletSpace::fit(
         train,
         opts.pathlet_length,
@@ -424,7 +617,7 @@ pub(crate) fn fit_hmm(
     seqs: &SeqSet,
     n_states: usize,
     opts: &TrainOptions,
-    progress: &mut dyn FnMut(Progress),
+    progress: Progress,
 ) -> Result<(GaussianHmm, HmmFitInfo)> {
     let n = seqs.len();
     if n_states == 0 {
@@ -456,24 +649,25 @@ pub(crate) fn fit_hmm(
         covariance_prior: opts.covariance_prior * d as f64,
         seed: opts.seed,
     };
-    progress(Progress::FitStart {
-        model,
-        n_iter: fo.n_iter,
-    });
     let s = Sequences {
         data: &seqs.data,
         dim: d,
         lengths: &seqs.lengths,
     };
     let t0 = Instant::now();
-    let (hmm, rep): (GaussianHmm, FitReport) = GaussianHmm::fit(&s, &fo, &mut |it, ll| {
-        progress(Progress::EmIteration {
-            model,
-            iteration: it,
-            log_likelihood: ll,
-        })
+    // one unit per EM iteration; a fit that converges early reports the rest at its end
+    let n_iter = fo.n_iter as u64;
+    let mut reported = 0u64;
+    let (hmm, rep): (GaussianHmm, FitReport) = GaussianHmm::fit(&s, &fo, &mut |_, _| {
+        if reported < n_iter {
+            reported += 1;
+            progress(1);
+        }
     })
     .map_err(|e| Error::invalid(format!("{model}: HMM training failed: {e}")))?;
+    if reported < n_iter {
+        progress(n_iter - reported);
+    }
     let info = HmmFitInfo {
         n_states,
         dim: d,
@@ -725,6 +919,13 @@ pub struct Trained {
     pub space: Option<PathletSpace>,
     /// The training/hold-out record.
     pub training: TrainingInfo,
+    /// Seconds spent on each model (the shared pathlet space and pathlet HMM
+    /// count in the first model that needed them).
+    pub seconds: BTreeMap<ModelName, f64>,
+    /// Seconds of the whole training.
+    pub seconds_total: f64,
+    /// The track file trained on, when known (recorded in `summary.json`).
+    pub track_path: Option<PathBuf>,
 }
 
 impl Trained {
@@ -739,6 +940,7 @@ impl Trained {
             "format": SUMMARY_FORMAT,
             "version": MODEL_VERSION,
             "training": self.training,
+            "track": self.track_path.as_ref().map(|p| p.display().to_string()),
             "pathlet_space": self.space.as_ref().map(|s| serde_json::json!({
                 "length": s.length,
                 "dim": s.dim(),
@@ -748,6 +950,8 @@ impl Trained {
                 "n_pathlets": s.n_pathlets,
             })),
             "models": models,
+            "seconds_per_model": self.seconds,
+            "seconds_total": self.seconds_total,
         })
     }
 
@@ -764,105 +968,57 @@ impl Trained {
     }
 }
 
+/// Fits model `name` on `data`: the one place a name becomes a [`Fit`].
+pub fn fit_model(
+    name: ModelName,
+    data: &TrainingSet,
+    opts: &TrainOptions,
+    progress: Progress,
+) -> Result<Box<dyn BehaviourModel>> {
+    fn boxed<M: Fit>(
+        data: &TrainingSet,
+        opts: &TrainOptions,
+        progress: Progress,
+    ) -> Result<Box<dyn BehaviourModel>> {
+        Ok(Box::new(M::fit(data, opts, progress)?))
+    }
+    match name {
+        ModelName::Jphmm => boxed::<jphmm::Jphmm>(data, opts, progress),
+        ModelName::Original => boxed::<original::Original>(data, opts, progress),
+        ModelName::AppearanceHmm => boxed::<appearance_hmm::AppearanceHmm>(data, opts, progress),
+        ModelName::PathletHmm => boxed::<pathlet_hmm::PathletHmm>(data, opts, progress),
+        ModelName::SmoothedPathletHmm => {
+            boxed::<smoothed_pathlet_hmm::SmoothedPathletHmm>(data, opts, progress)
+        }
+    }
+}
+
 /// Trains the requested models on the training part of `track` (the last
 /// `opts.holdout` is held out), sharing one pathlet space and, for the pathlet
-/// and smoothed pathlet HMMs, one fitted HMM.
-pub fn train_all(
-    track: &Track,
-    opts: &TrainOptions,
-    progress: &mut dyn FnMut(Progress),
-) -> Result<Trained> {
+/// and smoothed pathlet HMMs, one fitted HMM. `progress` receives
+/// [`TrainOptions::work`] units in all.
+pub fn train_all(track: &Track, opts: &TrainOptions, progress: Progress) -> Result<Trained> {
     opts.validate()?;
-    let (train, info) = split_holdout(track, opts.holdout)?;
-    let want = |m: ModelName| opts.only.contains(&m);
-    let needs_space = ModelName::HMMS.iter().any(|&m| want(m));
-    let mut models: Vec<Box<dyn BehaviourModel>> = Vec::new();
-    let mut space_out = None;
-    if needs_space {
-        progress(Progress::Stage {
-            model: None,
-            what: "pathlet space".into(),
-        });
-        let (space, points) = fit_space(&train, opts)?;
-        if want(ModelName::Jphmm) {
-            let t0 = Instant::now();
-            let m = jphmm::Jphmm::fit_in_space(&space, &points, info.clone(), opts, progress)?;
-            progress(Progress::Done {
-                model: ModelName::Jphmm,
-                seconds: t0.elapsed().as_secs_f64(),
-            });
-            models.push(Box::new(m));
+    let t_all = Instant::now();
+    let data = TrainingSet::new(track, opts.holdout)?;
+    let mut models = Vec::new();
+    let mut seconds = BTreeMap::new();
+    for name in ModelName::ALL {
+        if !opts.only.contains(&name) {
+            continue;
         }
-        if want(ModelName::AppearanceHmm) {
-            let t0 = Instant::now();
-            let m = appearance_hmm::AppearanceHmm::fit_in_space(
-                &space,
-                &points,
-                info.clone(),
-                opts,
-                progress,
-            )?;
-            progress(Progress::Done {
-                model: ModelName::AppearanceHmm,
-                seconds: t0.elapsed().as_secs_f64(),
-            });
-            models.push(Box::new(m));
-        }
-        if want(ModelName::PathletHmm) || want(ModelName::SmoothedPathletHmm) {
-            let t0 = Instant::now();
-            let name = if want(ModelName::PathletHmm) {
-                ModelName::PathletHmm
-            } else {
-                ModelName::SmoothedPathletHmm
-            };
-            let p = pathlet_hmm::PathletHmm::fit_in_space(
-                &space,
-                &points,
-                info.clone(),
-                opts,
-                name,
-                progress,
-            )?;
-            if want(ModelName::SmoothedPathletHmm) {
-                let s = smoothed_pathlet_hmm::SmoothedPathletHmm::from_pathlet_hmm(
-                    p.clone(),
-                    opts.smoothing_period,
-                );
-                if want(ModelName::PathletHmm) {
-                    progress(Progress::Done {
-                        model: ModelName::PathletHmm,
-                        seconds: t0.elapsed().as_secs_f64(),
-                    });
-                    models.push(Box::new(p));
-                }
-                progress(Progress::Done {
-                    model: ModelName::SmoothedPathletHmm,
-                    seconds: t0.elapsed().as_secs_f64(),
-                });
-                models.push(Box::new(s));
-            } else {
-                progress(Progress::Done {
-                    model: ModelName::PathletHmm,
-                    seconds: t0.elapsed().as_secs_f64(),
-                });
-                models.push(Box::new(p));
-            }
-        }
-        space_out = Some(space);
-    }
-    if want(ModelName::Original) {
         let t0 = Instant::now();
-        models.push(Box::new(original::Original::new(train, info.clone())));
-        progress(Progress::Done {
-            model: ModelName::Original,
-            seconds: t0.elapsed().as_secs_f64(),
-        });
+        models.push(fit_model(name, &data, opts, progress)?);
+        seconds.insert(name, t0.elapsed().as_secs_f64());
     }
     models.sort_by_key(|m| m.name());
     Ok(Trained {
         models,
-        space: space_out,
-        training: info,
+        space: data.space.into_inner().map(|(s, _)| s),
+        training: data.info,
+        seconds,
+        seconds_total: t_all.elapsed().as_secs_f64(),
+        track_path: None,
     })
 }
 

@@ -8,7 +8,7 @@
 //! Files: `original.json` (envelope plus `clips_file`, `clips_sha256`,
 //! `frames`) and `original.track`, the training frames in the track format.
 
-use super::{BehaviourModel, ModelName, TrainingInfo};
+use super::{BehaviourModel, Fit, ModelName, Progress, TrainOptions, TrainingInfo, TrainingSet};
 use crate::error::{Error, Result};
 use crate::pathlet::OUTPUT_FPS;
 use crate::track::Track;
@@ -32,6 +32,16 @@ struct Body {
 pub struct Original {
     training: TrainingInfo,
     train: Track,
+}
+
+impl Fit for Original {
+    const NAME: ModelName = ModelName::Original;
+    /// The training frames themselves (one unit of progress).
+    fn fit(data: &TrainingSet, _opts: &TrainOptions, progress: Progress) -> Result<Original> {
+        let m = Original::new(data.train.clone(), data.info.clone());
+        progress(1);
+        Ok(m)
+    }
 }
 
 impl Original {

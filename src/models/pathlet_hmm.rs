@@ -7,9 +7,12 @@
 //!
 //! Model file fields: `space`, `hmm` (over pathlet coordinates), `fit`.
 
-use super::{BehaviourModel, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo};
+use super::{
+    BehaviourModel, Fit, HmmFitInfo, ModelName, Progress, StateSampler, TrainOptions, TrainingInfo,
+    TrainingSet,
+};
 use crate::error::Result;
-use crate::hmm::{Gaussian, GaussianHmm};
+use crate::hmm::GaussianHmm;
 use crate::pathlet::PathletSpace;
 use crate::track::Track;
 use rand::SeedableRng;
@@ -29,57 +32,47 @@ pub(crate) struct Body {
 pub struct PathletHmm {
     pub(crate) training: TrainingInfo,
     pub(crate) body: Body,
-    states: Vec<Gaussian>,
-    /// First-state distribution of generation: the stationary distribution of
-    /// `A` (see *The first state* in [`crate::models`]).
-    start: Vec<f64>,
+    sampler: StateSampler,
+}
+
+impl Fit for PathletHmm {
+    const NAME: ModelName = ModelName::PathletHmm;
+    /// The HMM on the pathlets of the shared pathlet space (fitted once for
+    /// this model and the smoothed pathlet HMM).
+    fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<PathletHmm> {
+        Ok(data.pathlet_hmm(opts, Self::NAME, progress)?.clone())
+    }
 }
 
 impl PathletHmm {
-    /// Trains on a track (hold-out, pathlet space, HMM on pathlets).
-    pub fn fit(
-        track: &Track,
-        opts: &TrainOptions,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<PathletHmm> {
-        let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = super::fit_space(&train, opts)?;
-        Self::fit_in_space(&space, &points, info, opts, ModelName::PathletHmm, progress)
-    }
-
-    /// Trains on the training points of an existing pathlet space; `label`
-    /// names the model in progress events.
-    pub fn fit_in_space(
-        space: &PathletSpace,
-        points: &[f64],
-        training: TrainingInfo,
+    /// Fits the HMM on the pathlets of the shared pathlet space; `label`
+    /// names the model in errors. Called once per [`TrainingSet`], by
+    /// [`TrainingSet::pathlet_hmm`].
+    pub(crate) fn fit_shared(
+        data: &TrainingSet,
         opts: &TrainOptions,
         label: ModelName,
-        progress: &mut dyn FnMut(Progress),
+        progress: Progress,
     ) -> Result<PathletHmm> {
+        let (space, points) = data.space(opts, progress)?;
         let seqs = space.pathlets(points, true, 1);
-        let (hmm, fit) = super::fit_hmm(label, &seqs, opts.states_pathlet, opts, progress)?;
-        Self::assemble(
-            training,
+        let (hmm, fit) = super::fit_hmm(label, &seqs, opts.pathlet_hmm_states, opts, progress)?;
+        Ok(Self::assemble(
+            data.info.clone(),
             Body {
                 space: space.clone(),
                 hmm,
                 fit,
             },
-        )
+        ))
     }
 
-    pub(crate) fn assemble(training: TrainingInfo, body: Body) -> Result<PathletHmm> {
-        let states = (0..body.hmm.n_states())
-            .map(|k| body.hmm.state_gaussian(k))
-            .collect();
-        let start = body.hmm.stationary_distribution();
-        Ok(PathletHmm {
+    pub(crate) fn assemble(training: TrainingInfo, body: Body) -> PathletHmm {
+        PathletHmm {
             training,
+            sampler: StateSampler::new(&body.hmm),
             body,
-            states,
-            start,
-        })
+        }
     }
 
     pub(crate) fn check_body(path: &Path, body: &Body) -> Result<()> {
@@ -94,7 +87,7 @@ impl PathletHmm {
         let (training, body): (TrainingInfo, Body) =
             super::read_model_file(path, ModelName::PathletHmm)?;
         Self::check_body(path, &body)?;
-        Self::assemble(training, body)
+        Ok(Self::assemble(training, body))
     }
 
     /// The fitted HMM.
@@ -118,16 +111,11 @@ impl PathletHmm {
         let mut joins = Vec::new();
         let p = space.point_dim();
         let pts = super::generate_points(space, seconds, Some(seed), |out| {
-            let w = match q {
-                None => &self.start,
-                Some(j) => &hmm.transmat[j],
-            };
-            let k = super::draw(w, &mut rng);
-            q = Some(k);
+            let g = self.sampler.next(hmm, &mut q, &mut rng);
             if !out.is_empty() {
                 joins.push(out.len() / p);
             }
-            let lambda = self.states[k].sample(&mut rng);
+            let lambda = g.sample(&mut rng);
             space.decode_into(&lambda, out);
             debug_assert_eq!(out.len() % (per * p), 0);
             Ok(())

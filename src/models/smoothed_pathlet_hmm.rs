@@ -18,7 +18,7 @@
 //! `hmm`, `fit` (as `pathlet_hmm`), `smoothing_period`, `smoothing_rho`.
 
 use super::pathlet_hmm::{Body, PathletHmm};
-use super::{BehaviourModel, ModelName, Progress, TrainOptions, TrainingInfo};
+use super::{BehaviourModel, Fit, ModelName, Progress, TrainOptions, TrainingInfo, TrainingSet};
 use crate::error::{Error, Result};
 use crate::pathlet::spline::{whittaker, whittaker_rho_for_period};
 use crate::track::Track;
@@ -41,26 +41,20 @@ pub struct SmoothedPathletHmm {
     rho: f64,
 }
 
-impl SmoothedPathletHmm {
-    /// Trains on a track (the pathlet HMM, then the smoothing settings).
-    pub fn fit(
-        track: &Track,
+impl Fit for SmoothedPathletHmm {
+    const NAME: ModelName = ModelName::SmoothedPathletHmm;
+    /// The pathlet HMM (shared with `pathlet_hmm`), then the smoothing settings.
+    fn fit(
+        data: &TrainingSet,
         opts: &TrainOptions,
-        progress: &mut dyn FnMut(Progress),
+        progress: Progress,
     ) -> Result<SmoothedPathletHmm> {
-        let (train, info) = super::split_holdout(track, opts.holdout)?;
-        let (space, points) = super::fit_space(&train, opts)?;
-        let p = PathletHmm::fit_in_space(
-            &space,
-            &points,
-            info,
-            opts,
-            ModelName::SmoothedPathletHmm,
-            progress,
-        )?;
-        Ok(Self::from_pathlet_hmm(p, opts.smoothing_period))
+        let p = data.pathlet_hmm(opts, Self::NAME, progress)?;
+        Ok(Self::from_pathlet_hmm(p.clone(), opts.smoothing_period))
     }
+}
 
+impl SmoothedPathletHmm {
     /// Wraps a fitted pathlet HMM; `period` is the smoothing cut-off in points
     /// (default: the pathlet length).
     pub fn from_pathlet_hmm(inner: PathletHmm, period: Option<f64>) -> SmoothedPathletHmm {
@@ -83,7 +77,7 @@ impl SmoothedPathletHmm {
                 "smoothing_period must be at least 2 points",
             ));
         }
-        let inner = PathletHmm::assemble(training, body.inner)?;
+        let inner = PathletHmm::assemble(training, body.inner);
         Ok(SmoothedPathletHmm {
             rho: whittaker_rho_for_period(body.smoothing_period),
             period: body.smoothing_period,

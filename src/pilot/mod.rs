@@ -30,9 +30,12 @@ pub(crate) mod testdata;
 pub use features::Clip;
 
 use crate::error::{Error, Result};
+use crate::models::ModelName;
+use crate::progress::Progress;
 use crate::stimuli::manifest::Manifest;
 use crate::track::Track;
-use std::path::Path;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 /// The simulated observers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -187,18 +190,13 @@ pub fn subject_id(i: u32, n: u32) -> String {
 /// but the recorded times are those of a real session: each trial's onset
 /// follows the break/rest, the neutral interval and the previous response, and
 /// the next subject starts a minute after the previous one ends.
-/// `on_subject` is called after each subject (for a progress bar).
+/// `progress` receives one unit per subject.
 pub fn run_pilot(
     experiment: &crate::experiment::Experiment,
     stimuli_root: &Path,
     opts: &PilotOptions,
-    on_subject: &dyn Fn(),
+    progress: Progress,
 ) -> Result<PilotSummary> {
-    use crate::results::{session_id, ResultsWriter, SessionMeta, RESULTS_VERSION};
-    use crate::session::schedule::{Outcome, Schedule};
-    use rand::SeedableRng;
-    use rayon::prelude::*;
-
     if opts.subjects == 0 {
         return Err(Error::invalid(
             "a pilot needs at least one simulated subject",
@@ -219,14 +217,59 @@ pub fn run_pilot(
         frames,
         derive_seed(opts.seed, "calibration"),
     )?;
-    // Every stimulus is scored blind: the observer gets only the numbers of
-    // the frames a subject would see.
-    let scores: std::collections::HashMap<String, f64> = pool
-        .manifest
+    let scores = score_pool(&pool, &observer, frames, opts)?;
+    refuse_existing_sessions(&opts.out_dir)?;
+    let calibration = format!(
+        "last {} frames of {} (held-out fraction {})",
+        heldout.frames(),
+        pool.manifest.training_track,
+        pool.manifest.holdout_fraction
+    );
+    let mut t_ms = opts.start_unix_ms as f64;
+    let mut files = Vec::new();
+    let (mut trials, mut timeouts) = (0usize, 0usize);
+    for i in 1..=opts.subjects {
+        let run = simulate_subject(
+            experiment,
+            &pool,
+            opts,
+            &scores,
+            &calibration,
+            subject_id(i, opts.subjects),
+            &mut t_ms,
+        )?;
+        files.push(run.csv);
+        trials += run.trials;
+        timeouts += run.timeouts;
+        // the next subject starts a minute after the previous one ends
+        t_ms += 60_000.0;
+        progress(1);
+    }
+    Ok(PilotSummary {
+        out_dir: opts.out_dir.clone(),
+        observer: opts.observer.name().to_string(),
+        files,
+        trials,
+        timeouts,
+        heldout_frames: heldout.frames(),
+        mean_score_by_model: mean_score_by_model(&pool.manifest, &scores),
+    })
+}
+
+/// Scores every stimulus of the pool blind: the observer gets only the
+/// numbers of the frames a subject would see. Keyed by stimulus id.
+fn score_pool(
+    pool: &crate::session::Pool,
+    observer: &Observer,
+    frames: usize,
+    opts: &PilotOptions,
+) -> Result<HashMap<String, f64>> {
+    use rayon::prelude::*;
+    pool.manifest
         .stimuli
         .par_iter()
         .map(|s| {
-            let path = crate::stimuli::manifest::Manifest::track_path(&pool.dir, s);
+            let path = Manifest::track_path(&pool.dir, s);
             let track = Track::read(&path)?;
             if track.frames() < frames {
                 return Err(Error::parse(
@@ -249,132 +292,147 @@ pub fn run_pilot(
             })?;
             Ok((s.id.clone(), score))
         })
-        .collect::<Result<_>>()?;
+        .collect()
+}
 
-    if opts.out_dir.is_dir() {
-        let existing = std::fs::read_dir(&opts.out_dir)
-            .map_err(|e| Error::io(&opts.out_dir, e))?
-            .filter_map(|e| e.ok())
-            .any(|e| {
-                e.path()
-                    .extension()
-                    .is_some_and(|x| x == "csv" || x == "json")
-            });
-        if existing {
-            return Err(Error::invalid(format!(
-                "{} already holds session files; results are never overwritten or mixed: \
-                 remove it or give another --out",
-                opts.out_dir.display()
-            )));
-        }
+/// Refuses an output directory that already holds session files: results are
+/// never overwritten or mixed.
+fn refuse_existing_sessions(out_dir: &Path) -> Result<()> {
+    if !out_dir.is_dir() {
+        return Ok(());
     }
+    let existing = std::fs::read_dir(out_dir)
+        .map_err(|e| Error::io(out_dir, e))?
+        .filter_map(|e| e.ok())
+        .any(|e| {
+            e.path()
+                .extension()
+                .is_some_and(|x| x == "csv" || x == "json")
+        });
+    if existing {
+        return Err(Error::invalid(format!(
+            "{} already holds session files; results are never overwritten or mixed: \
+             remove it or give another --out",
+            out_dir.display()
+        )));
+    }
+    Ok(())
+}
+
+/// What one simulated session wrote.
+struct SubjectRun {
+    csv: PathBuf,
+    trials: usize,
+    timeouts: usize,
+}
+
+/// Runs one simulated session of `subject` from the clock `t_ms` (advanced to
+/// its end): writes its results CSV and sidecar as a real session would.
+fn simulate_subject(
+    experiment: &crate::experiment::Experiment,
+    pool: &crate::session::Pool,
+    opts: &PilotOptions,
+    scores: &HashMap<String, f64>,
+    calibration: &str,
+    subject: String,
+    t_ms: &mut f64,
+) -> Result<SubjectRun> {
+    use crate::results::{session_id, ResultsWriter, SessionMeta, RESULTS_VERSION};
+    use crate::session::schedule::{Outcome, Schedule};
+    use rand::SeedableRng;
+
+    let frames = experiment.stimulus_frames();
     let psy = psychometric::Psychometric { sigma: opts.noise };
     let window_ms = experiment.response_seconds * 1000.0;
-    let mut t_ms = opts.start_unix_ms as f64;
-    let mut files = Vec::new();
+    let schedule_seed = derive_seed(opts.seed, &format!("schedule:{subject}"));
+    let response_seed = derive_seed(opts.seed, &format!("responses:{subject}"));
+    let schedule = Schedule::new(experiment, &pool.manifest, schedule_seed)?;
+    let started = t_ms.round() as u64;
+    let session = session_id(started);
+    let csv = opts.out_dir.join(format!("{subject}_{session}.csv"));
+    let json = opts.out_dir.join(format!("{subject}_{session}.json"));
+    let mut fields = std::collections::BTreeMap::new();
+    fields.insert("pilot_seed".to_string(), opts.seed.to_string());
+    fields.insert("response_seed".to_string(), response_seed.to_string());
+    fields.insert("observer_noise".to_string(), opts.noise.to_string());
+    fields.insert("calibration".to_string(), calibration.to_string());
+    let mut meta = SessionMeta {
+        version: RESULTS_VERSION,
+        experiment: experiment.name.clone(),
+        subject: subject.clone(),
+        session,
+        fields,
+        experiment_hash: experiment.hash.clone(),
+        pool_manifest_hash: pool.manifest_hash.clone(),
+        schedule_seed,
+        software_version: env!("CARGO_PKG_VERSION").to_string(),
+        display_width: None,
+        display_height: None,
+        measured_refresh_hz: None,
+        started_unix_ms: started,
+        ended_unix_ms: None,
+        completed: false,
+        trials_planned: schedule.len() as u32,
+        simulated: true,
+        observer: Some(opts.observer.name().to_string()),
+    };
+    let mut writer = ResultsWriter::create_new(&csv)?;
+    meta.write(&json)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(response_seed);
     let (mut trials, mut timeouts) = (0usize, 0usize);
-    for i in 1..=opts.subjects {
-        let subject = subject_id(i, opts.subjects);
-        let schedule_seed = derive_seed(opts.seed, &format!("schedule:{subject}"));
-        let response_seed = derive_seed(opts.seed, &format!("responses:{subject}"));
-        let schedule = Schedule::new(experiment, &pool.manifest, schedule_seed)?;
-        let started = t_ms.round() as u64;
-        let session = session_id(started);
-        let csv = opts.out_dir.join(format!("{subject}_{session}.csv"));
-        let json = opts.out_dir.join(format!("{subject}_{session}.json"));
-        let mut fields = std::collections::BTreeMap::new();
-        fields.insert("pilot_seed".to_string(), opts.seed.to_string());
-        fields.insert("response_seed".to_string(), response_seed.to_string());
-        fields.insert("observer_noise".to_string(), opts.noise.to_string());
-        fields.insert(
-            "calibration".to_string(),
-            format!(
-                "last {} frames of {} (held-out fraction {})",
-                heldout.frames(),
-                pool.manifest.training_track,
-                pool.manifest.holdout_fraction
-            ),
-        );
-        let mut meta = SessionMeta {
-            version: RESULTS_VERSION,
-            experiment: experiment.name.clone(),
-            subject: subject.clone(),
-            session,
-            fields,
-            experiment_hash: experiment.hash.clone(),
-            pool_manifest_hash: pool.manifest_hash.clone(),
-            schedule_seed,
-            software_version: env!("CARGO_PKG_VERSION").to_string(),
-            display_width: None,
-            display_height: None,
-            measured_refresh_hz: None,
-            started_unix_ms: started,
-            ended_unix_ms: None,
-            completed: false,
-            trials_planned: schedule.len() as u32,
-            simulated: true,
-            observer: Some(opts.observer.name().to_string()),
-        };
-        let mut writer = ResultsWriter::create_new(&csv)?;
-        meta.write(&json)?;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(response_seed);
-        for (k, trial) in schedule.trials.iter().enumerate() {
-            if k > 0 && schedule.ends_block(k - 1) {
-                let pause = if schedule.trials[k - 1].block == crate::results::Block::Practice {
-                    experiment.break_seconds
-                } else {
-                    experiment.rest_seconds
-                };
-                t_ms += pause * 1000.0;
-            }
-            t_ms += experiment.neutral_seconds * 1000.0;
-            let onset = t_ms.round() as u64;
-            t_ms += experiment.stimulus_seconds * 1000.0;
-            let d = psy.decide(
-                scores[&trial.left_stimulus],
-                scores[&trial.right_stimulus],
-                window_ms,
-                &mut rng,
-            );
-            t_ms += d.rt_ms.unwrap_or(window_ms);
-            let outcome = Outcome {
-                response: d.response,
-                rt_ms: d.rt_ms,
-                onset_unix_ms: onset,
-                frames_shown: frames as u32,
-                frames_dropped: 0,
-                // The simulated display keeps time exactly.
-                playback_ms: Some(experiment.stimulus_seconds * 1000.0),
+    for (k, trial) in schedule.trials.iter().enumerate() {
+        if k > 0 && schedule.ends_block(k - 1) {
+            let pause = if schedule.trials[k - 1].block == crate::results::Block::Practice {
+                experiment.break_seconds
+            } else {
+                experiment.rest_seconds
             };
-            writer.append(&trial.record(&experiment.name, &subject, &meta.session, &outcome))?;
-            trials += 1;
-            timeouts += d.response.is_none() as usize;
+            *t_ms += pause * 1000.0;
         }
-        meta.ended_unix_ms = Some(t_ms.round() as u64);
-        meta.completed = true;
-        meta.write(&json)?;
-        files.push(csv);
-        t_ms += 60_000.0;
-        on_subject();
+        *t_ms += experiment.neutral_seconds * 1000.0;
+        let onset = t_ms.round() as u64;
+        *t_ms += experiment.stimulus_seconds * 1000.0;
+        let d = psy.decide(
+            scores[&trial.left_stimulus],
+            scores[&trial.right_stimulus],
+            window_ms,
+            &mut rng,
+        );
+        *t_ms += d.rt_ms.unwrap_or(window_ms);
+        let outcome = Outcome {
+            response: d.response,
+            rt_ms: d.rt_ms,
+            onset_unix_ms: onset,
+            frames_shown: frames as u32,
+            frames_dropped: 0,
+            // The simulated display keeps time exactly.
+            playback_ms: Some(experiment.stimulus_seconds * 1000.0),
+        };
+        writer.append(&trial.record(&experiment.name, &subject, &meta.session, &outcome))?;
+        trials += 1;
+        timeouts += d.response.is_none() as usize;
     }
-    let mut mean_score_by_model = Vec::new();
-    for model in crate::stimuli::manifest::MODEL_NAMES {
-        let s: Vec<f64> = pool
-            .manifest
-            .of_model(model)
-            .map(|e| scores[&e.id])
-            .collect();
-        if !s.is_empty() {
-            mean_score_by_model.push((model.to_string(), s.iter().sum::<f64>() / s.len() as f64));
-        }
-    }
-    Ok(PilotSummary {
-        out_dir: opts.out_dir.clone(),
-        observer: opts.observer.name().to_string(),
-        files,
+    meta.ended_unix_ms = Some(t_ms.round() as u64);
+    meta.completed = true;
+    meta.write(&json)?;
+    Ok(SubjectRun {
+        csv,
         trials,
         timeouts,
-        heldout_frames: heldout.frames(),
-        mean_score_by_model,
     })
+}
+
+/// The mean observer score of each stimulus type in the pool, in
+/// [`ModelName`] order.
+fn mean_score_by_model(manifest: &Manifest, scores: &HashMap<String, f64>) -> Vec<(String, f64)> {
+    ModelName::ALL
+        .into_iter()
+        .filter_map(|model| {
+            let s: Vec<f64> = manifest
+                .of_model(model.as_str())
+                .map(|e| scores[&e.id])
+                .collect();
+            (!s.is_empty()).then(|| (model.to_string(), s.iter().sum::<f64>() / s.len() as f64))
+        })
+        .collect()
 }

@@ -208,13 +208,13 @@ pub fn occupancy_kl(states: &[usize], p: &[f64]) -> (f64, f64) {
 }
 
 /// Measures every model found in `models_dir` against the held-out part of
-/// `track`, the track the models were trained on. `on_run` is called after
-/// each generated run.
+/// `track`, the track the models were trained on. `progress` receives one
+/// unit per generated run.
 pub fn structure_table(
     models_dir: &Path,
     track: &Track,
     opts: &StructureOptions,
-    on_run: &dyn Fn(),
+    progress: crate::progress::Progress,
 ) -> Result<StructureReport> {
     if !(opts.seconds.is_finite() && opts.seconds > 0.0) {
         return Err(Error::invalid(format!(
@@ -323,7 +323,7 @@ pub fn structure_table(
                 curves(name.as_str(), &a);
             }
             mine.push(row);
-            on_run();
+            progress(1);
         }
         let med = |f: &dyn Fn(&StructureRow) -> f64| median(mine.iter().map(f).collect());
         let opt_med = |f: &dyn Fn(&StructureRow) -> Option<f64>| {
@@ -476,12 +476,13 @@ impl StructureReport {
                     let col = match *src {
                         "heldout" => BLACK.to_rgba(),
                         "training_data" => RGBColor(140, 140, 140).to_rgba(),
-                        "jphmm" => RGBColor(215, 25, 28).to_rgba(),
-                        "original" => RGBColor(44, 123, 182).to_rgba(),
-                        "appearance_hmm" => RGBColor(253, 174, 97).to_rgba(),
-                        "pathlet_hmm" => RGBColor(94, 60, 153).to_rgba(),
-                        "smoothed_pathlet_hmm" => RGBColor(77, 175, 74).to_rgba(),
-                        _ => Palette99::pick(i).to_rgba(),
+                        other => match ModelName::parse(other) {
+                            Ok(m) => {
+                                let [r, g, b] = m.colour();
+                                RGBColor(r, g, b).to_rgba()
+                            }
+                            Err(_) => Palette99::pick(i).to_rgba(),
+                        },
                     };
                     let width = if *src == "heldout" { 3 } else { 2 };
                     let pts: Vec<(f64, f64)> = c

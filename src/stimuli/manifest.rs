@@ -25,6 +25,7 @@
 //! always traceable to the exact stimuli shown.
 
 use crate::error::{Error, Result};
+use crate::models::ModelName;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -34,22 +35,26 @@ pub const MANIFEST_VERSION: u32 = 1;
 /// File name of the manifest inside a pool directory.
 pub const MANIFEST_FILE: &str = "manifest.json";
 
-/// The five stimulus types, in the paper's Table 1 order after the reference.
-pub const MODEL_NAMES: [&str; 5] = [
-    "jphmm",
-    "original",
-    "appearance_hmm",
-    "pathlet_hmm",
-    "smoothed_pathlet_hmm",
-];
+/// The snake_case names of the five stimulus types, [`ModelName::ALL`] in
+/// its order (the reference, then Table 1's), for code keyed by strings.
+pub const MODEL_NAMES: [&str; 5] = {
+    let a = ModelName::ALL;
+    [
+        a[0].as_str(),
+        a[1].as_str(),
+        a[2].as_str(),
+        a[3].as_str(),
+        a[4].as_str(),
+    ]
+};
 
 /// One stimulus of a pool.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct StimulusEntry {
     /// Unique id within the pool, e.g. `jphmm-000`.
     pub id: String,
-    /// Model (stimulus type) name.
-    pub model: String,
+    /// Model (stimulus type); snake_case in the file.
+    pub model: ModelName,
     /// Seed the stimulus was generated from.
     pub seed: u64,
     /// Duration in seconds.
@@ -114,14 +119,6 @@ impl Manifest {
                     m.version
                 ),
             ));
-        }
-        for s in &m.stimuli {
-            if !MODEL_NAMES.contains(&s.model.as_str()) {
-                return Err(Error::parse(
-                    &path,
-                    format!("stimulus {} has unknown model {:?}", s.id, s.model),
-                ));
-            }
         }
         Ok(m)
     }

@@ -18,6 +18,7 @@ use super::manifest::{Manifest, StimulusEntry, MANIFEST_FILE, MANIFEST_VERSION};
 use crate::aam::Aam;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
+use crate::models::ModelName;
 use crate::track::Track;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -28,16 +29,16 @@ use std::path::{Path, PathBuf};
 /// models (and `original` clips) of a models directory.
 pub trait StimulusGenerator: Sync {
     /// Generates `seconds` of behaviour of stimulus type `model` from `seed`.
-    fn generate(&self, model: &str, seconds: f64, seed: u64) -> Result<Track>;
+    fn generate(&self, model: ModelName, seconds: f64, seed: u64) -> Result<Track>;
     /// SHA-256 identifying the model that generates `model` stimuli.
-    fn model_hash(&self, model: &str) -> Result<String>;
+    fn model_hash(&self, model: ModelName) -> Result<String>;
 }
 
 /// Per-type validation numbers of a built pool.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct TypeReport {
     /// Stimulus type.
-    pub model: String,
+    pub model: ModelName,
     /// Number of stimuli.
     pub stimuli: usize,
     /// Total frames.
@@ -85,7 +86,7 @@ pub struct PoolInputs<'a> {
 /// The seed of stimulus `index` of type `model` in a pool with `pool_seed`:
 /// the first 8 bytes of SHA-256 over `"<pool_seed>/<model>/<index>"`, so each
 /// stimulus can be regenerated alone.
-pub fn stimulus_seed(pool_seed: u64, model: &str, index: usize) -> u64 {
+pub fn stimulus_seed(pool_seed: u64, model: ModelName, index: usize) -> u64 {
     let h = crate::io::sha256_hex(format!("{pool_seed}/{model}/{index}").as_bytes());
     u64::from_str_radix(&h[..16], 16).expect("hex")
 }
@@ -206,22 +207,22 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
     let tracks_dir = tmp.path().join("tracks");
     std::fs::create_dir_all(&tracks_dir).map_err(|e| Error::io(&tracks_dir, e))?;
 
-    let models = exp.models_needed();
+    let models = exp.model_names_needed()?;
     let size = exp.pool.size as usize;
-    let jobs: Vec<(String, usize)> = models
+    let jobs: Vec<(ModelName, usize)> = models
         .iter()
-        .flat_map(|m| (0..size).map(move |i| (m.to_string(), i)))
+        .flat_map(|&m| (0..size).map(move |i| (m, i)))
         .collect();
-    let hashes: Vec<(String, String)> = models
+    let hashes: Vec<(ModelName, String)> = models
         .iter()
-        .map(|m| Ok((m.to_string(), inp.generator.model_hash(m)?)))
+        .map(|&m| Ok((m, inp.generator.model_hash(m)?)))
         .collect::<Result<_>>()?;
     let (mean, sd) = training_ranges(inp.training_track, exp.models.holdout);
 
     let built: Vec<(StimulusEntry, usize)> = jobs
         .par_iter()
-        .map(|(model, i)| {
-            let seed = stimulus_seed(exp.pool.seed, model, *i);
+        .map(|&(model, i)| {
+            let seed = stimulus_seed(exp.pool.seed, model, i);
             let id = format!("{model}-{i:03}");
             let mut track = inp.generator.generate(model, exp.stimulus_seconds, seed)?;
             if track.frames() != frames {
@@ -247,11 +248,11 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
                 .filter(|r| r.iter().zip(&mean).zip(&sd).any(|((v, m), s)| (v - m).abs() > 3.0 * s))
                 .count();
             progress(1);
-            let model_hash = hashes.iter().find(|(m, _)| m == model).map(|(_, h)| h.clone()).unwrap_or_default();
+            let model_hash = hashes.iter().find(|(m, _)| *m == model).map(|(_, h)| h.clone()).unwrap_or_default();
             Ok((
                 StimulusEntry {
                     id,
-                    model: model.clone(),
+                    model,
                     seed,
                     seconds: exp.stimulus_seconds,
                     frames,
@@ -266,11 +267,11 @@ pub fn build_pool(inp: &PoolInputs, progress: &(dyn Fn(u64) + Sync)) -> Result<P
 
     let types = models
         .iter()
-        .map(|m| {
+        .map(|&m| {
             let of: Vec<&(StimulusEntry, usize)> =
-                built.iter().filter(|(e, _)| e.model == *m).collect();
+                built.iter().filter(|(e, _)| e.model == m).collect();
             TypeReport {
-                model: m.to_string(),
+                model: m,
                 stimuli: of.len(),
                 frames: of.iter().map(|(e, _)| e.frames).sum(),
                 frames_outside_3sd: of.iter().map(|(_, o)| o).sum(),
@@ -383,37 +384,84 @@ pub fn contact_sheet(aam: &Aam, tracks: &[Track], per_row: usize) -> RgbImage {
 /// The trained models of a models directory (`jphmm train`'s output), loaded
 /// once, as a [`StimulusGenerator`].
 pub struct ModelsGenerator {
-    models: Vec<(String, Box<dyn crate::models::BehaviourModel>, String)>,
+    models: Vec<(ModelName, Box<dyn crate::models::BehaviourModel>, String)>,
 }
 
 impl ModelsGenerator {
     /// Loads the models named in `names` from `models_dir` and hashes their files.
-    pub fn load(models_dir: &Path, names: &[&str]) -> Result<ModelsGenerator> {
+    pub fn load(models_dir: &Path, names: &[ModelName]) -> Result<ModelsGenerator> {
         let mut models = Vec::new();
-        for n in names {
-            let name = crate::models::ModelName::parse(n)?;
+        for &name in names {
             let m = crate::models::load(models_dir, name)?;
             let hash = crate::io::sha256_file(&models_dir.join(name.file_name()))?;
-            models.push((n.to_string(), m, hash));
+            models.push((name, m, hash));
         }
         Ok(ModelsGenerator { models })
     }
     fn get(
         &self,
-        model: &str,
-    ) -> Result<&(String, Box<dyn crate::models::BehaviourModel>, String)> {
+        model: ModelName,
+    ) -> Result<&(ModelName, Box<dyn crate::models::BehaviourModel>, String)> {
         self.models
             .iter()
-            .find(|(n, _, _)| n == model)
+            .find(|(n, _, _)| *n == model)
             .ok_or_else(|| Error::invalid(format!("model {model} was not loaded")))
     }
 }
 
 impl StimulusGenerator for ModelsGenerator {
-    fn generate(&self, model: &str, seconds: f64, seed: u64) -> Result<Track> {
+    fn generate(&self, model: ModelName, seconds: f64, seed: u64) -> Result<Track> {
         self.get(model)?.1.generate(seconds, seed)
     }
-    fn model_hash(&self, model: &str) -> Result<String> {
+    fn model_hash(&self, model: ModelName) -> Result<String> {
         Ok(self.get(model)?.2.clone())
     }
+}
+
+/// Where [`build_pools`] reads its inputs and writes the pool.
+#[derive(Debug, Clone, Copy)]
+pub struct PoolPaths<'a> {
+    /// Models directory (`jphmm train`'s output).
+    pub models_dir: &'a Path,
+    /// AAM directory or file.
+    pub aam: &'a Path,
+    /// The training track.
+    pub track: &'a Path,
+    /// Root of the pools (`stimuli/`).
+    pub stimuli_root: &'a Path,
+    /// Root of the results, searched for sessions that used an existing pool.
+    pub results_root: &'a Path,
+}
+
+/// The progress units [`build_pools`] reports: one per stimulus.
+pub fn pool_work(exp: &Experiment) -> u64 {
+    exp.models_needed().len() as u64 * exp.pool.size as u64
+}
+
+/// Loads the models, AAM and training track at `paths` and builds the pool of
+/// `exp` ([`build_pool`]); `progress` receives [`pool_work`] units.
+pub fn build_pools(
+    exp: &Experiment,
+    paths: &PoolPaths,
+    force: bool,
+    progress: crate::progress::Progress,
+) -> Result<PoolReport> {
+    let model = Aam::load(paths.aam)?;
+    let aam_file = crate::aam::format::model_path(paths.aam);
+    let training = Track::read(paths.track)?;
+    let generator = ModelsGenerator::load(paths.models_dir, &exp.model_names_needed()?)?;
+    build_pool(
+        &PoolInputs {
+            experiment: exp,
+            generator: &generator,
+            aam: &model,
+            aam_file: &aam_file,
+            training_track: &training,
+            training_track_file: paths.track,
+            stimuli_root: paths.stimuli_root,
+            results_root: paths.results_root,
+            force,
+        },
+        progress,
+    )
 }

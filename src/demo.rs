@@ -1,0 +1,503 @@
+//! The whole pipeline on one experiment file (`jphmm demo`): from the video
+//! (the embedded actor by default) to a ready experiment and the pilot's
+//! predicted Table 1.
+//!
+//! Stages, each recorded in `work/<experiment>/stages.json` with a key, so
+//! that a second run skips what is up to date and a changed option redoes
+//! exactly what depends on it:
+//!
+//! 1. `actor` — synthesise the actor (or use the experiment's image-sequence directory);
+//! 2. `aam` — build the Active Appearance Model;
+//! 3. `track` — parameterise every frame (the behaviour track);
+//! 4. `models` — train the JPHMM and the baselines (and the `original` clips);
+//! 5. `figures` — the paper's figures 1(a), 3(a), 3(b);
+//! 6. `pools` — the stimulus pools;
+//! 7. `pilot` — simulated observers run the whole experiment.
+//!
+//! # Stage keys
+//! A stage's key is the SHA-256 of one JSON document,
+//! `{"inputs": [<keys of the stages it depends on>, <stage name>], "options": <its options>}`,
+//! with the options serialised by serde (object keys sorted), so the key
+//! changes exactly when an option's value does. The `models` key is followed
+//! by the hash of the `summary.json` the training wrote: what comes after
+//! depends on the models as built, so a retrain redoes figures and pools.
+
+use crate::aam::{Aam, BuildOptions};
+use crate::actor::{ActorParams, ActorVideo};
+use crate::experiment::{DataSource, Experiment};
+use crate::pilot::{ObserverKind, PilotOptions};
+use crate::progress::Progress;
+use crate::stimuli::layout::WorkDir;
+use crate::track::Track;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How the demo shows its work: status lines and one progress bar at a time.
+pub trait Ui: Sync {
+    /// A status line (the command line prints it on stderr).
+    fn note(&self, line: &str);
+    /// Starts a progress bar of `total` units labelled `label`.
+    fn start(&self, label: &str, total: u64);
+    /// Advances the current bar by `n` units.
+    fn advance(&self, n: u64);
+    /// Ends the current bar.
+    fn finish(&self);
+}
+
+/// A [`Ui`] that shows nothing.
+pub struct Quiet;
+
+impl Ui for Quiet {
+    fn note(&self, _: &str) {}
+    fn start(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+    fn finish(&self) {}
+}
+
+/// Runs `f` with a progress bar of `total` units on `ui`.
+fn with_bar<T>(
+    ui: &dyn Ui,
+    label: &str,
+    total: u64,
+    f: impl FnOnce(Progress) -> anyhow::Result<T>,
+) -> anyhow::Result<T> {
+    ui.start(label, total);
+    let r = f(&|n| ui.advance(n));
+    ui.finish();
+    r
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct DemoOptions {
+    /// The experiment file.
+    pub experiment: PathBuf,
+    /// Redo every stage even if it is up to date.
+    pub rebuild: bool,
+    /// Rebuild the pools even if session results refer to them (the old pool is kept aside).
+    pub force: bool,
+    /// Simulated pilot subjects (`None`: the experiment's planned subjects).
+    pub pilot_subjects: Option<u32>,
+    /// Root of the work directories (actor, AAM, track, models, figures).
+    pub work_root: PathBuf,
+    /// Root of the stimulus pools.
+    pub stimuli_root: PathBuf,
+    /// Root of the session results.
+    pub results_root: PathBuf,
+}
+
+/// One stage's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageRow {
+    /// Stage name.
+    pub stage: String,
+    /// Seconds taken (0 when skipped).
+    pub seconds: f64,
+    /// Whether it was skipped as up to date.
+    pub skipped: bool,
+    /// Main output.
+    pub output: String,
+}
+
+/// What a demo run did and where its outputs are.
+#[derive(Debug, Clone)]
+pub struct DemoReport {
+    /// The experiment run.
+    pub experiment: Experiment,
+    /// Every stage, in order.
+    pub stages: Vec<StageRow>,
+    /// Seconds of the whole run.
+    pub seconds: f64,
+    /// The behaviour track.
+    pub track: PathBuf,
+    /// The models directory.
+    pub models_dir: PathBuf,
+    /// The figures directory.
+    pub figures_dir: PathBuf,
+    /// The stimulus pool.
+    pub pool_dir: PathBuf,
+    /// The pilot's simulated sessions.
+    pub pilot_dir: PathBuf,
+    /// Simulated pilot subjects.
+    pub subjects: u32,
+    /// The pilot's predicted Table 1, as text.
+    pub table: String,
+}
+
+/// The stage cache: `stages.json`, stage name → key of its last complete run.
+pub struct Stages {
+    file: PathBuf,
+    keys: BTreeMap<String, String>,
+    rows: Vec<StageRow>,
+    rebuild: bool,
+}
+
+impl Stages {
+    /// Reads the cache file (a missing or unreadable one is an empty cache:
+    /// every stage is redone); `rebuild` redoes every stage regardless.
+    pub fn load(file: PathBuf, rebuild: bool) -> Stages {
+        let keys = std::fs::read_to_string(&file)
+            .ok()
+            .and_then(|s| serde_json::from_str(&s).ok())
+            .unwrap_or_default();
+        Stages {
+            file,
+            keys,
+            rows: Vec::new(),
+            rebuild,
+        }
+    }
+
+    /// Runs `f` unless stage `name` is recorded with `key` and `output` exists.
+    pub fn run(
+        &mut self,
+        ui: &dyn Ui,
+        name: &str,
+        key: &str,
+        output: &Path,
+        f: impl FnOnce() -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let up_to_date = !self.rebuild
+            && self.keys.get(name).map(String::as_str) == Some(key)
+            && output.exists();
+        let t0 = Instant::now();
+        if up_to_date {
+            ui.note(&format!("{name:>8}: up to date ({})", output.display()));
+        } else {
+            ui.note(&format!("{name:>8}: building …"));
+            // Forget the key first: an interrupted stage is redone next time.
+            self.keys.remove(name);
+            self.save()?;
+            f()?;
+            self.keys.insert(name.to_string(), key.to_string());
+            self.save()?;
+        }
+        self.rows.push(StageRow {
+            stage: name.to_string(),
+            seconds: t0.elapsed().as_secs_f64(),
+            skipped: up_to_date,
+            output: output.display().to_string(),
+        });
+        Ok(())
+    }
+
+    /// The stages run so far.
+    pub fn rows(&self) -> &[StageRow] {
+        &self.rows
+    }
+
+    fn save(&self) -> anyhow::Result<()> {
+        crate::io::write_json(&self.file, &self.keys)?;
+        Ok(())
+    }
+}
+
+/// The key of a stage (see *Stage keys*): SHA-256 of the JSON document of its
+/// inputs' keys and name, and its serialised options.
+pub fn stage_key(inputs: &[&str], options: &impl Serialize) -> anyhow::Result<String> {
+    let doc = serde_json::json!({
+        "inputs": inputs,
+        "options": serde_json::to_value(options)?,
+    });
+    Ok(crate::io::sha256_hex(
+        serde_json::to_string(&doc)?.as_bytes(),
+    ))
+}
+
+/// Opens a `--video DIR`: an actor directory (has `actor.json`, which carries
+/// its own frame rate) or an image-sequence directory with landmarks (at
+/// `fps`). `pts_one_based` overrides the `.pts` convention of `video.json`
+/// (`None`: as the file says, default 1-based).
+pub fn open_video(
+    dir: &Path,
+    fps: Option<f64>,
+    pts_one_based: Option<bool>,
+) -> crate::Result<Box<dyn crate::video::VideoSource>> {
+    if dir.join("actor.json").is_file() {
+        return Ok(Box::new(ActorVideo::open(dir)?));
+    }
+    let opts = crate::video::sequence::SequenceOptions { fps, pts_one_based };
+    Ok(Box::new(crate::video::sequence::ImageSequence::open(
+        dir, &opts,
+    )?))
+}
+
+/// True when the pool exists and every session that used it is a simulated
+/// one of the demo's pilot (under `results/<experiment>-pilot` or a
+/// `<experiment>-pilot.old-*` directory it was moved aside to).
+fn used_only_by_pilots(pool_dir: &Path, results: &Path, experiment: &str) -> anyhow::Result<bool> {
+    if !pool_dir
+        .join(crate::stimuli::manifest::MANIFEST_FILE)
+        .exists()
+    {
+        return Ok(false);
+    }
+    let h = crate::stimuli::manifest::Manifest::hash_file(pool_dir)?;
+    let using = crate::stimuli::pools::sessions_using(results, experiment, &h);
+    let pilot = format!("{experiment}-pilot");
+    let is_pilot = |p: &PathBuf| {
+        p.strip_prefix(results)
+            .ok()
+            .and_then(|r| r.components().next())
+            .and_then(|c| c.as_os_str().to_str())
+            .is_some_and(|d| d == pilot || d.starts_with(&format!("{pilot}.old-")))
+    };
+    Ok(!using.is_empty() && using.iter().all(is_pilot))
+}
+
+fn now_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0)
+}
+
+/// A demo run in progress: the experiment, its directories and the cache.
+struct Run<'a> {
+    opts: &'a DemoOptions,
+    exp: Experiment,
+    work: WorkDir,
+    stages: Stages,
+    ui: &'a dyn Ui,
+}
+
+impl Run<'_> {
+    /// 1. The video: the actor, or the experiment's image-sequence directory.
+    /// Returns its directory and key.
+    fn video(&mut self) -> anyhow::Result<(PathBuf, String)> {
+        let version = env!("CARGO_PKG_VERSION");
+        match self.exp.data_source() {
+            DataSource::Actor { seed, seconds } => {
+                let params = ActorParams {
+                    seed,
+                    seconds,
+                    fps: self.exp.fps,
+                    ..ActorParams::default()
+                };
+                params.validate().map_err(|e| {
+                    anyhow::anyhow!("{}: [source]: {e}", self.opts.experiment.display())
+                })?;
+                let k = stage_key(&[version, "actor"], &params)?;
+                let dir = self.work.actor_dir();
+                let ui = self.ui;
+                self.stages
+                    .run(ui, "actor", &k, &dir.join("actor.json"), || {
+                        let actor = ActorVideo::new(params);
+                        with_bar(ui, "actor", params.n_frames() as u64, |p| {
+                            Ok(actor.write_with_progress(&dir, p)?)
+                        })
+                    })?;
+                Ok((dir, k))
+            }
+            DataSource::Video(dir) => {
+                let k = stage_key(&[version, "video"], &dir)?;
+                Ok((dir, k))
+            }
+        }
+    }
+
+    /// 2. The AAM. Returns its directory and key.
+    fn aam(&mut self, video_dir: &Path, k_video: &str) -> anyhow::Result<(PathBuf, String)> {
+        let aam_opts = BuildOptions {
+            frames: self.exp.aam.frames as usize,
+            variance: self.exp.aam.variance,
+            ..BuildOptions::default()
+        };
+        let k = stage_key(&[k_video, "aam"], &aam_opts)?;
+        let aam_dir = self.work.aam_dir();
+        let aam_file = crate::aam::format::model_path(&aam_dir);
+        let (ui, fps) = (self.ui, self.exp.fps);
+        self.stages.run(ui, "aam", &k, &aam_file, || {
+            let video = open_video(video_dir, Some(fps), None)?;
+            let (aam, report) = with_bar(ui, "aam build", aam_opts.work(video.as_ref()), |p| {
+                Ok(Aam::build(video.as_ref(), &aam_opts, p)?)
+            })?;
+            aam.save(&aam_dir)?;
+            ui.note(&format!(
+                "          {} modes ({} shape, {} texture), {:.1} % variance, held-out PSNR {} dB",
+                report.modes,
+                report.shape_modes,
+                report.texture_modes,
+                100.0 * report.variance_retained,
+                report
+                    .reconstruction_psnr_db
+                    .map_or("-".into(), |p| format!("{p:.1}"))
+            ));
+            Ok(())
+        })?;
+        Ok((aam_dir, k))
+    }
+
+    /// 3. The behaviour track. Returns its key.
+    fn track(&mut self, video_dir: &Path, aam_dir: &Path, k_aam: &str) -> anyhow::Result<String> {
+        let k = stage_key(&[k_aam, "track"], &())?;
+        let track_path = self.work.track();
+        let (ui, fps) = (self.ui, self.exp.fps);
+        self.stages.run(ui, "track", &k, &track_path, || {
+            let video = open_video(video_dir, Some(fps), None)?;
+            let aam = Aam::load(aam_dir)?;
+            let track = with_bar(ui, "aam project", video.len() as u64, |p| {
+                Ok(aam.project(video.as_ref(), p)?)
+            })?;
+            track.write(&track_path)?;
+            Ok(())
+        })?;
+        Ok(k)
+    }
+
+    /// 4. The models. Returns the key of the models as built.
+    fn models(&mut self, k_track: &str) -> anyhow::Result<String> {
+        let train_opts = self.exp.models.train_options();
+        let k = stage_key(&[k_track, "models"], &train_opts)?;
+        let models_dir = self.work.models_dir();
+        let track_path = self.work.track();
+        let summary = models_dir.join("summary.json");
+        let ui = self.ui;
+        self.stages.run(ui, "models", &k, &summary, || {
+            let track = Track::read(&track_path)?;
+            let mut trained = with_bar(ui, "models", train_opts.work(), |p| {
+                Ok(crate::models::train_all(&track, &train_opts, p)?)
+            })?;
+            trained.track_path = Some(track_path.clone());
+            trained.save(&models_dir)?;
+            Ok(())
+        })?;
+        // What follows depends on the models as built, not only on the
+        // options that built them: a retrain redoes figures and pools.
+        Ok(stage_key(&[&k, &crate::io::sha256_file(&summary)?], &())?)
+    }
+
+    /// 5. The figures.
+    fn figures(&mut self, k_models: &str) -> anyhow::Result<()> {
+        let k = stage_key(&[k_models, "figures"], &())?;
+        let fig_dir = self.work.figures_dir();
+        let (track_path, models_dir) = (self.work.track(), self.work.models_dir());
+        let (holdout, seed) = (self.exp.models.holdout, self.exp.models.seed);
+        self.stages
+            .run(self.ui, "figures", &k, &fig_dir.join("fig3b.csv"), || {
+                crate::cli::models::write_figures(
+                    &track_path,
+                    Some(&models_dir),
+                    &fig_dir,
+                    holdout,
+                    seed,
+                )?;
+                Ok(())
+            })
+    }
+
+    /// 6. The pools. Returns the pool directory and key.
+    fn pools(&mut self, k_models: &str) -> anyhow::Result<(PathBuf, String)> {
+        let k = stage_key(
+            &[k_models, "pools"],
+            &serde_json::json!({
+                "experiment_hash": self.exp.hash,
+                "generator_revision": crate::models::GENERATOR_REVISION,
+            }),
+        )?;
+        let pool_dir = self.exp.pool_dir(&self.opts.stimuli_root);
+        let (ui, opts, exp, work) = (self.ui, self.opts, &self.exp, &self.work);
+        self.stages
+            .run(ui, "pools", &k, &pool_dir.join("manifest.json"), || {
+                // The demo's own simulated sessions need not block a rebuild: the old
+                // pool is kept aside (as with --force) and the pilot is redone below.
+                let force =
+                    opts.force || used_only_by_pilots(&pool_dir, &opts.results_root, &exp.name)?;
+                let (models_dir, aam_dir, track) =
+                    (work.models_dir(), work.aam_dir(), work.track());
+                let paths = crate::stimuli::pools::PoolPaths {
+                    models_dir: &models_dir,
+                    aam: &aam_dir,
+                    track: &track,
+                    stimuli_root: &opts.stimuli_root,
+                    results_root: &opts.results_root,
+                };
+                let r = with_bar(ui, "pools", crate::stimuli::pools::pool_work(exp), |p| {
+                    Ok(crate::stimuli::pools::build_pools(exp, &paths, force, p)?)
+                })?;
+                for t in &r.types {
+                    ui.note(&format!(
+                        "          {:<22} {:>3} stimuli, {:>5} frames outside ±3 s.d.",
+                        t.model, t.stimuli, t.frames_outside_3sd
+                    ));
+                }
+                Ok(())
+            })?;
+        Ok((pool_dir, k))
+    }
+
+    /// 7. The pilot. Returns its results directory.
+    fn pilot(&mut self, k_pools: &str, subjects: u32) -> anyhow::Result<PathBuf> {
+        let k = stage_key(
+            &[k_pools, "pilot"],
+            &serde_json::json!({ "subjects": subjects }),
+        )?;
+        let results = &self.opts.results_root;
+        let pilot_dir = results.join(format!("{}-pilot", self.exp.name));
+        let (ui, exp, stimuli) = (self.ui, &self.exp, &self.opts.stimuli_root);
+        self.stages.run(ui, "pilot", &k, &pilot_dir, || {
+            if pilot_dir.exists() {
+                // Simulated sessions of an older pool or model: keep them aside, never delete.
+                let aside = results.join(format!("{}-pilot.old-{}", exp.name, now_ms()));
+                std::fs::rename(&pilot_dir, &aside).map_err(|e| crate::Error::io(&pilot_dir, e))?;
+                ui.note(&format!(
+                    "          previous pilot results moved to {}",
+                    aside.display()
+                ));
+            }
+            let opts = PilotOptions {
+                subjects,
+                observer: ObserverKind::Dynamics,
+                seed: exp.models.seed,
+                noise: crate::pilot::psychometric::DEFAULT_NOISE,
+                out_dir: pilot_dir.clone(),
+                start_unix_ms: now_ms(),
+            };
+            with_bar(ui, "pilot", subjects as u64, |p| {
+                Ok(crate::pilot::run_pilot(exp, stimuli, &opts, p)?)
+            })?;
+            Ok(())
+        })?;
+        Ok(pilot_dir)
+    }
+}
+
+/// Runs every stage of the experiment `opts.experiment` that is not up to
+/// date, then analyses the pilot's sessions (the predicted Table 1).
+pub fn run(opts: &DemoOptions, ui: &dyn Ui) -> anyhow::Result<DemoReport> {
+    let t_all = Instant::now();
+    let exp = Experiment::load(&opts.experiment)?;
+    let work = WorkDir::new(&opts.work_root, &exp);
+    std::fs::create_dir_all(&work.root).map_err(|e| crate::Error::io(&work.root, e))?;
+    let stages = Stages::load(work.stages_file(), opts.rebuild);
+    let subjects = opts.pilot_subjects.unwrap_or(exp.subjects);
+    let mut run = Run {
+        opts,
+        exp,
+        work,
+        stages,
+        ui,
+    };
+    let (video_dir, k_video) = run.video()?;
+    let (aam_dir, k_aam) = run.aam(&video_dir, &k_video)?;
+    let k_track = run.track(&video_dir, &aam_dir, &k_aam)?;
+    let k_models = run.models(&k_track)?;
+    run.figures(&k_models)?;
+    let (pool_dir, k_pools) = run.pools(&k_models)?;
+    let pilot_dir = run.pilot(&k_pools, subjects)?;
+    let analysis = crate::analyse::analyse_dir(&pilot_dir, false, false)?;
+    Ok(DemoReport {
+        stages: run.stages.rows().to_vec(),
+        seconds: t_all.elapsed().as_secs_f64(),
+        track: run.work.track(),
+        models_dir: run.work.models_dir(),
+        figures_dir: run.work.figures_dir(),
+        pool_dir,
+        pilot_dir,
+        subjects,
+        table: crate::analyse::format::text(&analysis, false),
+        experiment: run.exp,
+    })
+}
