@@ -8,6 +8,7 @@
 #![allow(clippy::excessive_precision)]
 
 use jphmm::analyse::{self, format, ComparisonRow};
+use jphmm::models::ModelName;
 use jphmm::results::{read_session_csv, Block, ResultsWriter, Side, TrialRecord, COMPARISONS};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -58,9 +59,9 @@ fn paper_sessions(dir: &Path) {
             let comp = COMPARISONS[ci];
             let jside = if t % 2 == 0 { Side::Left } else { Side::Right };
             let (lm, rm) = if jside == Side::Left {
-                ("jphmm", comp)
+                (ModelName::Jphmm, comp)
             } else {
-                (comp, "jphmm")
+                (comp, ModelName::Jphmm)
             };
             let response = choose.map(|c| if c { jside } else { jside.other() });
             TrialRecord {
@@ -69,11 +70,11 @@ fn paper_sessions(dir: &Path) {
                 session: session.clone(),
                 block,
                 trial: t,
-                comparison: comp.into(),
+                comparison: comp,
                 left_stimulus: format!("{lm}_{:03}", t % 46),
                 right_stimulus: format!("{rm}_{:03}", (t + 7) % 46),
-                left_model: lm.into(),
-                right_model: rm.into(),
+                left_model: lm,
+                right_model: rm,
                 jphmm_side: jside,
                 response,
                 chose_jphmm: choose,

@@ -40,11 +40,11 @@ fn comparison_types_are_equally_likely() {
     for seed in 0..400 {
         let s = Schedule::new(&e, &m, seed).unwrap();
         for (i, t) in s.trials.iter().enumerate() {
-            *counts.entry(t.comparison.clone()).or_default() += 1;
+            *counts.entry(t.comparison.to_string()).or_default() += 1;
             per_position[i][e
                 .comparisons
                 .iter()
-                .position(|c| *c == t.comparison)
+                .position(|c| *c == t.comparison.as_str())
                 .unwrap()] += 1;
         }
     }
@@ -89,8 +89,8 @@ fn jphmm_side_is_balanced_within_every_block() {
                     Side::Right => (&t.right_model, &t.left_model),
                 };
                 assert_eq!((jm.as_str(), om), ("jphmm", &t.comparison));
-                assert!(m.get(&t.left_stimulus).unwrap().model == t.left_model);
-                assert!(m.get(&t.right_stimulus).unwrap().model == t.right_model);
+                assert!(m.get(&t.left_stimulus).unwrap().model == t.left_model.as_str());
+                assert!(m.get(&t.right_stimulus).unwrap().model == t.right_model.as_str());
             }
             for (b, (l, r)) in per_block {
                 assert!(
@@ -173,11 +173,11 @@ fn no_stimulus_repeats_while_the_pool_allows() {
         let mut order: HashMap<String, Vec<String>> = HashMap::new();
         for t in &s.trials {
             order
-                .entry(t.left_model.clone())
+                .entry(t.left_model.to_string())
                 .or_default()
                 .push(t.left_stimulus.clone());
             order
-                .entry(t.right_model.clone())
+                .entry(t.right_model.to_string())
                 .or_default()
                 .push(t.right_stimulus.clone());
         }

@@ -320,7 +320,7 @@ fn by_subject_cells(e: &ExperimentReport) -> (Vec<String>, Vec<Vec<String>>) {
     headers.extend(
         COMPARISONS
             .iter()
-            .map(|c| format!("{} k/n (%)", super::report::label(c))),
+            .map(|c| format!("{} k/n (%)", super::report::label(c.as_str()))),
     );
     headers.push("left chosen (p)".into());
     let rows = e
@@ -333,7 +333,9 @@ fn by_subject_cells(e: &ExperimentReport) -> (Vec<String>, Vec<Vec<String>>) {
                 let cell = e
                     .by_subject
                     .iter()
-                    .find(|r| r.subject.as_deref() == Some(s.as_str()) && r.comparison == c)
+                    .find(|r| {
+                        r.subject.as_deref() == Some(s.as_str()) && r.comparison == c.as_str()
+                    })
                     .map_or("-".into(), |r| {
                         format!(
                             "{}/{} ({})",

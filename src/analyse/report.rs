@@ -165,7 +165,7 @@ fn summarise(
             experiment: experiment.to_string(),
             subject: subject.map(str::to_string),
             comparison: comp.to_string(),
-            label: label(comp).to_string(),
+            label: label(comp.as_str()).to_string(),
             total: n,
             chose_jphmm: k,
             percent_jphmm: 100.0 * k as f64 / n as f64,
@@ -266,7 +266,7 @@ pub fn analyse_experiment(
             .map(|t| {
                 let c: Vec<_> = t
                     .iter()
-                    .filter(|r| r.comparison == row.comparison)
+                    .filter(|r| r.comparison.as_str() == row.comparison)
                     .collect();
                 (
                     c.iter().filter(|r| r.chose_jphmm == Some(true)).count() as u64,
@@ -282,7 +282,7 @@ pub fn analyse_experiment(
     }
     let missing = COMPARISONS
         .iter()
-        .filter(|c| !table.iter().any(|r| r.comparison == **c))
+        .filter(|c| !table.iter().any(|r| r.comparison == c.as_str()))
         .map(|c| c.to_string())
         .collect();
     let by_subject = per_subject

@@ -41,8 +41,8 @@ use super::Pool;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::results::{
-    session_id, session_paths, validate_subject_id, Block, ResultsWriter, SessionMeta, Side,
-    RESULTS_VERSION,
+    session_id, session_paths, validate_subject_id, Block, ResultsWriter, SessionMeta, SessionMode,
+    Side, RESULTS_VERSION,
 };
 use image::RgbImage;
 use std::collections::BTreeMap;
@@ -620,6 +620,8 @@ impl Session {
                     trials_planned: schedule.len() as u32,
                     simulated: false,
                     observer: None,
+                    mode: SessionMode::Desktop,
+                    online: None,
                 };
                 meta.write(&json)?;
                 self.subject = subject.to_string();

@@ -29,6 +29,7 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
+use crate::models::ModelName;
 use crate::results::{Block, Side, TrialRecord};
 use crate::stimuli::manifest::Manifest;
 use rand::seq::SliceRandom;
@@ -45,7 +46,7 @@ pub struct PlannedTrial {
     /// 1-based index of the trial within its block.
     pub trial_in_block: u32,
     /// The comparison model (the non-reference one).
-    pub comparison: String,
+    pub comparison: ModelName,
     /// Side on which the reference (JPHMM) stimulus is shown.
     pub jphmm_side: Side,
     /// Stimulus id shown on the left.
@@ -53,9 +54,9 @@ pub struct PlannedTrial {
     /// Stimulus id shown on the right.
     pub right_stimulus: String,
     /// Model of the left stimulus.
-    pub left_model: String,
+    pub left_model: ModelName,
     /// Model of the right stimulus.
-    pub right_model: String,
+    pub right_model: ModelName,
 }
 
 /// What happened in a trial: the response and its timing.
@@ -91,11 +92,11 @@ impl PlannedTrial {
             session: session.to_string(),
             block: self.block,
             trial: self.trial,
-            comparison: self.comparison.clone(),
+            comparison: self.comparison,
             left_stimulus: self.left_stimulus.clone(),
             right_stimulus: self.right_stimulus.clone(),
-            left_model: self.left_model.clone(),
-            right_model: self.right_model.clone(),
+            left_model: self.left_model,
+            right_model: self.right_model,
             jphmm_side: self.jphmm_side,
             response: o.response,
             chose_jphmm: o.response.map(|r| r == self.jphmm_side),
@@ -161,7 +162,9 @@ impl Schedule {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let need = experiment.total_trials() as usize;
         let mut decks = Vec::new();
+        let mut models = Vec::new();
         for model in experiment.models_needed() {
+            models.push(ModelName::parse(&model.to_string())?);
             let ids: Vec<String> = manifest.of_model(model).map(|s| s.id.clone()).collect();
             if ids.is_empty() {
                 return Err(Error::invalid(format!(
@@ -201,20 +204,10 @@ impl Schedule {
                 let c = rng.gen_range(0..k);
                 let reference = decks[0].deal(&mut rng);
                 let other = decks[1 + c].deal(&mut rng);
-                let comparison = experiment.comparisons[c].clone();
+                let comparison = models[1 + c];
                 let (left_stimulus, right_stimulus, left_model, right_model) = match side {
-                    Side::Left => (
-                        reference,
-                        other,
-                        experiment.reference.clone(),
-                        comparison.clone(),
-                    ),
-                    Side::Right => (
-                        other,
-                        reference,
-                        comparison.clone(),
-                        experiment.reference.clone(),
-                    ),
+                    Side::Left => (reference, other, models[0], comparison),
+                    Side::Right => (other, reference, comparison, models[0]),
                 };
                 trials.push(PlannedTrial {
                     trial: trials.len() as u32 + 1,
