@@ -5,11 +5,13 @@
 //! checked against known ground truth, plus the actor for the end-to-end
 //! reconstruction bound.
 
+mod common;
+
+use common::{jphmm, ok};
 use image::RgbImage;
 use jphmm::aam::{Aam, BuildOptions};
 use jphmm::video::{Landmarks, VideoSource};
 use std::path::Path;
-use std::process::Command;
 
 /// Canonical landmarks for mouth opening `m` ∈ [0, 1].
 fn canonical(m: f64) -> Vec<[f64; 2]> {
@@ -256,24 +258,6 @@ fn actor_frames_reconstruct_within_bound() {
     assert!(rep.train_psnr_db >= psnr - 1.0);
     assert!(rep.variance_retained >= 0.98 - 1e-9);
     assert_eq!(aam.behaviour_dims(), rep.modes + 6);
-}
-
-fn jphmm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .args(args)
-        .env("JPHMM_NO_PROGRESS", "1")
-        .output()
-        .unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = jphmm(args);
-    assert!(
-        o.status.success(),
-        "jphmm {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
 }
 
 /// Writes frames as PNG + 1-based iBUG .pts files (FGNet naming).

@@ -2,10 +2,12 @@
 //! measured from the generated ground truth and signals, continuity, the
 //! `new`/`open` equivalence, bad input, and the `jphmm actor` command.
 
+mod common;
+
+use common::bin;
 use jphmm::actor::behaviour::{sig, N_SIGNALS};
 use jphmm::actor::{ActorParams, ActorVideo, EventKind};
 use jphmm::video::VideoSource;
-use std::process::Command;
 use std::sync::OnceLock;
 
 fn params(seed: u64, seconds: f64, size: u32) -> ActorParams {
@@ -340,18 +342,12 @@ fn bad_actor_json_is_rejected_naming_the_file() {
     assert!(e.contains("actor.json:1"), "{e}");
 }
 
-fn jphmm() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_jphmm"));
-    c.env("JPHMM_NO_PROGRESS", "1");
-    c
-}
-
 #[test]
 fn cli_writes_an_actor_directory_pngs_and_a_gif() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("actor");
     let gif = dir.path().join("preview.gif");
-    let o = jphmm()
+    let o = bin()
         .args([
             "actor",
             "--seconds",
@@ -394,7 +390,7 @@ fn cli_writes_an_actor_directory_pngs_and_a_gif() {
     assert_eq!(&g[..6], b"GIF89a");
 
     // User errors: one line, non-zero exit.
-    let o = jphmm()
+    let o = bin()
         .args(["actor", "--seconds", "2", "--png-frames", "5..500"])
         .arg("--out")
         .arg(&out)
@@ -406,7 +402,7 @@ fn cli_writes_an_actor_directory_pngs_and_a_gif() {
         e.starts_with("error:") && e.contains("only 50 frames"),
         "{e}"
     );
-    let o = jphmm()
+    let o = bin()
         .args(["actor", "--seconds=-1"])
         .arg("--out")
         .arg(&out)

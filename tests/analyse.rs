@@ -7,28 +7,20 @@
 
 #![allow(clippy::excessive_precision)]
 
+mod common;
+
 use jphmm::analyse::{self, format, ComparisonRow};
 use jphmm::models::ModelName;
 use jphmm::results::{read_session_csv, Block, ResultsWriter, Side, TrialRecord, COMPARISONS};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/results")
 }
 
+/// Runs `jphmm analyse ARGS`.
 fn run(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .arg("analyse")
-        .args(args)
-        .env("JPHMM_NO_PROGRESS", "1")
-        .output()
-        .expect("runs the jphmm binary");
-    (
-        out.status.success(),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
+    common::run(&[&["analyse"], args].concat())
 }
 
 fn close(a: f64, b: f64, what: &str) {

@@ -3,30 +3,21 @@
 //! (determinism, refusing to rebuild a pool that results refer to, keeping the
 //! old one aside with --force) and stimulus export.
 
+mod common;
+
+use common::{bin, ok_output as ok};
 use std::path::Path;
-use std::process::Command;
 
 fn jphmm(dir: &Path, args: &[&str]) -> std::process::Output {
     let root = env!("CARGO_MANIFEST_DIR");
-    Command::new(env!("CARGO_BIN_EXE_jphmm"))
+    bin()
         .args(args)
         .args(["--stimuli", &dir.join("stimuli").display().to_string()])
         .args(["--results", &dir.join("results").display().to_string()])
         .args(["--work", &dir.join("work").display().to_string()])
         .current_dir(root)
-        .env("JPHMM_NO_PROGRESS", "1")
         .output()
         .expect("run jphmm")
-}
-
-fn ok(out: &std::process::Output) -> String {
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "jphmm failed\nstdout:\n{stdout}\nstderr:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
 }
 
 #[test]
@@ -157,7 +148,7 @@ fn quick_demo_end_to_end() {
     let gif = d.join("s.gif");
     let png = d.join("frames");
     let root = env!("CARGO_MANIFEST_DIR");
-    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
+    let out = bin()
         .args([
             "export",
             "--experiment",
@@ -178,7 +169,7 @@ fn quick_demo_end_to_end() {
     ok(&out);
     assert!(std::fs::metadata(&gif).unwrap().len() > 1000);
     assert_eq!(std::fs::read_dir(&png).unwrap().count(), 50);
-    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
+    let out = bin()
         .args([
             "export",
             "--experiment",

@@ -2,11 +2,13 @@
 //! (`tests/fixtures/hmm/make_fixtures.py`), EM monotonicity, degenerate
 //! inputs, and the `jphmm hmm` command line including its bad-input errors.
 
+mod common;
+
+use common::jphmm;
 use jphmm::hmm::{FitOptions, GaussianHmm, Sequences};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -83,14 +85,6 @@ fn score_decode_and_posteriors_match_hmmlearn() {
             .fold(0.0, f64::max);
         assert!(worst < 1e-8, "{name}: posteriors differ by {worst}");
     }
-}
-
-fn jphmm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .args(args)
-        .env("JPHMM_NO_PROGRESS", "1")
-        .output()
-        .expect("run jphmm")
 }
 
 fn stdout_json(o: &std::process::Output) -> serde_json::Value {

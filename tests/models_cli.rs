@@ -1,17 +1,11 @@
 //! CLI tests of `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm structure`.
 
+mod common;
+
+use common::jphmm;
 use jphmm::pathlet::synthetic;
 use jphmm::track::Track;
 use std::path::Path;
-use std::process::Command;
-
-fn jphmm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .args(args)
-        .env("JPHMM_NO_PROGRESS", "1")
-        .output()
-        .expect("binary runs")
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -1,6 +1,9 @@
 //! Integration tests of the simulated observers, `jphmm pilot` and
 //! `jphmm realism`, on a small hand-made pool of synthetic tracks.
 
+mod common;
+
+use common::bin;
 use jphmm::experiment::Experiment;
 use jphmm::pilot::psychometric::Psychometric;
 use jphmm::pilot::{run_pilot, Clip, Observer, ObserverKind, PilotOptions};
@@ -10,7 +13,6 @@ use jphmm::track::Track;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const FPS: f64 = 25.0;
 const DIMS: usize = 5;
@@ -370,12 +372,6 @@ fn jumps_every_tenth_frame_are_seen() {
         eprintln!("{kind:?}: original chosen in {orig} of {n} trials");
         assert!(f > 0.8, "{kind:?} chose the original in {f:.2} of trials");
     }
-}
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_jphmm"));
-    c.env("JPHMM_NO_PROGRESS", "1");
-    c
 }
 
 #[test]

@@ -1,13 +1,12 @@
 //! `jphmm session` refuses bad input with a clear `error:` line before any
 //! window opens or any trial starts (these run without a display).
 
-mod session_common;
+mod common;
 
-use session_common::*;
-use std::process::Command;
+use common::session::*;
 
 fn session(a: &Area, extra: &[&str]) -> (bool, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_jphmm"));
+    let mut cmd = common::bin();
     cmd.arg("session").arg("--experiment").arg(&a.experiment);
     if !extra.contains(&"--stimuli") {
         cmd.arg("--stimuli").arg(&a.stimuli);
@@ -17,7 +16,6 @@ fn session(a: &Area, extra: &[&str]) -> (bool, String) {
     }
     let out = cmd
         .args(extra)
-        .env("JPHMM_NO_PROGRESS", "1")
         .env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
         .output()

@@ -5,12 +5,12 @@
 //! the ignored `crash_child` test — which records four trials, starts the fifth
 //! (mid-block 2) and waits to be killed.
 
-mod session_common;
+mod common;
 
+use common::session::*;
 use jphmm::results::{read_session_csv, SessionMeta};
 use jphmm::session::logic::{Phase, Session, Setup};
 use jphmm::session::schedule::Schedule;
-use session_common::*;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};

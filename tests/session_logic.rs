@@ -2,12 +2,12 @@
 //! breaks, timeouts, resume after an interruption, and bad input refused
 //! before any trial.
 
-mod session_common;
+mod common;
 
+use common::session::*;
 use jphmm::experiment::Experiment;
 use jphmm::results::{read_session_csv, Block, SessionMeta, Side};
 use jphmm::session::logic::{Phase, Session, Setup, HOLD_TO_CONTINUE_SECONDS};
-use session_common::*;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 

@@ -2,12 +2,12 @@
 //! many seeds), JPHMM side balanced within every block, no stimulus repeated
 //! while the pool allows, reproducible from the seed.
 
-mod session_common;
+mod common;
 
+use common::session::manifest_for;
 use jphmm::experiment::Experiment;
 use jphmm::results::{Block, Side};
 use jphmm::session::schedule::{session_seed, Outcome, Schedule};
-use session_common::manifest_for;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;

@@ -2,14 +2,14 @@
 //! simulated clock): clicking the targets, the arrow keys, a response timing
 //! out, the hold-to-continue break and a rest; the CSV is checked row by row.
 
-mod session_common;
+mod common;
 
+use common::session::*;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use jphmm::results::{read_session_csv, Block, SessionMeta, Side};
 use jphmm::session::logic::{Phase, Session, Setup};
 use jphmm::session::ui::SessionApp;
-use session_common::*;
 use std::sync::Arc;
 
 const DT: f32 = 0.04;

@@ -2,6 +2,8 @@
 //! coordinate convention, and every bad input of the issue, each rejected with
 //! a message naming the file (and line).
 
+mod common;
+
 use image::RgbImage;
 use jphmm::video::sequence::{ImageSequence, SequenceOptions};
 use jphmm::video::VideoSource;
@@ -331,20 +333,16 @@ fn empty_missing_and_unlandmarked_directories_are_rejected() {
     let e = err(t.path());
     assert!(e.contains("no landmarks"), "{e}");
     // and the CLI prints one line, naming the directory
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .args([
-            "aam",
-            "build",
-            "--video",
-            t.path().to_str().unwrap(),
-            "--out",
-            t.path().join("m").to_str().unwrap(),
-            "--fps",
-            "25",
-        ])
-        .env("JPHMM_NO_PROGRESS", "1")
-        .output()
-        .unwrap();
+    let o = common::jphmm(&[
+        "aam",
+        "build",
+        "--video",
+        t.path().to_str().unwrap(),
+        "--out",
+        t.path().join("m").to_str().unwrap(),
+        "--fps",
+        "25",
+    ]);
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(

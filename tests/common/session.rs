@@ -1,6 +1,5 @@
-//! Shared fixtures of the session tests: a cheap fake renderer and a tiny
+//! Fixtures of the session tests: a cheap fake renderer and a tiny
 //! hand-made stimulus pool (manifest + tracks) in a temporary directory.
-#![allow(dead_code)]
 
 use image::RgbImage;
 use jphmm::experiment::Experiment;
