@@ -7,27 +7,20 @@
 
 #![allow(clippy::excessive_precision)]
 
+mod common;
+
 use jphmm::analyse::{self, format, ComparisonRow};
+use jphmm::models::ModelName;
 use jphmm::results::{read_session_csv, Block, ResultsWriter, Side, TrialRecord, COMPARISONS};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/results")
 }
 
+/// Runs `jphmm analyse ARGS`.
 fn run(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
-        .arg("analyse")
-        .args(args)
-        .env("JPHMM_NO_PROGRESS", "1")
-        .output()
-        .expect("runs the jphmm binary");
-    (
-        out.status.success(),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
+    common::run(&[&["analyse"], args].concat())
 }
 
 fn close(a: f64, b: f64, what: &str) {
@@ -58,9 +51,9 @@ fn paper_sessions(dir: &Path) {
             let comp = COMPARISONS[ci];
             let jside = if t % 2 == 0 { Side::Left } else { Side::Right };
             let (lm, rm) = if jside == Side::Left {
-                ("jphmm", comp)
+                (ModelName::Jphmm, comp)
             } else {
-                (comp, "jphmm")
+                (comp, ModelName::Jphmm)
             };
             let response = choose.map(|c| if c { jside } else { jside.other() });
             TrialRecord {
@@ -69,11 +62,11 @@ fn paper_sessions(dir: &Path) {
                 session: session.clone(),
                 block,
                 trial: t,
-                comparison: comp.into(),
+                comparison: comp,
                 left_stimulus: format!("{lm}_{:03}", t % 46),
                 right_stimulus: format!("{rm}_{:03}", (t + 7) % 46),
-                left_model: lm.into(),
-                right_model: rm.into(),
+                left_model: lm,
+                right_model: rm,
                 jphmm_side: jside,
                 response,
                 chose_jphmm: choose,
