@@ -265,6 +265,7 @@ struct Run<'a> {
 
 impl Run<'_> {
     /// 1. The video: the actor, or the experiment's image-sequence directory.
+    ///
     /// Returns its directory and key.
     fn video(&mut self) -> anyhow::Result<(PathBuf, String)> {
         let version = env!("CARGO_PKG_VERSION");
@@ -366,7 +367,7 @@ impl Run<'_> {
         })?;
         // What follows depends on the models as built, not only on the
         // options that built them: a retrain redoes figures and pools.
-        Ok(stage_key(&[&k, &crate::io::sha256_file(&summary)?], &())?)
+        stage_key(&[&k, &crate::io::sha256_file(&summary)?], &())
     }
 
     /// 5. The figures.
@@ -500,4 +501,60 @@ pub fn run(opts: &DemoOptions, ui: &dyn Ui) -> anyhow::Result<DemoReport> {
         table: crate::analyse::format::text(&analysis, false),
         experiment: run.exp,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stage_keys_follow_option_values_and_inputs() {
+        let a = crate::models::TrainOptions::default();
+        let mut b = a.clone();
+        b.jphmm_states += 1;
+        let k = |inputs: &[&str], o: &crate::models::TrainOptions| stage_key(inputs, o).unwrap();
+        assert_eq!(k(&["t", "models"], &a), k(&["t", "models"], &a.clone()));
+        assert_ne!(k(&["t", "models"], &a), k(&["t", "models"], &b));
+        assert_ne!(k(&["t", "models"], &a), k(&["u", "models"], &a));
+        // the key is the hash of the documented JSON document
+        let doc = r#"{"inputs":["t","track"],"options":null}"#;
+        assert_eq!(
+            stage_key(&["t", "track"], &()).unwrap(),
+            crate::io::sha256_hex(doc.as_bytes())
+        );
+    }
+
+    #[test]
+    fn stages_skip_what_is_up_to_date_and_redo_what_failed() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("stages.json");
+        let out = dir.path().join("out");
+        let runs = std::cell::Cell::new(0);
+        let build = || {
+            runs.set(runs.get() + 1);
+            std::fs::write(&out, b"x").unwrap();
+            Ok(())
+        };
+        let mut st = Stages::load(file.clone(), false);
+        st.run(&Quiet, "a", "k1", &out, build).unwrap();
+        let mut st = Stages::load(file.clone(), false);
+        st.run(&Quiet, "a", "k1", &out, build).unwrap();
+        assert_eq!(runs.get(), 1);
+        assert!(st.rows()[0].skipped);
+        // a changed key redoes the stage
+        st.run(&Quiet, "a", "k2", &out, build).unwrap();
+        assert_eq!(runs.get(), 2);
+        // a failed stage forgets its key, so it is redone next time
+        let mut st = Stages::load(file.clone(), false);
+        assert!(st
+            .run(&Quiet, "a", "k3", &out, || anyhow::bail!("interrupted"))
+            .is_err());
+        let mut st = Stages::load(file.clone(), false);
+        st.run(&Quiet, "a", "k2", &out, build).unwrap();
+        assert_eq!(runs.get(), 3);
+        // --rebuild redoes everything
+        let mut st = Stages::load(file, true);
+        st.run(&Quiet, "a", "k2", &out, build).unwrap();
+        assert_eq!(runs.get(), 4);
+    }
 }

@@ -29,7 +29,7 @@ fn opts() -> TrainOptions {
 
 fn trained() -> &'static Trained {
     static M: OnceLock<Trained> = OnceLock::new();
-    M.get_or_init(|| models::train_all(track(), &opts(), &mut |_| {}).expect("training works"))
+    M.get_or_init(|| models::train_all(track(), &opts(), &|_| {}).expect("training works"))
 }
 
 fn model(name: ModelName) -> &'static dyn BehaviourModel {
@@ -43,7 +43,7 @@ fn model(name: ModelName) -> &'static dyn BehaviourModel {
 
 /// Trains with `opts` on `t` and returns the JPHMM as read back from its file.
 fn fit_jphmm(t: &Track, opts: &TrainOptions) -> Jphmm {
-    let trained = models::train_all(t, opts, &mut |_| {}).expect("training works");
+    let trained = models::train_all(t, opts, &|_| {}).expect("training works");
     let m = trained
         .models
         .iter()
@@ -225,7 +225,7 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
         covariance_prior: 2.0,
         ..opts()
     };
-    let t = models::train_all(track(), &opts, &mut |_| {}).unwrap();
+    let t = models::train_all(track(), &opts, &|_| {}).unwrap();
     let s = t.models[0].summary();
     let dim = s["dim"].as_u64().unwrap() as f64;
     assert_eq!(
@@ -245,7 +245,7 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
             covariance_prior: 0.0,
             ..opts.clone()
         },
-        &mut |_| {},
+        &|_| {},
     )
     .unwrap();
     // shrinkage toward the pooled covariance: the states' log-determinants spread less
@@ -287,7 +287,7 @@ fn covariance_prior_reaches_the_jphmm_and_is_recorded() {
             covariance_prior: bad,
             ..opts.clone()
         };
-        let e = models::train_all(track(), &o, &mut |_| {})
+        let e = models::train_all(track(), &o, &|_| {})
             .err()
             .expect("refused");
         assert!(e.to_string().contains("covariance prior"), "{e}");
@@ -425,7 +425,7 @@ fn evidence_weight_zero_draws_states_from_the_transition_matrix() {
         jphmm_evidence_weight: -1.0,
         ..opts
     };
-    let e = models::train_all(track(), &bad, &mut |_| {})
+    let e = models::train_all(track(), &bad, &|_| {})
         .err()
         .expect("refused");
     assert!(e.to_string().contains("evidence weight"), "{e}");
@@ -557,7 +557,7 @@ fn jphmm_reproduces_temporal_structure_better_than_the_appearance_hmm() {
         only: vec![ModelName::Jphmm, ModelName::AppearanceHmm],
         ..opts()
     };
-    let t = models::train_all(&track, &opts, &mut |_| {}).expect("training works");
+    let t = models::train_all(&track, &opts, &|_| {}).expect("training works");
     let (train, _) = models::split_holdout(&track, 0.1).unwrap();
     let gen = |name| {
         t.models

@@ -445,3 +445,72 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    fn options(args: &[&str]) -> TrainOptions {
+        let base = ["jphmm", "--track", "t.track", "--out", "m"];
+        Cli::try_parse_from(base.iter().chain(args))
+            .unwrap()
+            .train
+            .options()
+            .unwrap()
+    }
+
+    #[test]
+    fn flags_are_spelled_as_the_experiment_keys_and_default_to_train_options() {
+        let d = TrainOptions::default();
+        let o = options(&[]);
+        assert_eq!(
+            serde_json::to_value(&o).unwrap(),
+            serde_json::to_value(&d).unwrap()
+        );
+        let o = options(&[
+            "--jphmm-states",
+            "5",
+            "--appearance-hmm-states",
+            "6",
+            "--pathlet-hmm-states",
+            "7",
+            "--jphmm-prune-unsupported",
+        ]);
+        assert_eq!(
+            (
+                o.jphmm_states,
+                o.appearance_hmm_states,
+                o.pathlet_hmm_states
+            ),
+            (5, 6, 7)
+        );
+        assert!(o.jphmm_prune_unsupported);
+        // the aliases
+        let o = options(&[
+            "--states-jphmm",
+            "5",
+            "--states-appearance",
+            "6",
+            "--states-pathlet",
+            "7",
+            "--jphmm-prune-unsupported-states",
+        ]);
+        assert_eq!(
+            (
+                o.jphmm_states,
+                o.appearance_hmm_states,
+                o.pathlet_hmm_states
+            ),
+            (5, 6, 7)
+        );
+        assert!(o.jphmm_prune_unsupported);
+        assert_eq!(options(&["--only", "jphmm"]).only, vec![ModelName::Jphmm]);
+    }
+}

@@ -1059,4 +1059,51 @@ mod tests {
         assert_eq!((info.train_frames, info.holdout_frames), (90, 10));
         assert!(split_holdout(&t, 0.95).is_err());
     }
+
+    #[test]
+    fn labels_spellings_and_padding() {
+        for m in ModelName::ALL {
+            assert_eq!(m.as_str().parse::<ModelName>().unwrap(), m);
+            let owned: String = m.as_str().into();
+            assert!(m == m.as_str() && m == *m.as_str() && m == owned);
+        }
+        assert_eq!(ModelName::Original.label(), "Original Sequences");
+        assert_eq!(
+            ModelName::SmoothedPathletHmm.label(),
+            "Smoothed Pathlet HMM"
+        );
+        assert_eq!(format!("{:<8}|", ModelName::Jphmm), "jphmm   |");
+        assert!("hmm".parse::<ModelName>().is_err());
+    }
+
+    #[test]
+    fn progress_reports_exactly_the_announced_work() {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        let track = crate::pathlet::synthetic::track(40.0, 25.0, 3, 0.02, 1).track;
+        for only in [
+            ModelName::ALL.to_vec(),
+            vec![ModelName::SmoothedPathletHmm],
+            vec![ModelName::PathletHmm, ModelName::SmoothedPathletHmm],
+            vec![ModelName::Original],
+        ] {
+            let opts = TrainOptions {
+                only: only.clone(),
+                jphmm_states: 3,
+                appearance_hmm_states: 3,
+                pathlet_hmm_states: 3,
+                iters: 4,
+                ..TrainOptions::default()
+            };
+            let done = AtomicU64::new(0);
+            let t = train_all(&track, &opts, &|n| {
+                done.fetch_add(n, Ordering::Relaxed);
+            })
+            .unwrap();
+            assert_eq!(done.load(Ordering::Relaxed), opts.work(), "{only:?}");
+            let names: Vec<ModelName> = t.models.iter().map(|m| m.name()).collect();
+            assert_eq!(names, only);
+            assert_eq!(t.seconds.keys().copied().collect::<Vec<_>>(), only);
+            assert_eq!(t.space.is_some(), only != [ModelName::Original]);
+        }
+    }
 }
