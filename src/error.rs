@@ -10,13 +10,15 @@ use std::path::{Path, PathBuf};
 /// Errors raised by jphmm's library code.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// An operating-system error on a named file or directory.
-    #[error("{}: {source}", path.display())]
+    /// An operating-system error on a named file or directory. The OS error
+    /// is part of the message and deliberately not the error's `source()`:
+    /// a printer of the whole chain (`anyhow`'s `{:#}`) would repeat it.
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file or directory concerned.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The contents of a named file are wrong.
     #[error("{}{}: {msg}", path.display(), Line(*line))]
@@ -51,7 +53,7 @@ impl Error {
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().to_path_buf(),
-            source,
+            cause: source,
         }
     }
     /// A content error in `path` (no line number).
@@ -85,5 +87,14 @@ mod tests {
         assert_eq!(e.to_string(), "a/b.csv:7: expected 3 numbers, found 2");
         let e = Error::parse("m.json", "transmat row 2 sums to 0.5, not 1");
         assert_eq!(e.to_string(), "m.json: transmat row 2 sums to 0.5, not 1");
+    }
+
+    #[test]
+    fn an_os_error_is_printed_once_in_a_chain() {
+        let os = std::io::Error::from(std::io::ErrorKind::NotFound);
+        let e = anyhow::Error::from(Error::io("exp.toml", os));
+        let text = format!("{e:#}");
+        assert_eq!(text.matches("not found").count(), 1, "{text}");
+        assert!(text.starts_with("exp.toml: "), "{text}");
     }
 }

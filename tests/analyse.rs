@@ -800,3 +800,99 @@ fn simulated_sessions_are_flagged_from_sidecars() {
         "{out}"
     );
 }
+
+#[test]
+fn incomplete_sessions_are_counted_and_complete_only_leaves_them_out() {
+    let src = fixtures().join("small/paper");
+    let d = tempfile::tempdir().unwrap();
+    for f in [
+        "s01_20261213T110800Z",
+        "s02_20261213T120000Z",
+        "s03_20261214T090000Z",
+    ] {
+        std::fs::copy(
+            src.join(format!("{f}.csv")),
+            d.path().join(format!("{f}.csv")),
+        )
+        .unwrap();
+    }
+    std::fs::copy(
+        src.join("s01_20261213T110800Z.json"),
+        d.path().join("s01_20261213T110800Z.json"),
+    )
+    .unwrap();
+    // s02 was interrupted; s03 has no sidecar.
+    let mut meta =
+        jphmm::results::SessionMeta::read(&src.join("s01_20261213T110800Z.json")).unwrap();
+    meta.subject = "s02".into();
+    meta.session = "20261213T120000Z".into();
+    meta.completed = false;
+    meta.ended_unix_ms = None;
+    meta.write(&d.path().join("s02_20261213T120000Z.json"))
+        .unwrap();
+    let dir = d.path().to_str().unwrap();
+    let (ok, out, err) = run(&[dir]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("Note: 1 session(s) incomplete") && out.contains("--complete-only"),
+        "{out}"
+    );
+    assert!(out.contains("3 subject(s), 3 session(s)"), "{out}");
+    // csv keeps stdout parseable: the note goes to stderr.
+    let (ok, _, err) = run(&[dir, "--format", "csv"]);
+    assert!(ok && err.contains("1 session(s) incomplete"), "{err}");
+
+    let (ok, out, err) = run(&[dir, "--complete-only"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("--complete-only: 2 session(s) left out (1 incomplete, 1 without a sidecar)"),
+        "{out}"
+    );
+    assert!(out.contains("1 subject(s), 1 session(s)"), "{out}");
+    // Nothing completed: a clear error.
+    std::fs::remove_file(d.path().join("s01_20261213T110800Z.json")).unwrap();
+    let (ok, _, err) = run(&[dir, "--complete-only"]);
+    assert!(!ok, "a directory without completed sessions was analysed");
+    assert!(
+        err.starts_with("error: ") && err.contains("none of the 3 session(s) is completed"),
+        "{err}"
+    );
+}
+
+#[test]
+fn one_subject_has_no_homogeneity_test() {
+    let src = fixtures().join("small/paper");
+    let d = tempfile::tempdir().unwrap();
+    for ext in ["csv", "json"] {
+        std::fs::copy(
+            src.join(format!("s01_20261213T110800Z.{ext}")),
+            d.path().join(format!("s01_20261213T110800Z.{ext}")),
+        )
+        .unwrap();
+    }
+    let dir = d.path().to_str().unwrap();
+    let (ok, out, err) = run(&[dir]);
+    assert!(ok, "{err}");
+    let section = out
+        .split("Homogeneity of preference across subjects")
+        .nth(1)
+        .expect("the section is headed");
+    assert!(section.trim_start().starts_with("Not tested"), "{out}");
+    assert!(!out.contains("% expected < 5"), "{out}");
+    let (ok, json, err) = run(&[dir, "--format", "json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    for row in v.as_array().unwrap() {
+        assert!(row["heterogeneity_df"].is_null(), "{row}");
+        assert!(row["heterogeneity_chi2"].is_null(), "{row}");
+    }
+    // Two subjects: the test is there, with 1 df.
+    std::fs::copy(
+        src.join("s02_20261213T120000Z.csv"),
+        d.path().join("s02_20261213T120000Z.csv"),
+    )
+    .unwrap();
+    let (ok, out, err) = run(&[dir]);
+    assert!(ok, "{err}");
+    assert!(out.contains("% expected < 5"), "{out}");
+}

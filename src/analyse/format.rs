@@ -158,6 +158,7 @@ pub fn notes(a: &Analysis) -> Vec<String> {
                 .map(|e| format!("  excluded row {e}")),
         );
     }
+    v.extend(completion_note(a));
     if a.excluded_simulated_sessions > 0 {
         v.push(format!(
             "{} simulated (jphmm pilot) session(s) left out: real sessions were found beside them \
@@ -174,6 +175,24 @@ pub fn notes(a: &Analysis) -> Vec<String> {
         v.extend(warnings(e));
     }
     v
+}
+
+/// How many sessions were incomplete, and what became of them; `None` when
+/// every session was completed and `--complete-only` was not given.
+fn completion_note(a: &Analysis) -> Option<String> {
+    if a.complete_only {
+        return Some(format!(
+            "--complete-only: {} session(s) left out ({} incomplete, {} without a sidecar)",
+            a.excluded_incomplete_sessions, a.incomplete_sessions, a.sessions_without_sidecar
+        ));
+    }
+    (a.incomplete_sessions > 0).then(|| {
+        format!(
+            "{} session(s) incomplete (their sidecar says the session was not completed): \
+             their recorded trials are analysed; --complete-only leaves them out",
+            a.incomplete_sessions
+        )
+    })
 }
 
 fn counts_line(e: &ExperimentReport, include_practice: bool) -> String {
@@ -390,6 +409,9 @@ fn human(a: &Analysis, by_subject: bool, md: bool) -> String {
     for e in &a.sidecar_problems {
         let _ = writeln!(out, "Note: sidecar ignored: {e}");
     }
+    if let Some(n) = completion_note(a) {
+        let _ = writeln!(out, "Note: {n}.");
+    }
     if a.excluded_simulated_sessions > 0 {
         let _ = writeln!(
             out,
@@ -438,13 +460,20 @@ fn human(a: &Analysis, by_subject: bool, md: bool) -> String {
             }
         );
         out += &head(2, "Homogeneity of preference across subjects");
-        let rows: Vec<Vec<String>> = e.rows.iter().map(heterogeneity_cells).collect();
-        out += &table(&HETEROGENEITY_HEADERS, &rows);
-        let _ = writeln!(
-            out,
-            "\nPearson χ² test of homogeneity of the subjects' JPHMM preference (subjects × chose/not), \
-             uncorrected, df = subjects − 1; approximate when many expected counts are below 5.\n"
-        );
+        if e.rows.iter().any(|r| r.heterogeneity_df.is_some()) {
+            let rows: Vec<Vec<String>> = e.rows.iter().map(heterogeneity_cells).collect();
+            out += &table(&HETEROGENEITY_HEADERS, &rows);
+            let _ = writeln!(
+                out,
+                "\nPearson χ² test of homogeneity of the subjects' JPHMM preference (subjects × chose/not), \
+                 uncorrected, df = subjects − 1; approximate when many expected counts are below 5.\n"
+            );
+        } else {
+            let _ = writeln!(
+                out,
+                "Not tested: it compares subjects, and every comparison has trials from one subject only.\n"
+            );
+        }
         for w in warnings(e) {
             let _ = writeln!(out, "{w}");
         }

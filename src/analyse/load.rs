@@ -20,6 +20,11 @@ pub struct Loaded {
     pub simulated: BTreeSet<(String, String)>,
     /// Sidecars that exist but cannot be read: one message each (the CSV is still analysed).
     pub sidecar_problems: Vec<String>,
+    /// (subject, session) of the sessions whose sidecar says `completed`.
+    pub completed: BTreeSet<(String, String)>,
+    /// (subject, session) of the sessions whose sidecar says not `completed`
+    /// (interrupted, or still running).
+    pub incomplete: BTreeSet<(String, String)>,
 }
 
 /// Collects the `*.csv` files under `dir`, recursively, sorted. Names that
@@ -93,10 +98,17 @@ pub fn load_dir(dir: &Path, skip_bad: bool) -> Result<Loaded> {
         let sidecar = path.with_extension("json");
         if sidecar.is_file() {
             match SessionMeta::read(&sidecar) {
-                Ok(m) if m.simulated => {
-                    out.simulated.insert((m.subject, m.session));
+                Ok(m) => {
+                    let key = (m.subject, m.session);
+                    if m.completed {
+                        out.completed.insert(key.clone());
+                    } else {
+                        out.incomplete.insert(key.clone());
+                    }
+                    if m.simulated {
+                        out.simulated.insert(key);
+                    }
                 }
-                Ok(_) => {}
                 Err(e) => out.sidecar_problems.push(e.to_string()),
             }
         }

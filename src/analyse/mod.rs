@@ -17,6 +17,11 @@
 //! Files from several experiments under one directory are analysed per
 //! experiment: one report (one headed table) each. Nothing is ever written
 //! into the directory.
+//!
+//! A session whose sidecar says it was not completed (interrupted, and not
+//! resumed to its end) is analysed with the trials it recorded, and counted
+//! ([`Analysis::incomplete_sessions`]); [`AnalyseOptions::complete_only`]
+//! (`--complete-only`) analyses completed sessions only.
 
 pub mod format;
 pub mod load;
@@ -26,8 +31,8 @@ pub mod stats;
 
 pub use report::{ComparisonRow, Counts, ExperimentReport, SideBias};
 
-use crate::error::Result;
-use std::collections::BTreeMap;
+use crate::error::{Error, Result};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The analysis of a results directory.
@@ -50,12 +55,49 @@ pub struct Analysis {
     /// Simulated (pilot) sessions left out because real sessions were found
     /// beside them: a pilot predicts an experiment, it is not data of it.
     pub excluded_simulated_sessions: usize,
+    /// Whether only completed sessions were analysed (`--complete-only`).
+    pub complete_only: bool,
+    /// Sessions read whose sidecar says they were not completed.
+    pub incomplete_sessions: usize,
+    /// Sessions read without a readable sidecar (whether they were completed is unknown).
+    pub sessions_without_sidecar: usize,
+    /// Sessions left out by `--complete-only` (the incomplete ones and those
+    /// without a sidecar).
+    pub excluded_incomplete_sessions: usize,
+}
+
+/// What [`analyse_dir_with`] analyses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AnalyseOptions {
+    /// Analyse practice trials too (`--include-practice`).
+    pub include_practice: bool,
+    /// Exclude bad files and rows, listing them, instead of failing (`--skip-bad`).
+    pub skip_bad: bool,
+    /// Analyse only sessions whose sidecar says they were completed (`--complete-only`).
+    pub complete_only: bool,
 }
 
 /// Reads and analyses every session CSV under `dir` (see the module docs).
 /// With `skip_bad`, bad files and rows are excluded and listed instead of
 /// being errors.
 pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result<Analysis> {
+    analyse_dir_with(
+        dir,
+        &AnalyseOptions {
+            include_practice,
+            skip_bad,
+            complete_only: false,
+        },
+    )
+}
+
+/// [`analyse_dir`] with every option, `--complete-only` included.
+pub fn analyse_dir_with(dir: &Path, opts: &AnalyseOptions) -> Result<Analysis> {
+    let AnalyseOptions {
+        include_practice,
+        skip_bad,
+        complete_only,
+    } = *opts;
     let mut loaded = load::load_dir(dir, skip_bad)?;
     // A directory holding both real and simulated sessions (e.g. `results/`
     // with `results/<exp>-pilot/` inside) is analysed on the real ones; a
@@ -73,6 +115,34 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
         loaded
             .trials
             .retain(|r| !sim.contains(&(r.subject.clone(), r.session.clone())));
+    }
+    let sessions: BTreeSet<(String, String)> = loaded
+        .trials
+        .iter()
+        .map(|r| (r.subject.clone(), r.session.clone()))
+        .collect();
+    let incomplete_sessions = sessions.intersection(&loaded.incomplete).count();
+    let sessions_without_sidecar = sessions
+        .iter()
+        .filter(|k| !loaded.completed.contains(*k) && !loaded.incomplete.contains(*k))
+        .count();
+    let mut excluded_incomplete_sessions = 0;
+    if complete_only {
+        excluded_incomplete_sessions = incomplete_sessions + sessions_without_sidecar;
+        let done = &loaded.completed;
+        loaded
+            .trials
+            .retain(|r| done.contains(&(r.subject.clone(), r.session.clone())));
+        if loaded.trials.is_empty() {
+            return Err(Error::parse(
+                dir,
+                format!(
+                    "--complete-only: none of the {} session(s) is completed \
+                     ({incomplete_sessions} incomplete, {sessions_without_sidecar} without a sidecar)",
+                    sessions.len()
+                ),
+            ));
+        }
     }
     let mut by_exp: BTreeMap<&str, Vec<crate::results::TrialRecord>> = BTreeMap::new();
     for r in &loaded.trials {
@@ -94,5 +164,9 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
         excluded_rows: loaded.excluded_rows,
         sidecar_problems: loaded.sidecar_problems,
         excluded_simulated_sessions,
+        complete_only,
+        incomplete_sessions,
+        sessions_without_sidecar,
+        excluded_incomplete_sessions,
     })
 }

@@ -71,7 +71,8 @@ pub struct ComparisonRow {
     pub rt_q3_ms: f64,
     /// Number of subjects contributing.
     pub subjects: u64,
-    /// χ² test of homogeneity of the JPHMM preference across subjects (pooled rows only).
+    /// χ² test of homogeneity of the JPHMM preference across subjects (pooled
+    /// rows only; `None` when the comparison has trials of one subject only).
     pub heterogeneity_chi2: Option<f64>,
     /// Its degrees of freedom (subjects − 1).
     pub heterogeneity_df: Option<u32>,
@@ -275,10 +276,13 @@ pub fn analyse_experiment(
             })
             .collect();
         let (h, sparse) = stats::homogeneity(&groups);
-        row.heterogeneity_sparse = Some(sparse);
-        row.heterogeneity_chi2 = Some(h.stat);
-        row.heterogeneity_df = Some(h.df);
-        row.heterogeneity_p = Some(h.p);
+        // With one subject there is nothing to compare (df = 0): no test.
+        if h.df > 0 {
+            row.heterogeneity_sparse = Some(sparse);
+            row.heterogeneity_chi2 = Some(h.stat);
+            row.heterogeneity_df = Some(h.df);
+            row.heterogeneity_p = Some(h.p);
+        }
     }
     let missing = COMPARISONS
         .iter()

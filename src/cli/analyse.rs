@@ -38,6 +38,10 @@ pub struct AnalyseArgs {
     /// Exclude bad files and rows (counted and listed) instead of failing.
     #[arg(long)]
     pub skip_bad: bool,
+    /// Analyse only sessions whose sidecar says they were completed (leaving
+    /// out interrupted sessions and sessions without a sidecar, counted).
+    #[arg(long)]
+    pub complete_only: bool,
 }
 
 /// Refuses a plot path inside the results directory: the analysis never writes there.
@@ -73,7 +77,14 @@ pub fn run(args: AnalyseArgs) -> anyhow::Result<()> {
     if let Some(p) = &args.plot {
         check_plot_path(&args.dir, p)?;
     }
-    let a = analyse::analyse_dir(&args.dir, args.include_practice, args.skip_bad)?;
+    let a = analyse::analyse_dir_with(
+        &args.dir,
+        &analyse::AnalyseOptions {
+            include_practice: args.include_practice,
+            skip_bad: args.skip_bad,
+            complete_only: args.complete_only,
+        },
+    )?;
     let out = match args.format {
         Format::Text => format::text(&a, args.by_subject),
         Format::Markdown => format::markdown(&a, args.by_subject),
