@@ -58,6 +58,12 @@ fn missing_or_mismatched_pool_is_refused() {
         !ok && err.contains("no stimulus pool") && err.contains("jphmm pools"),
         "{err}"
     );
+    // The hint builds the pool where the session looks for it.
+    let hint = format!(
+        "`jphmm pools --experiment {} --stimuli /nonexistent/stimuli`",
+        a.experiment.display()
+    );
+    assert!(err.contains(&hint), "{hint} not in {err}");
     // Edit the experiment after the pool was built: the manifest no longer matches.
     let t = std::fs::read_to_string(&a.experiment).unwrap();
     std::fs::write(
@@ -103,4 +109,26 @@ fn unwritable_results_and_bad_experiment_are_refused() {
         "{err}"
     );
     no_results(&a);
+}
+
+#[test]
+fn a_missing_experiment_file_is_named_once() {
+    let a = tiny_area();
+    let missing = a.tmp.path().join("nope.toml");
+    let out = common::jphmm(&[
+        "session",
+        "--experiment",
+        missing.to_str().unwrap(),
+        "--subject",
+        "s1",
+    ]);
+    assert!(!out.status.success());
+    let err = common::stderr(&out);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with(&format!("error: {}: ", missing.display())),
+        "{err}"
+    );
+    // The OS error once, not repeated by the error chain.
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
 }

@@ -5,10 +5,16 @@ use crate::aam::Aam;
 use crate::experiment::Experiment;
 use crate::session::logic::{Phase, Session, Setup};
 use crate::session::player::FrameRenderer;
+use crate::session::shell_quote;
 use crate::session::ui::SessionApp;
 use anyhow::Context;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+/// Default `--results` root.
+const DEFAULT_RESULTS: &str = "results";
+/// Default `--stimuli` root.
+const DEFAULT_STIMULI: &str = "stimuli";
 
 /// Arguments of `jphmm session`.
 #[derive(Debug, clap::Args)]
@@ -26,11 +32,35 @@ pub struct SessionArgs {
     #[arg(long)]
     pub fullscreen: bool,
     /// Results root; files go to `<DIR>/<experiment>/`.
-    #[arg(long, default_value = "results")]
+    #[arg(long, default_value = DEFAULT_RESULTS)]
     pub results: PathBuf,
     /// Stimuli root; the pool is `<DIR>/<experiment>/`.
-    #[arg(long, default_value = "stimuli")]
+    #[arg(long, default_value = DEFAULT_STIMULI)]
     pub stimuli: PathBuf,
+}
+
+impl SessionArgs {
+    /// The command that continues `subject`'s interrupted session with the
+    /// same options: every flag given that differs from its default.
+    pub fn resume_command(&self, subject: &str) -> String {
+        let mut c = format!(
+            "jphmm session --experiment {} --subject {} --resume",
+            shell_quote(&self.experiment.display().to_string()),
+            shell_quote(subject)
+        );
+        if self.fullscreen {
+            c += " --fullscreen";
+        }
+        for (flag, value, default) in [
+            ("--results", &self.results, DEFAULT_RESULTS),
+            ("--stimuli", &self.stimuli, DEFAULT_STIMULI),
+        ] {
+            if value.as_path() != Path::new(default) {
+                c += &format!(" {flag} {}", shell_quote(&value.display().to_string()));
+            }
+        }
+        c
+    }
 }
 
 /// Checks every input (experiment, pool, AAM, subject id, results directory,
@@ -81,35 +111,83 @@ pub fn run(args: SessionArgs) -> anyhow::Result<()> {
     )
     .map_err(|e| anyhow::anyhow!("cannot open the session window: {e}"))?;
     let summary = slot.lock().ok().and_then(|mut s| s.take());
-    match summary {
-        Some(s) => {
-            for line in &s.log {
-                eprintln!("{line}");
-            }
-            match (&s.csv, s.completed) {
-                (Some(csv), true) => println!("session complete: {} ({} trials)", csv.display(), s.done),
-                (Some(csv), false) => println!(
-                    "session interrupted after {} of {} trials: {}\ncontinue it with: jphmm session --experiment {} --subject {} --resume",
-                    s.done,
-                    s.total,
-                    csv.display(),
-                    args.experiment.display(),
-                    args.subject
-                ),
-                (None, _) => println!("window closed before the session started; nothing was recorded"),
-            }
-        }
-        None => println!("window closed"),
+    let Some(s) = summary else {
+        println!("window closed");
+        return Ok(());
+    };
+    for line in &s.log {
+        eprintln!("{line}");
+    }
+    let (message, interrupted) = closing_report(&s, &args);
+    println!("{message}");
+    if let Some(why) = interrupted {
+        anyhow::bail!("{why}");
     }
     Ok(())
 }
 
+/// What the session window left behind when it closed.
+#[derive(Debug, Clone, PartialEq)]
 struct SessionSummary {
+    /// The session's results CSV: begun, or resumed but not yet started.
     csv: Option<PathBuf>,
+    /// Whether the session was begun in this window.
+    begun: bool,
     completed: bool,
+    /// The failure shown, if the session failed.
+    failed: Option<String>,
+    /// Trials recorded.
     done: usize,
     total: usize,
+    /// The subject id the session records.
+    subject: String,
     log: Vec<String>,
+}
+
+/// The message printed when the window has closed and, when the session is
+/// left unfinished, the one-line error that makes the command exit non-zero.
+fn closing_report(s: &SessionSummary, args: &SessionArgs) -> (String, Option<String>) {
+    let resume = || format!("continue it with: {}", args.resume_command(&s.subject));
+    match (&s.csv, s.begun, s.completed) {
+        (Some(csv), true, true) => (
+            format!("session complete: {} ({} trials)", csv.display(), s.done),
+            None,
+        ),
+        (Some(csv), true, false) => {
+            let how = match &s.failed {
+                Some(m) => format!("session failed after {} of {} trials ({m})", s.done, s.total),
+                None => format!("session interrupted after {} of {} trials", s.done, s.total),
+            };
+            (
+                format!("{how}: {}\n{}", csv.display(), resume()),
+                Some(format!(
+                    "the session was not completed: {} of {} trials are recorded in {}",
+                    s.done,
+                    s.total,
+                    csv.display()
+                )),
+            )
+        }
+        (Some(csv), false, _) => (
+            format!(
+                "window closed before the resumed session started; its {} recorded trial(s) of {} are kept in {}\n{}",
+                s.done,
+                s.total,
+                csv.display(),
+                resume()
+            ),
+            Some(format!(
+                "the session is still interrupted: {} of {} trials are recorded in {}",
+                s.done,
+                s.total,
+                csv.display()
+            )),
+        ),
+        (None, _, _) => (
+            "window closed before the session started; nothing was recorded".to_string(),
+            None,
+        ),
+    }
 }
 
 /// Wraps the app to hand its summary back when the window closes.
@@ -123,10 +201,16 @@ impl Reporting {
         let s = self.app.session();
         if let Ok(mut o) = self.out.lock() {
             *o = Some(SessionSummary {
-                csv: s.paths().map(|(c, _)| c.to_path_buf()),
+                csv: s.recorded_csv().map(Path::to_path_buf),
+                begun: s.paths().is_some(),
                 completed: *s.phase() == Phase::End,
+                failed: match s.phase() {
+                    Phase::Failed(m) => Some(m.clone()),
+                    _ => None,
+                },
                 done: s.next_trial(),
                 total: s.total_trials(),
+                subject: s.subject().to_string(),
                 log: s.log().to_vec(),
             });
         }
@@ -137,5 +221,175 @@ impl eframe::App for Reporting {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.app.ui(ui);
         self.summarise();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: SessionArgs,
+    }
+
+    fn args(extra: &[&str]) -> SessionArgs {
+        let mut v = vec![
+            "jphmm",
+            "--experiment",
+            "experiments/quick.toml",
+            "--subject",
+            "S01",
+        ];
+        v.extend(extra);
+        Cli::parse_from(v).args
+    }
+
+    /// Splits a command line of plain, single-quoted and backslash-escaped
+    /// words, as a POSIX shell does.
+    fn shell_words(s: &str) -> Vec<String> {
+        let mut words = Vec::new();
+        let (mut cur, mut quoted, mut any) = (String::new(), false, false);
+        let mut chars = s.chars();
+        while let Some(c) = chars.next() {
+            match c {
+                '\\' if !quoted => cur.extend(chars.next()),
+                '\'' => {
+                    quoted = !quoted;
+                    any = true;
+                }
+                ' ' if !quoted => {
+                    if any || !cur.is_empty() {
+                        words.push(std::mem::take(&mut cur));
+                    }
+                    any = false;
+                }
+                c => cur.push(c),
+            }
+        }
+        if any || !cur.is_empty() {
+            words.push(cur);
+        }
+        words
+    }
+
+    /// The printed command parses back to the same session options.
+    fn round_trips(a: &SessionArgs, subject: &str) -> SessionArgs {
+        let cmd = a.resume_command(subject);
+        let words = shell_words(&cmd);
+        assert_eq!(&words[..2], ["jphmm", "session"], "{cmd}");
+        let mut v = vec!["jphmm".to_string()];
+        v.extend(words[2..].iter().cloned());
+        let back = Cli::parse_from(v).args;
+        assert_eq!(back.experiment, a.experiment, "{cmd}");
+        assert_eq!(back.subject, subject, "{cmd}");
+        assert!(back.resume, "{cmd}");
+        assert_eq!(
+            (back.fullscreen, &back.results, &back.stimuli),
+            (a.fullscreen, &a.results, &a.stimuli),
+            "{cmd}"
+        );
+        back
+    }
+
+    #[test]
+    fn resume_hint_carries_every_non_default_flag() {
+        let a = args(&[]);
+        assert_eq!(
+            a.resume_command("S01"),
+            "jphmm session --experiment experiments/quick.toml --subject S01 --resume"
+        );
+        round_trips(&a, "S01");
+        let a = args(&[
+            "--results",
+            "/data/my results",
+            "--stimuli",
+            "/data/pools",
+            "--fullscreen",
+        ]);
+        let cmd = a.resume_command("Subject 7");
+        assert!(
+            cmd.contains("--results '/data/my results'")
+                && cmd.contains("--stimuli /data/pools")
+                && cmd.contains("--fullscreen")
+                && cmd.contains("--subject 'Subject 7'"),
+            "{cmd}"
+        );
+        round_trips(&a, "Subject 7");
+        round_trips(&args(&["--results", "it's here"]), "o'brien");
+    }
+
+    fn summary() -> SessionSummary {
+        SessionSummary {
+            csv: Some(PathBuf::from("/r/quick/S01_20261215T000000Z.csv")),
+            begun: true,
+            completed: false,
+            failed: None,
+            done: 4,
+            total: 9,
+            subject: "S01".into(),
+            log: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn closing_reports_say_what_was_kept_and_fail_when_unfinished() {
+        let a = args(&["--results", "/r"]);
+        let (msg, err) = closing_report(&summary(), &a);
+        assert!(
+            msg.starts_with("session interrupted after 4 of 9 trials: /r/quick/"),
+            "{msg}"
+        );
+        assert!(
+            msg.ends_with("--subject S01 --resume --results /r"),
+            "{msg}"
+        );
+        assert!(err.unwrap().contains("4 of 9 trials are recorded"));
+        // A resumed session closed before Start: its earlier rows are kept, and said so.
+        let s = SessionSummary {
+            begun: false,
+            ..summary()
+        };
+        let (msg, err) = closing_report(&s, &a);
+        assert!(!msg.contains("nothing was recorded"), "{msg}");
+        assert!(msg.contains("4 recorded trial(s) of 9 are kept"), "{msg}");
+        assert!(msg.contains("--resume --results /r"), "{msg}");
+        assert!(err.is_some());
+        // A failure says so, with the hint.
+        let s = SessionSummary {
+            failed: Some("cannot record trial 5: disk full".into()),
+            ..summary()
+        };
+        let (msg, err) = closing_report(&s, &a);
+        assert!(
+            msg.contains("session failed after 4 of 9 trials (cannot record"),
+            "{msg}"
+        );
+        assert!(msg.contains("--resume") && err.is_some(), "{msg}");
+        // Complete: no error.
+        let s = SessionSummary {
+            completed: true,
+            done: 9,
+            ..summary()
+        };
+        let (msg, err) = closing_report(&s, &a);
+        assert!(
+            msg.starts_with("session complete") && err.is_none(),
+            "{msg}"
+        );
+        // A new session closed before Start: nothing recorded, no error.
+        let s = SessionSummary {
+            csv: None,
+            begun: false,
+            done: 0,
+            ..summary()
+        };
+        let (msg, err) = closing_report(&s, &a);
+        assert!(
+            msg.contains("nothing was recorded") && err.is_none(),
+            "{msg}"
+        );
     }
 }

@@ -52,6 +52,10 @@ use std::sync::Arc;
 /// How long the continue key must be held to end a break early, seconds.
 pub const HOLD_TO_CONTINUE_SECONDS: f64 = 2.0;
 
+/// Frame intervals the start screen measures the refresh rate from (then the
+/// window stops repainting until something happens).
+pub const REFRESH_INTERVALS: usize = 120;
+
 /// Tolerance when deciding which frame is due: a tick within this fraction of
 /// a frame interval before `t0 + k/fps` presents frame `k` (absorbs rounding
 /// in the clock's floating-point sums).
@@ -280,6 +284,10 @@ impl RefreshMeter {
         }
         self.last = Some(now);
     }
+    /// Frame intervals recorded so far (at most the 240 most recent).
+    pub fn intervals(&self) -> usize {
+        self.dts.len()
+    }
     /// `1 / median(frame interval)` once at least 20 intervals were seen.
     pub fn hz(&self) -> Option<f64> {
         if self.dts.len() < 20 {
@@ -420,6 +428,32 @@ impl Session {
     pub fn meta(&self) -> Option<&SessionMeta> {
         self.active.as_ref().map(|a| &a.meta)
     }
+    /// Whether the start screen is still measuring the refresh rate (for
+    /// the first [`REFRESH_INTERVALS`] frame intervals): it needs a frame at
+    /// every display refresh until then.
+    pub fn measuring_refresh(&self) -> bool {
+        self.phase == Phase::Start && self.refresh.intervals() < REFRESH_INTERVALS
+    }
+    /// Whether the session has begun and is neither over nor failed: closing
+    /// the window now interrupts it.
+    pub fn is_running(&self) -> bool {
+        !matches!(self.phase, Phase::Start | Phase::End | Phase::Failed(_))
+    }
+    /// The results CSV of this session: the one begun, or the interrupted
+    /// one that a resumed session continues (before its start screen is left).
+    pub fn recorded_csv(&self) -> Option<&Path> {
+        self.paths()
+            .map(|(c, _)| c)
+            .or(self.resume.as_ref().map(|r| r.csv.as_path()))
+    }
+    /// Whether the continue key is being held in a break.
+    pub fn is_holding(&self) -> bool {
+        self.hold_since.is_some()
+    }
+    /// Adds a message for the experimenter to the session's log.
+    pub fn note(&mut self, msg: impl Into<String>) {
+        self.log.push(msg.into());
+    }
     /// Measured display refresh rate, Hz.
     pub fn refresh_hz(&self) -> Option<f64> {
         self.refresh.hz()
@@ -474,7 +508,11 @@ impl Session {
     /// response window. Call once per displayed frame, before drawing.
     pub fn tick(&mut self, now: f64) {
         match self.phase.clone() {
-            Phase::Start => self.refresh.sample(now),
+            Phase::Start => {
+                if self.measuring_refresh() {
+                    self.refresh.sample(now)
+                }
+            }
             Phase::Neutral { index, until } => {
                 if self.prepared.as_ref().map_or(true, |p| p.index != index) {
                     match self.preloader.take_ready(index) {

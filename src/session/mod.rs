@@ -48,8 +48,9 @@ impl Pool {
     pub fn open(experiment: &Experiment, stimuli_root: &Path) -> Result<Pool> {
         let dir = experiment.pool_dir(stimuli_root);
         let build = format!(
-            "build it with `jphmm pools --experiment {}`",
-            experiment.path.display()
+            "build it with `jphmm pools --experiment {} --stimuli {}`",
+            shell_quote(&experiment.path.display().to_string()),
+            shell_quote(&stimuli_root.display().to_string())
         );
         if !dir.join(MANIFEST_FILE).exists() {
             return Err(Error::invalid(format!(
@@ -109,6 +110,20 @@ impl Pool {
             manifest,
             manifest_hash,
         })
+    }
+}
+
+/// `s` as one POSIX shell word: unchanged when it holds only characters
+/// that need no quoting, else in single quotes (a `'` inside written `'\''`),
+/// so that a printed command works when pasted into a shell.
+pub fn shell_quote(s: &str) -> String {
+    let plain = !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./,:=@%+".contains(c));
+    if plain {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
     }
 }
 

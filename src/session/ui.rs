@@ -7,13 +7,33 @@
 //! is ended early by holding **Space** for
 //! [`super::logic::HOLD_TO_CONTINUE_SECONDS`]; once its countdown is over the
 //! subject clicks **Continue**.
+//!
+//! * **Keyboard focus.** The window asks for keyboard focus when it opens and
+//!   at the start of every trial (`ViewportCommand::Focus`). The start screen
+//!   says when the window does not have it; a key arriving without focus, and
+//!   a response window or break spent without it, are written to the log.
+//! * **Closing.** Closing the window while a session runs asks first (the
+//!   close is cancelled, `ViewportCommand::CancelClose`, until confirmed); the
+//!   rows recorded so far are kept either way and `--resume` continues them.
+//! * **Repainting.** The window repaints at every display refresh only while
+//!   something moves: the refresh-rate measurement on the start screen and
+//!   stimulus playback. Countdowns repaint when their display changes (every
+//!   50 ms in the response window, every second in a break, continuously
+//!   while Space is held); the other screens repaint on input only.
 
 use super::logic::{BreakKind, Phase, Session, HOLD_TO_CONTINUE_SECONDS};
 use crate::results::Side;
 use egui::{
     Align, Color32, ColorImage, Key, Layout, RichText, TextureHandle, TextureOptions, Vec2,
+    ViewportCommand,
 };
 use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// Repaint interval of the response window's countdown, seconds.
+const RESPONSE_REPAINT_SECONDS: f64 = 0.05;
+/// Polling interval while a trial's stimuli are still being rendered, seconds.
+const PRELOAD_POLL_SECONDS: f64 = 0.02;
 
 /// The session app: a [`Session`] plus the start screen's text fields and the
 /// two playback textures.
@@ -25,6 +45,18 @@ pub struct SessionApp {
     error: Option<String>,
     textures: Option<[TextureHandle; 2]>,
     uploaded: Option<(usize, usize)>,
+    /// Focus was requested when the window opened.
+    opened: bool,
+    /// The last trial index at whose start focus was requested.
+    focus_requested_for: Option<usize>,
+    /// The last trial index (or break) whose lack of focus was logged.
+    unfocused_logged: Option<usize>,
+    /// Whether the window had keyboard focus in the last frame.
+    focused: bool,
+    /// The "close the session?" question is shown.
+    confirm_close: bool,
+    /// The experimenter confirmed: let the window close.
+    close_confirmed: bool,
 }
 
 impl SessionApp {
@@ -39,6 +71,12 @@ impl SessionApp {
             error: None,
             textures: None,
             uploaded: None,
+            opened: false,
+            focus_requested_for: None,
+            unfocused_logged: None,
+            focused: true,
+            confirm_close: false,
+            close_confirmed: false,
         }
     }
 
@@ -47,11 +85,19 @@ impl SessionApp {
         &self.session
     }
 
-    /// Draws one frame and handles its input. Requests continuous repaints, so
-    /// that playback is presented at every display refresh.
+    /// Whether the window is asking the experimenter to confirm closing it.
+    pub fn is_confirming_close(&self) -> bool {
+        self.confirm_close
+    }
+
+    /// Draws one frame and handles its input, then schedules the next repaint
+    /// (see the module docs).
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let now = ui.input(|i| i.time);
+        let ctx = ui.ctx().clone();
         self.session.tick(now);
+        self.handle_focus(&ctx, now);
+        self.handle_close_request(&ctx);
         let (left, right, space) = ui.input(|i| {
             (
                 i.key_pressed(Key::ArrowLeft),
@@ -80,7 +126,124 @@ impl SessionApp {
             Phase::End => self.end_screen(ui),
             Phase::Failed(msg) => self.failed(ui, &msg),
         });
-        ui.ctx().request_repaint();
+        if self.confirm_close {
+            self.close_dialog(&ctx);
+        }
+        self.schedule_repaint(&ctx, now);
+    }
+
+    /// Asks for keyboard focus when the window opens and as each trial
+    /// starts; notes keys that arrive, and response windows and breaks spent,
+    /// without it.
+    fn handle_focus(&mut self, ctx: &egui::Context, _now: f64) {
+        let (focused, key_event) = ctx.input(|i| {
+            (
+                i.focused,
+                i.events
+                    .iter()
+                    .any(|e| matches!(e, egui::Event::Key { .. })),
+            )
+        });
+        self.focused = focused;
+        if !self.opened {
+            self.opened = true;
+            ctx.send_viewport_cmd(ViewportCommand::Focus);
+        }
+        if let Phase::Neutral { index, .. } = *self.session.phase() {
+            if self.focus_requested_for != Some(index) {
+                self.focus_requested_for = Some(index);
+                ctx.send_viewport_cmd(ViewportCommand::Focus);
+            }
+        }
+        if focused {
+            return;
+        }
+        if key_event {
+            self.session.note(format!(
+                "a key press arrived while the window did not have keyboard focus ({})",
+                phase_name(self.session.phase())
+            ));
+        }
+        let (what, index) = match *self.session.phase() {
+            Phase::Response { index, .. } => ("the response window of trial", index),
+            Phase::Break { next, .. } => ("the break before trial", next),
+            _ => return,
+        };
+        if self.unfocused_logged != Some(index) {
+            self.unfocused_logged = Some(index);
+            self.session.note(format!(
+                "the window did not have keyboard focus during {what} {}: the arrow keys and Space could not reach it",
+                index + 1
+            ));
+        }
+    }
+
+    /// Closing while the session runs: cancel the close and ask first.
+    fn handle_close_request(&mut self, ctx: &egui::Context) {
+        let requested = ctx.input(|i| i.viewport().close_requested());
+        if requested && self.session.is_running() && !self.close_confirmed {
+            ctx.send_viewport_cmd(ViewportCommand::CancelClose);
+            self.confirm_close = true;
+        }
+        if !self.session.is_running() {
+            self.confirm_close = false;
+        }
+    }
+
+    fn close_dialog(&mut self, ctx: &egui::Context) {
+        let done = self.session.next_trial();
+        let total = self.session.total_trials();
+        let mut keep = false;
+        let mut close = false;
+        let r = egui::Modal::new(egui::Id::unique("confirm-close")).show(ctx, |ui| {
+            ui.heading("Close the session?");
+            ui.label(format!(
+                "{done} of {total} trials are recorded. The trial in progress is lost; \
+                 the session can be continued later with --resume."
+            ));
+            ui.add_space(8.0);
+            ui.horizontal(|ui| {
+                keep = ui.button("Keep the session running").clicked();
+                close = ui.button("Close the session").clicked();
+            });
+        });
+        // Escape or a click beside the question keeps the session running.
+        if keep || r.should_close() {
+            self.confirm_close = false;
+        } else if close {
+            self.confirm_close = false;
+            self.close_confirmed = true;
+            ctx.send_viewport_cmd(ViewportCommand::Close);
+        }
+    }
+
+    /// Repaints at every refresh while something moves, when a countdown's
+    /// display changes, and otherwise only on input.
+    fn schedule_repaint(&self, ctx: &egui::Context, now: f64) {
+        let after = |s: f64| ctx.request_repaint_after(Duration::from_secs_f64(s.max(0.001)));
+        match *self.session.phase() {
+            Phase::Start if self.session.measuring_refresh() => ctx.request_repaint(),
+            Phase::Playback { .. } => ctx.request_repaint(),
+            Phase::Neutral { until, .. } => after(if until > now {
+                until - now
+            } else {
+                PRELOAD_POLL_SECONDS
+            }),
+            Phase::Response { deadline, .. } => {
+                after((deadline - now).min(RESPONSE_REPAINT_SECONDS))
+            }
+            Phase::Break { until, .. } => {
+                if self.session.is_holding() {
+                    ctx.request_repaint();
+                } else if until > now {
+                    // The countdown shows whole seconds: wake when it changes.
+                    let rem = until - now;
+                    let to_next = rem - (rem.ceil() - 1.0);
+                    after(to_next.min(rem));
+                }
+            }
+            _ => {}
+        }
     }
 
     fn start_screen(&mut self, ui: &mut egui::Ui, now: f64) {
@@ -105,6 +268,9 @@ impl SessionApp {
                 let l = ui.label("Notes");
                 ui.text_edit_singleline(&mut self.notes).labelled_by(l.id);
                 ui.end_row();
+                ui.label("Experiment file");
+                ui.label(e.path.display().to_string());
+                ui.end_row();
                 let pool = self.session.pool();
                 ui.label("Pool");
                 ui.label(format!(
@@ -120,6 +286,13 @@ impl SessionApp {
                     e.practice_trials, e.blocks, e.stimulus_seconds, e.fps, e.response_seconds
                 ));
                 ui.end_row();
+                ui.label("Breaks");
+                ui.label(format!(
+                    "{} after the practice trials, {} between blocks",
+                    duration_text(e.break_seconds),
+                    duration_text(e.rest_seconds)
+                ));
+                ui.end_row();
                 ui.label("Display");
                 ui.label(match self.session.refresh_hz() {
                     Some(hz) => format!("{hz:.1} Hz measured"),
@@ -129,6 +302,13 @@ impl SessionApp {
             });
         if let Some(w) = self.session.refresh_warning() {
             ui.colored_label(Color32::from_rgb(220, 60, 40), format!("Warning: {w}"));
+        }
+        if !self.focused {
+            ui.colored_label(
+                Color32::from_rgb(220, 60, 40),
+                "Warning: this window does not have keyboard focus; click into it before starting, \
+                 or the arrow keys and Space will not reach it.",
+            );
         }
         if resume {
             ui.label(format!(
@@ -300,6 +480,31 @@ impl SessionApp {
             RichText::new(msg).size(20.0),
         );
         ui.label("The trials recorded so far are kept; continue the session with --resume.");
+    }
+}
+
+/// A duration for the start screen: `2 min`, `90 s`, `none` for 0.
+fn duration_text(seconds: f64) -> String {
+    if seconds <= 0.0 {
+        "none".into()
+    } else if seconds >= 60.0 && (seconds / 60.0).fract() == 0.0 {
+        format!("{} min", seconds / 60.0)
+    } else {
+        format!("{seconds} s")
+    }
+}
+
+/// The phase's name, for log messages.
+fn phase_name(p: &Phase) -> &'static str {
+    match p {
+        Phase::Start => "start screen",
+        Phase::Instructions => "instructions",
+        Phase::Neutral { .. } => "neutral interval",
+        Phase::Playback { .. } => "playback",
+        Phase::Response { .. } => "response window",
+        Phase::Break { .. } => "break",
+        Phase::End => "end screen",
+        Phase::Failed(_) => "failure screen",
     }
 }
 
