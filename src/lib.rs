@@ -21,6 +21,7 @@
 //! 10. [`stimuli`] — stimulus pools.
 //! 11. [`results`] — the session results schema, shared by session, pilot and analysis.
 //! 12. [`session`] — the timed side-by-side forced-choice harness.
+//!     Beside it, [`annotate`]: the mark-up tool, correcting frames' landmarks by hand.
 //! 13. [`pilot`] — simulated observers.
 //! 14. [`analyse`] — Table 1 and its statistics.
 //!
@@ -34,6 +35,7 @@ pub mod linalg;
 pub mod aam;
 pub mod actor;
 pub mod analyse;
+pub mod annotate;
 pub mod experiment;
 pub mod figures;
 pub mod hmm;

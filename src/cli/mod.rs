@@ -6,6 +6,7 @@ use std::path::Path;
 pub mod aam;
 pub mod actor;
 pub mod analyse;
+pub mod annotate;
 pub mod bench;
 pub mod demo;
 pub mod hmm;
