@@ -15,21 +15,21 @@ use egui::{
 pub const SHORTCUTS: [(&str, &str); 17] = [
     ("Drag a point", "move it"),
     ("Drag a selected point", "move the selection"),
-    ("Shift+click", "add / remove a point"),
-    ("Drag on the image", "select in a rectangle (Shift: add)"),
+    ("Shift+click", "add / remove from selection"),
+    ("Drag on the image", "rectangle select (Shift: add)"),
     ("Ctrl+A / Esc", "select all / none"),
-    ("Arrow keys", "nudge selection 1 px (Shift: 0.1 px)"),
+    ("Arrow keys", "nudge 1 px (Shift: 0.1 px)"),
     ("Wheel, + / −", "zoom at the cursor"),
     ("Right / middle drag", "pan"),
-    ("0 or F", "fit the frame to the window"),
+    ("0 or F", "fit to the window"),
     ("Ctrl+Z", "undo"),
-    ("Ctrl+Y / Ctrl+Shift+Z", "redo"),
+    ("Ctrl+Y, Ctrl+Shift+Z", "redo"),
     ("S or Ctrl+S", "save this frame"),
-    ("Enter", "save and go to the next frame"),
+    ("Enter", "save, go to next frame"),
     ("N or Page Down", "next frame"),
     ("P or Page Up", "previous frame"),
-    ("R", "reset the frame to its starting points"),
-    ("H", "hide / show point numbers"),
+    ("R", "reset to starting points"),
+    ("H", "hide / show numbers"),
 ];
 
 /// How near (screen pixels) the pointer must be to grab a point.
@@ -92,12 +92,16 @@ impl AnnotateApp {
         self.view
     }
 
+    /// Where image point `p` was drawn in the last frame (screen coordinates).
+    pub fn to_screen(&self, p: [f64; 2]) -> Option<Pos2> {
+        let (view, canvas) = (self.view?, self.canvas?);
+        let s = view.to_screen(p);
+        Some(canvas.min + Vec2::new(s[0] as f32, s[1] as f32))
+    }
+
     /// Where point `k` of the current frame was drawn in the last frame (screen coordinates).
     pub fn screen_pos(&self, k: usize) -> Option<Pos2> {
-        let (view, canvas) = (self.view?, self.canvas?);
-        let p = self.editor.current().points().get(k)?;
-        let s = view.to_screen(*p);
-        Some(canvas.min + Vec2::new(s[0] as f32, s[1] as f32))
+        self.to_screen(*self.editor.current().points().get(k)?)
     }
 
     /// The status line's message.
@@ -151,7 +155,7 @@ impl AnnotateApp {
             .show(ui, |ui| self.frame_list(ui));
         egui::Panel::right("annotate_keys")
             .resizable(false)
-            .exact_size(300.0)
+            .exact_size(390.0)
             .show(ui, |ui| shortcut_list(ui));
         egui::CentralPanel::default()
             .frame(egui::Frame::NONE.fill(Color32::from_gray(24)))
@@ -255,13 +259,13 @@ impl AnnotateApp {
         let mut go = None;
         ui.horizontal(|ui| {
             if ui
-                .add_enabled(i > 0, egui::Button::new("◀ Previous"))
+                .add_enabled(i > 0, egui::Button::new("< Previous"))
                 .clicked()
             {
                 go = Some(i - 1);
             }
             if ui
-                .add_enabled(i + 1 < n, egui::Button::new("Next ▶"))
+                .add_enabled(i + 1 < n, egui::Button::new("Next >"))
                 .clicked()
             {
                 go = Some(i + 1);
@@ -323,18 +327,20 @@ impl AnnotateApp {
 
     fn frame_list(&mut self, ui: &mut egui::Ui) {
         ui.heading("Frames");
-        ui.label(RichText::new("✔ saved  ● unsaved").small());
+        ui.label(RichText::new("saved").small().color(OK));
+        ui.label(RichText::new("edited, not saved").small().color(WARN));
         let mut go = None;
         egui::ScrollArea::vertical().show(ui, |ui| {
             for (k, f) in self.editor.frames().iter().enumerate() {
-                let (mark, colour) = status_mark(f.status());
-                let text = RichText::new(format!(
-                    "{} {:06}",
-                    mark.chars().next().unwrap_or(' '),
-                    f.frame
-                ))
-                .monospace()
-                .color(colour);
+                let (_, colour) = status_mark(f.status());
+                let tag = match f.status() {
+                    FrameStatus::Saved => "saved",
+                    FrameStatus::Untouched => "",
+                    FrameStatus::Edited | FrameStatus::Modified => "edited",
+                };
+                let text = RichText::new(format!("{:06} {tag}", f.frame))
+                    .monospace()
+                    .color(colour);
                 if ui
                     .selectable_label(k == self.editor.current_index(), text)
                     .clicked()
@@ -501,10 +507,10 @@ impl eframe::App for AnnotateApp {
 /// The mark and colour of a frame's status in the frame list.
 fn status_mark(s: FrameStatus) -> (&'static str, Color32) {
     match s {
-        FrameStatus::Saved => ("✔ saved", OK),
-        FrameStatus::Modified => ("● changed since saved", WARN),
-        FrameStatus::Edited => ("● not saved", WARN),
-        FrameStatus::Untouched => ("  not saved", Color32::GRAY),
+        FrameStatus::Saved => ("saved", OK),
+        FrameStatus::Modified => ("changed since saved", WARN),
+        FrameStatus::Edited => ("edited, not saved", WARN),
+        FrameStatus::Untouched => ("not saved", Color32::GRAY),
     }
 }
 

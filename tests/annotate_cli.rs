@@ -1,0 +1,260 @@
+//! `jphmm annotate` refuses bad input with one `error:` line naming the file
+//! (and frame) before any window opens (these run without a display).
+
+use image::RgbImage;
+use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::video::annotations::{png_path, pts_path, write_pts};
+use jphmm::video::VideoSource;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A 10-frame actor directory (68 landmarks per frame).
+fn actor(dir: &Path) -> (PathBuf, ActorVideo) {
+    let v = ActorVideo::new(ActorParams {
+        seconds: 0.4,
+        width: 96,
+        height: 96,
+        ..ActorParams::default()
+    });
+    let p = dir.join("actor");
+    v.write(&p).unwrap();
+    (p, v)
+}
+
+/// Runs `jphmm annotate ARGS`; returns success and stderr.
+fn annotate(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .arg("annotate")
+        .args(args)
+        .env("JPHMM_NO_PROGRESS", "1")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Asserts a failure with one `error:` line containing every one of `parts`.
+#[track_caller]
+fn refused(args: &[&str], parts: &[&str]) {
+    let (ok, err) = annotate(args);
+    assert!(!ok, "{args:?} succeeded");
+    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    for p in parts {
+        assert!(err.contains(p), "{args:?}: {p:?} not in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn wrong_point_counts_are_refused_naming_file_and_frame() {
+    let d = tempfile::tempdir().unwrap();
+    let (act, v) = actor(d.path());
+    let out = d.path().join("out");
+    // A .pts directory with frame 3 one point short.
+    let start = d.path().join("fit");
+    write_pts(&pts_path(&start, 2), &v.landmarks(2).unwrap()).unwrap();
+    let mut short = v.landmarks(3).unwrap();
+    short.pop();
+    write_pts(&pts_path(&start, 3), &short).unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2,3",
+            "--start",
+            s(&start),
+            "--out",
+            s(&out),
+        ],
+        &["000003.pts", "frame 3: 67 points", "68"],
+    );
+    // A landmark CSV with three points per row, naming its line.
+    let csv = d.path().join("fit.csv");
+    std::fs::write(
+        &csv,
+        "frame,x0,y0,x1,y1,x2,y2\n5,10,10,20,10,15,30\n2,10,10,20,10,15,30\n",
+    )
+    .unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2",
+            "--start",
+            s(&csv),
+            "--out",
+            s(&out),
+        ],
+        &["fit.csv:3", "frame 2: 3 points", "68"],
+    );
+    // A saved file in --out with the wrong count is refused too.
+    write_pts(&pts_path(&out, 2), &short).unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2",
+            "--start",
+            s(&act.join("landmarks.csv")),
+            "--out",
+            s(&out),
+        ],
+        &["000002.pts", "frame 2: 67 points"],
+    );
+    assert!(!pts_path(&out, 3).exists(), "nothing written");
+}
+
+#[test]
+fn frames_that_do_not_exist_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let (act, _) = actor(d.path());
+    let out = d.path().join("out");
+    let lm = act.join("landmarks.csv");
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2,10",
+            "--start",
+            s(&lm),
+            "--out",
+            s(&out),
+        ],
+        &["frame 10 does not exist", "10 frames", s(&act)],
+    );
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2,x",
+            "--start",
+            s(&lm),
+            "--out",
+            s(&out),
+        ],
+        &["--frames", "\"x\""],
+    );
+    // A frame with no starting points, and no AAM to start from.
+    let start = d.path().join("fit");
+    write_pts(&pts_path(&start, 2), &vec![[5.0, 5.0]; 68]).unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2,4",
+            "--start",
+            s(&start),
+            "--out",
+            s(&out),
+        ],
+        &["frame 4: no starting points", s(&start), "--aam"],
+    );
+    // Points far outside the frame.
+    write_pts(&pts_path(&start, 2), &vec![[500.0, 5.0]; 68]).unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2",
+            "--start",
+            s(&start),
+            "--out",
+            s(&out),
+        ],
+        &["000002.pts", "frame 2: point 1", "far outside"],
+    );
+    // A frame-image directory without the listed frame's image.
+    let frames = d.path().join("round1");
+    std::fs::create_dir_all(&frames).unwrap();
+    RgbImage::new(96, 96).save(png_path(&frames, 120)).unwrap();
+    write_pts(&pts_path(&frames, 120), &vec![[5.0, 5.0]; 68]).unwrap();
+    refused(
+        &["--video", s(&frames), "--frames", "120,7", "--out", s(&out)],
+        &["000007.png", "frame 7"],
+    );
+}
+
+#[test]
+fn missing_files_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let (act, _) = actor(d.path());
+    let out = d.path().join("out");
+    let lm = act.join("landmarks.csv");
+    let nothing = d.path().join("nothing");
+    refused(
+        &[
+            "--video",
+            s(&nothing),
+            "--frames",
+            "1",
+            "--start",
+            s(&lm),
+            "--out",
+            s(&out),
+        ],
+        &[s(&nothing)],
+    );
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "1",
+            "--start",
+            s(&nothing.join("fit.csv")),
+            "--out",
+            s(&out),
+        ],
+        &["fit.csv"],
+    );
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "1",
+            "--aam",
+            s(&nothing.join("model")),
+            "--out",
+            s(&out),
+        ],
+        &["model"],
+    );
+    // --start a CSV and no --frames: which frames is not known.
+    refused(
+        &["--video", s(&act), "--start", s(&lm), "--out", s(&out)],
+        &["--frames"],
+    );
+    // --out is a file.
+    let file = d.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "1",
+            "--start",
+            s(&lm),
+            "--out",
+            s(&file),
+        ],
+        &[s(&file), "directory"],
+    );
+}

@@ -1,0 +1,216 @@
+//! The mark-up window driven with egui_kittest (headless, simulated pointer
+//! and keys): drag a point, save, and read the `.pts` back; zoom, then drag a
+//! rubber-band group; undo; frames marked saved.
+
+use egui::{Key, Modifiers, Pos2, Vec2};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::annotate::state::FrameStatus;
+use jphmm::annotate::ui::AnnotateApp;
+use jphmm::annotate::{prepare, read_start, Request, VideoFrames};
+use jphmm::video::annotations::{pts_path, read_pts, write_pts};
+use jphmm::video::VideoSource;
+use std::path::Path;
+
+fn harness(app: AnnotateApp) -> Harness<'static, AnnotateApp> {
+    Harness::builder()
+        .with_step_dt(0.04)
+        .with_size([1280.0, 800.0])
+        .build_ui_state(|ui, app: &mut AnnotateApp| app.ui(ui), app)
+}
+
+/// An app over frames 2 and 4 of a small actor, starting from its landmarks
+/// written as a `.pts` directory, saving into `out`.
+fn app(dir: &Path, out: &Path) -> (AnnotateApp, ActorVideo) {
+    let video = ActorVideo::new(ActorParams {
+        seconds: 0.24,
+        width: 128,
+        height: 128,
+        ..ActorParams::default()
+    });
+    let start = dir.join("fit");
+    for f in [2, 4] {
+        write_pts(&pts_path(&start, f), &video.landmarks(f).unwrap()).unwrap();
+    }
+    let images = VideoFrames {
+        video: &video,
+        path: dir.join("actor"),
+    };
+    let editor = prepare(
+        Request {
+            frames: vec![2, 4],
+            images: &images,
+            start: Some(read_start(&start).unwrap()),
+            aam: None,
+            out: out.to_path_buf(),
+        },
+        &|| {},
+    )
+    .unwrap();
+    (AnnotateApp::new(editor), video)
+}
+
+/// Drags with the primary button from `from` to `to` in a few pointer moves.
+fn drag(h: &mut Harness<'_, AnnotateApp>, from: Pos2, to: Pos2) {
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    for i in 1..=5 {
+        h.hover_at(from + (to - from) * (i as f32 / 5.0));
+        h.step();
+    }
+    h.drop_at(to);
+    h.run_steps(2);
+}
+
+fn shows(h: &Harness<'_, AnnotateApp>, text: &str) -> bool {
+    h.query_all_by(|n| {
+        n.value().is_some_and(|v| v.contains(text)) || n.label().is_some_and(|l| l.contains(text))
+    })
+    .next()
+    .is_some()
+}
+
+#[test]
+fn drag_a_point_save_and_read_it_back() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("marked");
+    let (app, video) = app(d.path(), &out);
+    let start = video.landmarks(2).unwrap();
+    let mut h = harness(app);
+    h.run_steps(3);
+    assert!(shows(&h, "Shortcuts") && shows(&h, "Ctrl+Z") && shows(&h, "save this frame"));
+    assert!(shows(&h, "Frame 2 (1 of 2)"));
+
+    // Drag point 31 (index 30) by (30, −20) screen pixels.
+    let k = 30;
+    let scale = h.state().view().unwrap().scale;
+    let from = h.state().screen_pos(k).unwrap();
+    let delta = Vec2::new(30.0, -20.0);
+    drag(&mut h, from, from + delta);
+    let want = [
+        start[k][0] + delta.x as f64 / scale,
+        start[k][1] + delta.y as f64 / scale,
+    ];
+    let now = h.state().editor().current().points()[k];
+    assert!(
+        (now[0] - want[0]).abs() < 1e-3 && (now[1] - want[1]).abs() < 1e-3,
+        "point {k} at {now:?}, expected {want:?}"
+    );
+    assert_eq!(h.state().editor().current().status(), FrameStatus::Edited);
+    assert!(
+        !pts_path(&out, 2).exists(),
+        "nothing is written before saving"
+    );
+
+    // Save with S, then read the file back: 1-based on disk, 0-based read.
+    h.key_press(Key::S);
+    h.run_steps(2);
+    let back = read_pts(&pts_path(&out, 2)).unwrap();
+    assert_eq!(back.len(), start.len());
+    assert!((back[k][0] - want[0]).abs() < 1e-3 && (back[k][1] - want[1]).abs() < 1e-3);
+    for (j, (b, s)) in back.iter().zip(&start).enumerate() {
+        if j != k {
+            assert!(
+                (b[0] - s[0]).abs() < 1e-3 && (b[1] - s[1]).abs() < 1e-3,
+                "point {j} moved"
+            );
+        }
+    }
+    let text = std::fs::read_to_string(pts_path(&out, 2)).unwrap();
+    let line = text.lines().nth(3 + k).unwrap();
+    assert_eq!(line, format!("{:.3} {:.3}", want[0] + 1.0, want[1] + 1.0));
+    assert!(
+        shows(&h, "000002 saved"),
+        "the frame list marks the frame saved"
+    );
+    assert!(shows(&h, "saved "), "the status line names the file");
+
+    // Next frame (N): zoom in (+), select the eye corners with a rubber band,
+    // drag the group, undo it with Ctrl+Z.
+    h.key_press(Key::N);
+    h.run_steps(2);
+    assert_eq!(h.state().editor().current().frame, 4);
+    assert!(shows(&h, "Frame 4 (2 of 2)"));
+    let before = h.state().editor().current().points().to_vec();
+    h.key_press(Key::Plus);
+    h.run_steps(2);
+    let scale2 = h.state().view().unwrap().scale;
+    assert!((scale2 / scale - 1.25).abs() < 1e-9);
+    // A band around points 37 and 40 (indices 36, 39), from outside all points.
+    let (a, b) = (before[36], before[39]);
+    let lo = [a[0].min(b[0]) - 0.8, a[1].min(b[1]) - 3.0];
+    let hi = [a[0].max(b[0]) + 0.8, a[1].max(b[1]) + 3.0];
+    let inside: Vec<usize> = (0..before.len())
+        .filter(|&j| {
+            let p = before[j];
+            p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1]
+        })
+        .collect();
+    assert!(inside.contains(&36) && inside.contains(&39));
+    // Start the band where no point is within grabbing distance.
+    let band_from = h.state().to_screen(lo).unwrap();
+    let grab = 8.0 / scale2;
+    assert!(before
+        .iter()
+        .all(|p| (p[0] - lo[0]).hypot(p[1] - lo[1]) > grab));
+    let band_to = h.state().to_screen(hi).unwrap();
+    drag(&mut h, band_from, band_to);
+    let sel: Vec<usize> = h.state().editor().selection().iter().copied().collect();
+    assert_eq!(sel, inside);
+    let from = h.state().screen_pos(36).unwrap();
+    drag(&mut h, from, from + Vec2::new(-25.0, 10.0));
+    let moved = h.state().editor().current().points().to_vec();
+    for j in 0..before.len() {
+        let dx = moved[j][0] - before[j][0];
+        let dy = moved[j][1] - before[j][1];
+        if inside.contains(&j) {
+            assert!((dx + 25.0 / scale2).abs() < 1e-3 && (dy - 10.0 / scale2).abs() < 1e-3);
+        } else {
+            assert_eq!((dx, dy), (0.0, 0.0), "point {j} is not selected");
+        }
+    }
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.run_steps(2);
+    assert_eq!(h.state().editor().current().points(), &before[..]);
+    assert_eq!(
+        h.state().editor().current().status(),
+        FrameStatus::Untouched
+    );
+    assert!(!pts_path(&out, 4).exists());
+
+    // Back to frame 2 (P): it is still saved, with its moved point.
+    h.key_press(Key::P);
+    h.run_steps(2);
+    assert_eq!(h.state().editor().current().frame, 2);
+    assert_eq!(h.state().editor().current().status(), FrameStatus::Saved);
+    assert_eq!(h.state().saved_files().len(), 1);
+}
+
+#[test]
+fn reopening_starts_from_the_saved_file() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("marked");
+    let mut saved = ActorVideo::new(ActorParams {
+        seconds: 0.24,
+        width: 128,
+        height: 128,
+        ..ActorParams::default()
+    })
+    .landmarks(4)
+    .unwrap();
+    saved[0] = [10.0, 20.0];
+    write_pts(&pts_path(&out, 4), &saved).unwrap();
+    let (app, _) = app(d.path(), &out);
+    let mut h = harness(app);
+    h.run_steps(2);
+    assert!(shows(&h, "000004 saved"));
+    h.get_by_label("Next >").click();
+    h.run_steps(2);
+    let e = h.state().editor();
+    assert_eq!(e.current().frame, 4);
+    assert_eq!(e.current().status(), FrameStatus::Saved);
+    assert_eq!(e.current().points()[0], [10.0, 20.0]);
+}
