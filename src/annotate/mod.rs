@@ -208,7 +208,10 @@ pub struct StartPoints {
 /// landmark CSV. A `frame,x0,y0,…` CSV may list any frames in any order
 /// (each at most once); an OpenFace CSV has one row per frame from frame 0.
 pub fn read_start(path: &Path) -> Result<StartPoints> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    let meta = std::fs::metadata(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => Error::parse(path, "no such file or directory (--start)"),
+        _ => Error::io(path, e),
+    })?;
     let mut frames = BTreeMap::new();
     if meta.is_dir() {
         for (f, pts) in annotations::read_dir(path, None, false)? {

@@ -78,6 +78,11 @@ pub fn parse_frames(s: &str) -> Result<Vec<usize>, String> {
 
 /// Checks every input, loads the frames, then opens the mark-up window.
 pub fn run(args: AnnotateArgs) -> anyhow::Result<()> {
+    for (path, what) in [(Some(&args.video), "--video"), (args.aam.as_ref(), "--aam")] {
+        if let Some(p) = path.filter(|p| !p.exists()) {
+            anyhow::bail!("{}: no such file or directory ({what})", p.display());
+        }
+    }
     let frame_dir = FrameDir::open(&args.video)?;
     let video = match &frame_dir {
         Some(_) => None,
