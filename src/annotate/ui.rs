@@ -46,7 +46,6 @@ const OK: Color32 = Color32::from_rgb(90, 200, 90);
 pub struct AnnotateApp {
     editor: Editor,
     view: Option<View>,
-    fit_to: Option<Vec2>,
     auto_fit: bool,
     textures: Vec<Option<TextureHandle>>,
     show_numbers: bool,
@@ -63,7 +62,6 @@ impl AnnotateApp {
         AnnotateApp {
             editor,
             view: None,
-            fit_to: None,
             auto_fit: true,
             textures: vec![None; n],
             show_numbers: true,
@@ -156,7 +154,7 @@ impl AnnotateApp {
         egui::Panel::right("annotate_keys")
             .resizable(false)
             .exact_size(390.0)
-            .show(ui, |ui| shortcut_list(ui));
+            .show(ui, shortcut_list);
         egui::CentralPanel::default()
             .frame(egui::Frame::NONE.fill(Color32::from_gray(24)))
             .show(ui, |ui| self.canvas(ui));
@@ -168,10 +166,8 @@ impl AnnotateApp {
         };
         let cmd = Modifiers::COMMAND;
         let cmd_shift = Modifiers::COMMAND | Modifiers::SHIFT;
-        if pressed(ui, cmd_shift, Key::Z) || pressed(ui, cmd, Key::Y) {
-            if !self.editor.redo() {
-                self.say("nothing to redo", false);
-            }
+        if (pressed(ui, cmd_shift, Key::Z) || pressed(ui, cmd, Key::Y)) && !self.editor.redo() {
+            self.say("nothing to redo", false);
         }
         if pressed(ui, cmd, Key::Z) && !self.editor.undo() {
             self.say("nothing to undo", false);
@@ -375,11 +371,9 @@ impl AnnotateApp {
         let (rect, resp) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
         self.canvas = Some(rect);
         let size = self.editor.image_size();
+        // Until the user zooms or pans, the frame follows the window's size.
         if self.auto_fit || self.view.is_none() {
-            if self.fit_to != Some(rect.size()) || self.view.is_none() || self.auto_fit {
-                self.view = Some(View::fit([rect.width() as f64, rect.height() as f64], size));
-                self.fit_to = Some(rect.size());
-            }
+            self.view = Some(View::fit([rect.width() as f64, rect.height() as f64], size));
         }
         let rel = |p: Pos2| [(p.x - rect.min.x) as f64, (p.y - rect.min.y) as f64];
 
