@@ -258,3 +258,52 @@ fn missing_files_are_refused() {
         &[s(&file), "directory"],
     );
 }
+
+#[test]
+fn aam_mean_shape_start_and_an_aam_of_another_layout() {
+    let d = tempfile::tempdir().unwrap();
+    let (act, _) = actor(d.path());
+    let aam = d.path().join("aam");
+    let built = Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .args(["aam", "build", "--video", s(&act), "--out", s(&aam)])
+        .args(["--frames", "10", "--held-out", "2"])
+        .env("JPHMM_NO_PROGRESS", "1")
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{built:?}");
+    let out = d.path().join("out");
+    // Every check passes; only the window cannot open without a display.
+    let (ok, err) = annotate(&[
+        "--video",
+        s(&act),
+        "--frames",
+        "1,3",
+        "--aam",
+        s(&aam),
+        "--out",
+        s(&out),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("marking up 2 frames") && err.contains("cannot open the annotate window"),
+        "{err}"
+    );
+    // Starting points of another layout than the AAM's.
+    let start = d.path().join("fit");
+    write_pts(&pts_path(&start, 1), &vec![[5.0, 5.0]; 5]).unwrap();
+    refused(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "1,3",
+            "--start",
+            s(&start),
+            "--aam",
+            s(&aam),
+            "--out",
+            s(&out),
+        ],
+        &["000001.pts", "frame 1: 5 points", "the AAM", "68"],
+    );
+}

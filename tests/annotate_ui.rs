@@ -187,6 +187,35 @@ fn drag_a_point_save_and_read_it_back() {
     assert_eq!(h.state().editor().current().frame, 2);
     assert_eq!(h.state().editor().current().status(), FrameStatus::Saved);
     assert_eq!(h.state().saved_files().len(), 1);
+
+    // An unsaved edit: closing the window is refused once, with a warning.
+    let p = h.state().screen_pos(0).unwrap();
+    h.hover_at(p);
+    h.step();
+    h.drag_at(p);
+    h.step();
+    h.drop_at(p);
+    h.run_steps(2);
+    assert_eq!(h.state().editor().selection().len(), 1);
+    h.key_press(Key::ArrowRight);
+    h.run_steps(2);
+    assert_eq!(h.state().editor().unsaved(), vec![2]);
+    h.input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.step();
+    assert!(
+        h.state().status().contains("unsaved changes"),
+        "{}",
+        h.state().status()
+    );
+    let cancelled = h.output().viewport_output[&egui::ViewportId::ROOT]
+        .commands
+        .contains(&egui::ViewportCommand::CancelClose);
+    assert!(cancelled, "the close is cancelled");
 }
 
 #[test]
