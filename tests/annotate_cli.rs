@@ -290,7 +290,7 @@ fn aam_mean_shape_start_and_an_aam_of_another_layout() {
     );
     // Starting points of another layout than the AAM's.
     let start = d.path().join("fit");
-    write_pts(&pts_path(&start, 1), &vec![[5.0, 5.0]; 5]).unwrap();
+    write_pts(&pts_path(&start, 1), &[[5.0, 5.0]; 5]).unwrap();
     refused(
         &[
             "--video",
