@@ -99,15 +99,18 @@ pub struct FrameDir {
 }
 
 impl FrameDir {
-    /// Opens `dir` as a frame directory if it is one: it has no `actor.json`,
-    /// `video.json` or `.csv` (which make it a video, see
-    /// [`crate::video::sequence`]), and every image in it is a `.png` named by
-    /// a bare frame number. `Ok(None)` when it is not one.
+    /// Opens `dir` as a frame directory if it is one: it has no `actor.json`
+    /// or `video.json` (which make it a video), every image in it is a `.png`
+    /// named by a bare frame number, and it holds `.pts` files or no `.csv`
+    /// (images with a landmark CSV are an image sequence, see
+    /// [`crate::video::sequence`]). Frame numbers are taken from the names.
+    /// `Ok(None)` when it is not one.
     pub fn open(dir: &Path) -> Result<Option<FrameDir>> {
         if !dir.is_dir() || dir.join("actor.json").exists() || dir.join("video.json").exists() {
             return Ok(None);
         }
         let mut images = BTreeMap::new();
+        let (mut has_csv, mut has_pts) = (false, false);
         for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
             let p = e.map_err(|e| Error::io(dir, e))?.path();
             let ext = p
@@ -115,9 +118,8 @@ impl FrameDir {
                 .and_then(|x| x.to_str())
                 .unwrap_or("")
                 .to_ascii_lowercase();
-            if ext == "csv" {
-                return Ok(None);
-            }
+            has_csv |= ext == "csv";
+            has_pts |= ext == "pts";
             if crate::video::sequence::IMAGE_EXTENSIONS.contains(&ext.as_str()) {
                 match annotations::frame_of(&p, "png") {
                     Some(f) => {
@@ -131,6 +133,9 @@ impl FrameDir {
                     None => return Ok(None),
                 }
             }
+        }
+        if has_csv && !has_pts {
+            return Ok(None);
         }
         let Some(first) = images.values().next() else {
             return Ok(None);
@@ -520,9 +525,18 @@ mod tests {
         let fd = FrameDir::open(d.path()).unwrap().unwrap();
         let e = fd.image(400).unwrap_err().to_string();
         assert!(e.contains("000400.png") && e.contains("60×40"), "{e}");
-        // A directory with a CSV is a video, not a frame directory.
-        std::fs::write(d.path().join("landmarks.csv"), "frame\n").unwrap();
-        assert!(FrameDir::open(d.path()).unwrap().is_none());
+        // Other files, a CSV among them, do not matter beside the .pts ...
+        std::fs::write(d.path().join("errors.csv"), "frame\n").unwrap();
+        assert!(FrameDir::open(d.path()).unwrap().is_some());
+        // ... but images with a CSV and no .pts are an image sequence.
+        let seq = d.path().join("seq");
+        std::fs::create_dir_all(&seq).unwrap();
+        png(&seq, 0, 50);
+        std::fs::write(seq.join("landmarks.csv"), "frame\n").unwrap();
+        assert!(FrameDir::open(&seq).unwrap().is_none());
+        std::fs::write(seq.join("video.json"), "{}").unwrap();
+        std::fs::remove_file(seq.join("landmarks.csv")).unwrap();
+        assert!(FrameDir::open(&seq).unwrap().is_none());
     }
 
     #[test]
