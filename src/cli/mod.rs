@@ -4,6 +4,7 @@
 pub mod aam;
 pub mod actor;
 pub mod analyse;
+pub mod annotate;
 pub mod bench;
 pub mod demo;
 pub mod hmm;
