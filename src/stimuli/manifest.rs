@@ -21,7 +21,7 @@
 //! ```
 //! `model` is one of the snake_case model names: `jphmm`, `original`,
 //! `appearance_hmm`, `pathlet_hmm`, `smoothed_pathlet_hmm`. The manifest's own
-//! hash ([`Manifest::hash`]) is what session results record, so results are
+//! hash ([`Manifest::hash_file`]) is what session results record, so results are
 //! always traceable to the exact stimuli shown.
 
 use crate::error::{Error, Result};
