@@ -208,3 +208,201 @@ fn start_screen_fields_and_bad_subject() {
         .extension()
         .is_some_and(|x| x == "csv")));
 }
+
+fn root_output(h: &Harness<'_, SessionApp>) -> egui::ViewportOutput {
+    h.output()
+        .viewport_output
+        .get(&egui::ViewportId::ROOT)
+        .cloned()
+        .expect("the root viewport's output")
+}
+
+fn sent(h: &Harness<'_, SessionApp>, cmd: &egui::ViewportCommand) -> bool {
+    root_output(h).commands.contains(cmd)
+}
+
+/// Asks the window to close, as the window manager's close button does.
+fn request_close(h: &mut Harness<'_, SessionApp>) {
+    h.input_mut()
+        .viewports
+        .get_mut(&egui::ViewportId::ROOT)
+        .expect("root viewport")
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.step();
+}
+
+fn started(name: &str) -> (Area, Harness<'static, SessionApp>) {
+    let a = tiny_area();
+    let setup = Setup::new(a.load(), &a.stimuli, &a.results, name, false).unwrap();
+    let h = harness(SessionApp::new(Session::new(
+        setup,
+        Arc::new(FakeRenderer),
+        false,
+    )));
+    (a, h)
+}
+
+#[test]
+fn start_screen_names_the_experiment_file_and_the_breaks() {
+    let (a, mut h) = started("s09");
+    h.run_steps(3);
+    assert_shows(&h, "Experiment file");
+    assert_shows(&h, &a.experiment.display().to_string());
+    assert_shows(&h, "5 s after the practice trials, 1 s between blocks");
+}
+
+#[test]
+fn closing_a_running_session_asks_first() {
+    let (a, mut h) = started("s10");
+    h.run_steps(3);
+    // On the start screen nothing is at stake: the window may close.
+    request_close(&mut h);
+    assert!(!sent(&h, &egui::ViewportCommand::CancelClose));
+    assert!(!h.state().is_confirming_close());
+    h.get_by_label("Start session").click();
+    h.run_steps(2);
+    h.get_by_label("Begin").click();
+    until_response(&mut h);
+    h.key_press(egui::Key::ArrowLeft);
+    h.run_steps(2);
+    assert_eq!(h.state().session().next_trial(), 1);
+
+    // Mid-session: the close is cancelled and the experimenter asked.
+    request_close(&mut h);
+    assert!(sent(&h, &egui::ViewportCommand::CancelClose));
+    assert!(h.state().is_confirming_close());
+    h.step();
+    assert_shows(&h, "Close the session?");
+    assert_shows(&h, "1 of 6 trials are recorded");
+    h.get_by_label("Keep the session running").click();
+    h.run_steps(2);
+    assert!(!h.state().is_confirming_close());
+    assert!(!sent(&h, &egui::ViewportCommand::Close));
+
+    // Asked again and confirmed: the window closes, the row is kept.
+    request_close(&mut h);
+    h.step();
+    h.get_by_label("Close the session").click();
+    let mut closed = false;
+    for _ in 0..3 {
+        h.step();
+        closed |= sent(&h, &egui::ViewportCommand::Close);
+    }
+    assert!(closed, "the confirmed close was not sent");
+    // A second close request after confirming is not cancelled.
+    request_close(&mut h);
+    assert!(!sent(&h, &egui::ViewportCommand::CancelClose));
+    let rows = read_session_csv(&only_csv(&a.results, "tiny")).unwrap();
+    assert_eq!(rows.len(), 1);
+}
+
+#[test]
+fn focus_is_requested_and_its_absence_reported() {
+    let (_a, mut h) = started("s11");
+    h.run_steps(3);
+    assert_eq!(
+        h.state().focus_requests(),
+        1,
+        "focus requested once, when the window opens"
+    );
+    // Without focus, the start screen says so.
+    h.input_mut().focused = false;
+    h.run_steps(2);
+    assert_shows(&h, "does not have keyboard focus");
+    h.input_mut().focused = true;
+    h.run_steps(2);
+    assert!(!shows(&h, "does not have keyboard focus"));
+    h.get_by_label("Start session").click();
+    h.run_steps(2);
+    h.get_by_label("Begin").click();
+    // Every trial's start asks for focus again.
+    let mut requests = 0;
+    for _ in 0..100 {
+        h.step();
+        requests += sent(&h, &egui::ViewportCommand::Focus) as usize;
+        if matches!(phase(&h), Phase::Response { .. }) {
+            break;
+        }
+    }
+    assert_eq!(requests, 1, "one request as the first trial starts");
+    assert_eq!(h.state().focus_requests(), 2);
+    // A response window without focus, and a key arriving without it, are logged.
+    h.input_mut().focused = false;
+    h.step();
+    h.key_press(egui::Key::ArrowRight);
+    h.run_steps(2);
+    let log = h.state().session().log().join("\n");
+    assert!(
+        log.contains("did not have keyboard focus during the response window of trial 1"),
+        "{log}"
+    );
+    assert!(
+        log.contains("a key press arrived while the window did not have keyboard focus"),
+        "{log}"
+    );
+}
+
+#[test]
+fn the_window_repaints_only_while_something_moves() {
+    let (_a, mut h) = started("s12");
+    let delay = |h: &Harness<'_, SessionApp>| root_output(h).repaint_delay;
+    let zero = std::time::Duration::ZERO;
+    // Measuring the refresh rate: every frame.
+    h.run_steps(5);
+    assert_eq!(delay(&h), zero);
+    // Measured: the start screen waits for input.
+    h.run_steps(125);
+    assert!(!h.state().session().measuring_refresh());
+    assert!(
+        delay(&h) > std::time::Duration::from_secs(1),
+        "{:?}",
+        delay(&h)
+    );
+    h.get_by_label("Start session").click();
+    // A new screen takes a few frames to lay out; then it waits for input.
+    h.run_steps(6);
+    assert_eq!(phase(&h), Phase::Instructions);
+    assert!(
+        delay(&h) > std::time::Duration::from_secs(1),
+        "{:?}",
+        delay(&h)
+    );
+    h.get_by_label("Begin").click();
+    let (mut saw_playback, mut response_frames) = (false, 0);
+    for _ in 0..200 {
+        h.step();
+        match phase(&h) {
+            Phase::Playback { .. } => {
+                saw_playback = true;
+                assert_eq!(delay(&h), zero, "playback repaints every frame");
+            }
+            // (after the frames that lay the new screen out)
+            Phase::Response { .. } if response_frames < 4 => response_frames += 1,
+            Phase::Response { .. } => {
+                response_frames += 1;
+                let d = delay(&h);
+                assert!(
+                    d > zero && d <= std::time::Duration::from_millis(50),
+                    "response countdown {d:?}"
+                );
+            }
+            Phase::Break { .. } => break,
+            _ => {}
+        }
+    }
+    assert!(saw_playback && response_frames > 10, "{response_frames}");
+    // The break's countdown shows seconds: at most a second between repaints.
+    assert!(matches!(phase(&h), Phase::Break { .. }), "{:?}", phase(&h));
+    h.run_steps(6);
+    let d = delay(&h);
+    assert!(
+        d > std::time::Duration::from_millis(100) && d <= std::time::Duration::from_secs(1),
+        "break countdown {d:?}"
+    );
+    // Holding Space animates the hold progress: every frame.
+    h.key_down(egui::Key::Space);
+    h.run_steps(3);
+    assert_eq!(delay(&h), zero);
+    h.key_up(egui::Key::Space);
+}

@@ -57,6 +57,8 @@ pub struct SessionApp {
     confirm_close: bool,
     /// The experimenter confirmed: let the window close.
     close_confirmed: bool,
+    /// Keyboard focus requests sent so far.
+    focus_requests: usize,
 }
 
 impl SessionApp {
@@ -77,12 +79,19 @@ impl SessionApp {
             focused: true,
             confirm_close: false,
             close_confirmed: false,
+            focus_requests: 0,
         }
     }
 
     /// The session being run.
     pub fn session(&self) -> &Session {
         &self.session
+    }
+
+    /// Keyboard focus requests sent to the window so far (one when it
+    /// opened, one as each trial started).
+    pub fn focus_requests(&self) -> usize {
+        self.focus_requests
     }
 
     /// Whether the window is asking the experimenter to confirm closing it.
@@ -96,7 +105,7 @@ impl SessionApp {
         let now = ui.input(|i| i.time);
         let ctx = ui.ctx().clone();
         self.session.tick(now);
-        self.handle_focus(&ctx, now);
+        self.handle_focus(&ctx);
         self.handle_close_request(&ctx);
         let (left, right, space) = ui.input(|i| {
             (
@@ -135,7 +144,7 @@ impl SessionApp {
     /// Asks for keyboard focus when the window opens and as each trial
     /// starts; notes keys that arrive, and response windows and breaks spent,
     /// without it.
-    fn handle_focus(&mut self, ctx: &egui::Context, _now: f64) {
+    fn handle_focus(&mut self, ctx: &egui::Context) {
         let (focused, key_event) = ctx.input(|i| {
             (
                 i.focused,
@@ -147,12 +156,12 @@ impl SessionApp {
         self.focused = focused;
         if !self.opened {
             self.opened = true;
-            ctx.send_viewport_cmd(ViewportCommand::Focus);
+            self.request_focus(ctx);
         }
         if let Phase::Neutral { index, .. } = *self.session.phase() {
             if self.focus_requested_for != Some(index) {
                 self.focus_requested_for = Some(index);
-                ctx.send_viewport_cmd(ViewportCommand::Focus);
+                self.request_focus(ctx);
             }
         }
         if focused {
@@ -176,6 +185,11 @@ impl SessionApp {
                 index + 1
             ));
         }
+    }
+
+    fn request_focus(&mut self, ctx: &egui::Context) {
+        self.focus_requests += 1;
+        ctx.send_viewport_cmd(ViewportCommand::Focus);
     }
 
     /// Closing while the session runs: cancel the close and ask first.
