@@ -31,7 +31,9 @@ enum AamCmd {
 /// The `--video` options shared by the commands that read a video.
 #[derive(Debug, clap::Args)]
 struct VideoArgs {
-    /// Video directory: an actor directory or an image sequence with landmarks.
+    /// Video: an actor directory, an image sequence with landmarks, or a video
+    /// file (.mp4, .webm, .mkv, .avi, …) with landmarks beside it
+    /// (NAME.annotations/ or NAME.landmarks.csv).
     #[arg(long)]
     video: PathBuf,
     /// Frame rate of an image sequence (else read from video.json).
@@ -196,7 +198,20 @@ fn build(a: BuildArgs) -> anyhow::Result<()> {
 
 fn project(a: ProjectArgs) -> anyhow::Result<()> {
     let aam = Aam::load(&a.aam)?;
-    let video = a.video.open()?;
+    let video: Box<dyn crate::video::VideoSource> =
+        if crate::video::file::is_video_file(&a.video.video) {
+            let v = crate::video::file::open_landmarked(&a.video.video, a.video.fps)?;
+            if !v.is_complete() {
+                anyhow::bail!(
+                    "{}: landmarks cover {} of its frames only; track it with `jphmm aam fit`",
+                    a.video.video.display(),
+                    crate::video::VideoSource::len(&v)
+                );
+            }
+            Box::new(v)
+        } else {
+            a.video.open()?
+        };
     let t0 = Instant::now();
     let pb = super::progress(video.len() as u64, "aam project");
     let track = aam.project(video.as_ref(), &|n| pb.inc(n))?;

@@ -41,14 +41,19 @@ pub fn print_json(v: &serde_json::Value) {
     );
 }
 
-/// Opens a `--video DIR`: an actor directory (has `actor.json`) or an
-/// image-sequence directory with landmarks. `pts_one_based` overrides the
+/// Opens a `--video DIR`: an actor directory (has `actor.json`), an
+/// image-sequence directory with landmarks, or a video file with landmarks
+/// beside it (all frames, or the annotated ones: see [`crate::video::file`]). `pts_one_based` overrides the
 /// `.pts` convention of `video.json` (`None`: as the file says, default 1-based).
 pub fn open_video(
     dir: &Path,
     fps: Option<f64>,
     pts_one_based: Option<bool>,
 ) -> crate::Result<Box<dyn crate::video::VideoSource>> {
+    // A video file: its frames from ffmpeg, its landmarks from beside it.
+    if crate::video::file::is_video_file(dir) {
+        return Ok(Box::new(crate::video::file::open_landmarked(dir, fps)?));
+    }
     // An actor directory carries its own frame rate in actor.json; `fps` applies to image sequences.
     if dir.join("actor.json").is_file() {
         return Ok(Box::new(crate::actor::ActorVideo::open(dir)?));

@@ -3,7 +3,11 @@
 //! A [`VideoSource`] is a sequence of frames, each an RGB image with a fixed
 //! number of landmark points. Two kinds provide it: the synthetic actor
 //! ([`crate::actor`]) and imported image sequences with landmark files
-//! (this module's [`sequence`]). The AAM depends only on this trait, never on
+//! (this module's [`sequence`]), and video files whose landmarks cover every
+//! frame ([`file`]). A video file with landmarks for only some frames is a
+//! [`file::FrameSource`] plus annotations; [`file::Landmarked`] views it as a
+//! `VideoSource` over the annotated frames (to build an AAM) or over fitted
+//! landmarks (to project a track). The AAM depends only on this trait, never on
 //! where the frames come from, and assumes no particular landmark layout or
 //! point count.
 
@@ -11,6 +15,7 @@ use crate::error::Result;
 use image::RgbImage;
 
 pub mod annotations;
+pub mod file;
 pub mod sequence;
 
 /// One frame's landmark points, in pixel coordinates with the origin at the
