@@ -36,6 +36,8 @@
 
 use crate::error::Result;
 
+pub mod bootstrap;
+pub mod fit;
 pub mod format;
 pub mod model;
 pub mod procrustes;

@@ -26,6 +26,296 @@ enum AamCmd {
     Render(RenderArgs),
     /// Export a model's matrices as CSV files plus header.json (for Python/R).
     Export(ExportArgs),
+    /// Fit the AAM to every frame of a video (AAM search), writing a track.
+    Fit(FitArgs),
+    /// Bootstrapped tracking: build, fit, mark up the worst frames, repeat.
+    Bootstrap(BootstrapArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct FitArgs {
+    /// Model directory (or aam.aam file).
+    #[arg(long)]
+    aam: PathBuf,
+    #[command(flatten)]
+    video: VideoArgs,
+    /// Output track file (as `aam project` writes it).
+    #[arg(long)]
+    out: PathBuf,
+    /// Starting points for the first frame: a 1-based iBUG .pts file or a
+    /// landmark CSV (its first row).
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Annotated frames (an annotation directory or a sparse landmark CSV);
+    /// default: the landmarks beside a video file.
+    #[arg(long)]
+    annotations: Option<PathBuf>,
+    /// Also write the fitted landmarks (CSV frame,x0,y0,…; 0-based).
+    #[arg(long)]
+    landmarks_out: Option<PathBuf>,
+    /// Per-frame matching error CSV (default: OUT with extension .fit.csv).
+    #[arg(long)]
+    errors_out: Option<PathBuf>,
+    /// Pyramid levels.
+    #[arg(long, default_value_t = 2)]
+    levels: usize,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct BootstrapArgs {
+    #[command(flatten)]
+    video: VideoArgs,
+    /// Annotation directory (1-based .pts named by 0-based frame number); the
+    /// oracle, if given, adds its mark-up here.
+    #[arg(long)]
+    annotations: PathBuf,
+    /// Output directory (rounds.csv, round_N/, aam/, track.track, landmarks.csv).
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames marked up per round.
+    #[arg(long, default_value_t = 10)]
+    worst: usize,
+    /// Rounds at most.
+    #[arg(long, default_value_t = 10)]
+    max_rounds: usize,
+    /// Stop when the worst frame's matching error is below this.
+    #[arg(long, default_value_t = 0.03)]
+    accept: f64,
+    /// Ground-truth landmarks (landmark CSV or annotation directory) acting as
+    /// the annotator.
+    #[arg(long)]
+    oracle: Option<PathBuf>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The frames of `--video` without landmarks, plus the annotations beside a
+/// video file and (for landmarked directories) frame 0's landmarks.
+type Opened = (
+    Box<dyn crate::video::file::FrameSource>,
+    Option<(
+        PathBuf,
+        std::collections::BTreeMap<usize, crate::video::Landmarks>,
+    )>,
+    Option<crate::video::Landmarks>,
+);
+
+fn open_frames(v: &VideoArgs) -> crate::Result<Opened> {
+    use crate::video::file::{self, FrameSource};
+    if file::is_video_file(&v.video) {
+        let f = file::VideoFile::open(&v.video, v.fps)?;
+        let beside = file::landmarks_beside(&v.video)?;
+        if let Some((p, m)) = &beside {
+            file::check_landmarks(p, m, f.len(), f.size())?;
+        }
+        Ok((Box::new(f), beside, None))
+    } else {
+        let src = v.open()?;
+        let l0 = src.landmarks(0).ok();
+        Ok((Box::new(file::VideoFrames(src)), None, l0))
+    }
+}
+
+fn fit(a: FitArgs) -> anyhow::Result<()> {
+    use crate::aam::fit::{FitOptions, Fitter};
+    use crate::video::file;
+    let aam = Aam::load(&a.aam)?;
+    let (frames, beside, l0) = open_frames(&a.video)?;
+    let anchors = match &a.annotations {
+        Some(p) => {
+            let m = file::read_landmarks(p)?;
+            file::check_landmarks(p, &m, frames.len(), frames.size())?;
+            Some((p.clone(), m))
+        }
+        None => beside,
+    };
+    let init = match &a.init {
+        Some(p) => {
+            let pts = if p.extension().is_some_and(|e| e == "pts") {
+                crate::video::annotations::read_pts(p)?
+            } else {
+                file::read_landmarks(p)?
+                    .into_values()
+                    .next()
+                    .ok_or_else(|| crate::Error::parse(p, "no landmark rows"))?
+            };
+            Some((p.clone(), pts))
+        }
+        None => None,
+    };
+    let fitter = Fitter::new(
+        &aam,
+        &FitOptions {
+            levels: a.levels,
+            ..Default::default()
+        },
+    )?;
+    let mut map = std::collections::BTreeMap::new();
+    if let Some((p, m)) = &anchors {
+        for (&f, l) in m {
+            fitter
+                .check_start(l, frames.size(), &format!("{} (frame {f})", p.display()))
+                .map_err(anyhow::Error::msg)?;
+        }
+        map = m.clone();
+    }
+    let start: Option<crate::video::Landmarks> = match &init {
+        Some((p, pts)) => {
+            fitter
+                .check_start(pts, frames.size(), &p.display().to_string())
+                .map_err(anyhow::Error::msg)?;
+            Some(pts.clone())
+        }
+        None if map.is_empty() => Some(l0.ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: no annotated frames and no --init: nothing to start the search from",
+                a.video.video.display()
+            )
+        })?),
+        None => None,
+    };
+    let t0 = Instant::now();
+    let pb = super::progress(frames.len() as u64, "aam fit");
+    let vf = fitter.fit_video(frames.as_ref(), &map, start.as_deref(), &|n| pb.inc(n))?;
+    pb.finish_and_clear();
+    let secs = t0.elapsed().as_secs_f64();
+    let lms = vf.landmarks();
+    let view = file::Landmarked::all(frames.as_ref(), lms.clone(), "fitted landmarks")?;
+    let track = aam.project(&view, &|_| {})?;
+    let errors_out = a
+        .errors_out
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("fit.csv"));
+    vf.write_errors_csv(&errors_out)?;
+    if let Some(p) = &a.landmarks_out {
+        crate::aam::fit::write_landmarks_csv(p, &lms)?;
+    }
+    track.write(&a.out)?;
+    let e: Vec<f64> = vf.frames.iter().map(|f| f.error).collect();
+    let conv = vf.frames.iter().filter(|f| f.converged).count();
+    let summary = serde_json::json!({
+        "frames": track.frames(), "dims": track.dims(), "aam_id": track.aam_id,
+        "annotated": map.len(), "lost": vf.lost(), "converged": conv,
+        "median_error": crate::aam::fit::quantile(&e, 0.5),
+        "max_error": e.iter().copied().fold(0.0, f64::max),
+        "seconds": secs, "out": a.out.display().to_string(),
+        "errors": errors_out.display().to_string(),
+    });
+    if a.json {
+        super::print_json(&summary);
+    } else {
+        println!(
+            "fitted {} frames ({} annotated) in {secs:.1} s: median matching error {:.4}, {} converged, {} lost",
+            track.frames(),
+            map.len(),
+            crate::aam::fit::quantile(&e, 0.5),
+            conv,
+            vf.lost()
+        );
+        println!(
+            "  track: {}; errors: {}",
+            a.out.display(),
+            errors_out.display()
+        );
+    }
+    Ok(())
+}
+
+fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
+    use crate::aam::bootstrap::{self, BootstrapOptions, Outcome};
+    let (frames, _, _) = open_frames(&a.video)?;
+    let oracle_map = match &a.oracle {
+        Some(p) => Some(bootstrap::read_oracle(p)?),
+        None => None,
+    };
+    let oracle_path = a.oracle.clone().unwrap_or_default();
+    let oracle_fn = |f: usize| -> crate::Result<crate::video::Landmarks> {
+        oracle_map
+            .as_ref()
+            .and_then(|m| m.get(&f).cloned())
+            .ok_or_else(|| {
+                crate::Error::parse(&oracle_path, format!("has no landmarks for frame {f}"))
+            })
+    };
+    let oracle: Option<&(dyn Fn(usize) -> crate::Result<crate::video::Landmarks> + Sync)> =
+        if oracle_map.is_some() {
+            Some(&oracle_fn)
+        } else {
+            None
+        };
+    let opts = BootstrapOptions {
+        worst: a.worst,
+        max_rounds: a.max_rounds,
+        accept: a.accept,
+        ..Default::default()
+    };
+    let json = a.json;
+    let report = bootstrap::run(
+        frames.as_ref(),
+        &a.annotations,
+        &a.out,
+        &opts,
+        oracle,
+        &|r| {
+            if !json {
+                let pe = r.point_error.map_or(String::new(), |p| {
+                    format!(
+                        "; point error median {:.2} %, p99 {:.2} %, max {:.2} %",
+                        100.0 * p[0],
+                        100.0 * p[1],
+                        100.0 * p[2]
+                    )
+                });
+                println!(
+                    "round {}: {} annotated frames, matching error median {:.4}, worst-{} {:.4} (max {:.4}), {} lost{pe} ({:.0} s)",
+                    r.round, r.annotated, r.median_error, r.worst_frames.len(), r.worst_error, r.max_error, r.lost, r.seconds
+                );
+            }
+        },
+        &|_| {},
+    )?;
+    let next = match &report.outcome {
+        Outcome::NeedsMarkup(dir) => {
+            let last = report.rounds.last().expect("a round");
+            let fr: Vec<String> = last.worst_frames.iter().map(|f| f.to_string()).collect();
+            Some(format!(
+                "jphmm annotate --video {} --frames {} --start {} --out {}",
+                a.video.video.display(),
+                fr.join(","),
+                dir.display(),
+                a.annotations.display()
+            ))
+        }
+        _ => None,
+    };
+    if json {
+        super::print_json(&serde_json::json!({
+            "rounds": report.rounds, "outcome": format!("{:?}", report.outcome),
+            "next": next, "out": a.out.display().to_string(),
+        }));
+    } else {
+        match &report.outcome {
+            Outcome::Accepted => {
+                println!("accepted: the worst frames' error is below {}", a.accept)
+            }
+            Outcome::MaxRounds => println!("stopped after {} rounds", report.rounds.len()),
+            Outcome::NeedsMarkup(_) => {}
+        }
+        if let Some(cmd) = &next {
+            println!("mark up the worst frames, then rerun this command:\n  {cmd}");
+        }
+        println!(
+            "model {}/aam, track {}/track.track, rounds {}/rounds.csv",
+            a.out.display(),
+            a.out.display(),
+            a.out.display()
+        );
+    }
+    Ok(())
 }
 
 /// The `--video` options shared by the commands that read a video.
@@ -131,6 +421,8 @@ pub fn run(args: AamArgs) -> anyhow::Result<()> {
         AamCmd::Build(a) => build(a),
         AamCmd::Project(a) => project(a),
         AamCmd::Render(a) => render(a),
+        AamCmd::Fit(a) => fit(a),
+        AamCmd::Bootstrap(a) => bootstrap(a),
         AamCmd::Export(a) => {
             let aam = Aam::load(&a.aam)?;
             crate::aam::format::export(&aam, &a.out)?;
@@ -510,6 +802,54 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         super::print_json(&summary);
     } else {
         println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
+
+/// `jphmm bench fit`: AAM fitting on the default actor.
+#[derive(Debug, clap::Args)]
+pub struct FitBenchArgs {
+    /// Length of the actor video (s).
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Image size (square).
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Annotated frames the AAM is built from.
+    #[arg(long, default_value_t = 20)]
+    annotated: usize,
+    /// Pyramid levels.
+    #[arg(long, default_value_t = 2)]
+    levels: usize,
+    /// Iterations per level at most.
+    #[arg(long, default_value_t = 20)]
+    iterations: usize,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `jphmm bench fit`.
+pub fn fit_bench(a: FitBenchArgs) -> anyhow::Result<()> {
+    use crate::aam::fit;
+    let rep = fit::bench(&fit::BenchOptions {
+        seconds: a.seconds,
+        size: a.size,
+        annotated: a.annotated,
+        fit: fit::FitOptions {
+            levels: a.levels,
+            max_iterations: a.iterations,
+            ..Default::default()
+        },
+    })?;
+    let mut v = serde_json::to_value(&rep)?;
+    v["threads"] = rayon::current_num_threads().into();
+    v["targets"] = serde_json::json!({"point_error_median": 0.02, "point_error_p99": 0.05,
+        "point_error_max": 0.10, "fit_fps": 100.0});
+    if a.json {
+        super::print_json(&v);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
     }
     Ok(())
 }

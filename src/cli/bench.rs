@@ -16,6 +16,8 @@ enum What {
     Actor(super::actor::BenchArgs),
     /// AAM build and render speed, reconstruction PSNR.
     Aam(super::aam::BenchArgs),
+    /// AAM fitting accuracy and speed on the actor (bootstrapped tracking).
+    Fit(super::aam::FitBenchArgs),
     /// Gaussian HMM EM iteration speed on the paper's workloads.
     Hmm(super::hmm::BenchArgs),
     /// Model training and generation speed.
@@ -29,6 +31,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.what {
         What::Actor(a) => super::actor::bench(a),
         What::Aam(a) => super::aam::bench(a),
+        What::Fit(a) => super::aam::fit_bench(a),
         What::Hmm(a) => super::hmm::bench(a),
         What::Models(a) => super::models::bench(a),
         What::Pools(a) => super::stimuli::bench(a),

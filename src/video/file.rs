@@ -122,6 +122,27 @@ impl FrameSource for FramesOf<'_> {
     }
 }
 
+/// The frames of an owned landmarked video, landmarks ignored.
+pub struct VideoFrames(pub Box<dyn VideoSource>);
+
+impl FrameSource for VideoFrames {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn fps(&self) -> f64 {
+        self.0.fps()
+    }
+    fn size(&self) -> (u32, u32) {
+        self.0.size()
+    }
+    fn image(&self, i: usize) -> Result<RgbImage> {
+        self.0.image(i)
+    }
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+}
+
 /// True if `path` names a regular file (a video file rather than a directory).
 pub fn is_video_file(path: &Path) -> bool {
     path.is_file()
