@@ -14,8 +14,9 @@
 //! 3. rank the other frames by matching error and write the `worst` ones to
 //!    `OUT/round_N/` as `NNNNNN.png` plus the fitted points as a 1-based
 //!    `NNNNNN.pts`, for correction (`jphmm annotate … --start OUT/round_N`);
-//! 4. record the round in `OUT/rounds.csv` and the per-frame errors in
-//!    `OUT/round_N/fit.csv`;
+//! 4. record the round in `OUT/rounds.csv`, the per-frame errors in
+//!    `OUT/round_N/fit.csv`, and redraw `OUT/rounds.png` (error per frame,
+//!    round by round: [`plot`]);
 //! 5. stop when the worst frame's error is below `accept`, or after
 //!    `max_rounds`; otherwise the annotator marks up the worst frames (an
 //!    *oracle* — ground-truth landmarks — does so at once; a person does it
@@ -237,6 +238,15 @@ pub fn run(
         rounds.push(r);
         errors.push(e);
         write_rounds_csv(&out.join("rounds.csv"), &rounds)?;
+        plot(
+            &Report {
+                rounds: rounds.clone(),
+                errors: errors.clone(),
+                point_errors: point_errors.clone(),
+                outcome: Outcome::MaxRounds,
+            },
+            &out.join("rounds.png"),
+        )?;
         last = Some((aam, vf));
         if accepted {
             outcome = Outcome::Accepted;
@@ -269,7 +279,6 @@ pub fn run(
         point_errors,
         outcome,
     };
-    plot(&report, &out.join("rounds.png"))?;
     Ok(report)
 }
 

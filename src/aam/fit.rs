@@ -284,8 +284,8 @@ impl GridTex {
             let g = yy * self.w + xx;
             let k = k * self.wt[g];
             ws += k;
-            for c in 0..3 {
-                o[c] += k * self.val[3 * g + c];
+            for (c, oc) in o.iter_mut().enumerate() {
+                *oc += k * self.val[3 * g + c];
             }
         }
         if ws > 1e-12 {
@@ -325,7 +325,7 @@ impl Fitter {
         let m = aam.n_modes();
         let lam = &aam.stats.combined_variances;
         let mut cov = DMatrix::<f64>::zeros(2 * np, 2 * np);
-        for i in 0..m {
+        for (i, &li) in lam.iter().enumerate().take(m) {
             let q = &aam.shape_modes[i * 2 * np..(i + 1) * 2 * np];
             let g: Vec<f64> = q
                 .chunks(2)
@@ -336,7 +336,7 @@ impl Fitter {
                     continue;
                 }
                 for b in 0..2 * np {
-                    cov[(a, b)] += lam[i] * g[a] * g[b];
+                    cov[(a, b)] += li * g[a] * g[b];
                 }
             }
         }

@@ -228,6 +228,13 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
 fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     use crate::aam::bootstrap::{self, BootstrapOptions, Outcome};
     let (frames, _, _) = open_frames(&a.video)?;
+    // Every round reads every frame: hold them in memory when that is modest.
+    let frames: Box<dyn crate::video::file::FrameSource> =
+        if crate::video::file::InMemory::bytes_for(frames.as_ref()) <= 4 << 30 {
+            Box::new(crate::video::file::InMemory::load(frames.as_ref())?)
+        } else {
+            frames
+        };
     let oracle_map = match &a.oracle {
         Some(p) => Some(bootstrap::read_oracle(p)?),
         None => None,

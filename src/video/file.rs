@@ -143,6 +143,58 @@ impl FrameSource for VideoFrames {
     }
 }
 
+/// Every frame of a source decoded once and held in memory (`3·w·h` bytes
+/// per frame), for loops that read the whole video many times.
+pub struct InMemory {
+    frames: Vec<RgbImage>,
+    fps: f64,
+    size: (u32, u32),
+    what: String,
+}
+
+impl InMemory {
+    /// Decodes every frame of `src` (in parallel).
+    pub fn load(src: &dyn FrameSource) -> Result<InMemory> {
+        use rayon::prelude::*;
+        let frames = (0..src.len())
+            .into_par_iter()
+            .map(|i| src.image(i))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(InMemory {
+            frames,
+            fps: src.fps(),
+            size: src.size(),
+            what: src.describe(),
+        })
+    }
+    /// Bytes `load` would hold for `src`.
+    pub fn bytes_for(src: &dyn FrameSource) -> u64 {
+        let (w, h) = src.size();
+        3 * w as u64 * h as u64 * src.len() as u64
+    }
+}
+
+impl FrameSource for InMemory {
+    fn len(&self) -> usize {
+        self.frames.len()
+    }
+    fn fps(&self) -> f64 {
+        self.fps
+    }
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+    fn image(&self, i: usize) -> Result<RgbImage> {
+        self.frames
+            .get(i)
+            .cloned()
+            .ok_or_else(|| Error::invalid(format!("{}: frame {i} is out of range", self.what)))
+    }
+    fn describe(&self) -> String {
+        self.what.clone()
+    }
+}
+
 /// True if `path` names a regular file (a video file rather than a directory).
 pub fn is_video_file(path: &Path) -> bool {
     path.is_file()

@@ -1,0 +1,339 @@
+//! AAM fitting and the bootstrap on a small actor video file.
+
+use jphmm::aam::fit::point_error;
+use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::track::Track;
+use jphmm::video::annotations;
+use jphmm::video::file;
+use jphmm::video::VideoSource;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const SIZE: u32 = 128;
+const FRAMES: usize = 60;
+
+fn actor() -> ActorVideo {
+    ActorVideo::new(ActorParams {
+        seed: 1,
+        seconds: FRAMES as f64 / 25.0,
+        fps: 25.0,
+        width: SIZE,
+        height: SIZE,
+    })
+}
+
+/// The actor's frames as a lossless video file `dir/talk.mkv`.
+fn video(dir: &Path, a: &ActorVideo) -> PathBuf {
+    let png = dir.join("png");
+    std::fs::create_dir_all(&png).unwrap();
+    for i in 0..a.len() {
+        a.image(i)
+            .unwrap()
+            .save(png.join(format!("{i:06}.png")))
+            .unwrap();
+    }
+    let out = dir.join("talk.mkv");
+    let o = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-framerate", "25", "-i"])
+        .arg(png.join("%06d.png"))
+        .args(["-c:v", "ffv1", "-pix_fmt", "bgr0"])
+        .arg(&out)
+        .output()
+        .expect("ffmpeg is needed for these tests: run ./scripts/test, which installs it");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+fn annotate(dir: &Path, a: &ActorVideo, frames: &[usize]) {
+    for &f in frames {
+        annotations::write_pts(&annotations::pts_path(dir, f), &a.landmarks(f).unwrap()).unwrap();
+    }
+}
+
+fn jphmm(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_jphmm"))
+        .args(args)
+        .env("JPHMM_NO_PROGRESS", "1")
+        .output()
+        .unwrap()
+}
+
+fn ok(o: &std::process::Output) -> String {
+    assert!(
+        o.status.success(),
+        "{:?}: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn fails(o: &std::process::Output) -> String {
+    assert!(
+        !o.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+    e
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn fit_tracks_a_video_file_from_annotated_frames() {
+    let t = tempfile::tempdir().unwrap();
+    let a = actor();
+    let v = video(t.path(), &a);
+    let (ann, _) = file::beside_paths(&v);
+    let marked = [0, 8, 17, 25, 34, 42, 51, 59];
+    annotate(&ann, &a, &marked);
+    let m = t.path().join("aam");
+    ok(&jphmm(&[
+        "aam",
+        "build",
+        "--video",
+        s(&v),
+        "--out",
+        s(&m),
+        "--held-out",
+        "0",
+    ]));
+    let track = t.path().join("fit.track");
+    let lms = t.path().join("fit.csv");
+    let out = ok(&jphmm(&[
+        "aam",
+        "fit",
+        "--aam",
+        s(&m),
+        "--video",
+        s(&v),
+        "--out",
+        s(&track),
+        "--landmarks-out",
+        s(&lms),
+        "--json",
+    ]));
+    let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(j["frames"], FRAMES);
+    assert_eq!(j["annotated"], marked.len());
+    // the track is what `aam project` writes: same model, every frame
+    let tr = Track::read(&track).unwrap();
+    let aam = jphmm::aam::Aam::load(&m).unwrap();
+    assert_eq!(tr.aam_id, aam.id());
+    assert_eq!(tr.frames(), FRAMES);
+    assert_eq!(tr.dims(), aam.behaviour_dims());
+    // errors CSV: one row per frame, annotated frames flagged
+    let errs = std::fs::read_to_string(track.with_extension("fit.csv")).unwrap();
+    let rows: Vec<&str> = errs.lines().collect();
+    assert_eq!(rows[0], "frame,error,converged,lost,annotated");
+    assert_eq!(rows.len(), FRAMES + 1);
+    assert!(
+        rows[9].ends_with(",1") && rows[10].ends_with(",0"),
+        "{}",
+        rows[9]
+    );
+    // fitted landmarks close to the actor's true geometry
+    let fitted = file::read_landmarks(&lms).unwrap();
+    assert_eq!(fitted.len(), FRAMES);
+    let mut e: Vec<f64> = (0..FRAMES)
+        .filter(|i| !marked.contains(i))
+        .map(|i| point_error(&fitted[&i], &a.face(i).unwrap().lm))
+        .collect();
+    e.sort_by(|x, y| x.total_cmp(y));
+    assert!(
+        e[e.len() / 2] < 0.03,
+        "median point error {}",
+        e[e.len() / 2]
+    );
+    assert!(
+        e[e.len() - 1] < 0.10,
+        "worst point error {}",
+        e[e.len() - 1]
+    );
+    // a search started from the mean-pose guess of --init also tracks
+    let init = t.path().join("init.pts");
+    let l0: Vec<[f64; 2]> = a
+        .landmarks(0)
+        .unwrap()
+        .iter()
+        .map(|p| [p[0] + 2.0, p[1] - 1.5])
+        .collect();
+    annotations::write_pts(&init, &l0).unwrap();
+    std::fs::remove_dir_all(&ann).unwrap();
+    let track2 = t.path().join("init.track");
+    ok(&jphmm(&[
+        "aam",
+        "fit",
+        "--aam",
+        s(&m),
+        "--video",
+        s(&v),
+        "--out",
+        s(&track2),
+        "--init",
+        s(&init),
+        "--landmarks-out",
+        s(&lms),
+    ]));
+    let fitted = file::read_landmarks(&lms).unwrap();
+    let e0 = point_error(&fitted[&5], &a.face(5).unwrap().lm);
+    assert!(e0 < 0.05, "point error after --init {e0}");
+}
+
+#[test]
+fn fit_rejects_bad_starts_and_layouts_without_writing_a_track() {
+    let t = tempfile::tempdir().unwrap();
+    let a = actor();
+    let v = video(t.path(), &a);
+    let (ann, _) = file::beside_paths(&v);
+    annotate(&ann, &a, &[0, 10, 20, 30, 40, 50]);
+    let m = t.path().join("aam");
+    ok(&jphmm(&[
+        "aam",
+        "build",
+        "--video",
+        s(&v),
+        "--out",
+        s(&m),
+        "--held-out",
+        "0",
+    ]));
+    std::fs::remove_dir_all(&ann).unwrap();
+    let track = t.path().join("x.track");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "aam",
+            "fit",
+            "--aam",
+            s(&m),
+            "--video",
+            s(&v),
+            "--out",
+            s(&track),
+        ];
+        args.extend_from_slice(extra);
+        jphmm(&args)
+    };
+    // --init far outside the image
+    let far = t.path().join("far.pts");
+    let pts: Vec<[f64; 2]> = a
+        .landmarks(0)
+        .unwrap()
+        .iter()
+        .map(|p| [p[0] + 900.0, p[1]])
+        .collect();
+    annotations::write_pts(&far, &pts).unwrap();
+    let e = fails(&run(&["--init", s(&far)]));
+    assert!(e.contains("far.pts") && e.contains("far outside"), "{e}");
+    // an --init (and annotations) with another point layout than the AAM's
+    let few = t.path().join("few.pts");
+    annotations::write_pts(&few, &a.landmarks(0).unwrap()[..50]).unwrap();
+    let e = fails(&run(&["--init", s(&few)]));
+    assert!(e.contains("few.pts") && e.contains("point layout"), "{e}");
+    let other = t.path().join("other");
+    annotations::write_pts(
+        &annotations::pts_path(&other, 3),
+        &a.landmarks(3).unwrap()[..50],
+    )
+    .unwrap();
+    let e = fails(&run(&["--annotations", s(&other)]));
+    assert!(
+        e.contains("other") && e.contains("frame 3") && e.contains("point layout"),
+        "{e}"
+    );
+    // annotations for a frame the video does not have
+    let late = t.path().join("late");
+    annotate(&late, &a, &[1]);
+    std::fs::rename(
+        annotations::pts_path(&late, 1),
+        annotations::pts_path(&late, 900),
+    )
+    .unwrap();
+    let e = fails(&run(&["--annotations", s(&late)]));
+    assert!(e.contains("000900.pts") && e.contains("60 frames"), "{e}");
+    // nothing to start from
+    let e = fails(&run(&[]));
+    assert!(e.contains("--init"), "{e}");
+    assert!(!track.exists());
+    let leftovers: Vec<_> = std::fs::read_dir(t.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn bootstrap_with_an_oracle_marks_up_the_worst_frames() {
+    let t = tempfile::tempdir().unwrap();
+    let a = actor();
+    let v = video(t.path(), &a);
+    // the oracle: the actor's landmark CSV
+    let oracle = t.path().join("truth.csv");
+    let all: Vec<Vec<[f64; 2]>> = (0..a.len()).map(|i| a.landmarks(i).unwrap()).collect();
+    jphmm::aam::fit::write_landmarks_csv(&oracle, &all).unwrap();
+    let ann = t.path().join("ann");
+    annotate(&ann, &a, &[2, 12, 22, 32, 42, 52]);
+    let out = t.path().join("boot");
+    let o = ok(&jphmm(&[
+        "aam",
+        "bootstrap",
+        "--video",
+        s(&v),
+        "--annotations",
+        s(&ann),
+        "--out",
+        s(&out),
+        "--worst",
+        "3",
+        "--max-rounds",
+        "2",
+        "--accept",
+        "0",
+        "--oracle",
+        s(&oracle),
+    ]));
+    assert!(
+        o.contains("round 0: 6 annotated") && o.contains("round 1: 9 annotated"),
+        "{o}"
+    );
+    let rounds = std::fs::read_to_string(out.join("rounds.csv")).unwrap();
+    assert_eq!(rounds.lines().count(), 3, "{rounds}");
+    // round 0's worst frames were written for mark-up and then marked up by the oracle
+    let marked = annotations::read_dir(&ann, Some(68), false).unwrap();
+    assert_eq!(marked.len(), 9);
+    let r0 =
+        annotations::read_dir(&jphmm::aam::bootstrap::round_dir(&out, 0), Some(68), false).unwrap();
+    assert_eq!(r0.len(), 3);
+    for f in r0.keys() {
+        assert!(marked.contains_key(f));
+        assert!(annotations::png_path(&jphmm::aam::bootstrap::round_dir(&out, 0), *f).is_file());
+    }
+    let tr = Track::read(&out.join("track.track")).unwrap();
+    assert_eq!(tr.frames(), FRAMES);
+    assert!(out.join("rounds.png").is_file());
+    // without an oracle the loop stops and prints the annotate command
+    let out2 = t.path().join("boot2");
+    let o = ok(&jphmm(&[
+        "aam",
+        "bootstrap",
+        "--video",
+        s(&v),
+        "--annotations",
+        s(&ann),
+        "--out",
+        s(&out2),
+        "--worst",
+        "2",
+        "--accept",
+        "0",
+    ]));
+    assert!(
+        o.contains("jphmm annotate --video") && o.contains("--start") && o.contains("round_0"),
+        "{o}"
+    );
+}
