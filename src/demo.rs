@@ -215,6 +215,11 @@ pub fn open_video(
     fps: Option<f64>,
     pts_one_based: Option<bool>,
 ) -> crate::Result<Box<dyn crate::video::VideoSource>> {
+    // A video file: its frames from ffmpeg, its landmarks from beside it.
+    if crate::video::file::is_video_file(dir) {
+        return Ok(Box::new(crate::video::file::open_landmarked(dir, fps)?));
+    }
+    // An actor directory carries its own frame rate in actor.json; `fps` applies to image sequences.
     if dir.join("actor.json").is_file() {
         return Ok(Box::new(ActorVideo::open(dir)?));
     }
