@@ -206,9 +206,9 @@ pub fn stage_key(inputs: &[&str], options: &impl Serialize) -> anyhow::Result<St
     ))
 }
 
-/// Opens a `--video DIR`: an actor directory (has `actor.json`, which carries
-/// its own frame rate) or an image-sequence directory with landmarks (at
-/// `fps`). `pts_one_based` overrides the `.pts` convention of `video.json`
+/// Opens a `--video SRC`: an actor directory (has `actor.json`, which carries
+/// its own frame rate), an image-sequence directory with landmarks (at
+/// `fps`), or a video file with landmarks beside it (see [`crate::video::file`]). `pts_one_based` overrides the `.pts` convention of `video.json`
 /// (`None`: as the file says, default 1-based).
 pub fn open_video(
     dir: &Path,
