@@ -123,6 +123,9 @@ pub struct Experiment {
     pub aam: AamOptions,
     /// Model training options.
     pub models: ModelOptions,
+    /// Options of online sessions (`jphmm serve`); absent: the defaults of [`OnlineOptions`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub online: Option<OnlineOptions>,
     /// Path the experiment was read from (not a key of the file).
     #[serde(skip)]
     pub path: PathBuf,
@@ -222,6 +225,69 @@ impl ModelOptions {
             Some(0) => None,
             Some(n) => Some(n as usize),
         }
+    }
+}
+
+/// `[online]`: what an online session (`jphmm serve`) adds to the protocol.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct OnlineOptions {
+    /// Consent text shown before the instructions; the participant must agree
+    /// to continue (empty: no consent page).
+    #[serde(default)]
+    pub consent: String,
+    /// Where the closing page sends the participant (e.g. Prolific's
+    /// `https://app.prolific.com/submissions/complete?cc=CODE`); `http(s)://` only.
+    #[serde(default)]
+    pub completion_url: Option<String>,
+    /// Completion code shown on the closing page.
+    #[serde(default)]
+    pub completion_code: Option<String>,
+    /// Smallest usable browser window width, CSS pixels (default: what both
+    /// stimuli side by side need).
+    #[serde(default)]
+    pub min_window_width: Option<u32>,
+    /// Smallest usable browser window height, CSS pixels (default: what the
+    /// stimuli need).
+    #[serde(default)]
+    pub min_window_height: Option<u32>,
+}
+
+impl OnlineOptions {
+    /// Checks the values; errors name the key.
+    fn validate(&self, e: &Experiment) -> Result<()> {
+        if let Some(u) = &self.completion_url {
+            let ok = (u.starts_with("https://") || u.starts_with("http://"))
+                && !u.chars().any(|c| {
+                    c.is_control() || c.is_whitespace() || c == '"' || c == '<' || c == '>'
+                });
+            if !ok {
+                return Err(e.bad(
+                    "online.completion_url",
+                    format!("{u:?} must be an http:// or https:// URL without spaces, quotes or angle brackets"),
+                ));
+            }
+        }
+        if let Some(c) = &self.completion_code {
+            if c.trim().is_empty() || c.chars().any(char::is_control) {
+                return Err(e.bad(
+                    "online.completion_code",
+                    format!("{c:?} must be non-empty printable text"),
+                ));
+            }
+        }
+        for (key, v) in [
+            ("online.min_window_width", self.min_window_width),
+            ("online.min_window_height", self.min_window_height),
+        ] {
+            if v.is_some_and(|v| !(100..=10_000).contains(&v)) {
+                return Err(e.bad(
+                    key,
+                    format!("{} must be between 100 and 10000 pixels", v.unwrap_or(0)),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -450,6 +516,9 @@ impl Experiment {
         if self.models.pathlet_length < 1 {
             return Err(self.bad("models.pathlet_length", "must be at least 1"));
         }
+        if let Some(o) = &self.online {
+            o.validate(self)?;
+        }
         Ok(())
     }
 
@@ -640,6 +709,19 @@ mod tests {
         );
         let x = Experiment::from_toml_str(&ok, Path::new("x.toml")).unwrap();
         assert_eq!(x.models.jphmm_prune_unsupported, Some(false));
+        let ok = format!(
+            "{}\n[online]\nconsent = \"I agree.\"\ncompletion_code = \"C0DE\"\n",
+            base()
+        );
+        let x = Experiment::from_toml_str(&ok, Path::new("x.toml")).unwrap();
+        assert_eq!(x.online.unwrap().completion_code.as_deref(), Some("C0DE"));
+        let e = err(&format!(
+            "{}\n[online]\ncompletion_url = \"javascript:alert(1)\"\n",
+            base()
+        ));
+        assert!(e.contains("`online.completion_url`"), "{e}");
+        let e = err(&format!("{}\n[online]\nconsent_text = \"x\"\n", base()));
+        assert!(e.contains("unknown field `consent_text`"), "{e}");
         // A missing required key is named too.
         let e = replace("response_seconds = 3.0\n", "");
         assert!(e.contains("response_seconds"), "{e}");

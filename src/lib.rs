@@ -21,8 +21,9 @@
 //! 10. [`stimuli`] — stimulus pools.
 //! 11. [`results`] — the session results schema, shared by session, pilot and analysis.
 //! 12. [`session`] — the timed side-by-side forced-choice harness.
-//! 13. [`pilot`] — simulated observers.
-//! 14. [`analyse`] — Table 1 and its statistics.
+//! 13. [`serve`] — online sessions: the same session in participants' browsers.
+//! 14. [`pilot`] — simulated observers.
+//! 15. [`analyse`] — Table 1 and its statistics.
 //!
 //! [`cli`] holds the command-line front end; [`error`], [`io`] and [`linalg`]
 //! are shared helpers.
@@ -41,6 +42,7 @@ pub mod models;
 pub mod pathlet;
 pub mod pilot;
 pub mod results;
+pub mod serve;
 pub mod session;
 pub mod stimuli;
 pub mod track;

@@ -36,6 +36,8 @@ enum Command {
     Demo(cli::demo::DemoArgs),
     /// Run a subject through a timed forced-choice session (opens a window).
     Session(cli::session::SessionArgs),
+    /// Run the experiment online: serve it to participants' browsers.
+    Serve(cli::serve::ServeArgs),
     /// Run simulated observers through the whole experiment.
     Pilot(cli::pilot::PilotArgs),
     /// Objective realism measures per model type.
@@ -62,6 +64,7 @@ fn main() {
         Command::Export(a) => cli::stimuli::export(a),
         Command::Demo(a) => cli::demo::run(a),
         Command::Session(a) => cli::session::run(a),
+        Command::Serve(a) => cli::serve::run(a),
         Command::Pilot(a) => cli::pilot::pilot(a),
         Command::Realism(a) => cli::pilot::realism(a),
         Command::Structure(a) => cli::pilot::structure(a),

@@ -703,6 +703,38 @@ impl ResultsWriter {
     }
 }
 
+/// How a session was run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionMode {
+    /// In the desktop window (`jphmm session`).
+    #[default]
+    Desktop,
+    /// In a participant's browser (`jphmm serve`).
+    Online,
+}
+
+/// What an online session records about the participant's browser.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct OnlineInfo {
+    /// The browser's user agent string.
+    pub user_agent: String,
+    /// Refresh rate measured with requestAnimationFrame, Hz.
+    pub refresh_hz: Option<f64>,
+    /// Browser window (viewport) width, CSS pixels.
+    pub window_width: u32,
+    /// Browser window (viewport) height, CSS pixels.
+    pub window_height: u32,
+    /// Whether the page was fullscreen when the session (last) started.
+    pub fullscreen: bool,
+    /// Prolific `STUDY_ID`, when given.
+    pub study_id: Option<String>,
+    /// Prolific `SESSION_ID`, when given.
+    pub prolific_session_id: Option<String>,
+    /// Trial indices during whose playback the tab was hidden.
+    pub hidden_trials: Vec<usize>,
+}
+
 /// A session's metadata: the JSON sidecar next to its CSV.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct SessionMeta {
@@ -742,6 +774,12 @@ pub struct SessionMeta {
     pub simulated: bool,
     /// The simulated observer's name, when `simulated`.
     pub observer: Option<String>,
+    /// Desktop or online (absent in older sidecars: desktop).
+    #[serde(default)]
+    pub mode: SessionMode,
+    /// The participant's browser, for an online session.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub online: Option<OnlineInfo>,
 }
 
 impl SessionMeta {
@@ -984,6 +1022,8 @@ mod tests {
             trials_planned: 43,
             simulated: false,
             observer: None,
+            mode: SessionMode::Desktop,
+            online: None,
         };
         m.write(&p).unwrap();
         assert_eq!(SessionMeta::read(&p).unwrap(), m);

@@ -22,6 +22,8 @@ enum What {
     Models(super::models::BenchArgs),
     /// Stimulus pool generation speed.
     Pools(super::stimuli::BenchArgs),
+    /// Online sessions: concurrent participants, trial-save latency, a server kill and restart.
+    Serve(super::serve::BenchArgs),
 }
 
 /// Runs one benchmark.
@@ -32,5 +34,6 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         What::Hmm(a) => super::hmm::bench(a),
         What::Models(a) => super::models::bench(a),
         What::Pools(a) => super::stimuli::bench(a),
+        What::Serve(a) => super::serve::bench(a),
     }
 }

@@ -314,6 +314,8 @@ pub fn run_pilot(
             trials_planned: schedule.len() as u32,
             simulated: true,
             observer: Some(opts.observer.name().to_string()),
+            mode: crate::results::SessionMode::Desktop,
+            online: None,
         };
         let mut writer = ResultsWriter::create_new(&csv)?;
         meta.write(&json)?;

@@ -620,6 +620,8 @@ impl Session {
                     trials_planned: schedule.len() as u32,
                     simulated: false,
                     observer: None,
+                    mode: crate::results::SessionMode::Desktop,
+                    online: None,
                 };
                 meta.write(&json)?;
                 self.subject = subject.to_string();

@@ -1,0 +1,516 @@
+// The participant's page of `jphmm serve`: consent, browser check,
+// instructions, then the desktop session's protocol (practice, break, blocks,
+// rests), each trial's row sent the moment the trial ends.
+//
+// Timing (as on the desktop, docs/session.md):
+// * both stimuli are drawn into ONE canvas in the same requestAnimationFrame
+//   callback; frame k is shown from t0 + k/fps, t0 the first callback of
+//   playback; a frame never drawn counts as dropped;
+// * the next trial's two stimuli are fetched and decoded (createImageBitmap)
+//   during the current response window and neutral interval; playback starts
+//   only when both are decoded;
+// * rt_ms is measured with event timestamps (performance.now's clock) from the
+//   response window's onset; onset_unix_ms is performance.timeOrigin + t0.
+// Unsent trials are kept in localStorage and retried with backoff.
+"use strict";
+
+(function () {
+  const $ = (id) => document.getElementById(id);
+  const params = new URLSearchParams(location.search);
+  const subject = params.get("PROLIFIC_PID") || params.get("subject") || "";
+  const studyId = params.get("STUDY_ID");
+  const prolificSession = params.get("SESSION_ID");
+  const FRAME_TOLERANCE = 1e-3;
+  const GAP = 32;
+
+  // What tests and the experimenter can inspect.
+  const state = { phase: "loading", trial: null, frame: null, next: null, error: null, refreshHz: null };
+  window.jphmmState = state;
+
+  let exp = null;       // /api/experiment
+  let session = null;   // /api/start
+  let completion = null;
+  const queueKey = () => "jphmm:" + exp.name + ":" + subject + ":queue";
+
+  // ---------- screens ----------
+  function show(title, text, buttons) {
+    state.phase = state.phase === "loading" ? "message" : state.phase;
+    $("trial").classList.add("hidden");
+    $("message").classList.remove("hidden");
+    $("message-title").textContent = title;
+    const t = $("message-text");
+    t.textContent = "";
+    if (text instanceof Node) t.appendChild(text); else t.textContent = text || "";
+    const b = $("message-buttons");
+    b.textContent = "";
+    for (const [label, fn, id] of buttons || []) {
+      const el = document.createElement("button");
+      el.type = "button";
+      el.textContent = label;
+      if (id) el.id = id;
+      el.addEventListener("click", fn, { once: true });
+      b.appendChild(el);
+    }
+    const first = b.querySelector("button");
+    if (first) first.focus();
+  }
+  function fail(msg) {
+    state.phase = "error";
+    state.error = msg;
+    show("Sorry, the experiment cannot continue", msg, []);
+  }
+  const clickOnce = (title, text, label, id) =>
+    new Promise((resolve) => show(title, text, [[label, resolve, id]]));
+
+  // ---------- HTTP ----------
+  async function api(method, path, body) {
+    const r = await fetch(path, {
+      method,
+      headers: body ? { "Content-Type": "application/json" } : {},
+      body: body ? JSON.stringify(body) : undefined,
+      cache: "no-store",
+    });
+    let j = null;
+    try { j = await r.json(); } catch (_) { j = null; }
+    return { status: r.status, body: j };
+  }
+  const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+  // ---------- stimuli ----------
+  const loaded = new Map(); // id -> Promise<ImageBitmap[]>
+  function load(id) {
+    if (!loaded.has(id)) {
+      const p = (async () => {
+        let delay = 500;
+        for (;;) {
+          try {
+            const r = await fetch("/api/stimulus/" + encodeURIComponent(id));
+            if (r.status === 200) {
+              const buf = await r.arrayBuffer();
+              return await decode(buf);
+            }
+            if (r.status < 500) throw new Error("stimulus " + id + ": HTTP " + r.status);
+          } catch (e) {
+            if (String(e.message).startsWith("stimulus ")) throw e;
+          }
+          await sleep(delay);
+          delay = Math.min(delay * 2, 10000);
+        }
+      })();
+      loaded.set(id, p);
+      p.catch(() => loaded.delete(id));
+    }
+    return loaded.get(id);
+  }
+  async function decode(buf) {
+    const v = new DataView(buf);
+    const magic = String.fromCharCode(v.getUint8(0), v.getUint8(1), v.getUint8(2), v.getUint8(3));
+    if (magic !== "JPF1") throw new Error("stimulus: bad format");
+    const n = v.getUint32(12, true);
+    let off = 16 + 4 * n;
+    const jobs = [];
+    for (let k = 0; k < n; k++) {
+      const len = v.getUint32(16 + 4 * k, true);
+      jobs.push(createImageBitmap(new Blob([new Uint8Array(buf, off, len)], { type: "image/jpeg" })));
+      off += len;
+    }
+    return Promise.all(jobs);
+  }
+  function release(keep) {
+    for (const [id, p] of loaded) {
+      if (!keep.includes(id)) {
+        loaded.delete(id);
+        p.then((frames) => frames.forEach((f) => f.close())).catch(() => {});
+      }
+    }
+  }
+  function preload(i) {
+    const t = session.trials[i];
+    if (t) { load(t.left).catch(() => {}); load(t.right).catch(() => {}); }
+  }
+
+  // ---------- the send queue ----------
+  let sending = false;
+  let backoff = 500;
+  function queue() {
+    try { return JSON.parse(localStorage.getItem(queueKey()) || "[]"); } catch (_) { return []; }
+  }
+  function saveQueue(q) {
+    try { localStorage.setItem(queueKey(), JSON.stringify(q)); } catch (_) { /* storage full or blocked */ }
+  }
+  function enqueue(row) {
+    const q = queue();
+    if (!q.some((r) => r.trial === row.trial)) q.push(row);
+    saveQueue(q);
+    flush();
+  }
+  let flushWaiters = [];
+  async function flush() {
+    if (sending) return;
+    sending = true;
+    try {
+      for (;;) {
+        const q = queue();
+        if (q.length === 0) break;
+        let r;
+        try {
+          r = await api("POST", "/api/trial", Object.assign({ secret: session.secret }, q[0]));
+        } catch (_) {
+          r = { status: 0, body: null };
+        }
+        if (r.status === 200) {
+          backoff = 500;
+          $("net").classList.add("hidden");
+          saveQueue(queue().filter((x) => x.trial !== q[0].trial));
+          state.next = r.body.next;
+          if (r.body.completed) completion = r.body;
+          continue;
+        }
+        if (r.status === 403 && r.body && r.body.code === "bad_secret" &&
+            !/another window/.test(r.body.error || "")) {
+          // The server restarted: start again (same session), then resend.
+          const s = await startSession(true);
+          if (!s) return;
+          continue;
+        }
+        if (r.status >= 400 && r.status < 500) {
+          fail("Your answer could not be saved (" + ((r.body && r.body.error) || ("HTTP " + r.status)) +
+               "). Please close this window.");
+          return;
+        }
+        $("net").classList.remove("hidden");
+        await sleep(backoff);
+        backoff = Math.min(backoff * 2, 10000);
+      }
+    } finally {
+      sending = false;
+      const w = flushWaiters; flushWaiters = [];
+      w.forEach((f) => f());
+    }
+  }
+  async function drained() {
+    while (queue().length > 0) {
+      await new Promise((r) => { flushWaiters.push(r); flush(); });
+      if (state.phase === "error") return;
+      if (queue().length > 0) await sleep(200);
+    }
+  }
+
+  // ---------- browser check ----------
+  function measureRefresh(n) {
+    return new Promise((resolve) => {
+      const ts = [];
+      function f(t) {
+        ts.push(t);
+        if (ts.length > n) {
+          const d = [];
+          for (let i = 1; i < ts.length; i++) d.push(ts[i] - ts[i - 1]);
+          d.sort((a, b) => a - b);
+          resolve(1000 / d[Math.floor(d.length / 2)]);
+        } else requestAnimationFrame(f);
+      }
+      requestAnimationFrame(f);
+    });
+  }
+  function needed() {
+    const w = Math.max(exp.min_window_width || 0, 2 * exp.frame_width + 3 * GAP);
+    const h = Math.max(exp.min_window_height || 0, exp.frame_height + 120);
+    return [w, h];
+  }
+  async function browserCheck() {
+    for (;;) {
+      state.phase = "check";
+      show("Checking your display…", "Please wait a moment.", []);
+      const hz = await measureRefresh(90);
+      state.refreshHz = hz;
+      const [w, h] = needed();
+      const problems = [];
+      if (hz < exp.fps * 0.98) {
+        problems.push("Your display shows " + hz.toFixed(1) + " frames per second, but the videos play at " +
+          exp.fps + " frames per second. Please use another display or browser.");
+      }
+      if (innerWidth < w || innerHeight < h) {
+        problems.push("Your browser window is " + innerWidth + " × " + innerHeight +
+          " pixels; this experiment needs at least " + w + " × " + h +
+          ". Please enlarge the window (or use a larger screen).");
+      }
+      if (problems.length === 0) return hz;
+      state.phase = "check_failed";
+      await clickOnce("Your browser cannot show this experiment yet", problems.join("\n\n"), "Check again", "recheck");
+    }
+  }
+
+  // ---------- session ----------
+  async function startSession(quiet) {
+    let delay = 500;
+    for (;;) {
+      let r;
+      try {
+        r = await api("POST", "/api/start", {
+          subject,
+          study_id: studyId,
+          session_id: prolificSession,
+          user_agent: navigator.userAgent,
+          refresh_hz: state.refreshHz,
+          window_width: innerWidth,
+          window_height: innerHeight,
+          screen_width: screen.width,
+          screen_height: screen.height,
+          fullscreen: !!document.fullscreenElement,
+        });
+      } catch (_) { r = { status: 0, body: null }; }
+      if (r.status === 200) {
+        if (session && !quiet) release([]);
+        session = r.body;
+        state.next = session.next;
+        return session;
+      }
+      if (r.status === 409 && r.body && r.body.code === "completed") {
+        saveQueue([]);
+        state.phase = "already_completed";
+        show("Already completed", "You have already completed this experiment. Thank you!", []);
+        return null;
+      }
+      if (r.status >= 400 && r.status < 500) {
+        fail((r.body && r.body.error) || ("HTTP " + r.status));
+        return null;
+      }
+      await sleep(delay);
+      delay = Math.min(delay * 2, 10000);
+    }
+  }
+
+  // ---------- drawing ----------
+  const canvas = $("canvas");
+  const ctx = canvas.getContext("2d", { alpha: false });
+  function setupCanvas() {
+    canvas.width = 2 * exp.frame_width + GAP;
+    canvas.height = exp.frame_height;
+    canvas.style.width = canvas.width + "px";
+    canvas.style.height = canvas.height + "px";
+    const t = $("targets");
+    for (const b of t.querySelectorAll("button")) {
+      b.style.width = exp.frame_width + "px";
+      b.style.height = exp.frame_height + "px";
+    }
+  }
+  function clear() {
+    ctx.fillStyle = "#000";
+    ctx.fillRect(0, 0, canvas.width, canvas.height);
+  }
+  function fixation() {
+    clear();
+    ctx.strokeStyle = "#888";
+    ctx.lineWidth = 3;
+    const cx = canvas.width / 2, cy = canvas.height / 2;
+    ctx.beginPath();
+    ctx.moveTo(cx - 12, cy); ctx.lineTo(cx + 12, cy);
+    ctx.moveTo(cx, cy - 12); ctx.lineTo(cx, cy + 12);
+    ctx.stroke();
+  }
+  function status(text, fraction) {
+    $("status-text").textContent = text;
+    $("bar-fill").style.width = Math.max(0, Math.min(1, fraction)) * 100 + "%";
+  }
+  function showTrialScreen() {
+    $("message").classList.add("hidden");
+    $("trial").classList.remove("hidden");
+  }
+
+  // ---------- one trial ----------
+  async function runTrial(i) {
+    const t = session.trials[i];
+    state.trial = t.trial;
+    state.left = t.left;
+    state.right = t.right;
+    state.phase = "neutral";
+    showTrialScreen();
+    $("targets").classList.add("hidden");
+    fixation();
+    status("", 0);
+    const neutralEnd = performance.now() + exp.neutral_seconds * 1000;
+    let left, right;
+    try {
+      [left, right] = await Promise.all([load(t.left), load(t.right)]);
+    } catch (e) {
+      fail(String(e.message || e));
+      throw e;
+    }
+    preload(i + 1);
+    const wait = neutralEnd - performance.now();
+    if (wait > 0) await sleep(wait);
+
+    // Playback: frame k from t0 + k/fps, both stimuli in one callback.
+    state.phase = "playback";
+    const n = exp.frames;
+    const shown = new Uint8Array(n);
+    let hidden = document.hidden;
+    const onVis = () => { if (document.hidden) hidden = true; };
+    document.addEventListener("visibilitychange", onVis);
+    const { t0, end } = await new Promise((resolve) => {
+      let t0 = null;
+      function f(ts) {
+        if (t0 === null) t0 = ts;
+        const k = Math.max(0, Math.floor((ts - t0) * exp.fps / 1000 + FRAME_TOLERANCE));
+        if (k < n) {
+          if (!shown[k]) {
+            ctx.drawImage(left[k], 0, 0);
+            ctx.drawImage(right[k], exp.frame_width + GAP, 0);
+          }
+          shown[k] = 1;
+          state.frame = k;
+          status("", 0);
+          requestAnimationFrame(f);
+        } else {
+          resolve({ t0, end: ts });
+        }
+      }
+      requestAnimationFrame(f);
+    });
+    document.removeEventListener("visibilitychange", onVis);
+    state.frame = null;
+    clear();
+    const framesShown = shown.reduce((a, b) => a + b, 0);
+
+    // Response window.
+    state.phase = "response";
+    $("targets").classList.remove("hidden");
+    const onset = performance.now();
+    const deadline = onset + exp.response_seconds * 1000;
+    const choice = await new Promise((resolve) => {
+      let done = false;
+      const finish = (side, ts) => {
+        if (done) return;
+        done = true;
+        cleanup();
+        resolve(side ? { side, rt: Math.max(0, ts - onset) } : null);
+      };
+      const onKey = (e) => {
+        if (e.key === "ArrowLeft") { e.preventDefault(); finish("left", e.timeStamp); }
+        else if (e.key === "ArrowRight") { e.preventDefault(); finish("right", e.timeStamp); }
+      };
+      const onLeft = (e) => finish("left", e.timeStamp);
+      const onRight = (e) => finish("right", e.timeStamp);
+      const timer = setTimeout(() => finish(null), exp.response_seconds * 1000);
+      let raf = 0;
+      const tick = () => {
+        const left = Math.max(0, deadline - performance.now()) / 1000;
+        status(left.toFixed(1) + " s", left / exp.response_seconds);
+        raf = requestAnimationFrame(tick);
+      };
+      tick();
+      function cleanup() {
+        clearTimeout(timer);
+        cancelAnimationFrame(raf);
+        removeEventListener("keydown", onKey);
+        $("choose-left").removeEventListener("click", onLeft);
+        $("choose-right").removeEventListener("click", onRight);
+      }
+      addEventListener("keydown", onKey);
+      $("choose-left").addEventListener("click", onLeft);
+      $("choose-right").addEventListener("click", onRight);
+    });
+    $("targets").classList.add("hidden");
+    status("", 0);
+    enqueue({
+      trial: t.trial,
+      response: choice ? choice.side : null,
+      rt_ms: choice ? choice.rt : null,
+      onset_unix_ms: Math.round(performance.timeOrigin + t0),
+      frames_shown: framesShown,
+      frames_dropped: n - framesShown,
+      playback_ms: end - t0,
+      hidden,
+    });
+    const next = session.trials[i + 1];
+    release(next ? [next.left, next.right] : []);
+  }
+
+  async function breakScreen(t) {
+    state.phase = "break";
+    const title = t.after_practice ? exp.break_message : "Rest";
+    const until = performance.now() + t.break_after * 1000;
+    await new Promise((resolve) => {
+      show(title, "", []);
+      const tick = () => {
+        const left = Math.ceil(Math.max(0, until - performance.now()) / 1000);
+        if (left > 0) {
+          $("message-text").textContent = "The experiment continues in " + left + " s.";
+          setTimeout(tick, 250);
+        } else {
+          state.phase = "break_over";
+          show(title, "Continue when you are ready.", [["Continue", resolve, "continue"]]);
+        }
+      };
+      tick();
+    });
+  }
+
+  async function finish() {
+    state.phase = "saving";
+    show("Saving your answers…", "Please keep this window open.", []);
+    await drained();
+    if (state.phase === "error") return;
+    state.phase = "done";
+    try { localStorage.removeItem(queueKey()); } catch (_) { /* ignore */ }
+    if (document.fullscreenElement) document.exitFullscreen().catch(() => {});
+    const c = completion || {};
+    const box = document.createElement("div");
+    box.appendChild(document.createTextNode("Thank you, you have completed the experiment."));
+    if (c.completion_code) {
+      box.appendChild(document.createElement("br"));
+      box.appendChild(document.createTextNode("Your completion code:"));
+      const code = document.createElement("div");
+      code.className = "code";
+      code.id = "completion-code";
+      code.textContent = c.completion_code;
+      box.appendChild(code);
+    }
+    show("Done", box, []);
+    if (c.completion_url) {
+      setTimeout(() => location.assign(c.completion_url), c.completion_code ? 3000 : 500);
+    }
+  }
+
+  async function main() {
+    if (!subject) {
+      fail("This link has no participant id. Please open the link you were given (it ends in ?PROLIFIC_PID=… or ?subject=…).");
+      return;
+    }
+    const r = await api("GET", "/api/experiment");
+    if (r.status !== 200) { fail("The experiment is not available."); return; }
+    exp = r.body;
+    document.title = "Experiment";
+    setupCanvas();
+    if (exp.consent && exp.consent.trim()) {
+      state.phase = "consent";
+      await clickOnce("Consent", exp.consent, "I agree", "agree");
+    }
+    await browserCheck();
+    state.phase = "fullscreen";
+    await clickOnce("Ready", "The experiment runs in fullscreen. Please keep this window in front until the end.",
+      "Continue in fullscreen", "fullscreen");
+    try { await document.documentElement.requestFullscreen(); } catch (_) { /* not allowed: continue */ }
+    const s = await startSession(false);
+    if (!s) return;
+    await drained();
+    if (state.phase === "error") return;
+    let i = Math.max(s.next, state.next || 0);
+    if (i >= s.trials.length) { await finish(); return; }
+    preload(i);
+    state.phase = "instructions";
+    const intro = s.resumed && i > 0
+      ? "Welcome back: you continue at trial " + (i + 1) + " of " + s.trials.length + ".\n\n" + exp.instructions
+      : exp.instructions;
+    await clickOnce("Instructions", intro, "Begin", "begin");
+    for (; i < session.trials.length; i++) {
+      await runTrial(i);
+      if (state.phase === "error") return;
+      const t = session.trials[i];
+      if (t.break_after > 0) await breakScreen(t);
+    }
+    await finish();
+  }
+
+  main().catch((e) => { if (state.phase !== "error") fail(String((e && e.message) || e)); });
+})();

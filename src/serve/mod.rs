@@ -1,0 +1,118 @@
+//! Online sessions: the same experiment in participants' browsers, served by
+//! jphmm itself (`jphmm serve`, docs/online.md).
+//!
+//! The online mode runs exactly the desktop experiment: the same experiment
+//! file and checks ([`crate::session::logic::Setup`]), the same pool
+//! ([`crate::session::Pool`]), the same [`crate::session::schedule::Schedule`]
+//! drawn from the same recorded seed, the same rows written by the same
+//! [`crate::results::ResultsWriter`] (appended and fsynced before the answer),
+//! and the same sidecar with `mode = "online"` and the browser's
+//! [`crate::results::OnlineInfo`]. `jphmm analyse` reads the files unchanged.
+//!
+//! * [`state`] — sessions, secrets, idempotent trial recording, progress and
+//!   the results zip, free of HTTP;
+//! * [`stimulus`] — the AAM-rendered frames of a stimulus, JPEG-encoded and
+//!   cached;
+//! * [`routes`] — the axum router; the page itself (plain HTML, CSS and JS
+//!   in `assets/`) is compiled into the binary;
+//! * [`client`] — a minimal blocking HTTP/1.1 client for loopback tests and
+//!   benchmarks;
+//! * [`bench`] — simulated participants against a real server process,
+//!   killed with SIGKILL and restarted mid-run (`jphmm bench serve`).
+
+pub mod bench;
+pub mod client;
+pub mod routes;
+pub mod state;
+pub mod stimulus;
+
+use crate::error::{Error, Result};
+use state::App;
+use std::net::SocketAddr;
+use std::sync::Arc;
+
+/// Default in-memory budget of encoded stimuli, bytes.
+pub const DEFAULT_CACHE_BYTES: usize = 512 * 1024 * 1024;
+
+/// The links a server prints when it starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Links {
+    /// The address the server listens on.
+    pub addr: SocketAddr,
+    /// Base URL participants reach (the `--public-url`, or `http://ADDR`).
+    pub base: String,
+    /// Participant link template for a subject id given by hand.
+    pub participant: String,
+    /// Participant link for Prolific (its placeholders filled by Prolific).
+    pub prolific: String,
+    /// The experimenter page, with its token.
+    pub experimenter: String,
+}
+
+impl Links {
+    /// The links of a server at `addr`, reachable as `public_url` (if given).
+    pub fn new(addr: SocketAddr, public_url: Option<&str>, token: &str) -> Links {
+        let base = public_url
+            .map(|u| u.trim_end_matches('/').to_string())
+            .unwrap_or_else(|| format!("http://{addr}"));
+        Links {
+            addr,
+            participant: format!("{base}/?subject=SUBJECT_ID"),
+            prolific: format!(
+                "{base}/?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}&SESSION_ID={{{{%SESSION_ID%}}}}"
+            ),
+            experimenter: format!("{base}/experimenter?token={token}"),
+            base,
+        }
+    }
+}
+
+/// Serves `app` on `bind` until Ctrl-C (or SIGTERM); `ready` is called with
+/// the links once the socket is bound.
+pub fn run(
+    app: App,
+    bind: SocketAddr,
+    public_url: Option<&str>,
+    ready: impl FnOnce(&Links),
+) -> Result<()> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| Error::invalid(format!("cannot start the server runtime: {e}")))?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(bind)
+            .await
+            .map_err(|e| Error::invalid(format!("cannot listen on {bind}: {e}")))?;
+        let addr = listener
+            .local_addr()
+            .map_err(|e| Error::invalid(format!("cannot listen on {bind}: {e}")))?;
+        let links = Links::new(addr, public_url, &app.token);
+        ready(&links);
+        let router = routes::router(Arc::new(app));
+        axum::serve(listener, router)
+            .with_graceful_shutdown(shutdown_signal())
+            .await
+            .map_err(|e| Error::invalid(format!("server error: {e}")))
+    })
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+}

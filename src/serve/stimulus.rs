@@ -1,0 +1,185 @@
+//! Stimuli for the browser: each stimulus's frames rendered through the AAM
+//! exactly as the desktop renders them ([`crate::session::player::load_clip`]),
+//! then encoded as one JPEG per frame and packed into one response.
+//!
+//! # The packed format (`application/x-jphmm-frames`, version 1)
+//!
+//! All integers are little-endian `u32`:
+//!
+//! ```text
+//! b"JPF1"  width  height  n  len_0 … len_{n-1}  jpeg_0 … jpeg_{n-1}
+//! ```
+//!
+//! `jpeg_k` is frame `k` (baseline JPEG, quality [`JPEG_QUALITY`]). A page
+//! slices the buffer and decodes every frame with `createImageBitmap`.
+//!
+//! Encoded stimuli are cached in memory up to a byte budget (oldest first
+//! out); concurrent requests for a stimulus being rendered wait for that one
+//! rendering instead of starting another.
+
+use crate::session::player::{load_clip, FrameRenderer};
+use crate::session::Pool;
+use image::codecs::jpeg::JpegEncoder;
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Arc, Mutex};
+
+/// JPEG quality of every frame (1–100).
+pub const JPEG_QUALITY: u8 = 90;
+
+/// Magic bytes of the packed format.
+pub const MAGIC: &[u8; 4] = b"JPF1";
+
+type Slot = Arc<tokio::sync::OnceCell<Result<Arc<Vec<u8>>, String>>>;
+
+/// The encoded-stimulus cache.
+pub struct StimulusCache {
+    renderer: Arc<dyn FrameRenderer>,
+    pool: Arc<Pool>,
+    frames: usize,
+    budget: usize,
+    inner: Mutex<Inner>,
+}
+
+#[derive(Default)]
+struct Inner {
+    slots: HashMap<String, Slot>,
+    order: VecDeque<(String, usize)>,
+    bytes: usize,
+}
+
+/// Renders and encodes the first `frames` frames of stimulus `id` (packed format).
+pub fn encode_stimulus(
+    renderer: &dyn FrameRenderer,
+    pool: &Pool,
+    id: &str,
+    frames: usize,
+) -> crate::Result<Vec<u8>> {
+    let clip = load_clip(renderer, pool, id, frames)?;
+    let (w, h) = renderer.size();
+    use rayon::prelude::*;
+    let jpegs: Vec<Vec<u8>> = clip
+        .frames
+        .par_iter()
+        .map(|img| {
+            let mut buf = Vec::new();
+            JpegEncoder::new_with_quality(&mut buf, JPEG_QUALITY)
+                .encode_image(img)
+                .map(|_| buf)
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|e| crate::Error::invalid(format!("cannot encode stimulus {id}: {e}")))?;
+    let mut out =
+        Vec::with_capacity(16 + 4 * jpegs.len() + jpegs.iter().map(Vec::len).sum::<usize>());
+    out.extend_from_slice(MAGIC);
+    for v in [w, h, jpegs.len() as u32] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    for j in &jpegs {
+        out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    }
+    for j in &jpegs {
+        out.extend_from_slice(j);
+    }
+    Ok(out)
+}
+
+/// Splits a packed buffer into `(width, height, frames)`; errors say what is wrong.
+pub fn unpack(bytes: &[u8]) -> Result<(u32, u32, Vec<&[u8]>), String> {
+    let u = |i: usize| -> Result<u32, String> {
+        bytes
+            .get(i..i + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .ok_or_else(|| "truncated header".to_string())
+    };
+    if bytes.get(..4) != Some(MAGIC) {
+        return Err("not a JPF1 buffer".into());
+    }
+    let (w, h, n) = (u(4)?, u(8)?, u(12)? as usize);
+    let mut off = 16 + 4 * n;
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let len = u(16 + 4 * k)? as usize;
+        let f = bytes
+            .get(off..off + len)
+            .ok_or_else(|| format!("frame {k} is truncated"))?;
+        out.push(f);
+        off += len;
+    }
+    Ok((w, h, out))
+}
+
+impl StimulusCache {
+    /// A cache rendering `frames` frames per stimulus, holding up to `budget` bytes.
+    pub fn new(
+        renderer: Arc<dyn FrameRenderer>,
+        pool: Arc<Pool>,
+        frames: usize,
+        budget: usize,
+    ) -> StimulusCache {
+        StimulusCache {
+            renderer,
+            pool,
+            frames,
+            budget,
+            inner: Mutex::default(),
+        }
+    }
+
+    /// The rendered frame size.
+    pub fn frame_size(&self) -> (u32, u32) {
+        self.renderer.size()
+    }
+
+    /// Whether `id` is a stimulus of the pool.
+    pub fn knows(&self, id: &str) -> bool {
+        self.pool.manifest.get(id).is_some()
+    }
+
+    /// The packed frames of stimulus `id` (which must be in the manifest),
+    /// rendered once and then served from the cache.
+    pub async fn get(&self, id: &str) -> Result<Arc<Vec<u8>>, String> {
+        let slot = {
+            let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+            g.slots.entry(id.to_string()).or_default().clone()
+        };
+        let (r, p, n, sid) = (
+            self.renderer.clone(),
+            self.pool.clone(),
+            self.frames,
+            id.to_string(),
+        );
+        let mut fresh = false;
+        let out = slot
+            .get_or_init(|| async {
+                fresh = true;
+                tokio::task::spawn_blocking(move || {
+                    encode_stimulus(r.as_ref(), &p, &sid, n)
+                        .map(Arc::new)
+                        .map_err(|e| e.to_string())
+                })
+                .await
+                .unwrap_or_else(|_| Err("the stimulus renderer panicked".to_string()))
+            })
+            .await
+            .clone();
+        let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        match &out {
+            Ok(bytes) if fresh => {
+                g.order.push_back((id.to_string(), bytes.len()));
+                g.bytes += bytes.len();
+                while g.bytes > self.budget && g.order.len() > 1 {
+                    if let Some((old, len)) = g.order.pop_front() {
+                        g.slots.remove(&old);
+                        g.bytes -= len;
+                    }
+                }
+            }
+            Err(_) => {
+                // Not cached: a later request tries again.
+                g.slots.remove(id);
+            }
+            _ => {}
+        }
+        out
+    }
+}
