@@ -208,7 +208,8 @@ fn send(
     }
 }
 
-fn start(s: &Shared, subject: &str) -> std::result::Result<serde_json::Value, String> {
+/// Starts (or continues) a session; `None` when the server says it is completed.
+fn start(s: &Shared, subject: &str) -> std::result::Result<Option<serde_json::Value>, String> {
     let body = serde_json::json!({
         "subject": subject,
         "user_agent": "jphmm-bench",
@@ -219,6 +220,9 @@ fn start(s: &Shared, subject: &str) -> std::result::Result<serde_json::Value, St
     })
     .to_string();
     let (r, _) = send(s, "POST", "/api/start", Some(body.as_bytes()))?;
+    if r.status == 409 && r.json()["code"] == "completed" {
+        return Ok(None);
+    }
     if r.status != 200 {
         return Err(format!(
             "start {subject}: {} {}",
@@ -226,7 +230,7 @@ fn start(s: &Shared, subject: &str) -> std::result::Result<serde_json::Value, St
             String::from_utf8_lossy(&r.body)
         ));
     }
-    Ok(r.json())
+    Ok(Some(r.json()))
 }
 
 fn participant(
@@ -237,7 +241,7 @@ fn participant(
     fetch: bool,
 ) -> std::result::Result<(), String> {
     let t_begin = Instant::now();
-    let mut st = start(s, subject)?;
+    let mut st = start(s, subject)?.ok_or_else(|| format!("{subject} is already completed"))?;
     let trials = st["trials"].as_array().cloned().unwrap_or_default();
     if fetch {
         let mut bytes = 0;
@@ -289,7 +293,16 @@ fn participant(
             403 => {
                 // A restarted server does not know the secret: start again.
                 s.retries.fetch_add(1, Ordering::Relaxed);
-                st = start(s, subject)?;
+                match start(s, subject)? {
+                    Some(v) => st = v,
+                    // The last trial was written but its answer was lost.
+                    None if trial == trials.len() => break,
+                    None => {
+                        return Err(format!(
+                            "{subject}: completed after {acked} acknowledged trials"
+                        ))
+                    }
+                }
                 let next = st["next"].as_u64().unwrap_or(0) as usize;
                 if next < acked {
                     s.lost_acks.fetch_add(acked - next, Ordering::Relaxed);

@@ -164,8 +164,22 @@ async fn blocking<T: Send + 'static>(
 
 async fn start(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, ApiError> {
     let req: StartRequest = parse(&body)?;
-    let r = blocking(move || app.start(&req)).await?;
-    Ok(axum::Json(r).into_response())
+    let completion = app.experiment.online.clone().unwrap_or_default();
+    match blocking(move || app.start(&req)).await {
+        Ok(r) => Ok(axum::Json(r).into_response()),
+        // A participant who completed may see the completion code again
+        // (e.g. when the answer to their last trial was lost).
+        Err(e) if e.code == "completed" => Ok((
+            StatusCode::CONFLICT,
+            axum::Json(serde_json::json!({
+                "error": e.message, "code": e.code,
+                "completion_code": completion.completion_code,
+                "completion_url": completion.completion_url,
+            })),
+        )
+            .into_response()),
+        Err(e) => Err(e),
+    }
 }
 
 async fn trial(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, ApiError> {

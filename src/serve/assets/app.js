@@ -171,6 +171,7 @@
           // The server restarted: start again (same session), then resend.
           const s = await startSession(true);
           if (!s) return;
+          if (s.completed) break;
           continue;
         }
         if (r.status >= 400 && r.status < 500) {
@@ -266,6 +267,12 @@
         return session;
       }
       if (r.status === 409 && r.body && r.body.code === "completed") {
+        if (quiet || queue().length > 0) {
+          // Our last trial was written but its answer was lost: the session is complete.
+          completion = r.body;
+          saveQueue([]);
+          return { completed: true };
+        }
         saveQueue([]);
         state.phase = "already_completed";
         show("Already completed", "You have already completed this experiment. Thank you!", []);
@@ -493,6 +500,7 @@
     try { await document.documentElement.requestFullscreen(); } catch (_) { /* not allowed: continue */ }
     const s = await startSession(false);
     if (!s) return;
+    if (s.completed) { await finish(); return; }
     await drained();
     if (state.phase === "error") return;
     let i = Math.max(s.next, state.next || 0);
