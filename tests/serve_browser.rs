@@ -127,12 +127,18 @@ impl Driver {
             .as_str()
             .expect("a WebDriver session")
             .to_string();
-        Driver {
+        let d = Driver {
             child,
             addr,
             session,
             _profile: profile,
-        }
+        };
+        d.call(
+            "POST",
+            "/window/rect",
+            Some(json!({"width": 1280, "height": 800})),
+        );
+        d
     }
     fn call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
         wd(
@@ -249,6 +255,8 @@ fn headless_chromium_runs_the_quick_experiment() {
     let mut reloaded = false;
     let mut pixels_checked = false;
     let mut begins = 0;
+    let mut begin_at: Option<Instant> = None;
+    let mut first_playback: Option<f64> = None;
     let mut frame_grab: Option<(u64, u64, String, String, Vec<u8>)> = None;
     let t0 = Instant::now();
     loop {
@@ -264,6 +272,9 @@ fn headless_chromium_runs_the_quick_experiment() {
             "fullscreen" => d.click("#fullscreen"),
             "instructions" => {
                 begins += 1;
+                if begins == 1 {
+                    begin_at = Some(Instant::now());
+                }
                 let text = d.js("return document.getElementById('message-text').textContent;");
                 if begins == 1 {
                     assert!(text.as_str().unwrap().contains("MORE REALISTIC"), "{text}");
@@ -273,6 +284,9 @@ fn headless_chromium_runs_the_quick_experiment() {
                 d.click("#begin");
             }
             "break_over" => d.click("#continue"),
+            "playback" if trial == 1 && first_playback.is_none() => {
+                first_playback = begin_at.map(|t| t.elapsed().as_secs_f64());
+            }
             "playback" if trial == 2 && frame_grab.is_none() => {
                 let g = d.js("const s = window.jphmmState; if (s.phase !== 'playback' || s.frame === null || s.frame < 10) return null; \
                               return {frame: s.frame, trial: s.trial, left: s.left, right: s.right, png: document.getElementById('canvas').toDataURL('image/png')};");
@@ -378,6 +392,11 @@ fn headless_chromium_runs_the_quick_experiment() {
         }
     }
     println!("trials with dropped frames: {dropped_trials} of 9");
+    println!(
+        "first playback {:.2} s after Begin (neutral interval {} s)",
+        first_playback.unwrap_or(f64::NAN),
+        e.neutral_seconds
+    );
     let o = meta.online.unwrap();
     assert!(o.user_agent.contains("Chrome"), "{}", o.user_agent);
     assert!(o.refresh_hz.unwrap() >= 25.0);

@@ -61,13 +61,43 @@ pub fn request(
     }
     s.write_all(&out)?;
     let mut raw = Vec::new();
-    // A server may answer (e.g. 413) and close before reading the whole body.
-    match s.read_to_end(&mut raw) {
-        Ok(_) => {}
-        Err(e) if !raw.is_empty() && e.kind() == std::io::ErrorKind::ConnectionReset => {}
-        Err(e) => return Err(e),
+    let mut buf = [0u8; 16 * 1024];
+    loop {
+        // Stop as soon as the response is complete: some servers keep the
+        // connection open despite `Connection: close`.
+        if complete(&raw) {
+            break;
+        }
+        match s.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => raw.extend_from_slice(&buf[..n]),
+            // A server may answer (e.g. 413) and close before reading the whole body.
+            Err(e) if !raw.is_empty() && e.kind() == std::io::ErrorKind::ConnectionReset => break,
+            Err(e) => return Err(e),
+        }
     }
     parse(&raw)
+}
+
+/// Whether `raw` holds a whole response (head, and a body of the announced
+/// length or a final chunk).
+fn complete(raw: &[u8]) -> bool {
+    let Some(end) = raw.windows(4).position(|w| w == b"\r\n\r\n") else {
+        return false;
+    };
+    let head = String::from_utf8_lossy(&raw[..end]).to_ascii_lowercase();
+    let body = raw.len() - end - 4;
+    if let Some(len) = head
+        .lines()
+        .find_map(|l| l.strip_prefix("content-length:"))
+        .and_then(|v| v.trim().parse::<usize>().ok())
+    {
+        return body >= len;
+    }
+    if head.contains("transfer-encoding: chunked") {
+        return raw.ends_with(b"\r\n0\r\n\r\n") || raw[end + 4..].starts_with(b"0\r\n\r\n");
+    }
+    false
 }
 
 fn bad(msg: &str) -> std::io::Error {

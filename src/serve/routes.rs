@@ -218,7 +218,8 @@ async fn stimulus(
             ),
             (
                 header::CACHE_CONTROL,
-                HeaderValue::from_static("private, max-age=86400"),
+                // Ids stay the same when a pool is rebuilt: never reuse a stored copy.
+                HeaderValue::from_static("no-store"),
             ),
         ],
         Body::from(bytes.as_ref().clone()),

@@ -316,6 +316,7 @@
     ctx.stroke();
   }
   function status(text, fraction) {
+    $("status").style.visibility = text ? "visible" : "hidden";
     $("status-text").textContent = text;
     $("bar-fill").style.width = Math.max(0, Math.min(1, fraction)) * 100 + "%";
   }
@@ -357,7 +358,7 @@
     const { t0, end } = await new Promise((resolve) => {
       let t0 = null;
       function f(ts) {
-        if (t0 === null) t0 = ts;
+        if (t0 === null) { t0 = ts; clear(); }
         const k = Math.max(0, Math.floor((ts - t0) * exp.fps / 1000 + FRAME_TOLERANCE));
         if (k < n) {
           if (!shown[k]) {
