@@ -88,7 +88,12 @@ pub fn run(
             .map_err(|e| Error::invalid(format!("cannot listen on {bind}: {e}")))?;
         let links = Links::new(addr, public_url, &app.token);
         ready(&links);
-        let router = routes::router(Arc::new(app));
+        let app = Arc::new(app);
+        let warm = app.clone();
+        tokio::spawn(async move {
+            warm.stimuli.warm().await;
+        });
+        let router = routes::router(app);
         axum::serve(listener, router)
             .with_graceful_shutdown(shutdown_signal())
             .await

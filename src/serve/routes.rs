@@ -222,7 +222,7 @@ async fn stimulus(
                 HeaderValue::from_static("no-store"),
             ),
         ],
-        Body::from(bytes.as_ref().clone()),
+        Body::from(bytes),
     )
         .into_response())
 }

@@ -15,10 +15,14 @@
 //!
 //! Encoded stimuli are cached in memory up to a byte budget (oldest first
 //! out); concurrent requests for a stimulus being rendered wait for that one
-//! rendering instead of starting another.
+//! rendering instead of starting another. Rendering runs on its own thread
+//! pool of all cores but one, so that trial saves are never starved of CPU;
+//! the server renders the whole pool into the cache when it starts
+//! ([`StimulusCache::warm`]), so participants normally get stored bytes.
 
 use crate::session::player::{load_clip, FrameRenderer};
 use crate::session::Pool;
+use axum::body::Bytes;
 use image::codecs::jpeg::JpegEncoder;
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Arc, Mutex};
@@ -29,7 +33,7 @@ pub const JPEG_QUALITY: u8 = 90;
 /// Magic bytes of the packed format.
 pub const MAGIC: &[u8; 4] = b"JPF1";
 
-type Slot = Arc<tokio::sync::OnceCell<Result<Arc<Vec<u8>>, String>>>;
+type Slot = Arc<tokio::sync::OnceCell<Result<Bytes, String>>>;
 
 /// The encoded-stimulus cache.
 pub struct StimulusCache {
@@ -37,6 +41,7 @@ pub struct StimulusCache {
     pool: Arc<Pool>,
     frames: usize,
     budget: usize,
+    render_pool: Option<Arc<rayon::ThreadPool>>,
     inner: Mutex<Inner>,
 }
 
@@ -116,11 +121,19 @@ impl StimulusCache {
         frames: usize,
         budget: usize,
     ) -> StimulusCache {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let render_pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(cores.saturating_sub(1).max(1))
+            .thread_name(|i| format!("jphmm-render-{i}"))
+            .build()
+            .ok()
+            .map(Arc::new);
         StimulusCache {
             renderer,
             pool,
             frames,
             budget,
+            render_pool,
             inner: Mutex::default(),
         }
     }
@@ -137,25 +150,32 @@ impl StimulusCache {
 
     /// The packed frames of stimulus `id` (which must be in the manifest),
     /// rendered once and then served from the cache.
-    pub async fn get(&self, id: &str) -> Result<Arc<Vec<u8>>, String> {
+    pub async fn get(&self, id: &str) -> Result<Bytes, String> {
         let slot = {
             let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
             g.slots.entry(id.to_string()).or_default().clone()
         };
-        let (r, p, n, sid) = (
+        let (r, p, n, sid, rp) = (
             self.renderer.clone(),
             self.pool.clone(),
             self.frames,
             id.to_string(),
+            self.render_pool.clone(),
         );
         let mut fresh = false;
         let out = slot
             .get_or_init(|| async {
                 fresh = true;
                 tokio::task::spawn_blocking(move || {
-                    encode_stimulus(r.as_ref(), &p, &sid, n)
-                        .map(Arc::new)
-                        .map_err(|e| e.to_string())
+                    let job = || {
+                        encode_stimulus(r.as_ref(), &p, &sid, n)
+                            .map(Bytes::from)
+                            .map_err(|e| e.to_string())
+                    };
+                    match rp {
+                        Some(pool) => pool.install(job),
+                        None => job(),
+                    }
                 })
                 .await
                 .unwrap_or_else(|_| Err("the stimulus renderer panicked".to_string()))
@@ -181,5 +201,36 @@ impl StimulusCache {
             _ => {}
         }
         out
+    }
+
+    /// Renders every stimulus of the pool into the cache, one at a time,
+    /// while the budget allows; returns how many are cached.
+    pub async fn warm(&self) -> usize {
+        let ids: Vec<String> = self
+            .pool
+            .manifest
+            .stimuli
+            .iter()
+            .map(|s| s.id.clone())
+            .collect();
+        let mut n = 0;
+        for id in ids {
+            let full = {
+                let g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+                g.bytes >= self.budget
+            };
+            if full {
+                break;
+            }
+            if self.get(&id).await.is_ok() {
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Bytes held in the cache.
+    pub fn cached_bytes(&self) -> usize {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner()).bytes
     }
 }
