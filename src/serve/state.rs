@@ -673,7 +673,7 @@ impl App {
             }
         };
         if let Some(p) = req.playback_ms {
-            if !(p.is_finite() && p >= 0.0 && p < 86_400_000.0) {
+            if !(p.is_finite() && (0.0..86_400_000.0).contains(&p)) {
                 return Err(ApiError::bad(format!("playback_ms {p} is not a duration")));
             }
         }
