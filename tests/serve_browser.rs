@@ -5,7 +5,7 @@
 //! the middle of a block that must resume, completion — and the CSV is then
 //! checked row by row. The canvas pixels of a playback frame are compared
 //! with the desktop render of the same frame, and a screenshot of playback is
-//! saved as `docs/online_playback.png`.
+//! saved (as `docs/online_playback.png` when `JPHMM_UPDATE_DOCS` is set).
 //!
 //! Needs `chromium` and `chromedriver` (installed by `./scripts/test`).
 
@@ -301,8 +301,18 @@ fn headless_chromium_runs_the_quick_experiment() {
                         bytes,
                     ));
                     let shot = d.screenshot();
-                    let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                        .join("docs/online_playback.png");
+                    // The screenshot in docs/ is refreshed on request only, so test
+                    // runs leave the working tree unchanged.
+                    let out = if std::env::var_os("JPHMM_UPDATE_DOCS").is_some() {
+                        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                            .join("docs/online_playback.png")
+                    } else {
+                        a.tmp.path().join("online_playback.png")
+                    };
+                    assert!(
+                        image::load_from_memory(&shot).is_ok(),
+                        "the screenshot is a PNG"
+                    );
                     jphmm::io::write_bytes_atomic(&out, &shot).unwrap();
                 }
             }
