@@ -22,9 +22,10 @@
 //! 11. [`results`] — the session results schema, shared by session, pilot and analysis.
 //! 12. [`session`] — the timed side-by-side forced-choice harness.
 //!     Beside it, [`annotate`]: the mark-up tool, correcting frames' landmarks by hand.
-//! 13. [`pilot`] — simulated observers.
-//! 14. [`analyse`] — Table 1 and its statistics.
-//! 15. [`demo`] — every stage above on one experiment file, with a stage cache.
+//! 13. [`serve`] — online sessions: the same session in participants' browsers.
+//! 14. [`pilot`] — simulated observers.
+//! 15. [`analyse`] — Table 1 and its statistics.
+//! 16. [`demo`] — every stage above on one experiment file, with a stage cache.
 //!
 //! [`cli`] holds the command-line front end; [`error`], [`io`], [`linalg`] and
 //! [`progress`] are shared helpers.
@@ -46,6 +47,7 @@ pub mod models;
 pub mod pathlet;
 pub mod pilot;
 pub mod results;
+pub mod serve;
 pub mod session;
 pub mod stimuli;
 pub mod track;

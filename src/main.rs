@@ -38,6 +38,8 @@ enum Command {
     Session(cli::session::SessionArgs),
     /// Mark up (correct) some frames' landmarks in a window; saves 1-based iBUG .pts.
     Annotate(cli::annotate::AnnotateArgs),
+    /// Run the experiment online: serve it to participants' browsers.
+    Serve(cli::serve::ServeArgs),
     /// Run simulated observers through the whole experiment.
     Pilot(cli::pilot::PilotArgs),
     /// Objective realism measures per model type.
@@ -65,6 +67,7 @@ fn main() {
         Command::Demo(a) => cli::demo::run(a),
         Command::Session(a) => cli::session::run(a),
         Command::Annotate(a) => cli::annotate::run(a),
+        Command::Serve(a) => cli::serve::run(a),
         Command::Pilot(a) => cli::pilot::pilot(a),
         Command::Realism(a) => cli::pilot::realism(a),
         Command::Structure(a) => cli::pilot::structure(a),
