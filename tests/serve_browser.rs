@@ -352,8 +352,9 @@ fn headless_chromium_runs_the_quick_experiment() {
     assert_eq!(gt, 2);
     let canvas = image::load_from_memory(&png).unwrap().to_rgb8();
     assert_eq!(canvas.dimensions(), (2 * 128 + 32, 128));
-    for (id, x0) in [(&left, 0u32), (&right, 128 + 32)] {
-        let want = &jphmm::session::player::load_clip(&a.aam, &pool, id, 50)
+    for (public, x0) in [(&left, 0u32), (&right, 128 + 32)] {
+        let id = jphmm::serve::stimulus::manifest_id(&pool, public).expect("a blinded pool id");
+        let want = &jphmm::session::player::load_clip(&a.aam, &pool, &id, 50)
             .unwrap()
             .frames[k as usize];
         let got = image::imageops::crop_imm(&canvas, x0, 0, 128, 128).to_image();

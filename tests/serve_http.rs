@@ -87,7 +87,13 @@ fn full_session_by_a_scripted_client() {
     assert_eq!(rows.len(), 9);
     for (i, r) in rows.iter().enumerate() {
         assert!(sched.trials[i].matches(r), "row {i}");
-        assert_eq!(trials[i]["left"], sched.trials[i].left_stimulus.as_str());
+        // The page sees blinded ids only, never the model-naming manifest ids.
+        let left = trials[i]["left"].as_str().unwrap();
+        assert!(!left.contains("jphmm") && !left.contains("hmm"), "{left}");
+        assert_eq!(
+            left,
+            jphmm::serve::stimulus::public_id(&pool.manifest_hash, &sched.trials[i].left_stimulus)
+        );
         let n = i as u32 + 1;
         if n % 4 == 0 {
             assert_eq!((r.response, r.rt_ms, r.chose_jphmm), (None, None, None));
@@ -135,7 +141,10 @@ fn stimuli_are_the_desktop_render_within_jpeg_error() {
     let s = a.serve();
     let pool = Pool::open(&e, &a.stimuli).unwrap();
     let id = "jphmm-002";
-    let r = get(&s, &format!("/api/stimulus/{id}"));
+    // Manifest ids are not served: they would tell the participant the model.
+    assert_eq!(get(&s, &format!("/api/stimulus/{id}")).status, 404);
+    let public = jphmm::serve::stimulus::public_id(&pool.manifest_hash, id);
+    let r = get(&s, &format!("/api/stimulus/{public}"));
     assert_eq!(r.status, 200);
     assert_eq!(r.header("content-type"), Some("application/x-jphmm-frames"));
     let (w, h, frames) = unpack(&r.body).unwrap();
@@ -155,7 +164,7 @@ fn stimuli_are_the_desktop_render_within_jpeg_error() {
         assert!(psnr > 32.0, "frame {k}: PSNR {psnr:.1} dB");
     }
     // The second request is the cached bytes.
-    assert_eq!(get(&s, &format!("/api/stimulus/{id}")).body, r.body);
+    assert_eq!(get(&s, &format!("/api/stimulus/{public}")).body, r.body);
 }
 
 #[test]

@@ -10,7 +10,7 @@
 //! | `GET /api/experiment` | what the page needs of the experiment |
 //! | `POST /api/start` | start or continue a session ([`super::state::StartRequest`]) |
 //! | `POST /api/trial` | record a trial ([`super::state::TrialRequest`]) |
-//! | `GET /api/stimulus/{id}` | a stimulus's frames ([`super::stimulus`]), by manifest id |
+//! | `GET /api/stimulus/{id}` | a stimulus's frames ([`super::stimulus`]), by its blinded public id |
 //! | `GET /experimenter?token=T` | the experimenter page |
 //! | `GET /api/progress?token=T` | progress per participant |
 //! | `GET /api/results.zip?token=T` | the experiment's results |
@@ -198,16 +198,16 @@ async fn stimulus(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    if !app.stimuli.knows(&id) {
+    let Some(manifest_id) = app.stimuli.resolve(&id) else {
         return Err(ApiError::new(
             404,
             "not_found",
             format!("no stimulus {id:?} in the pool"),
         ));
-    }
+    };
     let bytes = app
         .stimuli
-        .get(&id)
+        .get(manifest_id)
         .await
         .map_err(|e| ApiError::new(500, "server_error", e))?;
     Ok((

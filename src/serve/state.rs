@@ -325,8 +325,8 @@ impl App {
                     trial: t.trial,
                     block: t.block.to_string(),
                     trial_in_block: t.trial_in_block,
-                    left: t.left_stimulus.clone(),
-                    right: t.right_stimulus.clone(),
+                    left: self.stimuli.public_id(&t.left_stimulus),
+                    right: self.stimuli.public_id(&t.right_stimulus),
                     break_after,
                     after_practice,
                 }

@@ -13,6 +13,14 @@
 //! `jpeg_k` is frame `k` (baseline JPEG, quality [`JPEG_QUALITY`]). A page
 //! slices the buffer and decodes every frame with `createImageBitmap`.
 //!
+//! # Blinded ids
+//!
+//! The browser never sees a manifest id (`jphmm-003` names the model). Each
+//! stimulus is served under [`public_id`]: the first 20 hex digits of
+//! SHA-256 over the pool's manifest hash and the manifest id. It is the same
+//! after a server restart (so a resumed page's preloads still resolve), and
+//! differs between pools.
+//!
 //! Encoded stimuli are cached in memory up to a byte budget (oldest first
 //! out); concurrent requests for a stimulus being rendered wait for that one
 //! rendering instead of starting another. Rendering runs on its own thread
@@ -35,10 +43,28 @@ pub const MAGIC: &[u8; 4] = b"JPF1";
 
 type Slot = Arc<tokio::sync::OnceCell<Result<Bytes, String>>>;
 
+/// The id under which the browser fetches manifest stimulus `id` of a pool
+/// whose manifest hash is `manifest_hash` (see the module docs).
+pub fn public_id(manifest_hash: &str, id: &str) -> String {
+    let h = crate::io::sha256_hex(format!("jphmm-stimulus\0{manifest_hash}\0{id}").as_bytes());
+    format!("s{}", &h[..20])
+}
+
+/// The manifest id of the stimulus served as `public` from `pool`.
+pub fn manifest_id(pool: &Pool, public: &str) -> Option<String> {
+    pool.manifest
+        .stimuli
+        .iter()
+        .find(|s| public_id(&pool.manifest_hash, &s.id) == public)
+        .map(|s| s.id.clone())
+}
+
 /// The encoded-stimulus cache.
 pub struct StimulusCache {
     renderer: Arc<dyn FrameRenderer>,
     pool: Arc<Pool>,
+    /// Public id → manifest id.
+    public: HashMap<String, String>,
     frames: usize,
     budget: usize,
     render_pool: Option<Arc<rayon::ThreadPool>>,
@@ -128,9 +154,16 @@ impl StimulusCache {
             .build()
             .ok()
             .map(Arc::new);
+        let public = pool
+            .manifest
+            .stimuli
+            .iter()
+            .map(|e| (public_id(&pool.manifest_hash, &e.id), e.id.clone()))
+            .collect();
         StimulusCache {
             renderer,
             pool,
+            public,
             frames,
             budget,
             render_pool,
@@ -143,13 +176,18 @@ impl StimulusCache {
         self.renderer.size()
     }
 
-    /// Whether `id` is a stimulus of the pool.
-    pub fn knows(&self, id: &str) -> bool {
-        self.pool.manifest.get(id).is_some()
+    /// The public id of manifest stimulus `id`.
+    pub fn public_id(&self, id: &str) -> String {
+        public_id(&self.pool.manifest_hash, id)
     }
 
-    /// The packed frames of stimulus `id` (which must be in the manifest),
-    /// rendered once and then served from the cache.
+    /// The manifest id behind public id `public`, if it is one of the pool's.
+    pub fn resolve(&self, public: &str) -> Option<&str> {
+        self.public.get(public).map(String::as_str)
+    }
+
+    /// The packed frames of manifest stimulus `id` (which must be in the
+    /// manifest), rendered once and then served from the cache.
     pub async fn get(&self, id: &str) -> Result<Bytes, String> {
         let slot = {
             let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
