@@ -7,6 +7,10 @@
            times hmmlearn 0.3.3 GaussianHMM(covariance_type="full") EM iterations
            (k-means init excluded, timed separately) on the first R rows (default all),
            and scores the held-out file
+  fits     --k K --train CSV --lengths TXT --test CSV --iters I --seeds S --out JSON
+           fits hmmlearn 0.3.3 GaussianHMM(covariance_type="full") (its own k-means
+           initialisation, n_init=10) with random_state 0..S-1 and records each
+           fit's held-out log-likelihood per observation
 """
 import argparse
 import json
@@ -101,6 +105,22 @@ def bench_hmmlearn(a):
     print(json.dumps(out))
 
 
+def fits(a):
+    from hmmlearn.hmm import GaussianHMM
+    x = np.loadtxt(a.train, delimiter=",", ndmin=2)
+    lengths = [int(v) for v in open(a.lengths).read().split()]
+    xt = np.loadtxt(a.test, delimiter=",", ndmin=2)
+    rows = []
+    for seed in range(a.seeds):
+        m = GaussianHMM(n_components=a.k, covariance_type="full", n_iter=a.iters,
+                        random_state=seed, implementation="log")
+        m.fit(x, lengths)
+        rows.append({"seed": seed, "heldout_ll_per_obs": m.score(xt) / len(xt),
+                     "iterations": len(m.monitor_.history)})
+    with open(a.out, "w") as f:
+        json.dump({"fits": rows}, f)
+
+
 def main():
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -114,8 +134,13 @@ def main():
     h.add_argument("--rows", type=int, default=0)
     for k in ["train", "lengths", "test", "out"]:
         h.add_argument(f"--{k}", required=True)
+    f = sub.add_parser("fits")
+    for k in ["k", "iters", "seeds"]:
+        f.add_argument(f"--{k}", type=int, required=True)
+    for k in ["train", "lengths", "test", "out"]:
+        f.add_argument(f"--{k}", required=True)
     a = p.parse_args()
-    gen(a) if a.cmd == "gen" else bench_hmmlearn(a)
+    {"gen": gen, "hmmlearn": bench_hmmlearn, "fits": fits}[a.cmd](a)
 
 
 if __name__ == "__main__":

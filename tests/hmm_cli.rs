@@ -447,6 +447,7 @@ fn em_log_likelihood_never_decreases() {
             min_covar: 1e-3,
             covariance_prior: 0.0,
             seed: k as u64,
+            ..FitOptions::default()
         };
         let mut seen = Vec::new();
         let (m, rep) = GaussianHmm::fit(&seqs, &opts, &mut |i, ll| seen.push((i, ll))).unwrap();
@@ -483,6 +484,7 @@ fn fit_is_deterministic_and_tol_stops_early() {
         min_covar: 1e-3,
         covariance_prior: 0.0,
         seed: 9,
+        ..FitOptions::default()
     };
     let (a, ra) = GaussianHmm::fit(&seqs, &opts, &mut |_, _| {}).unwrap();
     let (b, _) = GaussianHmm::fit(&seqs, &opts, &mut |_, _| {}).unwrap();
@@ -507,6 +509,7 @@ fn degenerate_inputs_never_produce_nan() {
         min_covar: 1e-3,
         covariance_prior: 0.0,
         seed: 0,
+        ..FitOptions::default()
     };
     let (m, _) = GaussianHmm::fit(
         &Sequences {
@@ -534,6 +537,7 @@ fn degenerate_inputs_never_produce_nan() {
         min_covar: 1e-6,
         covariance_prior: 0.0,
         seed: 1,
+        ..FitOptions::default()
     };
     let (m, _) = GaussianHmm::fit(
         &Sequences {
@@ -556,6 +560,7 @@ fn degenerate_inputs_never_produce_nan() {
         min_covar: 1e-3,
         covariance_prior: 0.0,
         seed: 2,
+        ..FitOptions::default()
     };
     let (m, _) = GaussianHmm::fit(
         &Sequences {
@@ -586,6 +591,7 @@ fn degenerate_inputs_never_produce_nan() {
         min_covar: 1e-3,
         covariance_prior: 0.0,
         seed: 3,
+        ..FitOptions::default()
     };
     let (m, _) = GaussianHmm::fit(
         &Sequences {
@@ -809,6 +815,7 @@ fn covariance_prior_shrinks_states_toward_the_pooled_covariance() {
             min_covar: 1e-3,
             covariance_prior: tau,
             seed: 9,
+            ..FitOptions::default()
         };
         GaussianHmm::fit(&seqs, &opts, &mut |_, _| {})
     };
@@ -850,4 +857,63 @@ fn covariance_prior_shrinks_states_toward_the_pooled_covariance() {
         let e = fit(bad).unwrap_err().to_string();
         assert!(e.contains("covariance_prior"), "{e}");
     }
+}
+
+/// Held-out log-likelihood per observation of fits from seeds `0..seeds`.
+fn heldout_per_obs(train: &Sequences, test: &Sequences, n_init: usize, seeds: u64) -> Vec<f64> {
+    (0..seeds)
+        .map(|seed| {
+            let opts = FitOptions {
+                n_states: 6,
+                n_iter: 50,
+                seed,
+                n_init,
+                ..FitOptions::default()
+            };
+            let (m, _) = GaussianHmm::fit(train, &opts, &mut |_, _| {}).unwrap();
+            m.score(test).unwrap() / test.n_obs() as f64
+        })
+        .collect()
+}
+
+#[test]
+fn default_initialisation_reaches_the_best_optimum_for_most_seeds() {
+    // 6 states, 8 dims, from a random sticky ground truth: single k-means
+    // runs land in worse optima for some seeds; the default restarts must reach
+    // the best held-out optimum (over all fits, single runs included) for at
+    // least 18 of 20 seeds, as often as hmmlearn's 9 of 10.
+    let truth = jphmm::hmm::random_ground_truth(6, 8, 1);
+    let (x, lengths) = jphmm::hmm::sample_sequences(&truth, 3000, 1, 2);
+    let (xt, lt) = jphmm::hmm::sample_sequences(&truth, 1000, 1, 3);
+    let train = Sequences {
+        data: &x,
+        dim: 8,
+        lengths: &lengths,
+    };
+    let test = Sequences {
+        data: &xt,
+        dim: 8,
+        lengths: &lt,
+    };
+    let default = heldout_per_obs(&train, &test, jphmm::hmm::DEFAULT_N_INIT, 20);
+    let single = heldout_per_obs(&train, &test, 1, 20);
+    let best = default
+        .iter()
+        .chain(&single)
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let reach = |v: &[f64]| v.iter().filter(|l| **l >= best - 1e-3 * best.abs()).count();
+    assert!(
+        reach(&default) >= 18,
+        "default n_init reached the best optimum {best:.4} in {} of 20 (single runs: {}): {default:?}",
+        reach(&default),
+        reach(&single)
+    );
+    // At least one k-means run is required.
+    let opts = FitOptions {
+        n_states: 6,
+        n_init: 0,
+        ..FitOptions::default()
+    };
+    assert!(GaussianHmm::fit(&train, &opts, &mut |_, _| {}).is_err());
 }

@@ -3,10 +3,11 @@
 //!
 //! File formats are described in [`crate::hmm::io`] and `docs/hmm.md`.
 
-use crate::hmm::{FitOptions, GaussianHmm, Sequences};
+pub use crate::hmm::random_ground_truth;
+use crate::hmm::{sample_sequences, FitOptions, GaussianHmm, Sequences};
 use anyhow::Context;
 use clap::Subcommand;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -65,6 +66,9 @@ struct FitArgs {
     /// Seed of the k-means++ initialisation.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Restarts of the k-means initialisation (greedy k-means++ and Lloyd iterations); the lowest inertia is kept.
+    #[arg(long, default_value_t = crate::hmm::DEFAULT_N_INIT)]
+    n_init: usize,
     /// Output model JSON.
     #[arg(long)]
     out: PathBuf,
@@ -187,6 +191,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
         min_covar: a.min_covar,
         covariance_prior: a.covariance_prior,
         seed: a.seed,
+        n_init: a.n_init,
     };
     let pb = super::progress(a.iters as u64, "EM");
     // (wall, CPU) clock at every E-step: their differences are full iterations.
@@ -219,6 +224,8 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
             "seconds": rep.seconds,
             "seconds_per_iteration": spi,
             "init_seconds": rep.init_seconds,
+            "init_inertia": rep.init_inertia,
+            "n_init": opts.n_init,
             "cpu_seconds_per_iteration": cpu_spi,
             "converged": rep.converged,
             "log_likelihoods": rep.log_likelihoods,
@@ -385,74 +392,6 @@ const WORKLOADS: [Workload; 3] = [
     },
 ];
 
-/// A random "sticky" ground-truth HMM: means `N(0, 4·I)`, covariances
-/// `W Wᵀ / D + 0.1 I` with standard-normal `W`, self-transition 0.9 and the rest
-/// spread at random over the other states, uniform start.
-pub fn random_ground_truth(k: usize, d: usize, seed: u64) -> GaussianHmm {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let normal = rand_distr::StandardNormal;
-    let mut transmat = Vec::with_capacity(k);
-    for i in 0..k {
-        let mut row: Vec<f64> = (0..k).map(|_| rng.gen::<f64>() + 1e-3).collect();
-        row[i] = 0.0;
-        let s: f64 = row.iter().sum();
-        let off = if k > 1 { 0.1 } else { 0.0 };
-        let mut row: Vec<f64> = row
-            .iter()
-            .map(|v| if s > 0.0 { off * v / s } else { 0.0 })
-            .collect();
-        row[i] = 1.0 - off;
-        transmat.push(row);
-    }
-    let means = (0..k)
-        .map(|_| (0..d).map(|_| 2.0 * rng.sample::<f64, _>(normal)).collect())
-        .collect();
-    let covars = (0..k)
-        .map(|_| {
-            let w: Vec<f64> = (0..d * d).map(|_| rng.sample::<f64, _>(normal)).collect();
-            (0..d)
-                .map(|i| {
-                    (0..d)
-                        .map(|j| {
-                            let s: f64 =
-                                (0..d).map(|l| w[i * d + l] * w[j * d + l]).sum::<f64>() / d as f64;
-                            s + if i == j { 0.1 } else { 0.0 }
-                        })
-                        .collect()
-                })
-                .collect()
-        })
-        .collect();
-    GaussianHmm {
-        startprob: vec![1.0 / k as f64; k],
-        transmat,
-        means,
-        covars,
-    }
-}
-
-/// Samples `n` observations in `seqs` sequences (nearly equal lengths).
-fn sample_sequences(
-    truth: &GaussianHmm,
-    n: usize,
-    seqs: usize,
-    seed: u64,
-) -> (Vec<f64>, Vec<usize>) {
-    let mut data = Vec::with_capacity(n * truth.dim());
-    let mut lengths = Vec::new();
-    for s in 0..seqs {
-        let len = n / seqs + usize::from(s < n % seqs);
-        if len == 0 {
-            continue;
-        }
-        let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(1000).wrapping_add(s as u64));
-        let (x, _) = truth.sample(len, &mut rng);
-        data.extend(x);
-        lengths.push(len);
-    }
-    (data, lengths)
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     let m = v.len() / 2;
@@ -500,6 +439,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             min_covar: 1e-3,
             covariance_prior: 0.0,
             seed: args.seed,
+            ..FitOptions::default()
         };
         let pb = super::progress(args.iters as u64, &format!("workload {}", w.name));
         let mut stamps = Vec::new();

@@ -74,6 +74,11 @@ fn check_options(opts: &FitOptions) -> Result<()> {
     if opts.n_states == 0 {
         return Err(Error::invalid("the number of states must be at least 1"));
     }
+    if opts.n_init == 0 {
+        return Err(Error::invalid(
+            "the number of k-means restarts (n_init) must be at least 1",
+        ));
+    }
     if !(opts.tol.is_finite() && opts.tol >= 0.0) {
         return Err(Error::invalid(format!(
             "tol must be finite and ≥ 0, got {}",
@@ -96,10 +101,11 @@ fn check_options(opts: &FitOptions) -> Result<()> {
 }
 
 /// The initial model: k-means means, pooled covariance + floor, uniform π and A.
-fn initial_model(seqs: &Sequences, opts: &FitOptions) -> GaussianHmm {
+/// Also returns the k-means inertia.
+fn initial_model(seqs: &Sequences, opts: &FitOptions) -> (GaussianHmm, f64) {
     let (d, k) = (seqs.dim, opts.n_states);
     let n = seqs.n_obs();
-    let centres = kmeans::kmeans(seqs.data, d, k, opts.seed, KMEANS_ITERS);
+    let (centres, inertia) = kmeans::kmeans(seqs.data, d, k, opts.seed, KMEANS_ITERS, opts.n_init);
     let mut mean = vec![0.0; d];
     for row in seqs.data.chunks_exact(d) {
         mean.iter_mut().zip(row).for_each(|(m, x)| *m += x);
@@ -124,12 +130,13 @@ fn initial_model(seqs: &Sequences, opts: &FitOptions) -> GaussianHmm {
                 .collect()
         })
         .collect();
-    GaussianHmm {
+    let model = GaussianHmm {
         startprob: vec![1.0 / k as f64; k],
         transmat: vec![vec![1.0 / k as f64; k]; k],
         means: centres.chunks_exact(d).map(|c| c.to_vec()).collect(),
         covars: vec![covm; k],
-    }
+    };
+    (model, inertia)
 }
 
 /// Baum–Welch; see [`GaussianHmm::fit`].
@@ -143,7 +150,7 @@ pub(crate) fn fit(
     check_options(opts)?;
     let k = opts.n_states;
     let n = seqs.n_obs();
-    let mut model = initial_model(seqs, opts);
+    let (mut model, init_inertia) = initial_model(seqs, opts);
     let init_seconds = t0.elapsed().as_secs_f64();
     let spans = seqs.spans();
     let mut logb = vec![0.0; n * k];
@@ -192,6 +199,7 @@ pub(crate) fn fit(
         converged,
         seconds: t0.elapsed().as_secs_f64(),
         init_seconds,
+        init_inertia,
     };
     Ok((model, report))
 }

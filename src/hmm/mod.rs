@@ -7,8 +7,9 @@
 //! * [`gaussian`]: densities via Cholesky factors, marginals, conditionals.
 //! * `emission`: the batched `N × K` log-density kernel (GEMMs on blocks).
 //! * `forward_backward`: scaled forward–backward (log-space fallback), Viterbi.
-//! * `kmeans`: seeded k-means++ / Lloyd initialisation.
+//! * `kmeans`: seeded greedy k-means++ / Lloyd initialisation with restarts.
 //! * `em`: Baum–Welch.
+//! * `synthetic`: random ground-truth HMMs and data sampled from them.
 //! * `io`: model JSON (hmmlearn's key names), data CSV and lengths files.
 //!
 //! The model file format (`MODEL.json`, version 1) is documented in
@@ -24,10 +25,12 @@ mod forward_backward;
 pub mod gaussian;
 pub mod io;
 mod kmeans;
+mod synthetic;
 
 pub use emission::nominal_flops_per_iteration;
 pub use gaussian::{ConditionalGaussian, Gaussian};
 pub use io::{read_data, read_lengths};
+pub use synthetic::{random_ground_truth, sample_sequences};
 
 pub(crate) use dense::log_sum_exp;
 
@@ -126,11 +129,25 @@ pub struct FitOptions {
     pub covariance_prior: f64,
     /// Seed of the k-means++ initialisation.
     pub seed: u64,
+    /// Restarts of the k-means initialisation (greedy k-means++ seeding and
+    /// Lloyd iterations); the centres of lowest inertia become the initial
+    /// means (scikit-learn's `n_init`). At least 1; default
+    /// [`DEFAULT_N_INIT`].
+    pub n_init: usize,
 }
+
+/// Default [`FitOptions::n_init`]: 5 restarts. On 6-state, 8-dimensional
+/// problems of 6,000 observations from random ground truths (three of them,
+/// 20 seeds each, 50 iterations; `benches/hmm_init_vs_hmmlearn.sh`), 5
+/// restarts reach the best held-out optimum in 60 of 60 fits, 3 in 58, 1 in
+/// 42, and hmmlearn (10 restarts of scikit-learn's k-means) in 57. Each
+/// restart costs one seeding and one Lloyd run, so 5 halves the cost of 10
+/// at no loss on this measure.
+pub const DEFAULT_N_INIT: usize = 5;
 
 impl Default for FitOptions {
     /// 8 states, 20 iterations, `tol` 1e-2 (hmmlearn's defaults), `min_covar` 1e-3,
-    /// no covariance prior, seed 0.
+    /// no covariance prior, seed 0, [`DEFAULT_N_INIT`] k-means restarts.
     fn default() -> Self {
         FitOptions {
             n_states: 8,
@@ -139,6 +156,7 @@ impl Default for FitOptions {
             min_covar: 1e-3,
             covariance_prior: 0.0,
             seed: 0,
+            n_init: DEFAULT_N_INIT,
         }
     }
 }
@@ -157,6 +175,9 @@ pub struct FitReport {
     pub seconds: f64,
     /// Wall-clock seconds of the k-means initialisation alone.
     pub init_seconds: f64,
+    /// Inertia `Σₙ minₖ ‖xₙ − cₖ‖²` of the k-means centres kept as the
+    /// initial means (the lowest over the restarts).
+    pub init_inertia: f64,
 }
 
 /// A Gaussian HMM with full covariances, in hmmlearn's parameterisation.
@@ -177,8 +198,10 @@ pub struct GaussianHmm {
 }
 
 impl GaussianHmm {
-    /// Fits a model by Baum–Welch (EM) to all `seqs` at once: k-means++
-    /// initialisation of the means (seeded by `opts.seed`), the pooled data
+    /// Fits a model by Baum–Welch (EM) to all `seqs` at once: k-means
+    /// initialisation of the means (greedy k-means++ seeding and Lloyd
+    /// iterations, the best of `opts.n_init` restarts, seeded by `opts.seed`;
+    /// see the `kmeans` module), the pooled data
     /// covariance plus `min_covar·I` for every state, uniform start and
     /// transition probabilities; then up to `n_iter` iterations of scaled
     /// forward–backward and closed-form M-steps (covariances floored by

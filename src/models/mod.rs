@@ -455,6 +455,7 @@ pub(crate) fn fit_hmm(
         min_covar,
         covariance_prior: opts.covariance_prior * d as f64,
         seed: opts.seed,
+        ..FitOptions::default()
     };
     progress(Progress::FitStart {
         model,
