@@ -227,7 +227,14 @@ type Eigen = (Vec<f64>, Vec<f64>, DMatrix<f64>, usize);
 /// pathlets of length `l` of a point sequence, computed in chunks so that the
 /// pathlet matrix is never held in memory. Returns (mean, eigenvalues,
 /// eigenvectors as columns, pathlet count).
-fn pathlet_eigen(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Result<Eigen> {
+/// The mean and sample covariance of the pathlets of length `l` (the
+/// `(mean, covariance, pathlet count)` of [`pathlet_eigen`]), accumulated in chunks.
+fn pathlet_covariance(
+    points: &[f64],
+    p: usize,
+    l: usize,
+    all_offsets: bool,
+) -> Result<(Vec<f64>, DMatrix<f64>, usize)> {
     let m = points.len() / p;
     let layout = pathlet_layout(m, l, all_offsets, 1);
     let count: usize = layout.iter().map(|x| x.1).sum();
@@ -272,6 +279,12 @@ fn pathlet_eigen(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Resul
     }
     flush(&mut buf, &mut cov);
     cov /= (count - 1) as f64;
+    Ok((mean, cov, count))
+}
+
+fn pathlet_eigen(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Result<Eigen> {
+    let (mean, cov, count) = pathlet_covariance(points, p, l, all_offsets)?;
+    let dim = l * p;
     let e = SymmetricEigen::new(cov);
     let mut order: Vec<usize> = (0..dim).collect();
     order.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
@@ -282,8 +295,45 @@ fn pathlet_eigen(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Resul
 
 /// All eigenvalues (descending) of the covariance of the pathlets of length
 /// `l` of a point sequence with `p` columns (Figure 3(a)).
+///
+/// Only eigenvalues are computed. With fewer pathlets `n` than dimensions
+/// `d = l·p`, they come from the `n × n` Gram matrix `X Xᵀ / (n − 1)` of the
+/// centred pathlets `X`: `X Xᵀ` and `Xᵀ X` share their non-zero eigenvalues
+/// (if `Xᵀ X v = λ v` with `λ ≠ 0` then `X Xᵀ (X v) = λ (X v)`, `X v ≠ 0`), and
+/// the other `d − n` eigenvalues of the covariance are 0 (its rank is at most
+/// `n − 1`), so they are appended as zeros. The cost falls from `O(d³)` to
+/// `O(n² d + n³)`.
 pub fn pathlet_spectrum(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Result<Vec<f64>> {
-    Ok(pathlet_eigen(points, p, l, all_offsets)?.1)
+    let m = points.len() / p;
+    let dim = l * p;
+    let layout = pathlet_layout(m, l, all_offsets, 1);
+    let count: usize = layout.iter().map(|x| x.1).sum();
+    let mut vals: Vec<f64> = if count >= 2 && count < dim {
+        let mut x = DMatrix::<f64>::zeros(count, dim);
+        let mut r = 0;
+        for &(o, c) in &layout {
+            for j in 0..c {
+                let s = &points[(o + j * l) * p..(o + (j + 1) * l) * p];
+                for (col, v) in s.iter().enumerate() {
+                    x[(r, col)] = *v;
+                }
+                r += 1;
+            }
+        }
+        let mean = x.row_mean();
+        for mut row in x.row_iter_mut() {
+            row -= &mean;
+        }
+        let g = (&x * x.transpose()) / (count - 1) as f64;
+        let mut v: Vec<f64> = g.symmetric_eigenvalues().iter().copied().collect();
+        v.resize(dim, 0.0);
+        v
+    } else {
+        let (_, cov, _) = pathlet_covariance(points, p, l, all_offsets)?;
+        cov.symmetric_eigenvalues().iter().copied().collect()
+    };
+    vals.sort_by(|a, b| b.total_cmp(a));
+    Ok(vals.into_iter().map(|v| v.max(0.0)).collect())
 }
 
 /// Pathlet space: the resampling scale, the pathlet length and the PCA.
@@ -669,6 +719,36 @@ fn join_points(c: &[f64], t: &[f64], d: usize, a: f64) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gram_spectrum_equals_the_full_decomposition() {
+        // Fewer pathlets than dimensions (the Gram path) and more (the
+        // covariance path): the spectrum and the dimension counts for each
+        // variance fraction equal those of the full eigen-decomposition.
+        let p = 5;
+        let pts: Vec<f64> = (0..400 * p)
+            .map(|i| ((i * 7919) % 1013) as f64 / 1013.0 + (i / p) as f64 * 0.01)
+            .collect();
+        for (m, l, offsets) in [(60, 10, false), (60, 10, true), (400, 4, false)] {
+            let x = &pts[..m * p];
+            let fast = pathlet_spectrum(x, p, l, offsets).unwrap();
+            let full = pathlet_eigen(x, p, l, offsets).unwrap().1;
+            assert_eq!(fast.len(), full.len());
+            let scale = full[0];
+            for (a, b) in fast.iter().zip(&full) {
+                assert!((a - b).abs() <= 1e-9 * scale, "{a} vs {b}");
+            }
+            let total_f: f64 = fast.iter().sum();
+            let total_e: f64 = full.iter().sum();
+            for frac in [0.5, 0.8, 0.9, 0.95, 0.99] {
+                assert_eq!(
+                    crate::linalg::modes_for_fraction(&fast, total_f, frac),
+                    crate::linalg::modes_for_fraction(&full, total_e, frac),
+                    "m {m} l {l} fraction {frac}"
+                );
+            }
+        }
+    }
 
     fn demo(seconds: f64, seed: u64) -> Track {
         synthetic::track(seconds, 25.0, 6, 0.01, seed).track
