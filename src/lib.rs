@@ -24,12 +24,13 @@
 //! 13. [`pilot`] — simulated observers.
 //! 14. [`analyse`] — Table 1 and its statistics.
 //!
-//! [`cli`] holds the command-line front end; [`error`], [`io`] and [`linalg`]
-//! are shared helpers.
+//! [`cli`] holds the command-line front end; [`error`], [`io`], [`linalg`] and
+//! [`stats`] are shared helpers.
 
 pub mod error;
 pub mod io;
 pub mod linalg;
+pub mod stats;
 
 pub mod aam;
 pub mod actor;

@@ -110,15 +110,9 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
     out
 }
 
-/// The `q`-quantile of `sorted` (ascending, non-empty) by linear
-/// interpolation between order statistics (Hyndman–Fan type 7, numpy's
-/// default).
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let h = (sorted.len() - 1) as f64 * q;
-    let lo = h.floor() as usize;
-    let hi = (lo + 1).min(sorted.len() - 1);
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
-}
+/// The type-7 `q`-quantile of `sorted` (ascending); NaN if empty
+/// ([`crate::stats::quantile_sorted`]).
+pub use crate::stats::quantile_sorted as quantile;
 
 /// Pearson's χ² test of homogeneity for a 2 × G table of (successes, trials)
 /// per group: do the groups share one success probability? Uncorrected,

@@ -243,16 +243,6 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// Runs `jphmm bench actor`.
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     if args.frames == 0 || args.runs == 0 {
@@ -299,7 +289,11 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let (par, single, lms) = (median(par), median(single), median(lms));
+    let (par, single, lms) = (
+        crate::stats::median(&par),
+        crate::stats::median(&single),
+        crate::stats::median(&lms),
+    );
     let threads = rayon::current_num_threads();
     if args.json {
         super::print_json(&serde_json::json!({

@@ -392,18 +392,6 @@ const WORKLOADS: [Workload; 3] = [
     },
 ];
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    let m = v.len() / 2;
-    if v.is_empty() {
-        f64::NAN
-    } else if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
-
 /// Runs `jphmm bench hmm`.
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let chosen: Vec<Workload> = match args.workload.to_ascii_lowercase().as_str() {
@@ -454,14 +442,14 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         // Per-iteration times: the stretch before the first E-step includes the
         // initialisation; differences between successive stamps are full iterations.
         let em = total - rep.init_seconds;
-        let mut per: Vec<f64> = stamps
+        let per: Vec<f64> = stamps
             .windows(2)
             .map(|p| (p[1] - p[0]).as_secs_f64())
             .collect();
         let spi = if per.is_empty() {
             em / rep.iterations.max(1) as f64
         } else {
-            median(&mut per)
+            crate::stats::median(&per)
         };
         let flops = crate::hmm::nominal_flops_per_iteration(args.n, w.k, w.d);
         let test_seqs = Sequences {

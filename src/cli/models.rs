@@ -490,10 +490,11 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     }
     let mut gen = serde_json::Map::new();
     for name in ModelName::ALL {
-        let m = match models::load(&dir, name) {
-            Ok(m) => m,
-            Err(_) => continue,
-        };
+        // A model that was not trained is skipped; one that does not load is an error.
+        if !dir.join(name.file_name()).is_file() {
+            continue;
+        }
+        let m = models::load(&dir, name)?;
         let mut times = Vec::with_capacity(args.runs);
         for r in 0..args.runs.max(1) {
             let t = Instant::now();

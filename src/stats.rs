@@ -1,0 +1,49 @@
+//! Order statistics shared by the stages: the empirical quantile and the
+//! median. Empty input gives NaN, never a panic.
+
+/// The `q`-quantile (`q` clamped to `[0, 1]`) of `sorted` (ascending) by
+/// linear interpolation between order statistics (Hyndman & Fan 1996, type 7;
+/// numpy's and R's default): with `h = (n − 1) q`,
+/// `Q(q) = x₍⌊h⌋₎ + (h − ⌊h⌋)(x₍⌊h⌋₊₁₎ − x₍⌊h⌋₎)` (0-based order statistics).
+/// NaN if `sorted` is empty.
+pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = (sorted.len() - 1) as f64 * q.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(sorted.len() - 1);
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// The type-7 `q`-quantile of unsorted `values` (sorted by `f64::total_cmp`,
+/// so NaNs sort last); NaN if empty. See [`quantile_sorted`].
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    quantile_sorted(&v, q)
+}
+
+/// The median of unsorted `values`: the middle order statistic, or the
+/// midpoint of the two middle ones for an even count; NaN if empty.
+pub fn median(values: &[f64]) -> f64 {
+    quantile(values, 0.5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn type_7_quantiles_and_empty_input() {
+        let v = [4.0, 1.0, 3.0, 2.0];
+        assert_eq!(median(&v), 2.5);
+        assert_eq!(median(&[3.0, 9.0, 1.0]), 3.0);
+        assert_eq!(quantile(&v, 0.25), 1.75);
+        assert_eq!(quantile(&v, 1.0), 4.0);
+        assert_eq!(quantile(&v, 2.0), 4.0);
+        assert_eq!(quantile_sorted(&[7.0], 0.75), 7.0);
+        assert!(median(&[]).is_nan());
+        assert!(quantile_sorted(&[], 0.3).is_nan());
+    }
+}
