@@ -24,10 +24,11 @@
 //! 13. [`pilot`] — simulated observers.
 //! 14. [`analyse`] — Table 1 and its statistics.
 //!
-//! [`cli`] holds the command-line front end; [`error`], [`io`], [`linalg`] and
-//! [`stats`] are shared helpers.
+//! [`cli`] holds the command-line front end; [`error`], [`gif`], [`io`],
+//! [`linalg`] and [`stats`] are shared helpers.
 
 pub mod error;
+pub mod gif;
 pub mod io;
 pub mod linalg;
 pub mod stats;

@@ -289,23 +289,9 @@ pub fn write_png(path: &Path, img: &image::RgbImage) -> crate::Result<()> {
     crate::io::write_bytes_atomic(path, &buf)
 }
 
-/// Writes an animated GIF atomically (frame delay 1/fps, looping).
+/// Writes an animated GIF atomically (looping; the frame delays of [`crate::gif`]).
 pub fn write_gif(path: &Path, frames: &[image::RgbImage], fps: f64) -> crate::Result<()> {
-    use image::codecs::gif::{GifEncoder, Repeat};
-    let mut buf = Vec::new();
-    {
-        let mut enc = GifEncoder::new_with_speed(&mut buf, 10);
-        let err =
-            |e: image::ImageError| crate::Error::parse(path, format!("cannot encode GIF: {e}"));
-        enc.set_repeat(Repeat::Infinite).map_err(err)?;
-        let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(10.0) as u32, 1);
-        for f in frames {
-            let rgba = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
-            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay))
-                .map_err(err)?;
-        }
-    }
-    crate::io::write_bytes_atomic(path, &buf)
+    crate::gif::write_gif(path, frames, fps)
 }
 
 /// Behaviour-track commands.

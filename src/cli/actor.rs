@@ -197,31 +197,19 @@ pub fn write_pngs(actor: &ActorVideo, r: FrameRange, dir: &Path) -> anyhow::Resu
     Ok(r.to - r.from)
 }
 
-/// Writes frames `r` as an animated GIF at the actor's frame rate.
+/// Writes frames `r` as an animated GIF at the actor's frame rate (the frame
+/// delays of [`crate::gif`]).
 pub fn write_gif(actor: &ActorVideo, r: FrameRange, path: &Path) -> anyhow::Result<()> {
-    use image::codecs::gif::{GifEncoder, Repeat};
-    use image::{Delay, Frame};
     let pb = super::progress((r.to - r.from) as u64, "gif");
-    let frames: Vec<image::RgbaImage> = (r.from..r.to)
+    let frames: Vec<image::RgbImage> = (r.from..r.to)
         .into_par_iter()
         .map(|i| {
-            actor
-                .image(i)
-                .map(|im| image::DynamicImage::ImageRgb8(im).to_rgba8())
+            let im = actor.image(i);
+            pb.inc(1);
+            im
         })
         .collect::<crate::Result<_>>()?;
-    let delay = Delay::from_numer_denom_ms(1000, actor.fps().round().max(1.0) as u32);
-    crate::io::write_atomic(path, |w| {
-        let mut enc = GifEncoder::new_with_speed(w, 10);
-        enc.set_repeat(Repeat::Infinite)
-            .map_err(std::io::Error::other)?;
-        for f in frames {
-            enc.encode_frame(Frame::from_parts(f, 0, 0, delay))
-                .map_err(std::io::Error::other)?;
-            pb.inc(1);
-        }
-        Ok(())
-    })?;
+    crate::gif::write_gif(path, &frames, actor.fps())?;
     pb.finish_and_clear();
     Ok(())
 }

@@ -35,28 +35,10 @@ pub fn write_gif(aam: &Aam, track: &Track, path: &Path) -> Result<()> {
     write_gif_frames(&frames, track.fps, path)
 }
 
-/// Writes RGB frames as a looping animated GIF, atomically.
+/// Writes RGB frames as a looping animated GIF, atomically (the frame delays
+/// of [`crate::gif`]).
 pub fn write_gif_frames(frames: &[RgbImage], fps: f64, path: &Path) -> Result<()> {
-    use image::codecs::gif::{GifEncoder, Repeat};
-    let delay_ms = (1000.0 / fps).round() as u32;
-    let mut bytes = Vec::new();
-    {
-        let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);
-        enc.set_repeat(Repeat::Infinite)
-            .map_err(|e| Error::invalid(format!("{}: GIF: {e}", path.display())))?;
-        for f in frames {
-            let rgba = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
-            let frame = image::Frame::from_parts(
-                rgba,
-                0,
-                0,
-                image::Delay::from_numer_denom_ms(delay_ms, 1),
-            );
-            enc.encode_frame(frame)
-                .map_err(|e| Error::invalid(format!("{}: GIF: {e}", path.display())))?;
-        }
-    }
-    crate::io::write_bytes_atomic(path, &bytes)
+    crate::gif::write_gif(path, frames, fps)
 }
 
 /// Writes every frame as `dir/frame_00000.png`, ….
