@@ -27,13 +27,15 @@
 //! 15. [`analyse`] — Table 1 and its statistics.
 //! 16. [`demo`] — every stage above on one experiment file, with a stage cache.
 //!
-//! [`cli`] holds the command-line front end; [`error`], [`io`], [`linalg`] and
-//! [`progress`] are shared helpers.
+//! [`cli`] holds the command-line front end; [`error`], [`gif`], [`io`],
+//! [`linalg`], [`progress`] and [`stats`] are shared helpers.
 
 pub mod error;
+pub mod gif;
 pub mod io;
 pub mod linalg;
 pub mod progress;
+pub mod stats;
 
 pub mod aam;
 pub mod actor;
