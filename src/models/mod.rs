@@ -648,6 +648,9 @@ pub(crate) fn fit_hmm(
         min_covar,
         covariance_prior: opts.covariance_prior * d as f64,
         seed: opts.seed,
+        // The models' tests and measurements were made with the single-run
+        // initialisation (docs/models.md, "HMM settings").
+        seeding: crate::hmm::Seeding::Single,
         ..FitOptions::default()
     };
     let s = Sequences {
