@@ -23,7 +23,9 @@
 //!    with `jphmm annotate` and reruns the command, which continues from the
 //!    annotations then present).
 //!
-//! When the loop ends, the last round's model, track and landmarks are
+//! When the loop ends, the model, track and landmarks of the round with the
+//! lowest worst-frames error (adding frames can make a round worse: a model
+//! with more modes can lose the face where a smaller one held it) are
 //! written to `OUT/aam/`, `OUT/track.track` and `OUT/landmarks.csv`.
 //!
 //! `OUT/rounds.csv` columns: `round,annotated,median_error,worst_error,max_error,lost,`
@@ -160,7 +162,8 @@ pub fn run(
     let mut rounds: Vec<Round> = Vec::new();
     let mut errors = Vec::new();
     let mut point_errors = Vec::new();
-    let mut last: Option<(Aam, VideoFit)> = None;
+    // The round with the lowest worst-frames error so far: (error, model, fit).
+    let mut best: Option<(f64, Aam, VideoFit)> = None;
     let mut outcome = Outcome::MaxRounds;
     for round in 0..opts.max_rounds {
         let t0 = std::time::Instant::now();
@@ -235,6 +238,7 @@ pub fn run(
         };
         on_round(&r);
         let accepted = r.max_error < opts.accept;
+        let score = r.worst_error;
         rounds.push(r);
         errors.push(e);
         write_rounds_csv(&out.join("rounds.csv"), &rounds)?;
@@ -247,7 +251,9 @@ pub fn run(
             },
             &out.join("rounds.png"),
         )?;
-        last = Some((aam, vf));
+        if best.as_ref().map_or(true, |b| score < b.0) {
+            best = Some((score, aam, vf));
+        }
         if accepted {
             outcome = Outcome::Accepted;
             break;
@@ -267,7 +273,7 @@ pub fn run(
             }
         }
     }
-    let (aam, vf) = last.expect("at least one round");
+    let (_, aam, vf) = best.expect("at least one round");
     aam.save(&out.join("aam"))?;
     fit::write_landmarks_csv(&out.join("landmarks.csv"), &vf.landmarks())?;
     let all = Landmarked::all(frames, vf.landmarks(), "fitted landmarks")?;
