@@ -193,6 +193,16 @@ fn build_project_render_round_trip() {
 }
 
 #[test]
+fn builds_from_as_few_as_three_frames() {
+    for frames in 3..=6 {
+        let (aam, rep) = build_synth(30, frames);
+        assert_eq!(rep.build_frames, frames);
+        assert!(aam.n_modes() >= 1 && aam.n_modes() < frames, "{rep:?}");
+        assert!(rep.reconstruction_psnr_db.unwrap().is_finite(), "{rep:?}");
+    }
+}
+
+#[test]
 fn render_into_matches_render_and_model_file_round_trips() {
     let (aam, _) = build_synth(40, 30);
     let (img, lm) = synth_frame(5, 96, 96);

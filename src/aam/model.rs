@@ -525,6 +525,15 @@ impl Aam {
 /// `XᵀX` for the D × K column-major `x`, accumulated over row blocks in parallel.
 fn gram_matrix(x: &[f64], d: usize, k: usize) -> DMatrix<f64> {
     const BLOCK: usize = 2048;
+    // nalgebra's gemm on the strided views below made invalid reads (SIGSEGV
+    // under valgrind) with fewer than 6 build frames; so few columns take
+    // plain dot products, which cost nothing at that size.
+    if k < 6 {
+        let col = |j: usize| &x[j * d..(j + 1) * d];
+        return DMatrix::from_fn(k, k, |i, j| {
+            col(i).iter().zip(col(j)).map(|(a, b)| a * b).sum()
+        });
+    }
     let starts: Vec<usize> = (0..d).step_by(BLOCK).collect();
     starts
         .par_iter()
