@@ -10,7 +10,6 @@
 //! Distances are computed in blocks as `‖c‖² − 2 X Cᵀ` (one GEMM per block).
 //! Results depend only on the seed, not on the number of threads.
 
-
 use super::dense::{gemm, MatRef};
 use rand::Rng;
 use rand::SeedableRng;
