@@ -45,7 +45,7 @@ use rayon::prelude::*;
 const BLOCK_ROWS: usize = 1024;
 
 /// Squared norms `‖xₙ‖²` of the rows.
-fn row_norms(x: &[f64], dim: usize) -> Vec<f64> {
+pub(super) fn row_norms(x: &[f64], dim: usize) -> Vec<f64> {
     x.chunks_exact(dim)
         .map(|r| r.iter().map(|v| v * v).sum())
         .collect()
@@ -162,7 +162,7 @@ pub(crate) fn greedy_kmeans_plus_plus(
 
 /// Assigns every row to its nearest centre (lowest index on ties); returns
 /// how many assignments changed and the inertia `Σₙ minₖ ‖xₙ − cₖ‖²`.
-fn assign_step(
+pub(super) fn assign_step(
     x: &[f64],
     xnorm: &[f64],
     dim: usize,
@@ -216,7 +216,7 @@ fn assign_step(
 
 /// Moves each centre to the mean of its points (per-block sums combined in
 /// block order); a cluster left empty keeps its centre.
-fn update_step(x: &[f64], dim: usize, assign: &[usize], centres: &mut [f64]) {
+pub(super) fn update_step(x: &[f64], dim: usize, assign: &[usize], centres: &mut [f64]) {
     let k = centres.len() / dim;
     let partial: Vec<(Vec<f64>, Vec<usize>)> = assign
         .par_chunks(BLOCK_ROWS)

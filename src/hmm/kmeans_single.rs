@@ -10,7 +10,7 @@
 //! Distances are computed in blocks as `‖c‖² − 2 X Cᵀ` (one GEMM per block).
 //! Results depend only on the seed, not on the number of threads.
 
-use super::dense::{gemm, MatRef};
+use super::kmeans::{assign_step, row_norms, update_step};
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -72,9 +72,9 @@ fn kmeans_plus_plus(x: &[f64], dim: usize, k: usize, rng: &mut ChaCha8Rng) -> Ve
 }
 
 /// k-means: one k-means++ seeding, then up to `max_iter` Lloyd iterations
-/// (stopping when no assignment changes). Returns the `k × dim` row-major
-/// centres and the inertia of the last assignment. A cluster that becomes
-/// empty keeps its previous centre.
+/// (the steps of [`super::kmeans`], stopping when no assignment changes).
+/// Returns the `k × dim` row-major centres and the inertia of the last
+/// assignment. A cluster that becomes empty keeps its previous centre.
 pub(crate) fn kmeans(
     x: &[f64],
     dim: usize,
@@ -83,95 +83,18 @@ pub(crate) fn kmeans(
     max_iter: usize,
 ) -> (Vec<f64>, f64) {
     let n = x.len() / dim;
-    let xnorm: Vec<f64> = x
-        .chunks_exact(dim)
-        .map(|r| r.iter().map(|v| v * v).sum())
-        .collect();
-    let mut inertia = f64::NAN;
+    let xnorm = row_norms(x, dim);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut centres = kmeans_plus_plus(x, dim, k, &mut rng);
     let mut assign = vec![usize::MAX; n];
+    let mut inertia = f64::NAN;
     for _ in 0..max_iter {
-        let norms: Vec<f64> = centres
-            .chunks_exact(dim)
-            .map(|c| c.iter().map(|v| v * v).sum())
-            .collect();
-        let cref = &centres;
-        // Assignment step, per block; count the changes.
-        let (changed, phi): (usize, f64) = assign
-            .par_chunks_mut(BLOCK_ROWS)
-            .enumerate()
-            .map_init(
-                || vec![0.0; BLOCK_ROWS * k],
-                |g, (b, a)| {
-                    let r0 = b * BLOCK_ROWS;
-                    let rows = a.len();
-                    gemm(
-                        1.0,
-                        MatRef::row_major(&x[r0 * dim..(r0 + rows) * dim], rows, dim),
-                        MatRef::row_major(cref, k, dim).t(),
-                        0.0,
-                        &mut g[..rows * k],
-                    );
-                    let mut ch = 0;
-                    let mut phi = 0.0;
-                    for (r, av) in a.iter_mut().enumerate() {
-                        let row = &g[r * k..(r + 1) * k];
-                        let mut best = 0;
-                        let mut bv = f64::INFINITY;
-                        for (c, (gv, nv)) in row.iter().zip(&norms).enumerate() {
-                            let v = nv - 2.0 * gv;
-                            if v < bv {
-                                bv = v;
-                                best = c;
-                            }
-                        }
-                        phi += (bv + xnorm[r0 + r]).max(0.0);
-                        if *av != best {
-                            *av = best;
-                            ch += 1;
-                        }
-                    }
-                    (ch, phi)
-                },
-            )
-            .collect::<Vec<_>>()
-            .into_iter()
-            .fold((0, 0.0), |(c, p), (ch, ph)| (c + ch, p + ph));
+        let (changed, phi) = assign_step(x, &xnorm, dim, &centres, &mut assign);
         inertia = phi;
         if changed == 0 {
             break;
         }
-        // Update step: per-block sums combined in block order (deterministic).
-        let partial: Vec<(Vec<f64>, Vec<usize>)> = assign
-            .par_chunks(BLOCK_ROWS)
-            .enumerate()
-            .map(|(b, a)| {
-                let mut s = vec![0.0; k * dim];
-                let mut cnt = vec![0usize; k];
-                for (r, &c) in a.iter().enumerate() {
-                    let row = &x[(b * BLOCK_ROWS + r) * dim..(b * BLOCK_ROWS + r + 1) * dim];
-                    for (sv, xv) in s[c * dim..(c + 1) * dim].iter_mut().zip(row) {
-                        *sv += xv;
-                    }
-                    cnt[c] += 1;
-                }
-                (s, cnt)
-            })
-            .collect();
-        let mut sum = vec![0.0; k * dim];
-        let mut cnt = vec![0usize; k];
-        for (s, c) in partial {
-            sum.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
-            cnt.iter_mut().zip(&c).for_each(|(a, b)| *a += b);
-        }
-        for c in 0..k {
-            if cnt[c] > 0 {
-                for i in 0..dim {
-                    centres[c * dim + i] = sum[c * dim + i] / cnt[c] as f64;
-                }
-            }
-        }
+        update_step(x, dim, &assign, &mut centres);
     }
     (centres, inertia)
 }
