@@ -381,16 +381,20 @@ impl Run<'_> {
         let fig_dir = self.work.figures_dir();
         let (track_path, models_dir) = (self.work.track(), self.work.models_dir());
         let (holdout, seed) = (self.exp.models.holdout, self.exp.models.seed);
+        let ui = self.ui;
         self.stages
-            .run(self.ui, "figures", &k, &fig_dir.join("fig3b.csv"), || {
-                crate::cli::models::write_figures(
-                    &track_path,
-                    Some(&models_dir),
-                    &fig_dir,
-                    holdout,
-                    seed,
-                )?;
-                Ok(())
+            .run(ui, "figures", &k, &fig_dir.join("fig3b.csv"), || {
+                with_bar(ui, "figures", crate::figures::WRITE_FIGURES_WORK, |p| {
+                    crate::figures::write_figures(
+                        &track_path,
+                        Some(&models_dir),
+                        &fig_dir,
+                        holdout,
+                        seed,
+                        p,
+                    )?;
+                    Ok(())
+                })
             })
     }
 

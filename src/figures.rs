@@ -21,8 +21,11 @@
 use crate::error::{Error, Result};
 use crate::hmm::Sequences;
 use crate::models::jphmm::Jphmm;
+use crate::models::{BehaviourModel, ModelName};
 use crate::pathlet::{pathlet_spectrum, scaled_points};
+use crate::progress::Progress;
 use crate::track::Track;
+use anyhow::Context;
 use plotters::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -31,6 +34,9 @@ use std::path::{Path, PathBuf};
 
 /// Pathlet lengths of Figure 3.
 pub const FIG3_LENGTHS: [usize; 6] = [1, 2, 5, 10, 15, 20];
+/// The progress units [`write_figures`] reports in all: one per Figure 3
+/// length, and one for the end.
+pub const WRITE_FIGURES_WORK: u64 = FIG3_LENGTHS.len() as u64 + 1;
 /// Points used for Figure 3 (the start of the training part).
 pub const FIG3_MAX_POINTS: usize = 30_000;
 
@@ -511,4 +517,60 @@ fn draw_figure1a(
         .map_err(|e| plot_err(&png, e))?;
     root.present().map_err(|e| plot_err(&png, e))?;
     Ok(())
+}
+
+/// Draws Figures 3(a), 3(b) and (with a models directory) 1(a) into `out`;
+/// returns the JSON summary (`files`, `fig3b`, `fig1a`). `progress` receives
+/// [`WRITE_FIGURES_WORK`] units in all, except that 1(a), drawn only with a
+/// models directory, reports none. Shared by `jphmm figures` and `jphmm demo`.
+pub fn write_figures(
+    track_path: &Path,
+    models_dir: Option<&Path>,
+    out: &Path,
+    holdout: f64,
+    seed: u64,
+    progress: Progress,
+) -> anyhow::Result<serde_json::Value> {
+    let track = Track::read(track_path)?;
+    let jphmm = match models_dir {
+        Some(dir) => Some(
+            Jphmm::load(&dir.join(ModelName::Jphmm.file_name())).with_context(|| {
+                "Figure 1(a) needs the JPHMM (train it with `jphmm train --only jphmm`)"
+            })?,
+        ),
+        None => None,
+    };
+    let train = match &jphmm {
+        Some(m) => {
+            m.check_track(&track)?;
+            if track.frames() != m.training().track_frames {
+                anyhow::bail!(
+                    "{}: track has {} frames but the models were trained on a track of {}",
+                    track_path.display(),
+                    track.frames(),
+                    m.training().track_frames
+                );
+            }
+            track.slice(0, m.training().train_frames)
+        }
+        None => crate::models::split_holdout(&track, holdout)?.0,
+    };
+    let f3 = figure3(&train, &FIG3_LENGTHS, 0.99, seed)?;
+    progress(FIG3_LENGTHS.len() as u64);
+    let mut files = write_figure3(&f3, out)?;
+    let mut f1 = None;
+    if let Some(m) = &jphmm {
+        let f = figure1a(m, &track)?;
+        files.extend(write_figure1a(&f, out)?);
+        f1 = Some(f);
+    }
+    let summary = serde_json::json!({
+        "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        "fig3b": {"lengths": f3.lengths, "data_dims": f3.data_dims, "random_dims": f3.random_dims, "full_dims": f3.full_dims},
+        "fig1a": f1.as_ref().map(|f| serde_json::json!({
+            "state": f.state, "destinations": f.destinations, "samples": f.samples.len(),
+            "nearest_mean_accuracy": f.nearest_mean_accuracy, "chance_accuracy": f.chance_accuracy,
+        })),
+    });
+    Ok(summary)
 }

@@ -1,8 +1,7 @@
 //! `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm bench models`.
 
-use crate::models::{self, BehaviourModel, ModelName, TrainOptions};
+use crate::models::{self, ModelName, TrainOptions};
 use crate::track::Track;
-use anyhow::Context;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -238,71 +237,18 @@ pub struct FiguresArgs {
 
 /// Runs `jphmm figures`.
 pub fn figures(args: FiguresArgs) -> anyhow::Result<()> {
-    let summary = write_figures(
+    let pb = super::progress(crate::figures::WRITE_FIGURES_WORK, "figures");
+    let summary = crate::figures::write_figures(
         &args.track,
         args.models.as_deref(),
         &args.out,
         args.holdout,
         args.seed,
+        &|n| pb.inc(n),
     )?;
+    pb.finish();
     print_figures_summary(&summary, args.json);
     Ok(())
-}
-
-/// Draws Figures 3(a), 3(b) and (with a models directory) 1(a) into `out`;
-/// returns the JSON summary. Shared by `jphmm figures` and `jphmm demo`.
-pub fn write_figures(
-    track_path: &std::path::Path,
-    models_dir: Option<&std::path::Path>,
-    out: &std::path::Path,
-    holdout: f64,
-    seed: u64,
-) -> anyhow::Result<serde_json::Value> {
-    let track = Track::read(track_path)?;
-    let jphmm = match models_dir {
-        Some(dir) => Some(
-            crate::models::jphmm::Jphmm::load(&dir.join(ModelName::Jphmm.file_name()))
-                .with_context(|| {
-                    "Figure 1(a) needs the JPHMM (train it with `jphmm train --only jphmm`)"
-                })?,
-        ),
-        None => None,
-    };
-    let train = match &jphmm {
-        Some(m) => {
-            m.check_track(&track)?;
-            if track.frames() != m.training().track_frames {
-                anyhow::bail!(
-                    "{}: track has {} frames but the models were trained on a track of {}",
-                    track_path.display(),
-                    track.frames(),
-                    m.training().track_frames
-                );
-            }
-            track.slice(0, m.training().train_frames)
-        }
-        None => models::split_holdout(&track, holdout)?.0,
-    };
-    let pb = super::progress(crate::figures::FIG3_LENGTHS.len() as u64 + 1, "figures");
-    let f3 = crate::figures::figure3(&train, &crate::figures::FIG3_LENGTHS, 0.99, seed)?;
-    pb.inc(crate::figures::FIG3_LENGTHS.len() as u64);
-    let mut files = crate::figures::write_figure3(&f3, out)?;
-    let mut f1 = None;
-    if let Some(m) = &jphmm {
-        let f = crate::figures::figure1a(m, &track)?;
-        files.extend(crate::figures::write_figure1a(&f, out)?);
-        f1 = Some(f);
-    }
-    pb.finish();
-    let summary = serde_json::json!({
-        "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
-        "fig3b": {"lengths": f3.lengths, "data_dims": f3.data_dims, "random_dims": f3.random_dims, "full_dims": f3.full_dims},
-        "fig1a": f1.as_ref().map(|f| serde_json::json!({
-            "state": f.state, "destinations": f.destinations, "samples": f.samples.len(),
-            "nearest_mean_accuracy": f.nearest_mean_accuracy, "chance_accuracy": f.chance_accuracy,
-        })),
-    });
-    Ok(summary)
 }
 
 fn print_figures_summary(summary: &serde_json::Value, json: bool) {
