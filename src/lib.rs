@@ -27,7 +27,8 @@
 //! 15. [`analyse`] — Table 1 and its statistics.
 //! 16. [`demo`] — every stage above on one experiment file, with a stage cache.
 //!
-//! [`cli`] holds the command-line front end; [`error`], [`gif`], [`io`],
+//! [`bench`] holds the speed benchmarks behind `jphmm bench`; [`cli`] holds
+//! the command-line front end; [`error`], [`gif`], [`io`],
 //! [`linalg`], [`progress`] and [`stats`] are shared helpers.
 
 pub mod error;
@@ -41,6 +42,7 @@ pub mod aam;
 pub mod actor;
 pub mod analyse;
 pub mod annotate;
+pub mod bench;
 pub mod demo;
 pub mod experiment;
 pub mod figures;

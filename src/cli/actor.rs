@@ -6,7 +6,6 @@ use crate::video::VideoSource;
 use anyhow::Context;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// A half-open frame range `FROM..TO` (frames FROM, FROM+1, …, TO−1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -211,99 +210,5 @@ pub fn write_gif(actor: &ActorVideo, r: FrameRange, path: &Path) -> anyhow::Resu
         .collect::<crate::Result<_>>()?;
     crate::gif::write_gif(path, &frames, actor.fps())?;
     pb.finish_and_clear();
-    Ok(())
-}
-
-/// Benchmark the actor: single-threaded and parallel rendering, landmarks, timeline.
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {
-    /// Frames rendered per run.
-    #[arg(long, default_value_t = 2000)]
-    pub frames: usize,
-    /// Number of runs (the median is reported).
-    #[arg(long, default_value_t = 5)]
-    pub runs: usize,
-    /// Image size.
-    #[arg(long, default_value_t = 256)]
-    pub size: u32,
-    /// Print a JSON summary on stdout.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// Runs `jphmm bench actor`.
-pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
-    if args.frames == 0 || args.runs == 0 {
-        anyhow::bail!("--frames and --runs must be positive");
-    }
-    let fps = 25.0;
-    let t = Instant::now();
-    let full = ActorVideo::new(ActorParams {
-        seed: 1,
-        seconds: 3600.0,
-        fps,
-        width: args.size,
-        height: args.size,
-    });
-    let timeline_s = t.elapsed().as_secs_f64();
-    let n = args.frames.min(full.len());
-    let step = full.len() / n;
-    let idx: Vec<usize> = (0..n).map(|k| k * step).collect();
-    let mut par = Vec::new();
-    let mut single = Vec::new();
-    let mut lms = Vec::new();
-    let pb = super::progress(args.runs as u64, "bench actor");
-    for _ in 0..args.runs {
-        let t = Instant::now();
-        let sum: u64 = idx
-            .par_iter()
-            .map(|&i| full.image(i).map(|im| im.as_raw()[0] as u64))
-            .collect::<crate::Result<Vec<_>>>()?
-            .iter()
-            .sum();
-        std::hint::black_box(sum);
-        par.push(n as f64 / t.elapsed().as_secs_f64());
-        let m = (n / 4).max(1);
-        let t = Instant::now();
-        for &i in &idx[..m] {
-            std::hint::black_box(full.image(i)?);
-        }
-        single.push(t.elapsed().as_secs_f64() * 1000.0 / m as f64);
-        let t = Instant::now();
-        for &i in &idx {
-            std::hint::black_box(full.landmarks(i)?);
-        }
-        lms.push(n as f64 / t.elapsed().as_secs_f64());
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
-    let (par, single, lms) = (
-        crate::stats::median(&par),
-        crate::stats::median(&single),
-        crate::stats::median(&lms),
-    );
-    let threads = rayon::current_num_threads();
-    if args.json {
-        super::print_json(&serde_json::json!({
-            "size": args.size,
-            "frames_per_run": n,
-            "runs": args.runs,
-            "threads": threads,
-            "render_fps_parallel": par,
-            "render_ms_single_thread": single,
-            "landmarks_fps_single_thread": lms,
-            "timeline_3600s_seconds": timeline_s,
-            "target_render_fps": 500.0,
-        }));
-    } else {
-        println!(
-            "actor benchmark ({}x{}, {n} frames/run, median of {} runs, {threads} threads)",
-            args.size, args.size, args.runs
-        );
-        println!("  rendering, parallel:      {par:.0} frames/s (target >= 500)");
-        println!("  rendering, one thread:    {single:.3} ms/frame");
-        println!("  landmarks, one thread:    {lms:.0} frames/s");
-        println!("  timeline for 3600 s:      {timeline_s:.2} s");
-    }
     Ok(())
 }

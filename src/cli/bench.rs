@@ -1,7 +1,12 @@
 //! `jphmm bench …`: the speed benchmarks whose numbers are in docs/measurements.md.
-//! Each stage's benchmark lives beside its commands; this module dispatches.
+//! The measurements live in [`crate::bench`] (and, for fitting and online
+//! sessions, [`crate::aam::fit::bench`] and [`crate::serve::bench`]); this
+//! module parses, calls and prints.
 
+use crate::bench;
+use crate::experiment::Experiment;
 use clap::Subcommand;
+use std::path::PathBuf;
 
 /// Benchmarks (run with a release build: `cargo run --release -- bench …`).
 #[derive(Debug, clap::Args)]
@@ -13,17 +18,17 @@ pub struct BenchArgs {
 #[derive(Debug, Subcommand)]
 enum What {
     /// Actor rendering and full-length parameterisation speed.
-    Actor(super::actor::BenchArgs),
+    Actor(ActorArgs),
     /// AAM build and render speed, reconstruction PSNR.
-    Aam(super::aam::BenchArgs),
+    Aam(AamArgs),
     /// AAM fitting accuracy and speed on the actor (bootstrapped tracking).
     Fit(super::aam::FitBenchArgs),
     /// Gaussian HMM EM iteration speed on the paper's workloads.
-    Hmm(super::hmm::BenchArgs),
+    Hmm(HmmArgs),
     /// Model training and generation speed.
-    Models(super::models::BenchArgs),
+    Models(ModelsArgs),
     /// Stimulus pool generation speed.
-    Pools(super::stimuli::BenchArgs),
+    Pools(PoolsArgs),
     /// Online sessions: concurrent participants, trial-save latency, a server kill and restart.
     Serve(super::serve::BenchArgs),
 }
@@ -31,12 +36,275 @@ enum What {
 /// Runs one benchmark.
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.what {
-        What::Actor(a) => super::actor::bench(a),
-        What::Aam(a) => super::aam::bench(a),
+        What::Actor(a) => actor(a),
+        What::Aam(a) => aam(a),
         What::Fit(a) => super::aam::fit_bench(a),
-        What::Hmm(a) => super::hmm::bench(a),
-        What::Models(a) => super::models::bench(a),
-        What::Pools(a) => super::stimuli::bench(a),
+        What::Hmm(a) => hmm(a),
+        What::Models(a) => models(a),
+        What::Pools(a) => pools(a),
         What::Serve(a) => super::serve::bench(a),
     }
+}
+
+/// Benchmark the actor: single-threaded and parallel rendering, landmarks, timeline.
+#[derive(Debug, clap::Args)]
+pub struct ActorArgs {
+    /// Frames rendered per run.
+    #[arg(long, default_value_t = 2000)]
+    pub frames: usize,
+    /// Number of runs (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Image size.
+    #[arg(long, default_value_t = 256)]
+    pub size: u32,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm bench actor`.
+pub fn actor(args: ActorArgs) -> anyhow::Result<()> {
+    let o = bench::actor::ActorBenchOptions {
+        frames: args.frames,
+        runs: args.runs,
+        size: args.size,
+    };
+    let pb = super::progress(args.runs as u64, "bench actor");
+    let r = bench::actor::run(&o, &|n| pb.inc(n))?;
+    pb.finish_and_clear();
+    if args.json {
+        super::print_json(&serde_json::to_value(&r)?);
+    } else {
+        println!(
+            "actor benchmark ({}x{}, {} frames/run, median of {} runs, {} threads)",
+            r.size, r.size, r.frames_per_run, r.runs, r.threads
+        );
+        println!(
+            "  rendering, parallel:      {:.0} frames/s (target >= 500)",
+            r.render_fps_parallel
+        );
+        println!(
+            "  rendering, one thread:    {:.3} ms/frame",
+            r.render_ms_single_thread
+        );
+        println!(
+            "  landmarks, one thread:    {:.0} frames/s",
+            r.landmarks_fps_single_thread
+        );
+        println!(
+            "  timeline for 3600 s:      {:.2} s",
+            r.timeline_3600s_seconds
+        );
+    }
+    Ok(())
+}
+
+/// `jphmm bench aam`: build time, render and projection speed, PSNR.
+#[derive(Debug, clap::Args)]
+pub struct AamArgs {
+    /// Build frames.
+    #[arg(long, default_value_t = 1000)]
+    frames: usize,
+    /// Length of the actor video the build frames are drawn from (s).
+    #[arg(long, default_value_t = 600.0)]
+    seconds: f64,
+    /// Image size (square).
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Repetitions of each measurement (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Frames rendered per render measurement.
+    #[arg(long, default_value_t = 2000)]
+    render_frames: usize,
+    /// Also parameterise a full actor of this many seconds (actor render + project), e.g. 3600.
+    #[arg(long)]
+    full: Option<f64>,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `jphmm bench aam`.
+pub fn aam(a: AamArgs) -> anyhow::Result<()> {
+    let o = bench::aam::AamBenchOptions {
+        frames: a.frames,
+        seconds: a.seconds,
+        size: a.size,
+        runs: a.runs,
+        render_frames: a.render_frames,
+        full: a.full,
+    };
+    // A bar for the full-length parameterisation (25 fps), drawn from its first report.
+    let frames = a.full.map_or(0, |s| (s * 25.0).round() as u64);
+    let pb = std::sync::OnceLock::new();
+    let r = bench::aam::run(&o, &|line| eprintln!("{line}"), &|k| {
+        pb.get_or_init(|| super::progress(frames, "parameterise"))
+            .inc(k)
+    });
+    if let Some(pb) = pb.get() {
+        pb.finish_and_clear();
+    }
+    let summary = serde_json::to_value(r?)?;
+    if a.json {
+        super::print_json(&summary);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
+
+/// `jphmm bench hmm`: EM seconds per iteration on the paper's workloads, on
+/// data sampled from a random ground-truth HMM.
+#[derive(Debug, clap::Args)]
+pub struct HmmArgs {
+    /// Workloads: a (80 states, 60 dims, 10 sequences), b (300 states, 54 dims,
+    /// 1 sequence), c (200 states, 30 dims, 10 sequences), or all.
+    #[arg(long, default_value = "all")]
+    workload: String,
+    /// Observations per workload (the paper's ~88,000 by default).
+    #[arg(long, default_value_t = 88_000)]
+    n: usize,
+    /// EM iterations per run; seconds per iteration is the median time between successive E-steps.
+    #[arg(long, default_value_t = 3)]
+    iters: usize,
+    /// Seed of the ground truth, the data and the initialisation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `jphmm bench hmm`.
+pub fn hmm(args: HmmArgs) -> anyhow::Result<()> {
+    let chosen = bench::hmm::workloads(&args.workload)?;
+    let mut rows = Vec::new();
+    for w in chosen {
+        let pb = super::progress(args.iters as u64, &format!("workload {}", w.name));
+        let r = bench::hmm::run_workload(w, args.n, args.iters, args.seed, &mut |it| {
+            pb.set_position(it as u64)
+        });
+        pb.finish_and_clear();
+        let r = r?;
+        if !args.json {
+            println!(
+                "workload {}: K={} D={} N={} ({} seqs): {:.3} s/iteration (median of {}), {:.1} GFLOP/s of the {:.2e}-flop lower bound, init {:.2} s, held-out LL/obs {:.4} (truth {:.4})",
+                r.workload, r.states, r.dims, r.observations, r.sequences, r.seconds_per_iteration,
+                r.timed_iterations, r.gflops, r.lower_bound_flops_per_iteration, r.init_seconds,
+                r.heldout_ll_per_obs, r.truth_heldout_ll_per_obs
+            );
+        }
+        rows.push(serde_json::to_value(&r)?);
+    }
+    if args.json {
+        super::print_json(&serde_json::json!({
+            "benchmark": "hmm", "threads": rayon::current_num_threads(), "workloads": rows
+        }));
+    }
+    Ok(())
+}
+
+/// `jphmm bench models`: training time of the four HMM models and
+/// generation time of 10 s of behaviour (medians).
+#[derive(Debug, clap::Args)]
+pub struct ModelsArgs {
+    /// Track to train on (default: a synthetic track, see `--synthetic-seconds`).
+    #[arg(long)]
+    pub track: Option<PathBuf>,
+    /// Length of the synthetic track when no `--track` is given.
+    #[arg(long, default_value_t = 3600.0)]
+    pub synthetic_seconds: f64,
+    /// Dimensions of the synthetic track.
+    #[arg(long, default_value_t = 57)]
+    pub synthetic_dims: usize,
+    /// Use an existing models directory for the generation benchmark and skip training.
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// EM iterations per HMM.
+    #[arg(long, default_value_t = 10)]
+    pub iters: usize,
+    /// Generation runs (the median is reported).
+    #[arg(long, default_value_t = 21)]
+    pub runs: usize,
+    /// Seconds generated per run.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Where to write the trained models (default: a temporary directory).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm bench models`.
+pub fn models(args: ModelsArgs) -> anyhow::Result<()> {
+    let work = crate::models::TrainOptions {
+        iters: args.iters,
+        ..Default::default()
+    }
+    .work();
+    let o = bench::models::ModelsBenchOptions {
+        track: args.track,
+        synthetic_seconds: args.synthetic_seconds,
+        synthetic_dims: args.synthetic_dims,
+        models: args.models,
+        iters: args.iters,
+        runs: args.runs,
+        seconds: args.seconds,
+        out: args.out,
+    };
+    // A bar for the training, drawn from its first report.
+    let pb = std::sync::OnceLock::new();
+    let r = bench::models::run(&o, &|n| {
+        pb.get_or_init(|| super::progress(work, "models")).inc(n)
+    });
+    if let Some(pb) = pb.get() {
+        pb.finish_and_clear();
+    }
+    let v = r?.to_json();
+    if args.json {
+        super::print_json(&v);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
+}
+
+/// `jphmm bench pools`: pool generation time once the models exist (runs of the
+/// whole pool build into a temporary stimuli root).
+#[derive(Debug, clap::Args)]
+pub struct PoolsArgs {
+    /// Experiment file.
+    #[arg(long, default_value = "experiments/bmvc2003.toml")]
+    pub experiment: PathBuf,
+    /// Repetitions (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    #[command(flatten)]
+    pub roots: super::stimuli::Roots,
+}
+
+/// Runs `jphmm bench pools`.
+pub fn pools(args: PoolsArgs) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.experiment)?;
+    let work = crate::stimuli::pools::pool_work(&exp) * args.runs.max(1) as u64;
+    let pb = super::progress(work, "pools");
+    let r = bench::pools::run(&exp, &args.roots.work, args.runs, &|k| pb.inc(k));
+    pb.finish_and_clear();
+    let r = r?;
+    println!(
+        "pools {}: {} stimuli of {} s; runs {:?} s; median {:.2} s (target ≤ 30 s for bmvc2003)",
+        r.experiment,
+        r.stimuli,
+        r.stimulus_seconds,
+        r.runs_s
+            .iter()
+            .map(|s| (s * 100.0).round() / 100.0)
+            .collect::<Vec<_>>(),
+        r.median_s
+    );
+    Ok(())
 }
