@@ -9,9 +9,11 @@
 //!
 //! 1. [`video`] — the video-source abstraction, and imported image sequences.
 //! 2. [`actor`] — the synthetic talking-head actor, the embedded default video.
-//! 3. [`aam`] — the Active Appearance Model: shape, texture and combined models;
-//!    projection of frames to parameters; rendering of parameters to frames.
-//! 4. [`track`] — the behaviour track, one parameter vector per frame.
+//! 3. [`track`] — the behaviour track, one parameter vector per frame (a file
+//!    format; it depends on no stage).
+//! 4. [`aam`] — the Active Appearance Model: shape, texture and combined models;
+//!    projection of frames to parameters (a [`track::Track`]); rendering of
+//!    parameters to frames.
 //! 5. [`hmm`] — the Gaussian HMM engine (Baum–Welch, Viterbi, conditional Gaussians).
 //! 6. [`pathlet`] — pathlet space (section 5.1).
 //! 7. [`models`] — `jphmm`, `appearance_hmm`, `pathlet_hmm`,
