@@ -29,9 +29,43 @@
 //! 15. [`analyse`] — Table 1 and its statistics.
 //! 16. [`demo`] — every stage above on one experiment file, with a stage cache.
 //!
+//! ## Example
+//!
+//! Fit a Gaussian HMM ([`hmm::GaussianHmm`], Baum–Welch) to data sampled from
+//! a random three-state ground truth, and compare held-out log-likelihoods:
+//!
+//! ```
+//! use jphmm::hmm::{random_ground_truth, sample_sequences, FitOptions, GaussianHmm, Sequences};
+//!
+//! let truth = random_ground_truth(3, 2, 7);
+//! let (train, train_lengths) = sample_sequences(&truth, 600, 2, 8);
+//! let (test, test_lengths) = sample_sequences(&truth, 200, 1, 9);
+//! let seqs = |data, lengths| Sequences { data, dim: 2, lengths };
+//! let opts = FitOptions {
+//!     n_states: 3,
+//!     n_iter: 30,
+//!     seed: 1,
+//!     ..FitOptions::default()
+//! };
+//! let (model, report) = GaussianHmm::fit(&seqs(&train, &train_lengths), &opts, &mut |_, _| {})?;
+//! assert_eq!(model.n_states(), 3);
+//! assert!(report.iterations >= 1);
+//!
+//! let test = seqs(&test, &test_lengths);
+//! let (fitted, truth) = (model.score(&test)? / 200.0, truth.score(&test)? / 200.0);
+//! // The fit comes close to the ground truth on held-out data.
+//! assert!(fitted > truth - 0.5, "fitted {fitted}, truth {truth}");
+//! // Viterbi decoding: one state per observation.
+//! let (_, states) = model.decode(&test)?;
+//! assert_eq!(states.len(), 200);
+//! # Ok::<(), jphmm::Error>(())
+//! ```
+//!
 //! [`bench`] holds the speed benchmarks behind `jphmm bench`; [`cli`] holds
 //! the command-line front end; [`error`], [`gif`], [`io`],
 //! [`linalg`], [`progress`] and [`stats`] are shared helpers.
+
+#![warn(missing_docs)]
 
 pub mod error;
 pub mod gif;

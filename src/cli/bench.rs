@@ -283,6 +283,7 @@ pub struct PoolsArgs {
     /// Repetitions (the median is reported).
     #[arg(long, default_value_t = 3)]
     pub runs: usize,
+    /// Where pools, results and work directories live.
     #[command(flatten)]
     pub roots: super::stimuli::Roots,
 }

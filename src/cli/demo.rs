@@ -28,6 +28,7 @@ pub struct DemoArgs {
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Where pools, results and work directories live.
     #[command(flatten)]
     pub roots: Roots,
 }

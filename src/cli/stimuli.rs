@@ -44,6 +44,7 @@ pub struct PoolsArgs {
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Where pools, results and work directories live.
     #[command(flatten)]
     pub roots: Roots,
 }
