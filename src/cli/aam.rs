@@ -1,5 +1,4 @@
-//! `jphmm aam build|project|render|export`, `jphmm track export` and
-//! `jphmm bench aam`.
+//! `jphmm aam build|project|render|export` and `jphmm track export`.
 
 use crate::aam::{Aam, BuildOptions};
 use crate::track::Track;
@@ -642,52 +641,4 @@ pub fn run_track(args: TrackArgs) -> anyhow::Result<()> {
             Ok(())
         }
     }
-}
-
-/// `jphmm bench fit`: AAM fitting on the default actor.
-#[derive(Debug, clap::Args)]
-pub struct FitBenchArgs {
-    /// Length of the actor video (s).
-    #[arg(long, default_value_t = 60.0)]
-    seconds: f64,
-    /// Image size (square).
-    #[arg(long, default_value_t = 256)]
-    size: u32,
-    /// Annotated frames the AAM is built from.
-    #[arg(long, default_value_t = 20)]
-    annotated: usize,
-    /// Pyramid levels.
-    #[arg(long, default_value_t = 2)]
-    levels: usize,
-    /// Iterations per level at most.
-    #[arg(long, default_value_t = 20)]
-    iterations: usize,
-    /// Print a JSON summary on stdout.
-    #[arg(long)]
-    json: bool,
-}
-
-/// Runs `jphmm bench fit`.
-pub fn fit_bench(a: FitBenchArgs) -> anyhow::Result<()> {
-    use crate::aam::fit;
-    let rep = fit::bench(&fit::BenchOptions {
-        seconds: a.seconds,
-        size: a.size,
-        annotated: a.annotated,
-        fit: fit::FitOptions {
-            levels: a.levels,
-            max_iterations: a.iterations,
-            ..Default::default()
-        },
-    })?;
-    let mut v = serde_json::to_value(&rep)?;
-    v["threads"] = rayon::current_num_threads().into();
-    v["targets"] = serde_json::json!({"point_error_median": 0.02, "point_error_p99": 0.05,
-        "point_error_max": 0.10, "fit_fps": 100.0});
-    if a.json {
-        super::print_json(&v);
-    } else {
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    }
-    Ok(())
 }

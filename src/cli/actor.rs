@@ -1,5 +1,4 @@
-//! `jphmm actor` (synthesise the default talking-head actor) and
-//! `jphmm bench actor` (rendering speed).
+//! `jphmm actor`: synthesise the default talking-head actor.
 
 use crate::actor::{ActorParams, ActorVideo};
 use crate::video::VideoSource;

@@ -22,7 +22,7 @@ enum What {
     /// AAM build and render speed, reconstruction PSNR.
     Aam(AamArgs),
     /// AAM fitting accuracy and speed on the actor (bootstrapped tracking).
-    Fit(super::aam::FitBenchArgs),
+    Fit(FitArgs),
     /// Gaussian HMM EM iteration speed on the paper's workloads.
     Hmm(HmmArgs),
     /// Model training and generation speed.
@@ -30,7 +30,7 @@ enum What {
     /// Stimulus pool generation speed.
     Pools(PoolsArgs),
     /// Online sessions: concurrent participants, trial-save latency, a server kill and restart.
-    Serve(super::serve::BenchArgs),
+    Serve(ServeArgs),
 }
 
 /// Runs one benchmark.
@@ -38,11 +38,11 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.what {
         What::Actor(a) => actor(a),
         What::Aam(a) => aam(a),
-        What::Fit(a) => super::aam::fit_bench(a),
+        What::Fit(a) => fit(a),
         What::Hmm(a) => hmm(a),
         What::Models(a) => models(a),
         What::Pools(a) => pools(a),
-        What::Serve(a) => super::serve::bench(a),
+        What::Serve(a) => serve(a),
     }
 }
 
@@ -307,5 +307,113 @@ pub fn pools(args: PoolsArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>(),
         r.median_s
     );
+    Ok(())
+}
+
+/// `jphmm bench fit`: AAM fitting on the default actor.
+#[derive(Debug, clap::Args)]
+pub struct FitArgs {
+    /// Length of the actor video (s).
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Image size (square).
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Annotated frames the AAM is built from.
+    #[arg(long, default_value_t = 20)]
+    annotated: usize,
+    /// Pyramid levels.
+    #[arg(long, default_value_t = 2)]
+    levels: usize,
+    /// Iterations per level at most.
+    #[arg(long, default_value_t = 20)]
+    iterations: usize,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `jphmm bench fit`.
+pub fn fit(a: FitArgs) -> anyhow::Result<()> {
+    use crate::aam::fit;
+    let rep = fit::bench(&fit::BenchOptions {
+        seconds: a.seconds,
+        size: a.size,
+        annotated: a.annotated,
+        fit: fit::FitOptions {
+            levels: a.levels,
+            max_iterations: a.iterations,
+            ..Default::default()
+        },
+    })?;
+    let mut v = serde_json::to_value(&rep)?;
+    v["threads"] = rayon::current_num_threads().into();
+    v["targets"] = serde_json::json!({"point_error_median": 0.02, "point_error_p99": 0.05,
+        "point_error_max": 0.10, "fit_fps": 100.0});
+    if a.json {
+        super::print_json(&v);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
+}
+
+/// Arguments of `jphmm bench serve`.
+#[derive(Debug, clap::Args)]
+pub struct ServeArgs {
+    /// Experiment file (its pool must be built).
+    #[arg(long, default_value = "experiments/quick.toml")]
+    pub experiment: PathBuf,
+    /// Stimuli root.
+    #[arg(long, default_value = "stimuli")]
+    pub stimuli: PathBuf,
+    /// Simulated participants.
+    #[arg(long, default_value_t = 200)]
+    pub participants: usize,
+    /// Pause between a participant's trials, ms.
+    #[arg(long, default_value_t = 100)]
+    pub think_ms: u64,
+    /// Do not kill and restart the server midway.
+    #[arg(long)]
+    pub no_kill: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm bench serve`: results go to a temporary directory.
+pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let opts = crate::serve::bench::LoadOptions {
+        exe: std::env::current_exe()?,
+        experiment: args.experiment.clone(),
+        stimuli: args.stimuli.clone(),
+        results: tmp.path().join("results"),
+        participants: args.participants,
+        think_ms: args.think_ms,
+        kill_at: (!args.no_kill).then_some(0.5),
+        prefix: "bench".into(),
+        fetch_stimuli: true,
+    };
+    let r = crate::serve::bench::run(&opts)?;
+    if args.json {
+        super::print_json(&serde_json::to_value(&r)?);
+    } else {
+        println!(
+            "{} participants × {} trials: {} rows written of {}, {} lost, {} duplicated, {} completed; server killed and restarted {}×",
+            r.participants, r.trials_per_session, r.rows_written, r.rows_expected, r.rows_lost, r.rows_duplicated, r.completed, r.restarts
+        );
+        println!(
+            "trial save latency: p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms ({} saves, {} retries)",
+            r.save_p50_ms, r.save_p99_ms, r.save_max_ms, r.saves, r.retries
+        );
+        if let (Some(b), Some(t)) = (r.stimulus_pair_bytes, r.first_trial_ready_p50_ms) {
+            println!("one trial's stimulus pair: {b} bytes; first trial's stimuli fetched {t:.0} ms after start (median)");
+        }
+        println!("{:.1} s", r.seconds);
+    }
+    if r.rows_lost > 0 || r.rows_duplicated > 0 || r.completed != r.participants {
+        anyhow::bail!("rows were lost or duplicated, or sessions did not complete");
+    }
     Ok(())
 }

@@ -1,5 +1,4 @@
-//! `jphmm hmm fit|score|decode|sample` (the Gaussian HMM tool) and
-//! `jphmm bench hmm` (EM iteration speed on the paper's workloads).
+//! `jphmm hmm fit|score|decode|sample`: the Gaussian HMM tool.
 //!
 //! File formats are described in [`crate::hmm::io`] and `docs/hmm.md`.
 

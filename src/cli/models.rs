@@ -1,4 +1,4 @@
-//! `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm bench models`.
+//! `jphmm train`, `jphmm generate` and `jphmm figures`.
 
 use crate::models::{self, ModelName, TrainOptions};
 use crate::track::Track;

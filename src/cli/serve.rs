@@ -1,9 +1,8 @@
 //! `jphmm serve`: run the experiment online, in participants' browsers
-//! (see `docs/online.md`); and `jphmm bench serve`.
+//! (see `docs/online.md`).
 
 use crate::aam::Aam;
 use crate::experiment::Experiment;
-use crate::serve::bench::LoadOptions;
 use crate::serve::state::{random_hex, App};
 use crate::session::logic::Setup;
 use crate::session::player::FrameRenderer;
@@ -77,65 +76,5 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         let _ = std::io::stdout().flush();
     })?;
     println!("server stopped");
-    Ok(())
-}
-
-/// Arguments of `jphmm bench serve`.
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {
-    /// Experiment file (its pool must be built).
-    #[arg(long, default_value = "experiments/quick.toml")]
-    pub experiment: PathBuf,
-    /// Stimuli root.
-    #[arg(long, default_value = "stimuli")]
-    pub stimuli: PathBuf,
-    /// Simulated participants.
-    #[arg(long, default_value_t = 200)]
-    pub participants: usize,
-    /// Pause between a participant's trials, ms.
-    #[arg(long, default_value_t = 100)]
-    pub think_ms: u64,
-    /// Do not kill and restart the server midway.
-    #[arg(long)]
-    pub no_kill: bool,
-    /// Print the report as JSON.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// Runs `jphmm bench serve`: results go to a temporary directory.
-pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
-    let tmp = tempfile::tempdir()?;
-    let opts = LoadOptions {
-        exe: std::env::current_exe()?,
-        experiment: args.experiment.clone(),
-        stimuli: args.stimuli.clone(),
-        results: tmp.path().join("results"),
-        participants: args.participants,
-        think_ms: args.think_ms,
-        kill_at: (!args.no_kill).then_some(0.5),
-        prefix: "bench".into(),
-        fetch_stimuli: true,
-    };
-    let r = crate::serve::bench::run(&opts)?;
-    if args.json {
-        super::print_json(&serde_json::to_value(&r)?);
-    } else {
-        println!(
-            "{} participants × {} trials: {} rows written of {}, {} lost, {} duplicated, {} completed; server killed and restarted {}×",
-            r.participants, r.trials_per_session, r.rows_written, r.rows_expected, r.rows_lost, r.rows_duplicated, r.completed, r.restarts
-        );
-        println!(
-            "trial save latency: p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms ({} saves, {} retries)",
-            r.save_p50_ms, r.save_p99_ms, r.save_max_ms, r.saves, r.retries
-        );
-        if let (Some(b), Some(t)) = (r.stimulus_pair_bytes, r.first_trial_ready_p50_ms) {
-            println!("one trial's stimulus pair: {b} bytes; first trial's stimuli fetched {t:.0} ms after start (median)");
-        }
-        println!("{:.1} s", r.seconds);
-    }
-    if r.rows_lost > 0 || r.rows_duplicated > 0 || r.completed != r.participants {
-        anyhow::bail!("rows were lost or duplicated, or sessions did not complete");
-    }
     Ok(())
 }

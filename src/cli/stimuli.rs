@@ -1,4 +1,4 @@
-//! `jphmm pools`, `jphmm export` and `jphmm bench pools`.
+//! `jphmm pools` and `jphmm export`.
 
 use crate::aam::Aam;
 use crate::experiment::Experiment;
