@@ -1,10 +1,9 @@
-//! `jphmm hmm fit|score|decode|sample` (the Gaussian HMM tool) and
-//! `jphmm bench hmm` (EM iteration speed on the paper's workloads).
+//! `jphmm hmm fit|score|decode|sample`: the Gaussian HMM tool.
 //!
 //! File formats are described in [`crate::hmm::io`] and `docs/hmm.md`.
 
 pub use crate::hmm::random_ground_truth;
-use crate::hmm::{sample_sequences, FitOptions, GaussianHmm, Sequences};
+use crate::hmm::{FitOptions, GaussianHmm, Sequences};
 use anyhow::Context;
 use clap::Subcommand;
 use rand::SeedableRng;
@@ -334,150 +333,6 @@ fn sample(a: SampleArgs) -> anyhow::Result<()> {
             a.n,
             model.dim(),
             a.out.display()
-        );
-    }
-    Ok(())
-}
-
-// ---------------------------------------------------------------- benchmark
-
-/// `jphmm bench hmm`: EM seconds per iteration on the paper's workloads, on
-/// data sampled from a random ground-truth HMM.
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {
-    /// Workloads: a (80 states, 60 dims, 10 sequences), b (300 states, 54 dims,
-    /// 1 sequence), c (200 states, 30 dims, 10 sequences), or all.
-    #[arg(long, default_value = "all")]
-    workload: String,
-    /// Observations per workload (the paper's ~88,000 by default).
-    #[arg(long, default_value_t = 88_000)]
-    n: usize,
-    /// EM iterations per run; seconds per iteration is the median time between successive E-steps.
-    #[arg(long, default_value_t = 3)]
-    iters: usize,
-    /// Seed of the ground truth, the data and the initialisation.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Print one JSON object on stdout.
-    #[arg(long)]
-    json: bool,
-}
-
-/// A benchmark workload: states, dimension, number of sequences.
-#[derive(Clone, Copy, Debug)]
-struct Workload {
-    name: &'static str,
-    k: usize,
-    d: usize,
-    seqs: usize,
-}
-
-const WORKLOADS: [Workload; 3] = [
-    Workload {
-        name: "a",
-        k: 80,
-        d: 60,
-        seqs: 10,
-    },
-    Workload {
-        name: "b",
-        k: 300,
-        d: 54,
-        seqs: 1,
-    },
-    Workload {
-        name: "c",
-        k: 200,
-        d: 30,
-        seqs: 10,
-    },
-];
-
-/// Runs `jphmm bench hmm`.
-pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
-    let chosen: Vec<Workload> = match args.workload.to_ascii_lowercase().as_str() {
-        "all" => WORKLOADS.to_vec(),
-        w => WORKLOADS
-            .iter()
-            .copied()
-            .filter(|x| x.name == w)
-            .collect::<Vec<_>>()
-            .into_iter()
-            .next()
-            .map(|x| vec![x])
-            .ok_or_else(|| anyhow::anyhow!("unknown workload {w:?}: expected a, b, c or all"))?,
-    };
-    if args.iters == 0 || args.n == 0 {
-        anyhow::bail!("--iters and --n must be at least 1");
-    }
-    let mut rows = Vec::new();
-    for w in chosen {
-        let truth = random_ground_truth(w.k, w.d, args.seed);
-        let (train, lengths) = sample_sequences(&truth, args.n, w.seqs, args.seed + 1);
-        let held_n = (args.n / 10).max(1);
-        let (test, test_len) = sample_sequences(&truth, held_n, 1, args.seed + 2);
-        let seqs = Sequences {
-            data: &train,
-            dim: w.d,
-            lengths: &lengths,
-        };
-        let opts = FitOptions {
-            n_states: w.k,
-            n_iter: args.iters,
-            tol: 0.0,
-            min_covar: 1e-3,
-            covariance_prior: 0.0,
-            seed: args.seed,
-            ..FitOptions::default()
-        };
-        let pb = super::progress(args.iters as u64, &format!("workload {}", w.name));
-        let mut stamps = Vec::new();
-        let mut cb = |it: usize, _ll: f64| {
-            stamps.push(Instant::now());
-            pb.set_position(it as u64 + 1);
-        };
-        let t0 = Instant::now();
-        let (model, rep) = GaussianHmm::fit(&seqs, &opts, &mut cb)?;
-        let total = t0.elapsed().as_secs_f64();
-        pb.finish_and_clear();
-        // Per-iteration times: the stretch before the first E-step includes the
-        // initialisation; differences between successive stamps are full iterations.
-        let em = total - rep.init_seconds;
-        let per: Vec<f64> = stamps
-            .windows(2)
-            .map(|p| (p[1] - p[0]).as_secs_f64())
-            .collect();
-        let spi = if per.is_empty() {
-            em / rep.iterations.max(1) as f64
-        } else {
-            crate::stats::median(&per)
-        };
-        let flops = crate::hmm::nominal_flops_per_iteration(args.n, w.k, w.d);
-        let test_seqs = Sequences {
-            data: &test,
-            dim: w.d,
-            lengths: &test_len,
-        };
-        let held = model.score(&test_seqs)? / held_n as f64;
-        let truth_ll = truth.score(&test_seqs)? / held_n as f64;
-        rows.push(json!({
-            "workload": w.name, "states": w.k, "dims": w.d, "observations": args.n, "sequences": lengths.len(),
-            "iterations": rep.iterations, "seconds_per_iteration": spi, "em_seconds": em,
-            "init_seconds": rep.init_seconds, "gflops": flops / spi / 1e9,
-            "lower_bound_flops_per_iteration": flops,
-            "heldout_ll_per_obs": held, "truth_heldout_ll_per_obs": truth_ll,
-        }));
-        if !args.json {
-            println!(
-                "workload {}: K={} D={} N={} ({} seqs): {:.3} s/iteration (median of {}), {:.1} GFLOP/s of the {:.2e}-flop lower bound, init {:.2} s, held-out LL/obs {:.4} (truth {:.4})",
-                w.name, w.k, w.d, args.n, lengths.len(), spi, per.len().max(1), flops / spi / 1e9, flops,
-                rep.init_seconds, held, truth_ll
-            );
-        }
-    }
-    if args.json {
-        super::print_json(
-            &json!({ "benchmark": "hmm", "threads": rayon::current_num_threads(), "workloads": rows }),
         );
     }
     Ok(())

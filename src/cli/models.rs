@@ -1,8 +1,7 @@
-//! `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm bench models`.
+//! `jphmm train`, `jphmm generate` and `jphmm figures`.
 
-use crate::models::{self, BehaviourModel, ModelName, TrainOptions};
+use crate::models::{self, ModelName, TrainOptions};
 use crate::track::Track;
-use anyhow::Context;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -238,71 +237,18 @@ pub struct FiguresArgs {
 
 /// Runs `jphmm figures`.
 pub fn figures(args: FiguresArgs) -> anyhow::Result<()> {
-    let summary = write_figures(
+    let pb = super::progress(crate::figures::WRITE_FIGURES_WORK, "figures");
+    let summary = crate::figures::write_figures(
         &args.track,
         args.models.as_deref(),
         &args.out,
         args.holdout,
         args.seed,
+        &|n| pb.inc(n),
     )?;
+    pb.finish();
     print_figures_summary(&summary, args.json);
     Ok(())
-}
-
-/// Draws Figures 3(a), 3(b) and (with a models directory) 1(a) into `out`;
-/// returns the JSON summary. Shared by `jphmm figures` and `jphmm demo`.
-pub fn write_figures(
-    track_path: &std::path::Path,
-    models_dir: Option<&std::path::Path>,
-    out: &std::path::Path,
-    holdout: f64,
-    seed: u64,
-) -> anyhow::Result<serde_json::Value> {
-    let track = Track::read(track_path)?;
-    let jphmm = match models_dir {
-        Some(dir) => Some(
-            crate::models::jphmm::Jphmm::load(&dir.join(ModelName::Jphmm.file_name()))
-                .with_context(|| {
-                    "Figure 1(a) needs the JPHMM (train it with `jphmm train --only jphmm`)"
-                })?,
-        ),
-        None => None,
-    };
-    let train = match &jphmm {
-        Some(m) => {
-            m.check_track(&track)?;
-            if track.frames() != m.training().track_frames {
-                anyhow::bail!(
-                    "{}: track has {} frames but the models were trained on a track of {}",
-                    track_path.display(),
-                    track.frames(),
-                    m.training().track_frames
-                );
-            }
-            track.slice(0, m.training().train_frames)
-        }
-        None => models::split_holdout(&track, holdout)?.0,
-    };
-    let pb = super::progress(crate::figures::FIG3_LENGTHS.len() as u64 + 1, "figures");
-    let f3 = crate::figures::figure3(&train, &crate::figures::FIG3_LENGTHS, 0.99, seed)?;
-    pb.inc(crate::figures::FIG3_LENGTHS.len() as u64);
-    let mut files = crate::figures::write_figure3(&f3, out)?;
-    let mut f1 = None;
-    if let Some(m) = &jphmm {
-        let f = crate::figures::figure1a(m, &track)?;
-        files.extend(crate::figures::write_figure1a(&f, out)?);
-        f1 = Some(f);
-    }
-    pb.finish();
-    let summary = serde_json::json!({
-        "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
-        "fig3b": {"lengths": f3.lengths, "data_dims": f3.data_dims, "random_dims": f3.random_dims, "full_dims": f3.full_dims},
-        "fig1a": f1.as_ref().map(|f| serde_json::json!({
-            "state": f.state, "destinations": f.destinations, "samples": f.samples.len(),
-            "nearest_mean_accuracy": f.nearest_mean_accuracy, "chance_accuracy": f.chance_accuracy,
-        })),
-    });
-    Ok(summary)
 }
 
 fn print_figures_summary(summary: &serde_json::Value, json: bool) {
@@ -327,124 +273,6 @@ fn print_figures_summary(summary: &serde_json::Value, json: bool) {
     }
     let files = summary["files"].as_array().map_or(0, |v| v.len());
     println!("wrote {files} files");
-}
-
-/// `jphmm bench models`: training time of the four HMM models and
-/// generation time of 10 s of behaviour (medians).
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {
-    /// Track to train on (default: a synthetic track, see `--synthetic-seconds`).
-    #[arg(long)]
-    pub track: Option<PathBuf>,
-    /// Length of the synthetic track when no `--track` is given.
-    #[arg(long, default_value_t = 3600.0)]
-    pub synthetic_seconds: f64,
-    /// Dimensions of the synthetic track.
-    #[arg(long, default_value_t = 57)]
-    pub synthetic_dims: usize,
-    /// Use an existing models directory for the generation benchmark and skip training.
-    #[arg(long)]
-    pub models: Option<PathBuf>,
-    /// EM iterations per HMM.
-    #[arg(long, default_value_t = 10)]
-    pub iters: usize,
-    /// Generation runs (the median is reported).
-    #[arg(long, default_value_t = 21)]
-    pub runs: usize,
-    /// Seconds generated per run.
-    #[arg(long, default_value_t = 10.0)]
-    pub seconds: f64,
-    /// Where to write the trained models (default: a temporary directory).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
-/// Runs `jphmm bench models`.
-pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
-    let mut out = serde_json::Map::new();
-    let tmp = tempfile::tempdir()?;
-    let dir = match (&args.models, &args.out) {
-        (Some(d), _) => d.clone(),
-        (None, Some(o)) => o.clone(),
-        (None, None) => tmp.path().to_path_buf(),
-    };
-    if args.models.is_none() {
-        let track = match &args.track {
-            Some(p) => Track::read(p)?,
-            None => {
-                crate::pathlet::synthetic::track(
-                    args.synthetic_seconds,
-                    25.0,
-                    args.synthetic_dims,
-                    0.02,
-                    1,
-                )
-                .track
-            }
-        };
-        out.insert("track_frames".into(), track.frames().into());
-        out.insert("track_dims".into(), track.dims().into());
-        out.insert(
-            "track".into(),
-            args.track
-                .as_ref()
-                .map_or("synthetic".to_string(), |p| p.display().to_string())
-                .into(),
-        );
-        let opts = TrainOptions {
-            iters: args.iters,
-            ..TrainOptions::default()
-        };
-        let pb = super::progress(opts.work(), "models");
-        let trained = models::train_all(&track, &opts, &|n| pb.inc(n))?;
-        pb.finish_and_clear();
-        trained.save(&dir)?;
-        out.insert("train_seconds_total".into(), trained.seconds_total.into());
-        out.insert("train_seconds".into(), serde_json::json!(trained.seconds));
-        out.insert("iters".into(), args.iters.into());
-        if let Some(s) = &trained.space {
-            out.insert("pathlet_dim".into(), s.dim().into());
-        }
-    }
-    let mut gen = serde_json::Map::new();
-    for name in ModelName::ALL {
-        // A model that was not trained is skipped; one that does not load is an error.
-        if !dir.join(name.file_name()).is_file() {
-            continue;
-        }
-        let m = models::load(&dir, name)?;
-        let mut times = Vec::with_capacity(args.runs);
-        for r in 0..args.runs.max(1) {
-            let t = Instant::now();
-            let tr = m.generate(args.seconds, r as u64)?;
-            times.push(t.elapsed().as_secs_f64());
-            std::hint::black_box(tr);
-        }
-        gen.insert(name.to_string(), serde_json::json!({"median_ms": 1e3 * median(times.clone()), "min_ms": 1e3 * times.iter().copied().fold(f64::INFINITY, f64::min)}));
-    }
-    out.insert(
-        format!("generate_{}s", args.seconds),
-        serde_json::Value::Object(gen),
-    );
-    let v = serde_json::Value::Object(out);
-    if args.json {
-        super::print_json(&v);
-    } else {
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! `jphmm pools`, `jphmm export` and `jphmm bench pools`.
+//! `jphmm pools` and `jphmm export`.
 
 use crate::aam::Aam;
 use crate::experiment::Experiment;
@@ -44,6 +44,7 @@ pub struct PoolsArgs {
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Where pools, results and work directories live.
     #[command(flatten)]
     pub roots: Roots,
 }
@@ -185,48 +186,5 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
         write_mp4(&aam, &track, m)?;
         println!("wrote {}", m.display());
     }
-    Ok(())
-}
-
-/// `jphmm bench pools`: pool generation time once the models exist (runs of the
-/// whole pool build into a temporary stimuli root).
-#[derive(Debug, clap::Args)]
-pub struct BenchArgs {
-    /// Experiment file.
-    #[arg(long, default_value = "experiments/bmvc2003.toml")]
-    pub experiment: PathBuf,
-    /// Repetitions (the median is reported).
-    #[arg(long, default_value_t = 3)]
-    pub runs: usize,
-    #[command(flatten)]
-    pub roots: Roots,
-}
-
-/// Runs `jphmm bench pools`.
-pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.experiment)?;
-    let tmp = tempfile::tempdir()?;
-    let roots = Roots {
-        stimuli: tmp.path().join("stimuli"),
-        results: tmp.path().join("results"),
-        work: args.roots.work.clone(),
-    };
-    let mut secs = Vec::new();
-    for _ in 0..args.runs.max(1) {
-        let t0 = std::time::Instant::now();
-        build_pools(&exp, &roots, None, None, None, false)?;
-        secs.push(t0.elapsed().as_secs_f64());
-    }
-    secs.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    let n = exp.models_needed().len() * exp.pool.size as usize;
-    println!(
-        "pools {}: {n} stimuli of {} s; runs {:?} s; median {:.2} s (target ≤ 30 s for bmvc2003)",
-        exp.name,
-        exp.stimulus_seconds,
-        secs.iter()
-            .map(|s| (s * 100.0).round() / 100.0)
-            .collect::<Vec<_>>(),
-        secs[secs.len() / 2]
-    );
     Ok(())
 }
