@@ -7,8 +7,11 @@
 //! exactly what depends on it:
 //!
 //! 1. `actor` — synthesise the actor (or use the experiment's image-sequence directory);
-//! 2. `aam` — build the Active Appearance Model;
-//! 3. `track` — parameterise every frame (the behaviour track);
+//! 2. `aam` — build the Active Appearance Model (or, when `[source]` names a
+//!    video with annotations, bootstrap it from the annotated frames: paper
+//!    section 6.1, [`crate::aam::bootstrap`]);
+//! 3. `track` — parameterise every frame (the behaviour track; the
+//!    bootstrap's own track when bootstrapping);
 //! 4. `models` — train the JPHMM and the baselines (and the `original` clips);
 //! 5. `figures` — the paper's figures 1(a), 3(a), 3(b);
 //! 6. `pools` — the stimulus pools;
@@ -24,7 +27,7 @@
 
 use crate::aam::{Aam, BuildOptions};
 use crate::actor::{ActorParams, ActorVideo};
-use crate::experiment::{DataSource, Experiment};
+use crate::experiment::{BootstrapSource, DataSource, Experiment};
 use crate::pilot::{ObserverKind, PilotOptions};
 use crate::progress::Progress;
 use crate::stimuli::layout::WorkDir;
@@ -229,6 +232,37 @@ pub fn open_video(
     )?))
 }
 
+/// The files `dir/*.EXT`, sorted by name.
+fn files_with(dir: &Path, ext: &str) -> crate::Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| crate::Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == ext))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// SHA-256 over the names and bytes of the files `dir/*.EXT`.
+fn dir_hash(dir: &Path, ext: &str) -> crate::Result<String> {
+    let mut doc = Vec::new();
+    for p in files_with(dir, ext)? {
+        let name = p.file_name().unwrap_or_default().to_string_lossy();
+        doc.push(format!("{name} {}", crate::io::sha256_file(&p)?));
+    }
+    Ok(crate::io::sha256_hex(doc.join("\n").as_bytes()))
+}
+
+/// Copies the files `from/*.EXT` into `to` (created).
+fn copy_files(from: &Path, to: &Path, ext: &str) -> crate::Result<()> {
+    std::fs::create_dir_all(to).map_err(|e| crate::Error::io(to, e))?;
+    for p in files_with(from, ext)? {
+        let bytes = std::fs::read(&p).map_err(|e| crate::Error::io(&p, e))?;
+        crate::io::write_bytes_atomic(&to.join(p.file_name().unwrap_or_default()), &bytes)?;
+    }
+    Ok(())
+}
+
 /// True when the pool exists and every session that used it is a simulated
 /// one of the demo's pilot (under `results/<experiment>-pilot` or a
 /// `<experiment>-pilot.old-*` directory it was moved aside to).
@@ -334,6 +368,140 @@ impl Run<'_> {
             Ok(())
         })?;
         Ok((aam_dir, k))
+    }
+
+    /// 2'. The AAM bootstrapped from the annotated frames of `[source]`'s
+    /// video ([`crate::aam::bootstrap`]), instead of built from landmarks of
+    /// every frame. The loop runs in `work/<experiment>/bootstrap/` on a copy
+    /// of the annotations (an oracle's mark-up never changes the source's);
+    /// its best model becomes the `aam` stage's output and its track the
+    /// `track` stage's. When the worst frames need mark-up by a person, the
+    /// demo stops with the `jphmm annotate` command that opens them.
+    ///
+    /// The key covers the video, the settings, and the bytes of every
+    /// annotation and of the oracle, so marking up frames redoes the stage.
+    fn bootstrap(
+        &mut self,
+        b: &BootstrapSource,
+        k_video: &str,
+    ) -> anyhow::Result<(PathBuf, String)> {
+        use crate::aam::bootstrap::{self, BootstrapOptions, Outcome};
+        let annotations_hash = dir_hash(&b.annotations, "pts")?;
+        let oracle_hash = match &b.oracle {
+            Some(p) if p.is_dir() => Some(dir_hash(p, "pts")?),
+            Some(p) => Some(crate::io::sha256_file(p)?),
+            None => None,
+        };
+        let opts = BootstrapOptions {
+            worst: b.worst as usize,
+            max_rounds: b.max_rounds as usize,
+            accept: b.accept,
+            variance: self.exp.aam.variance,
+            ..BootstrapOptions::default()
+        };
+        let k = stage_key(
+            &[k_video, "aam-bootstrap"],
+            &serde_json::json!({
+                "source": b,
+                "variance": opts.variance,
+                "annotations": annotations_hash,
+                "oracle": oracle_hash,
+            }),
+        )?;
+        let aam_dir = self.work.aam_dir();
+        let aam_file = crate::aam::format::model_path(&aam_dir);
+        let out = self.work.root.join("bootstrap");
+        let (ui, fps, exp_file) = (self.ui, self.exp.fps, &self.opts.experiment);
+        self.stages.run(ui, "aam", &k, &aam_file, || {
+            use crate::video::file::{self, FrameSource};
+            let frames: Box<dyn FrameSource> = if file::is_video_file(&b.video) {
+                Box::new(file::VideoFile::open(&b.video, Some(fps))?)
+            } else {
+                Box::new(file::VideoFrames(open_video(&b.video, Some(fps), None)?))
+            };
+            // Every round reads every frame: hold them in memory when that is modest.
+            let frames: Box<dyn FrameSource> = if file::InMemory::bytes_for(frames.as_ref()) <= 4 << 30 {
+                Box::new(file::InMemory::load(frames.as_ref())?)
+            } else {
+                frames
+            };
+            let work_ann = out.join("annotations");
+            if work_ann.exists() {
+                std::fs::remove_dir_all(&work_ann).map_err(|e| crate::Error::io(&work_ann, e))?;
+            }
+            copy_files(&b.annotations, &work_ann, "pts")?;
+            let oracle_map = match &b.oracle {
+                Some(p) => Some(bootstrap::read_oracle(p)?),
+                None => None,
+            };
+            let oracle_path = b.oracle.clone().unwrap_or_default();
+            let oracle_fn = |f: usize| -> crate::Result<crate::video::Landmarks> {
+                oracle_map
+                    .as_ref()
+                    .and_then(|m| m.get(&f).cloned())
+                    .ok_or_else(|| {
+                        crate::Error::parse(&oracle_path, format!("has no landmarks for frame {f}"))
+                    })
+            };
+            type Oracle<'o> = &'o (dyn Fn(usize) -> crate::Result<crate::video::Landmarks> + Sync);
+            let oracle: Option<Oracle> = oracle_map.as_ref().map(|_| &oracle_fn as Oracle);
+            let total = (frames.len() * opts.max_rounds) as u64;
+            let report = with_bar(ui, "aam bootstrap", total, |p| {
+                Ok(bootstrap::run(
+                    frames.as_ref(),
+                    &work_ann,
+                    &out,
+                    &opts,
+                    oracle,
+                    &|r| {
+                        let pe = r.point_error.map_or(String::new(), |p| {
+                            format!(
+                                ", point error median {:.2} %, p99 {:.2} %, max {:.2} %",
+                                100.0 * p[0],
+                                100.0 * p[1],
+                                100.0 * p[2]
+                            )
+                        });
+                        ui.note(&format!(
+                            "          round {}: {} annotated, matching error median {:.4}, worst {:.4}, {} lost{pe}",
+                            r.round, r.annotated, r.median_error, r.max_error, r.lost
+                        ));
+                    },
+                    p,
+                )?)
+            })?;
+            if let Outcome::NeedsMarkup(dir) = &report.outcome {
+                let last = report.rounds.last().expect("a round");
+                let fr: Vec<String> = last.worst_frames.iter().map(|f| f.to_string()).collect();
+                anyhow::bail!(
+                    "{}: the worst frames need mark-up (worst matching error {:.4}, accept {}); \
+                     mark them up, then rerun the demo:\n  jphmm annotate --video {} --frames {} --start {} --out {}",
+                    exp_file.display(),
+                    last.max_error,
+                    opts.accept,
+                    b.video.display(),
+                    fr.join(","),
+                    dir.display(),
+                    b.annotations.display()
+                );
+            }
+            Aam::load(&out.join("aam"))?.save(&aam_dir)?;
+            Ok(())
+        })?;
+        Ok((aam_dir, k))
+    }
+
+    /// 3'. The bootstrap's behaviour track. Returns its key.
+    fn bootstrap_track(&mut self, k_aam: &str) -> anyhow::Result<String> {
+        let k = stage_key(&[k_aam, "track"], &())?;
+        let track_path = self.work.track();
+        let from = self.work.root.join("bootstrap").join("track.track");
+        self.stages.run(self.ui, "track", &k, &track_path, || {
+            let bytes = std::fs::read(&from).map_err(|e| crate::Error::io(&from, e))?;
+            crate::io::write_bytes_atomic(&track_path, &bytes)?;
+            Ok(())
+        })?;
+        Ok(k)
     }
 
     /// 3. The behaviour track. Returns its key.
@@ -487,8 +655,16 @@ pub fn run(opts: &DemoOptions, ui: &dyn Ui) -> anyhow::Result<DemoReport> {
         ui,
     };
     let (video_dir, k_video) = run.video()?;
-    let (aam_dir, k_aam) = run.aam(&video_dir, &k_video)?;
-    let k_track = run.track(&video_dir, &aam_dir, &k_aam)?;
+    let k_track = match run.exp.bootstrap_source() {
+        Some(b) => {
+            let (_, k_aam) = run.bootstrap(&b, &k_video)?;
+            run.bootstrap_track(&k_aam)?
+        }
+        None => {
+            let (aam_dir, k_aam) = run.aam(&video_dir, &k_video)?;
+            run.track(&video_dir, &aam_dir, &k_aam)?
+        }
+    };
     let k_models = run.models(&k_track)?;
     run.figures(&k_models)?;
     let (pool_dir, k_pools) = run.pools(&k_models)?;

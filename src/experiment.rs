@@ -165,6 +165,44 @@ pub struct SourceOptions {
     /// the synthetic actor; relative paths are relative to the experiment file.
     #[serde(default)]
     pub video: Option<PathBuf>,
+    /// An annotation directory (1-based `.pts` named by 0-based frame number)
+    /// for `video`: the AAM is then bootstrapped from these frames
+    /// ([`crate::aam::bootstrap`]) instead of built from landmarks of every
+    /// frame; relative to the experiment file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub annotations: Option<PathBuf>,
+    /// Bootstrap: frames marked up per round (default 10, the paper's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst: Option<u32>,
+    /// Bootstrap: rounds at most (default 10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rounds: Option<u32>,
+    /// Bootstrap: stop when the worst frame's matching error is below this (default 0.03).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accept: Option<f64>,
+    /// Bootstrap: ground-truth landmarks (a landmark CSV or annotation
+    /// directory) that mark up the worst frames instead of a person;
+    /// relative to the experiment file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<PathBuf>,
+}
+
+/// The bootstrap of a `[source]` that names a video with annotations, its
+/// paths resolved against the experiment file's directory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BootstrapSource {
+    /// The video (a file, or an image-sequence directory).
+    pub video: PathBuf,
+    /// The annotation directory.
+    pub annotations: PathBuf,
+    /// Frames marked up per round.
+    pub worst: u32,
+    /// Rounds at most.
+    pub max_rounds: u32,
+    /// Acceptable worst-frame matching error.
+    pub accept: f64,
+    /// Ground-truth landmarks marking up the worst frames, if any.
+    pub oracle: Option<PathBuf>,
 }
 
 /// `[aam]`: the Active Appearance Model.
@@ -490,6 +528,33 @@ impl Experiment {
             }
             (None, Some(_), Some(s)) => positive("source.actor_seconds", s)?,
         }
+        let s = &self.source;
+        if s.annotations.is_some() && s.video.is_none() {
+            return Err(self.bad("source.annotations", "needs `source.video`"));
+        }
+        if s.annotations.is_none() {
+            for (key, set) in [
+                ("source.worst", s.worst.is_some()),
+                ("source.max_rounds", s.max_rounds.is_some()),
+                ("source.accept", s.accept.is_some()),
+                ("source.oracle", s.oracle.is_some()),
+            ] {
+                if set {
+                    return Err(
+                        self.bad(key, "is a bootstrap setting: it needs `source.annotations`")
+                    );
+                }
+            }
+        }
+        if s.worst == Some(0) {
+            return Err(self.bad("source.worst", "needs at least 1 frame per round"));
+        }
+        if s.max_rounds == Some(0) {
+            return Err(self.bad("source.max_rounds", "needs at least 1 round"));
+        }
+        if let Some(a) = s.accept {
+            positive("source.accept", a)?;
+        }
         if self.aam.frames < 2 {
             return Err(self.bad("aam.frames", "needs at least 2 frames"));
         }
@@ -583,6 +648,29 @@ impl Experiment {
     /// The results directory under a results root: `<root>/<name>`.
     pub fn results_dir(&self, results_root: &Path) -> PathBuf {
         results_root.join(&self.name)
+    }
+
+    /// The bootstrap settings when `[source]` names a video with annotations
+    /// (paths resolved against the experiment file's directory).
+    pub fn bootstrap_source(&self) -> Option<BootstrapSource> {
+        let s = &self.source;
+        let base = self.path.parent().unwrap_or(Path::new(""));
+        let resolve = |p: &PathBuf| {
+            if p.is_absolute() {
+                p.clone()
+            } else {
+                base.join(p)
+            }
+        };
+        let d = crate::aam::bootstrap::BootstrapOptions::default();
+        Some(BootstrapSource {
+            video: resolve(s.video.as_ref()?),
+            annotations: resolve(s.annotations.as_ref()?),
+            worst: s.worst.unwrap_or(d.worst as u32),
+            max_rounds: s.max_rounds.unwrap_or(d.max_rounds as u32),
+            accept: s.accept.unwrap_or(d.accept),
+            oracle: s.oracle.as_ref().map(resolve),
+        })
     }
 
     /// The data source, with a relative `video` path resolved against the
