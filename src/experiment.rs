@@ -553,7 +553,9 @@ impl Experiment {
             return Err(self.bad("source.max_rounds", "needs at least 1 round"));
         }
         if let Some(a) = s.accept {
-            positive("source.accept", a)?;
+            if !(a.is_finite() && a >= 0.0) {
+                return Err(self.bad("source.accept", format!("{a} must be a number ≥ 0")));
+            }
         }
         if self.aam.frames < 2 {
             return Err(self.bad("aam.frames", "needs at least 2 frames"));
@@ -799,6 +801,42 @@ mod tests {
         Experiment::from_toml_str(text, Path::new("x.toml"))
             .unwrap_err()
             .to_string()
+    }
+
+    #[test]
+    fn bootstrap_sources_resolve_and_validate() {
+        let video = "[source]\nvideo = \"talk.mkv\"\n";
+        let with = |extra: &str| {
+            let b = base();
+            let i = b.find("[source]").unwrap();
+            let j = b.find("[aam]").unwrap();
+            format!("{}{video}{extra}\n{}", &b[..i], &b[j..])
+        };
+        let x = Experiment::from_toml_str(
+            &with("annotations = \"talk.ann\"\nworst = 4\naccept = 0\noracle = \"/t.csv\""),
+            Path::new("exp/x.toml"),
+        )
+        .unwrap();
+        let b = x.bootstrap_source().unwrap();
+        assert_eq!(b.video, Path::new("exp/talk.mkv"));
+        assert_eq!(b.annotations, Path::new("exp/talk.ann"));
+        assert_eq!((b.worst, b.max_rounds, b.accept), (4, 10, 0.0));
+        assert_eq!(b.oracle.as_deref(), Some(Path::new("/t.csv")));
+        let x = Experiment::from_toml_str(&with(""), Path::new("x.toml")).unwrap();
+        assert_eq!(x.bootstrap_source(), None);
+        let e = err(&with("worst = 3"));
+        assert!(
+            e.contains("`source.worst`") && e.contains("annotations"),
+            "{e}"
+        );
+        let e = err(&with("annotations = \"a\"\nworst = 0"));
+        assert!(e.contains("`source.worst`"), "{e}");
+        let e = err(&with("annotations = \"a\"\nmax_rounds = 0"));
+        assert!(e.contains("`source.max_rounds`"), "{e}");
+        let e = err(&with("annotations = \"a\"\naccept = -1"));
+        assert!(e.contains("`source.accept`"), "{e}");
+        let e = err(&base().replacen("actor_seed = ", "annotations = \"a\"\nactor_seed = ", 1));
+        assert!(e.contains("`source.annotations`"), "{e}");
     }
 
     #[test]
