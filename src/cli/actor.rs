@@ -66,6 +66,11 @@ pub struct ActorArgs {
     /// Frames of the GIF preview (default 0..250, ten seconds at 25 fps).
     #[arg(long, value_name = "FROM..TO")]
     pub gif_frames: Option<FrameRange>,
+    /// Also write the landmarks of the true geometry (no tracker jitter) of
+    /// every frame to this CSV (`frame,x0,y0,…,x67,y67`, 0-based pixels), the
+    /// ground truth tracker benchmarks measure against.
+    #[arg(long, value_name = "FILE")]
+    pub true_landmarks: Option<PathBuf>,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -115,6 +120,12 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
     actor.write_with_progress(&args.out, &|k| pb.inc(k))?;
     pb.finish_and_clear();
 
+    if let Some(path) = &args.true_landmarks {
+        let truth = (0..n)
+            .map(|i| Ok(actor.face(i)?.lm.to_vec()))
+            .collect::<crate::Result<Vec<_>>>()?;
+        crate::aam::fit::write_landmarks_csv(path, &truth)?;
+    }
     let mut pngs = 0;
     if let Some(r) = args.png_frames {
         pngs = write_pngs(&actor, r, &args.out.join("frames"))?;
