@@ -7,7 +7,9 @@
   errors --truth truth.csv --skip annotated.csv --tracker NAME=CSV ...
          prints each tracker's point error (mean point-to-point distance over the 68 points
          divided by the outer-eye-corner distance |p36 - p45| of the truth) over the frames
-         not listed in --skip: median, p99, max, and frames above 10 %.
+         not listed in --skip: median, p99, max, and frames above 10 %; and the same with
+         each point's mean offset from the truth removed (a fixed difference in where the
+         landmarks are defined, which a generic tracker's training mark-up brings).
 """
 import argparse
 import csv
@@ -72,17 +74,44 @@ def quantile(v, q):
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
 
 
+def debiased(fit, truth, frames):
+    """`fit` with each point's mean offset from `truth` (over `frames`, in units of
+    the eye-corner distance) removed: what a fixed re-definition of the landmarks
+    (dlib's training mark-up places some points differently) would absorb."""
+    n = len(truth[frames[0]])
+    bias = [[0.0, 0.0] for _ in range(n)]
+    for k in frames:
+        t = truth[k]
+        iod = ((t[36][0] - t[45][0]) ** 2 + (t[36][1] - t[45][1]) ** 2) ** 0.5
+        for i in range(n):
+            bias[i][0] += (fit[k][i][0] - t[i][0]) / iod / len(frames)
+            bias[i][1] += (fit[k][i][1] - t[i][1]) / iod / len(frames)
+    out = {}
+    for k in frames:
+        t = truth[k]
+        iod = ((t[36][0] - t[45][0]) ** 2 + (t[36][1] - t[45][1]) ** 2) ** 0.5
+        out[k] = [(p[0] - b[0] * iod, p[1] - b[1] * iod) for p, b in zip(fit[k], bias)]
+    return out
+
+
 def cmd_errors(a):
     truth = read_csv(a.truth)
     skip = set(read_csv(a.skip)) if a.skip else set()
-    print(f"{'tracker':<8} {'frames':>6} {'median %':>9} {'p99 %':>7} {'max %':>7} {'>10 %':>6}")
+    print(
+        f"{'tracker':<8} {'frames':>6} {'median %':>9} {'p99 %':>7} {'max %':>7} {'>10 %':>6} | "
+        f"mean offset per point removed: {'median %':>9} {'p99 %':>7} {'max %':>7}"
+    )
     for spec in a.tracker:
         name, path = spec.split("=", 1)
         fit = read_csv(path)
-        e = [point_error(fit[k], truth[k]) for k in sorted(fit) if k not in skip and k in truth]
+        frames = [k for k in sorted(fit) if k not in skip and k in truth]
+        e = [point_error(fit[k], truth[k]) for k in frames]
+        fd = debiased(fit, truth, frames)
+        d = [point_error(fd[k], truth[k]) for k in frames]
         print(
             f"{name:<8} {len(e):>6} {100 * quantile(e, 0.5):>9.2f} {100 * quantile(e, 0.99):>7.2f} "
-            f"{100 * max(e):>7.2f} {sum(x > 0.10 for x in e):>6}"
+            f"{100 * max(e):>7.2f} {sum(x > 0.10 for x in e):>6} | {'':>30} {100 * quantile(d, 0.5):>9.2f} "
+            f"{100 * quantile(d, 0.99):>7.2f} {100 * max(d):>7.2f}"
         )
 
 
