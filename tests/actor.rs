@@ -365,9 +365,28 @@ fn cli_writes_an_actor_directory_pngs_and_a_gif() {
         .arg("--gif")
         .arg(&gif)
         .args(["--gif-frames", "0..8"])
+        .arg("--true-landmarks")
+        .arg(dir.path().join("truth.csv"))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The true geometry, one row per frame, within the tracker jitter of landmarks.csv.
+    let truth = jphmm::video::file::read_landmarks(&dir.path().join("truth.csv")).unwrap();
+    let jittered = jphmm::video::file::read_landmarks(&out.join("landmarks.csv")).unwrap();
+    assert_eq!(truth.len(), 100);
+    let a = ActorVideo::open(&out).unwrap();
+    for (f, t) in &truth {
+        let face = a.face(*f).unwrap();
+        for (p, q) in t.iter().zip(face.lm.iter()) {
+            assert!((p[0] - q[0]).abs() < 1e-3 && (p[1] - q[1]).abs() < 1e-3);
+        }
+        let d = t
+            .iter()
+            .zip(&jittered[f])
+            .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+            .fold(0.0, f64::max);
+        assert!(d > 0.0 && d < 3.0, "frame {f}: {d}");
+    }
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["frames"], 100);
     assert!(v["blinks_per_min"].as_f64().is_some() && v["speaking_fraction"].as_f64().is_some());
