@@ -165,6 +165,17 @@ fn stimuli_are_the_desktop_render_within_jpeg_error() {
     }
     // The second request is the cached bytes.
     assert_eq!(get(&s, &format!("/api/stimulus/{public}")).body, r.body);
+    // The server rendered the pool into its disk cache before it listened, so
+    // a restart reads the same bytes instead of rendering again.
+    let disk = jphmm::serve::stimulus::disk_path(&pool, id, 50);
+    assert_eq!(std::fs::read(&disk).unwrap(), r.body, "{}", disk.display());
+    for e in &pool.manifest.stimuli {
+        assert!(
+            jphmm::serve::stimulus::disk_path(&pool, &e.id, 50).is_file(),
+            "{}",
+            e.id
+        );
+    }
 }
 
 #[test]

@@ -66,7 +66,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         args.cache_mib.saturating_mul(1024 * 1024),
     );
     let results = app.results_dir();
-    crate::serve::run(app, args.bind, args.public_url.as_deref(), |l| {
+    let pb = super::progress(app.pool.manifest.stimuli.len() as u64, "stimuli");
+    let warmed = |n: u64| pb.inc(n);
+    crate::serve::run(app, args.bind, args.public_url.as_deref(), &warmed, |l| {
+        pb.finish_and_clear();
         println!("listening on http://{}", l.addr);
         println!("results: {}", results.display());
         println!("participant link: {}", l.participant);

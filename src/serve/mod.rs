@@ -27,6 +27,7 @@ pub mod state;
 pub mod stimulus;
 
 use crate::error::{Error, Result};
+use crate::progress::Progress;
 use state::App;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -67,12 +68,14 @@ impl Links {
     }
 }
 
-/// Serves `app` on `bind` until Ctrl-C (or SIGTERM); `ready` is called with
-/// the links once the socket is bound.
+/// Serves `app` on `bind` until Ctrl-C (or SIGTERM); `warmed` is called with
+/// 1 after each stimulus is in the cache, before the socket is bound, and
+/// `ready` with the links once it is.
 pub fn run(
     app: App,
     bind: SocketAddr,
     public_url: Option<&str>,
+    warmed: Progress,
     ready: impl FnOnce(&Links),
 ) -> Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -80,6 +83,14 @@ pub fn run(
         .build()
         .map_err(|e| Error::invalid(format!("cannot start the server runtime: {e}")))?;
     rt.block_on(async move {
+        // Every stimulus is rendered (or read from the pool's disk cache)
+        // before the links are printed, so the first participant's first
+        // trial never waits for a render.
+        let n = app.pool.manifest.stimuli.len();
+        let cached = app.stimuli.warm_with(|| warmed(1)).await;
+        if cached < n {
+            eprintln!("note: {cached} of {n} stimuli fit the cache (--cache-mib); the rest render on demand");
+        }
         let listener = tokio::net::TcpListener::bind(bind)
             .await
             .map_err(|e| Error::invalid(format!("cannot listen on {bind}: {e}")))?;
@@ -89,10 +100,6 @@ pub fn run(
         let links = Links::new(addr, public_url, &app.token);
         ready(&links);
         let app = Arc::new(app);
-        let warm = app.clone();
-        tokio::spawn(async move {
-            warm.stimuli.warm().await;
-        });
         let router = routes::router(app);
         axum::serve(listener, router)
             .with_graceful_shutdown(shutdown_signal())

@@ -21,12 +21,16 @@
 //! after a server restart (so a resumed page's preloads still resolve), and
 //! differs between pools.
 //!
+//! Encoded stimuli are also written to the pool directory ([`disk_path`]), so
+//! a restarted server reads them instead of rendering the pool again.
+//!
 //! Encoded stimuli are cached in memory up to a byte budget (oldest first
 //! out); concurrent requests for a stimulus being rendered wait for that one
 //! rendering instead of starting another. Rendering runs on its own thread
 //! pool of all cores but one, so that trial saves are never starved of CPU;
-//! the server renders the whole pool into the cache when it starts
-//! ([`StimulusCache::warm`]), so participants normally get stored bytes.
+//! the server puts the whole pool into the cache before it listens
+//! ([`StimulusCache::warm`]; from the disk cache after the first start), so
+//! participants get stored bytes.
 
 use crate::session::player::{load_clip, FrameRenderer};
 use crate::session::Pool;
@@ -57,6 +61,16 @@ pub fn manifest_id(pool: &Pool, public: &str) -> Option<String> {
         .iter()
         .find(|s| public_id(&pool.manifest_hash, &s.id) == public)
         .map(|s| s.id.clone())
+}
+
+/// Where the packed frames of manifest stimulus `id` (first `frames` frames)
+/// are kept on disk: `<pool>/web/<public id>-<frames>f-q<quality>.jpf`. The
+/// directory goes with the pool when `jphmm pools` rebuilds it.
+pub fn disk_path(pool: &Pool, id: &str, frames: usize) -> std::path::PathBuf {
+    pool.dir.join("web").join(format!(
+        "{}-{frames}f-q{JPEG_QUALITY}.jpf",
+        public_id(&pool.manifest_hash, id)
+    ))
 }
 
 /// The encoded-stimulus cache.
@@ -206,9 +220,22 @@ impl StimulusCache {
                 fresh = true;
                 tokio::task::spawn_blocking(move || {
                     let job = || {
-                        encode_stimulus(r.as_ref(), &p, &sid, n)
-                            .map(Bytes::from)
-                            .map_err(|e| e.to_string())
+                        let disk = disk_path(&p, &sid, n);
+                        if let Ok(bytes) = std::fs::read(&disk) {
+                            if unpack(&bytes).is_ok_and(|(_, _, f)| f.len() == n) {
+                                return Ok(Bytes::from(bytes));
+                            }
+                        }
+                        let bytes =
+                            encode_stimulus(r.as_ref(), &p, &sid, n).map_err(|e| e.to_string())?;
+                        // Best effort: a pool directory that cannot be written
+                        // only costs the next start a render.
+                        if let Some(dir) = disk.parent() {
+                            if std::fs::create_dir_all(dir).is_ok() {
+                                let _ = crate::io::write_bytes_atomic(&disk, &bytes);
+                            }
+                        }
+                        Ok(Bytes::from(bytes))
                     };
                     match rp {
                         Some(pool) => pool.install(job),
@@ -244,6 +271,11 @@ impl StimulusCache {
     /// Renders every stimulus of the pool into the cache, one at a time,
     /// while the budget allows; returns how many are cached.
     pub async fn warm(&self) -> usize {
+        self.warm_with(|| {}).await
+    }
+
+    /// [`Self::warm`], calling `tick` after each stimulus.
+    pub async fn warm_with(&self, tick: impl Fn()) -> usize {
         let ids: Vec<String> = self
             .pool
             .manifest
@@ -263,6 +295,7 @@ impl StimulusCache {
             if self.get(&id).await.is_ok() {
                 n += 1;
             }
+            tick();
         }
         n
     }
