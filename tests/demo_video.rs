@@ -10,7 +10,6 @@ use jphmm::actor::{ActorParams, ActorVideo};
 use jphmm::video::annotations;
 use jphmm::video::VideoSource;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const SIZE: u32 = 128;
 const SECONDS: f64 = 12.0;
@@ -27,24 +26,7 @@ fn actor() -> ActorVideo {
 
 /// The actor's frames as a lossless video file `dir/talk.mkv`.
 fn video(dir: &Path, a: &ActorVideo) -> PathBuf {
-    let png = dir.join("png");
-    std::fs::create_dir_all(&png).unwrap();
-    for i in 0..a.len() {
-        a.image(i)
-            .unwrap()
-            .save(png.join(format!("{i:06}.png")))
-            .unwrap();
-    }
-    let out = dir.join("talk.mkv");
-    let o = Command::new("ffmpeg")
-        .args(["-v", "error", "-y", "-framerate", "25", "-i"])
-        .arg(png.join("%06d.png"))
-        .args(["-c:v", "ffv1", "-pix_fmt", "bgr0"])
-        .arg(&out)
-        .output()
-        .expect("ffmpeg is needed for these tests: run ./scripts/test, which installs it");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
+    common::video::lossless_video(dir, a)
 }
 
 /// A small experiment on `talk.mkv` with `source_extra` added to `[source]`.

@@ -138,7 +138,7 @@ pub struct PilotOptions {
     pub noise: f64,
     /// Directory the session files are written to (must hold no session files yet).
     pub out_dir: std::path::PathBuf,
-    /// Simulated start time of the first session, ms since the Unix epoch.
+    /// Simulated start time of the first simulated subject's session, ms since the Unix epoch.
     pub start_unix_ms: u64,
 }
 

@@ -1,8 +1,10 @@
 //! Helpers shared by the test crates (each includes them with `mod common;`):
-//! running the `jphmm` binary, and the session fixtures in [`session`].
+//! running the `jphmm` binary, the session fixtures in [`session`], and small
+//! video files in [`video`].
 #![allow(dead_code)]
 
 pub mod session;
+pub mod video;
 
 use std::process::{Command, Output};
 
