@@ -19,7 +19,6 @@
 //! `20·(D+1)` square).
 
 use crate::error::{Error, Result};
-use crate::hmm::Sequences;
 use crate::models::jphmm::Jphmm;
 use crate::models::{BehaviourModel, ModelName};
 use crate::pathlet::{pathlet_spectrum, scaled_points};
@@ -307,11 +306,7 @@ pub fn figure1a(model: &Jphmm, track: &Track) -> Result<Figure1a> {
     if long.len() < 4 {
         return Err(Error::invalid("track too short for Figure 1(a)"));
     }
-    let (_, path) = model.hmm().decode(&Sequences {
-        data: &long.data,
-        dim: long.dim,
-        lengths: &long.lengths,
-    })?;
+    let (_, path) = model.hmm().decode(&long.view())?;
     let m = space.dim();
     let k = model.hmm().n_states();
     let mut counts = vec![vec![0usize; k]; k];

@@ -3,7 +3,7 @@
 //! File formats are described in [`crate::hmm::io`] and `docs/hmm.md`.
 
 pub use crate::hmm::random_ground_truth;
-use crate::hmm::{FitOptions, GaussianHmm, Sequences};
+use crate::hmm::{FitOptions, GaussianHmm, SeqSet};
 use anyhow::Context;
 use clap::Subcommand;
 use rand::SeedableRng;
@@ -135,36 +135,14 @@ pub fn run(args: HmmArgs) -> anyhow::Result<()> {
     }
 }
 
-/// Loaded observations.
-struct Loaded {
-    data: Vec<f64>,
-    dim: usize,
-    lengths: Vec<usize>,
-}
-
-impl Loaded {
-    fn seqs(&self) -> Sequences<'_> {
-        Sequences {
-            data: &self.data,
-            dim: self.dim,
-            lengths: &self.lengths,
-        }
-    }
-}
-
-fn load_data(a: &DataArgs) -> crate::Result<Loaded> {
-    let (rows, dim, data) = crate::hmm::read_data(&a.data)?;
-    let lengths = match &a.lengths {
-        Some(p) => crate::hmm::read_lengths(p, rows, &a.data)?,
-        None => vec![rows],
-    };
-    Ok(Loaded { data, dim, lengths })
+fn load_data(a: &DataArgs) -> crate::Result<SeqSet> {
+    crate::hmm::read_sequences(&a.data, a.lengths.as_deref())
 }
 
 fn check_dim(
     model: &GaussianHmm,
     model_path: &Path,
-    d: &Loaded,
+    d: &SeqSet,
     data_path: &Path,
 ) -> crate::Result<()> {
     if model.dim() != d.dim {
@@ -201,7 +179,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
         pb.set_position(it as u64 + 1);
         pb.set_message(format!("LL {ll:.6e}"));
     };
-    let (model, rep) = GaussianHmm::fit(&d.seqs(), &opts, &mut cb)?;
+    let (model, rep) = GaussianHmm::fit(&d.view(), &opts, &mut cb)?;
     pb.finish_and_clear();
     model.save_json(&a.out)?;
     let ll = rep.log_likelihoods.last().copied().unwrap_or(f64::NAN);
@@ -229,7 +207,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
             "cpu_seconds_per_iteration": cpu_spi,
             "converged": rep.converged,
             "log_likelihoods": rep.log_likelihoods,
-            "observations": d.seqs().n_obs(),
+            "observations": d.view().n_obs(),
             "sequences": d.lengths.len(),
             "n_states": model.n_states(),
             "n_features": model.dim(),
@@ -239,7 +217,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
         println!(
             "fitted {} states on {} observations × {} dims in {} iterations ({}; log-likelihood {ll:.6}, {spi:.3} s/iteration); wrote {}",
             model.n_states(),
-            d.seqs().n_obs(),
+            d.view().n_obs(),
             d.dim,
             rep.iterations,
             if rep.converged { "converged" } else { "not converged" },
@@ -265,7 +243,7 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
     let d = load_data(&a.data)?;
     check_dim(&model, &a.model, &d, &a.data.data)?;
     let ll = model
-        .score(&d.seqs())
+        .score(&d.view())
         .with_context(|| format!("scoring {}", a.data.data.display()))?;
     if !ll.is_finite() {
         anyhow::bail!(
@@ -274,7 +252,7 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
             a.model.display()
         );
     }
-    let n = d.seqs().n_obs();
+    let n = d.view().n_obs();
     if a.json {
         super::print_json(
             &json!({ "log_likelihood": ll, "per_observation": ll / n as f64, "observations": n }),
@@ -292,7 +270,7 @@ fn decode(a: DecodeArgs) -> anyhow::Result<()> {
     let model = GaussianHmm::load_json(&a.model)?;
     let d = load_data(&a.data)?;
     check_dim(&model, &a.model, &d, &a.data.data)?;
-    let (lp, path) = model.decode(&d.seqs())?;
+    let (lp, path) = model.decode(&d.view())?;
     let mut text = String::with_capacity(path.len() * 4);
     for s in &path {
         text.push_str(&s.to_string());

@@ -13,7 +13,7 @@
 //!   summing to the number of data rows; absent means one sequence.
 
 use super::gaussian::cholesky_lower;
-use super::GaussianHmm;
+use super::{GaussianHmm, SeqSet};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -187,6 +187,21 @@ pub(crate) fn load_model(path: &Path) -> Result<GaussianHmm> {
 pub fn read_data(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
     let m = crate::io::read_numeric_csv(path)?;
     Ok((m.rows, m.cols, m.data))
+}
+
+/// Reads a data CSV and, when given, its lengths file into one [`SeqSet`];
+/// without a lengths file the data are one sequence.
+pub fn read_sequences(data: &Path, lengths: Option<&Path>) -> Result<SeqSet> {
+    let (rows, dim, values) = read_data(data)?;
+    let lengths = match lengths {
+        Some(p) => read_lengths(p, rows, data)?,
+        None => vec![rows],
+    };
+    Ok(SeqSet {
+        data: values,
+        dim,
+        lengths,
+    })
 }
 
 /// Reads a lengths file (one positive integer per line) and checks that the

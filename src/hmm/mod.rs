@@ -30,7 +30,7 @@ mod synthetic;
 
 pub use emission::nominal_flops_per_iteration;
 pub use gaussian::{ConditionalGaussian, Gaussian};
-pub use io::{read_data, read_lengths};
+pub use io::{read_data, read_lengths, read_sequences};
 pub use synthetic::{random_ground_truth, sample_sequences};
 
 pub(crate) use dense::log_sum_exp;
@@ -43,7 +43,7 @@ use rayon::prelude::*;
 
 /// Several observation sequences, concatenated row-major
 /// (`sum(lengths) × dim`): sequence `s` is the `lengths[s]` rows after the
-/// first `lengths[..s].sum()`.
+/// first `lengths[..s].sum()`. The borrowed form of [`SeqSet`].
 #[derive(Clone, Copy, Debug)]
 pub struct Sequences<'a> {
     /// Row-major observations.
@@ -108,6 +108,73 @@ impl<'a> Sequences<'a> {
                 r
             })
             .collect()
+    }
+}
+
+/// Owned sequences of vectors sharing one dimension, stored back to back:
+/// observations read from a file, pathlets, long pathlets or points.
+/// [`SeqSet::view`] borrows them as the [`Sequences`] every HMM routine takes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeqSet {
+    /// Row-major vectors of all sequences, one after another.
+    pub data: Vec<f64>,
+    /// Dimension of each vector.
+    pub dim: usize,
+    /// Number of vectors in each sequence.
+    pub lengths: Vec<usize>,
+}
+
+impl SeqSet {
+    /// The sequences as the borrowed [`Sequences`] the HMM routines take.
+    pub fn view(&self) -> Sequences<'_> {
+        Sequences {
+            data: &self.data,
+            dim: self.dim,
+            lengths: &self.lengths,
+        }
+    }
+    /// Total number of vectors.
+    pub fn len(&self) -> usize {
+        self.lengths.iter().sum()
+    }
+    /// True when there are no vectors.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Vector `i` (counting across sequences).
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.data[i * self.dim..(i + 1) * self.dim]
+    }
+    /// Offsets (in vectors) of the start of each sequence.
+    pub fn starts(&self) -> Vec<usize> {
+        let mut s = Vec::with_capacity(self.lengths.len());
+        let mut acc = 0;
+        for &l in &self.lengths {
+            s.push(acc);
+            acc += l;
+        }
+        s
+    }
+    /// Long vectors `[v_{n}, v_{n+1}]` of consecutive vectors in each sequence
+    /// (eq. 4); a sequence of length L gives L − 1, sequences of length 1 none.
+    pub fn long(&self) -> SeqSet {
+        let mut data = Vec::with_capacity(2 * self.data.len());
+        let mut lengths = Vec::new();
+        for (s, &l) in self.starts().iter().zip(&self.lengths) {
+            if l < 2 {
+                continue;
+            }
+            for i in *s..s + l - 1 {
+                data.extend_from_slice(self.row(i));
+                data.extend_from_slice(self.row(i + 1));
+            }
+            lengths.push(l - 1);
+        }
+        SeqSet {
+            data,
+            dim: 2 * self.dim,
+            lengths,
+        }
     }
 }
 
