@@ -92,12 +92,30 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         }));
         return Ok(());
     }
-    print_report(&r, &exp_path, &args.roots.results);
+    print_report(&r, &exp_path, &args.roots);
     Ok(())
 }
 
+/// The `--stimuli` and `--results` flags a follow-up command needs to find
+/// this demo's pools and results: those given that differ from the defaults.
+fn root_flags(roots: &super::stimuli::Roots) -> String {
+    let mut flags = String::new();
+    for (flag, value, default) in [
+        ("--stimuli", &roots.stimuli, "stimuli"),
+        ("--results", &roots.results, "results"),
+    ] {
+        if value.as_path() != Path::new(default) {
+            flags += &format!(
+                " {flag} {}",
+                crate::session::shell_quote(&value.display().to_string())
+            );
+        }
+    }
+    flags
+}
+
 /// The stage table, the predicted Table 1 and what to do next.
-fn print_report(r: &demo::DemoReport, exp_path: &Path, results_root: &Path) {
+fn print_report(r: &demo::DemoReport, exp_path: &Path, roots: &super::stimuli::Roots) {
     println!("\n{:<8} {:>9}  {:<8} output", "stage", "seconds", "");
     for row in &r.stages {
         println!(
@@ -121,16 +139,45 @@ fn print_report(r: &demo::DemoReport, exp_path: &Path, results_root: &Path) {
     println!("Figures:         {}", r.figures_dir.display());
     println!("\nNext:");
     println!(
-        "  jphmm session --experiment {} --subject S01     # run a real subject (opens a window)",
-        exp_path.display()
+        "  jphmm session --experiment {} --subject S01{}     # run a real subject (opens a window)",
+        crate::session::shell_quote(&exp_path.display().to_string()),
+        root_flags(roots)
+    );
+    println!(
+        "  jphmm serve --experiment {}{}     # run subjects online, in their browsers",
+        crate::session::shell_quote(&exp_path.display().to_string()),
+        root_flags(roots)
     );
     println!(
         "  jphmm analyse {}                          # Table 1 from real sessions",
-        results_root.join(&r.experiment.name).display()
+        crate::session::shell_quote(&roots.results.join(&r.experiment.name).display().to_string())
     );
     println!(
         "  jphmm structure --models {} --track {} --plot acf.png     # minutes of each model against held-out footage",
         r.models_dir.display(),
         r.track.display()
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn follow_up_commands_name_the_roots_that_differ_from_the_defaults() {
+        let roots = |s: &str, r: &str| super::super::stimuli::Roots {
+            stimuli: PathBuf::from(s),
+            results: PathBuf::from(r),
+            work: PathBuf::from("work"),
+        };
+        assert_eq!(root_flags(&roots("stimuli", "results")), "");
+        assert_eq!(
+            root_flags(&roots("/tmp/pools", "results")),
+            " --stimuli /tmp/pools"
+        );
+        assert_eq!(
+            root_flags(&roots("stimuli", "/data/my results")),
+            " --results '/data/my results'"
+        );
+    }
 }
