@@ -41,6 +41,10 @@
 //! their velocities are continuous: nothing ever jumps. `ω` may differ for
 //! rising and falling targets (a lid closes at ω = 70 s⁻¹ and opens at 26 s⁻¹).
 
+mod params;
+
+pub use params::*;
+
 use super::events::{Event, EventKind};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -106,27 +110,6 @@ pub const SIGNAL_NAMES: [&str; N_SIGNALS] = [
     "tx",
     "ty",
     "log_scale",
-];
-
-/// Spring parameters per signal: (ω rising, ω falling, ζ).
-const SPRINGS: [(f64, f64, f64); N_SIGNALS] = [
-    (30.0, 30.0, 0.75), // jaw
-    (30.0, 30.0, 0.85), // round
-    (30.0, 30.0, 0.85), // spread
-    (36.0, 36.0, 0.85), // press
-    (2.6, 1.7, 1.0),    // smile: slow onset and offset
-    (15.0, 7.0, 0.9),   // brow raise
-    (5.0, 4.0, 1.0),    // frown
-    (70.0, 26.0, 0.9),  // lid: fast close, slower open
-    (6.0, 5.0, 1.0),    // squint
-    (45.0, 45.0, 0.85), // gaze x (saccades)
-    (45.0, 45.0, 0.85), // gaze y
-    (5.0, 5.0, 0.9),    // yaw
-    (13.0, 13.0, 0.65), // pitch: quick nods with a little overshoot
-    (4.0, 4.0, 1.0),    // roll
-    (2.0, 2.0, 1.0),    // tx
-    (2.0, 2.0, 1.0),    // ty
-    (1.0, 1.0, 1.0),    // log scale
 ];
 
 /// The simulated behaviour: one row of signals per frame, and the events.
@@ -209,400 +192,597 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
     StandardNormal.sample(rng)
 }
 
-/// Simulates `seconds` of behaviour at `fps`, deterministically from `seed`.
-///
-/// The processes are generated forward in time from independent random
-/// streams, so a shorter actor is an exact prefix of a longer one with the same
-/// seed.
-pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
-    let n_frames = (seconds * fps).round().max(0.0) as usize;
-    let substeps = ((1.0 / fps) / 0.01).ceil().max(1.0) as usize;
-    let h = 1.0 / (fps * substeps as f64);
-    let n_sub = n_frames * substeps + 1;
-    let end = n_sub as f64 * h;
-    let mut tg = Targets {
-        h,
-        rows: vec![[0.0; N_SIGNALS]; n_sub],
-    };
-    let mut events = Vec::new();
+/// A duration drawn from a clamped log-normal, its median scaled by `median_gain`.
+fn lognormal_duration(rng: &mut ChaCha8Rng, d: &LogNormalDuration, median_gain: f64) -> f64 {
+    lognormal(rng, d.median_s * median_gain, d.sigma).clamp(d.clamp_s.lo, d.clamp_s.hi)
+}
 
-    // Slow engagement process (OU, tau = 120 s, sd 0.6), on the frame grid.
-    let mood = {
+/// A duration drawn from a clamped gamma.
+fn gamma_duration(rng: &mut ChaCha8Rng, d: &GammaDuration) -> f64 {
+    gamma(rng, d.shape, d.scale_s).clamp(d.clamp_s.lo, d.clamp_s.hi)
+}
+
+/// An interval drawn from an unclamped gamma.
+fn gamma_interval(rng: &mut ChaCha8Rng, d: &GammaInterval) -> f64 {
+    gamma(rng, d.shape, d.scale_s)
+}
+
+/// A uniform draw from `[i.lo, i.hi)`.
+fn uniform(rng: &mut ChaCha8Rng, i: Interval) -> f64 {
+    rng.gen_range(i.lo..i.hi)
+}
+
+/// A fair coin for the side of a horizontal gaze aversion: 1 or -1.
+fn side(rng: &mut ChaCha8Rng) -> f64 {
+    if rng.gen::<bool>() {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// Appends a fixation near the interlocutor at `t`.
+fn look_near(t: f64, j: &GazeJitter, gr: &mut ChaCha8Rng, gaze: &mut Vec<(f64, f64, f64)>) {
+    look(t, j.sd_x * normal(gr), j.sd_y * normal(gr), gaze);
+}
+
+/// Appends an averted fixation at `t` on the side `sx` (1 or -1).
+fn look_away(
+    t: f64,
+    sx: f64,
+    a: &GazeAversion,
+    gr: &mut ChaCha8Rng,
+    gaze: &mut Vec<(f64, f64, f64)>,
+) {
+    look(t, sx * uniform(gr, a.x), uniform(gr, a.y), gaze);
+}
+
+/// The integration grid: `substeps` semi-implicit Euler steps of `h` seconds per frame.
+struct Grid {
+    fps: f64,
+    n_frames: usize,
+    substeps: usize,
+    h: f64,
+    n_sub: usize,
+    /// End of the integration grid, seconds.
+    end: f64,
+}
+
+impl Grid {
+    fn new(seconds: f64, fps: f64, max_step_s: f64) -> Grid {
+        let n_frames = (seconds * fps).round().max(0.0) as usize;
+        let substeps = ((1.0 / fps) / max_step_s).ceil().max(1.0) as usize;
+        let h = 1.0 / (fps * substeps as f64);
+        let n_sub = n_frames * substeps + 1;
+        let end = n_sub as f64 * h;
+        Grid {
+            fps,
+            n_frames,
+            substeps,
+            h,
+            n_sub,
+            end,
+        }
+    }
+}
+
+/// The slow engagement process, sampled on the frame grid.
+struct Engagement {
+    fps: f64,
+    values: Vec<f64>,
+}
+
+impl Engagement {
+    /// An Ornstein–Uhlenbeck process, `e_{k+1} = a e_k + sd √(1 − a²) ξ_k` with
+    /// `a = exp(−1/(fps τ))`, started from its stationary distribution.
+    fn simulate(p: &EngagementParams, seed: u64, grid: &Grid) -> Engagement {
         let mut r = rng_stream(seed, 1);
-        let a = (-1.0 / (fps * 120.0)).exp();
-        let s = 0.6 * (1.0 - a * a).sqrt();
-        let mut m = 0.6 * normal(&mut r);
-        let mut v = Vec::with_capacity(n_frames.max(1));
-        for _ in 0..n_frames.max(1) {
-            v.push(m);
+        let a = (-1.0 / (grid.fps * p.tau_s)).exp();
+        let s = p.sd * (1.0 - a * a).sqrt();
+        let mut m = p.sd * normal(&mut r);
+        let n = grid.n_frames.max(1);
+        let mut values = Vec::with_capacity(n);
+        for _ in 0..n {
+            values.push(m);
             m = a * m + s * normal(&mut r);
         }
-        v
-    };
-    let mood_at = |t: f64| mood[((t * fps) as usize).min(mood.len() - 1)];
-
-    // ---- Turn process (semi-Markov, non-exponential durations) ----
-    let mut turns: Vec<(Turn, f64, f64)> = Vec::new();
-    {
-        let mut r = rng_stream(seed, 2);
-        let mut t = 0.0;
-        let mut cur = if r.gen::<f64>() < 0.5 {
-            Turn::Speaking
-        } else {
-            Turn::Listening
-        };
-        while t < end {
-            let e = mood_at(t);
-            let d = match cur {
-                Turn::Speaking => lognormal(&mut r, 6.5 * (0.25 * e).exp(), 0.55).clamp(1.5, 40.0),
-                Turn::Listening => gamma(&mut r, 2.2, 3.2).clamp(1.0, 40.0),
-                Turn::Pause => gamma(&mut r, 3.0, 0.5).clamp(0.5, 5.0),
-                Turn::Laughing => lognormal(&mut r, 1.8, 0.35).clamp(0.8, 5.0),
-            };
-            turns.push((cur, t, t + d));
-            t += d;
-            let laugh = (0.12 * (1.0 + 0.7 * e)).clamp(0.02, 0.3);
-            let u: f64 = r.gen();
-            cur = match cur {
-                Turn::Speaking => {
-                    if u < laugh {
-                        Turn::Laughing
-                    } else if u < laugh + 0.28 {
-                        Turn::Pause
-                    } else {
-                        Turn::Listening
-                    }
-                }
-                Turn::Listening => {
-                    if u < laugh {
-                        Turn::Laughing
-                    } else if u < laugh + 0.12 {
-                        Turn::Pause
-                    } else {
-                        Turn::Speaking
-                    }
-                }
-                Turn::Pause => {
-                    if u < 0.75 {
-                        Turn::Speaking
-                    } else {
-                        Turn::Listening
-                    }
-                }
-                Turn::Laughing => {
-                    if u < 0.45 {
-                        Turn::Speaking
-                    } else {
-                        Turn::Listening
-                    }
-                }
-            };
+        Engagement {
+            fps: grid.fps,
+            values,
         }
     }
-    for &(k, t0, t1) in &turns {
-        events.push(Event {
-            kind: k.kind(),
-            start_s: t0,
-            end_s: t1,
-            value: 1.0,
-        });
+
+    fn at(&self, t: f64) -> f64 {
+        self.values[((t * self.fps) as usize).min(self.values.len() - 1)]
     }
+}
 
-    // Gaze fixations (time, x, y), in time order; the first at t = 0.
-    let mut gaze: Vec<(f64, f64, f64)> = vec![(0.0, 0.0, 0.0)];
-    let mut gr = rng_stream(seed, 3);
-
-    // ---- Episode contents ----
-    let mut r = rng_stream(seed, 4);
-    for &(turn, t0, t1) in &turns {
-        let e = mood_at(t0);
-        let t1c = t1.min(end);
-        match turn {
+/// The turn process: a semi-Markov chain with non-exponential durations;
+/// returns `(turn, start, end)` tiling `[0, end)`.
+fn turn_process(p: &TurnParams, seed: u64, end: f64, mood: &Engagement) -> Vec<(Turn, f64, f64)> {
+    let mut turns = Vec::new();
+    let mut r = rng_stream(seed, 2);
+    let mut t = 0.0;
+    let mut cur = if r.gen::<f64>() < p.p_first_speaking {
+        Turn::Speaking
+    } else {
+        Turn::Listening
+    };
+    while t < end {
+        let e = mood.at(t);
+        let d = match cur {
             Turn::Speaking => {
-                tg.add(sig::BROW_RAISE, t0, t1, 0.06);
-                tg.add(sig::SMILE, t0, t1, (0.04 + 0.08 * e).max(0.0));
-                let rate = (4.5 + 0.35 * normal(&mut r) + 0.3 * e).clamp(3.6, 5.6);
-                let loud = (1.0 + 0.12 * normal(&mut r) + 0.08 * e).clamp(0.7, 1.3);
-                if r.gen::<f64>() < 0.2 {
-                    let ts = t0 + r.gen::<f64>() * (t1 - t0) * 0.7;
-                    smile(&mut tg, &mut events, &mut r, ts, 0.5);
-                }
-                let mut t = t0 + 0.1 + 0.15 * r.gen::<f64>();
-                while t < t1 - 0.4 && t < end {
-                    let pd = lognormal(&mut r, 1.9, 0.45).clamp(0.5, 5.0).min(t1 - t);
-                    let p_end = phrase(&mut tg, &mut events, &mut r, t, t + pd, rate, loud);
-                    // Head moves between phrases; a slight lift at phrase onset.
-                    tg.add(sig::YAW, t, p_end, 0.08 * normal(&mut r));
-                    tg.add_ramp(sig::PITCH, t, p_end, -0.035, 0.01);
-                    // Speakers avert gaze at phrase onsets and return towards the end.
-                    if r.gen::<f64>() < 0.55 {
-                        let sx = if r.gen::<bool>() { 1.0 } else { -1.0 };
-                        look(
-                            t,
-                            sx * gr.gen_range(0.3..0.8),
-                            gr.gen_range(-0.35..0.4),
-                            &mut gaze,
-                        );
-                        let back = (t + lognormal(&mut gr, 0.9, 0.5)).min(p_end);
-                        look(
-                            back,
-                            0.1 * normal(&mut gr),
-                            0.08 * normal(&mut gr),
-                            &mut gaze,
-                        );
-                    } else {
-                        look(t, 0.12 * normal(&mut gr), 0.1 * normal(&mut gr), &mut gaze);
-                    }
-                    t = p_end + gamma(&mut r, 4.0, 0.07);
+                lognormal_duration(&mut r, &p.speaking, (p.speaking_engagement * e).exp())
+            }
+            Turn::Listening => gamma_duration(&mut r, &p.listening),
+            Turn::Pause => gamma_duration(&mut r, &p.pause),
+            Turn::Laughing => lognormal_duration(&mut r, &p.laughing, 1.0),
+        };
+        turns.push((cur, t, t + d));
+        t += d;
+        let laugh = (p.p_laugh * (1.0 + p.p_laugh_engagement * e))
+            .clamp(p.p_laugh_clamp.lo, p.p_laugh_clamp.hi);
+        let u: f64 = r.gen();
+        cur = match cur {
+            Turn::Speaking => {
+                if u < laugh {
+                    Turn::Laughing
+                } else if u < laugh + p.p_pause_after_speaking {
+                    Turn::Pause
+                } else {
+                    Turn::Listening
                 }
             }
             Turn::Listening => {
-                tg.add(sig::PITCH, t0, t1, 0.03);
-                tg.add(sig::ROLL, t0, t1, 0.06 * normal(&mut r));
-                tg.add(sig::YAW, t0, t1, 0.05 * normal(&mut r));
-                tg.add(sig::SMILE, t0, t1, (0.06 + 0.1 * e).max(0.0));
-                if r.gen::<f64>() < 0.45 + 0.2 * e {
-                    let ts = t0 + r.gen::<f64>() * (t1 - t0) * 0.6;
-                    smile(&mut tg, &mut events, &mut r, ts, 1.0);
-                }
-                // Back-channel nods, one to three cycles each.
-                let mut t = t0 + gamma(&mut r, 2.5, 0.8);
-                while t < t1 - 0.5 && t < end {
-                    let cycles = 1 + (r.gen::<f64>() * 2.6) as usize;
-                    let depth = r.gen_range(0.05..0.10) * (1.0 + 0.2 * e).max(0.5);
-                    let mut tn = t;
-                    for c in 0..cycles {
-                        let d = depth * 0.75f64.powi(c as i32);
-                        tg.add(sig::PITCH, tn, tn + 0.2, d);
-                        tn += r.gen_range(0.33..0.42);
-                    }
-                    events.push(Event {
-                        kind: EventKind::Nod,
-                        start_s: t,
-                        end_s: tn,
-                        value: depth.to_degrees(),
-                    });
-                    t = tn + gamma(&mut r, 2.5, 1.6);
-                }
-                // Mostly on the interlocutor; occasional brief glances away.
-                let mut t = t0 + 0.2;
-                look(t, 0.1 * normal(&mut gr), 0.06 * normal(&mut gr), &mut gaze);
-                t += gamma(&mut gr, 2.0, 2.5);
-                while t < t1 - 0.3 && t < end {
-                    if gr.gen::<f64>() < 0.3 {
-                        let sx = if gr.gen::<bool>() { 1.0 } else { -1.0 };
-                        look(
-                            t,
-                            sx * gr.gen_range(0.35..0.8),
-                            gr.gen_range(-0.4..0.3),
-                            &mut gaze,
-                        );
-                        let back = (t + gr.gen_range(0.5..1.5)).min(t1);
-                        look(
-                            back,
-                            0.1 * normal(&mut gr),
-                            0.06 * normal(&mut gr),
-                            &mut gaze,
-                        );
-                        t = back;
-                    } else {
-                        look(t, 0.15 * normal(&mut gr), 0.1 * normal(&mut gr), &mut gaze);
-                    }
-                    t += gamma(&mut gr, 2.0, 2.5);
+                if u < laugh {
+                    Turn::Laughing
+                } else if u < laugh + p.p_pause_after_listening {
+                    Turn::Pause
+                } else {
+                    Turn::Speaking
                 }
             }
             Turn::Pause => {
-                tg.add(sig::PRESS, t0, t1, 0.35);
-                tg.add(sig::JAW, t0, t1, -0.02);
-                if r.gen::<f64>() < 0.6 {
-                    tg.add(sig::FROWN, t0, t1, r.gen_range(0.3..0.7));
+                if u < p.p_speaking_after_pause {
+                    Turn::Speaking
                 } else {
-                    let a = r.gen_range(0.3..0.6);
-                    tg.add(sig::BROW_RAISE, t0 + 0.15, t1, a);
-                    events.push(Event {
-                        kind: EventKind::BrowRaise,
-                        start_s: t0 + 0.15,
-                        end_s: t1,
-                        value: a,
-                    });
+                    Turn::Listening
                 }
-                let sx = if gr.gen::<bool>() { 1.0 } else { -1.0 };
-                let gx = sx * gr.gen_range(0.4..0.9);
-                let gy = if gr.gen::<f64>() < 0.6 {
-                    gr.gen_range(0.3..0.8)
-                } else {
-                    gr.gen_range(-0.7..-0.3)
-                };
-                look(t0 + 0.15, gx, gy, &mut gaze);
-                tg.add(sig::ROLL, t0, t1, 0.05 * sx);
-                tg.add(sig::PITCH, t0, t1, -0.08 * gy);
             }
             Turn::Laughing => {
-                let a = r.gen_range(0.8..1.0);
-                tg.add(sig::SMILE, t0, t1, a);
-                events.push(Event {
-                    kind: EventKind::Smile,
-                    start_s: t0,
-                    end_s: t1,
-                    value: a,
-                });
-                tg.add(sig::SQUINT, t0, t1, r.gen_range(0.5..0.8));
-                tg.add(sig::BROW_RAISE, t0, t1, 0.25);
-                tg.add(sig::PITCH, t0, t1, -r.gen_range(0.06..0.12));
-                tg.add(sig::GAZE_Y, t0, t1, -0.15);
-                let f = r.gen_range(4.2..5.2);
-                let amp = r.gen_range(0.4..0.65);
-                let mut t = t0 + 0.1;
-                let mut k = 0;
-                while t < t1c - 0.1 {
-                    let d = amp * (-(t - t0) / (t1 - t0) * 1.2).exp();
-                    tg.add(sig::JAW, t, t + 0.55 / f, d);
-                    tg.add(sig::PITCH, t, t + 0.5 / f, -0.02);
-                    t += 1.0 / f;
-                    k += 1;
+                if u < p.p_speaking_after_laughing {
+                    Turn::Speaking
+                } else {
+                    Turn::Listening
                 }
-                let _ = k;
             }
+        };
+    }
+    turns
+}
+
+/// What the episode generators write into: the targets, the events, the gaze
+/// fixations `(time, x, y)` in time order, and the two random streams (episode
+/// contents, gaze).
+struct Episodes<'a> {
+    p: &'a BehaviourParams,
+    tg: Targets,
+    events: Vec<Event>,
+    gaze: Vec<(f64, f64, f64)>,
+    r: ChaCha8Rng,
+    gr: ChaCha8Rng,
+    end: f64,
+}
+
+impl Episodes<'_> {
+    /// A speaking turn on `[t0, t1)` at engagement `e`: phrases of syllables,
+    /// the head moving between phrases, the gaze averted at phrase onsets.
+    fn speaking(&mut self, t0: f64, t1: f64, e: f64) {
+        let p = &self.p.speaking;
+        let r = &mut self.r;
+        let gr = &mut self.gr;
+        let end = self.end;
+        self.tg.add(sig::BROW_RAISE, t0, t1, p.brow_raise);
+        self.tg.add(
+            sig::SMILE,
+            t0,
+            t1,
+            (p.smile + p.smile_engagement * e).max(0.0),
+        );
+        let rate = (p.rate_hz + p.rate_sd_hz * normal(r) + p.rate_engagement_hz * e)
+            .clamp(p.rate_clamp_hz.lo, p.rate_clamp_hz.hi);
+        let loud = (p.loudness + p.loudness_sd * normal(r) + p.loudness_engagement * e)
+            .clamp(p.loudness_clamp.lo, p.loudness_clamp.hi);
+        if r.gen::<f64>() < p.p_smile {
+            let ts = t0 + r.gen::<f64>() * (t1 - t0) * p.smile_window;
+            smile(
+                &self.p.smiles,
+                &mut self.tg,
+                &mut self.events,
+                r,
+                ts,
+                p.smile_scale,
+            );
+        }
+        let mut t = t0 + p.first_phrase_delay_s + p.first_phrase_jitter_s * r.gen::<f64>();
+        while t < t1 - p.last_phrase_margin_s && t < end {
+            let pd = lognormal_duration(r, &p.phrase, 1.0).min(t1 - t);
+            let p_end = phrase(
+                &self.p.speech,
+                &mut self.tg,
+                &mut self.events,
+                r,
+                t,
+                t + pd,
+                rate,
+                loud,
+            );
+            // Head moves between phrases; a slight lift at phrase onset.
+            self.tg
+                .add(sig::YAW, t, p_end, p.phrase_yaw_sd_rad * normal(r));
+            self.tg.add_ramp(
+                sig::PITCH,
+                t,
+                p_end,
+                p.phrase_pitch_start_rad,
+                p.phrase_pitch_end_rad,
+            );
+            // Speakers avert gaze at phrase onsets and return towards the end.
+            if r.gen::<f64>() < p.p_avert {
+                // The side comes from the episode stream, the angles from the gaze stream.
+                let sx = side(r);
+                look_away(t, sx, &p.avert, gr, &mut self.gaze);
+                let back =
+                    (t + lognormal(gr, p.avert_return_median_s, p.avert_return_sigma)).min(p_end);
+                look_near(back, &p.avert_back, gr, &mut self.gaze);
+            } else {
+                look_near(t, &p.onset_fixation, gr, &mut self.gaze);
+            }
+            t = p_end + gamma_interval(r, &p.phrase_gap);
         }
     }
 
-    // Gaze targets, and the head following a quarter of the gaze angle.
-    for (k, g) in gaze.iter().enumerate() {
-        let next = gaze.get(k + 1).map_or(end, |n| n.0);
-        tg.add(sig::GAZE_X, g.0, next, g.1);
-        tg.add(sig::GAZE_Y, g.0, next, g.2);
-        tg.add(sig::YAW, g.0, next, 0.25 * 0.45 * g.1);
-        tg.add(sig::PITCH, g.0, next, -0.25 * 0.3 * g.2);
-        if k > 0 {
-            let prev = gaze[k - 1];
-            let amp = ((g.1 - prev.1) * 0.45)
-                .hypot((g.2 - prev.2) * 0.3)
-                .to_degrees();
-            events.push(Event {
-                kind: EventKind::GazeShift,
-                start_s: g.0,
-                end_s: next,
-                value: amp,
+    /// A listening turn on `[t0, t1)` at engagement `e`: a held head pose,
+    /// smiles, back-channel nods, and the gaze mostly on the interlocutor.
+    fn listening(&mut self, t0: f64, t1: f64, e: f64) {
+        let p = &self.p.listening;
+        let r = &mut self.r;
+        let gr = &mut self.gr;
+        let end = self.end;
+        self.tg.add(sig::PITCH, t0, t1, p.pitch_rad);
+        self.tg.add(sig::ROLL, t0, t1, p.roll_sd_rad * normal(r));
+        self.tg.add(sig::YAW, t0, t1, p.yaw_sd_rad * normal(r));
+        self.tg.add(
+            sig::SMILE,
+            t0,
+            t1,
+            (p.smile + p.smile_engagement * e).max(0.0),
+        );
+        if r.gen::<f64>() < p.p_smile + p.p_smile_engagement * e {
+            let ts = t0 + r.gen::<f64>() * (t1 - t0) * p.smile_window;
+            smile(
+                &self.p.smiles,
+                &mut self.tg,
+                &mut self.events,
+                r,
+                ts,
+                p.smile_scale,
+            );
+        }
+        // Back-channel nods, one to three cycles each.
+        let mut t = t0 + gamma_interval(r, &p.first_nod);
+        while t < t1 - p.last_nod_margin_s && t < end {
+            let cycles = 1 + (r.gen::<f64>() * p.nod_cycles_span) as usize;
+            let depth = uniform(r, p.nod_depth_rad)
+                * (1.0 + p.nod_depth_engagement * e).max(p.nod_depth_engagement_min);
+            let mut tn = t;
+            for c in 0..cycles {
+                let d = depth * p.nod_decay.powi(c as i32);
+                self.tg.add(sig::PITCH, tn, tn + p.nod_down_s, d);
+                tn += uniform(r, p.nod_period_s);
+            }
+            self.events.push(Event {
+                kind: EventKind::Nod,
+                start_s: t,
+                end_s: tn,
+                value: depth.to_degrees(),
+            });
+            t = tn + gamma_interval(r, &p.nod_gap);
+        }
+        // Mostly on the interlocutor; occasional brief glances away.
+        let mut t = t0 + p.first_fixation_delay_s;
+        look_near(t, &p.first_fixation, gr, &mut self.gaze);
+        t += gamma_interval(gr, &p.fixation_gap);
+        while t < t1 - p.last_fixation_margin_s && t < end {
+            if gr.gen::<f64>() < p.p_glance {
+                let sx = side(gr);
+                look_away(t, sx, &p.glance, gr, &mut self.gaze);
+                let back = (t + uniform(gr, p.glance_s)).min(t1);
+                look_near(back, &p.glance_back, gr, &mut self.gaze);
+                t = back;
+            } else {
+                look_near(t, &p.fixation, gr, &mut self.gaze);
+            }
+            t += gamma_interval(gr, &p.fixation_gap);
+        }
+    }
+
+    /// A pause on `[t0, t1)`: pressed lips, a frown or a raised brow, and the
+    /// gaze averted up or down with the head rolling and tipping after it.
+    fn pause(&mut self, t0: f64, t1: f64) {
+        let p = &self.p.pause;
+        let r = &mut self.r;
+        let gr = &mut self.gr;
+        self.tg.add(sig::PRESS, t0, t1, p.press);
+        self.tg.add(sig::JAW, t0, t1, p.jaw);
+        if r.gen::<f64>() < p.p_frown {
+            self.tg.add(sig::FROWN, t0, t1, uniform(r, p.frown));
+        } else {
+            let a = uniform(r, p.brow_raise);
+            self.tg.add(sig::BROW_RAISE, t0 + p.onset_delay_s, t1, a);
+            self.events.push(Event {
+                kind: EventKind::BrowRaise,
+                start_s: t0 + p.onset_delay_s,
+                end_s: t1,
+                value: a,
             });
         }
+        let sx = side(gr);
+        let gx = sx * uniform(gr, p.gaze_x);
+        let gy = if gr.gen::<f64>() < p.p_look_up {
+            uniform(gr, p.gaze_up)
+        } else {
+            uniform(gr, p.gaze_down)
+        };
+        look(t0 + p.onset_delay_s, gx, gy, &mut self.gaze);
+        self.tg.add(sig::ROLL, t0, t1, p.roll_rad * sx);
+        self.tg.add(sig::PITCH, t0, t1, p.pitch_per_gaze_y_rad * gy);
     }
 
-    // ---- Blinks: a point process with state, boundary and refractory terms ----
-    {
-        let mut br = rng_stream(seed, 5);
-        let bh = 0.01;
-        let mut t = 0.0;
-        let mut last_blink = -10.0;
-        let mut turn_i = 0;
-        while t < end {
-            while turn_i + 1 < turns.len() && turns[turn_i].2 <= t {
-                turn_i += 1;
-            }
-            let (turn, tb, _) = turns[turn_i];
-            let base = match turn {
-                Turn::Speaking => 0.30,
-                Turn::Listening => 0.22,
-                Turn::Pause => 0.34,
-                Turn::Laughing => 0.36,
-            } * (1.0 - 0.15 * mood_at(t)).max(0.5);
-            let boost = if turn_i > 0 {
-                1.0 + 3.0 * (-(t - tb) / 0.5).exp()
-            } else {
-                1.0
-            };
-            let since = t - last_blink;
-            let refr = ((since - 0.35) / 0.65).clamp(0.0, 1.0);
-            if br.gen::<f64>() < base * boost * refr * bh {
-                let double = br.gen::<f64>() < 0.07;
-                let n = if double { 2 } else { 1 };
-                for k in 0..n {
-                    let tk = t + k as f64 * 0.32;
-                    let amp = if br.gen::<f64>() < 0.1 {
-                        br.gen_range(0.55..0.8)
-                    } else {
-                        br.gen_range(0.95..1.05)
-                    };
-                    let close = br.gen_range(0.07..0.1);
-                    tg.add(sig::LID, tk, tk + close, amp);
-                    events.push(Event {
-                        kind: EventKind::Blink,
-                        start_s: tk,
-                        end_s: tk + 0.3,
-                        value: amp.min(1.0),
-                    });
-                }
-                last_blink = t + (n - 1) as f64 * 0.32;
-            }
-            t += bh;
+    /// A laughing turn on `[t0, t1)`: a broad smile, squinting, the head tipped
+    /// back, and rhythmic "ha" jaw openings that decay over the turn.
+    fn laughing(&mut self, t0: f64, t1: f64) {
+        let p = &self.p.laughing;
+        let r = &mut self.r;
+        let t1c = t1.min(self.end);
+        let a = uniform(r, p.smile);
+        self.tg.add(sig::SMILE, t0, t1, a);
+        self.events.push(Event {
+            kind: EventKind::Smile,
+            start_s: t0,
+            end_s: t1,
+            value: a,
+        });
+        self.tg.add(sig::SQUINT, t0, t1, uniform(r, p.squint));
+        self.tg.add(sig::BROW_RAISE, t0, t1, p.brow_raise);
+        self.tg.add(sig::PITCH, t0, t1, -uniform(r, p.tip_back_rad));
+        self.tg.add(sig::GAZE_Y, t0, t1, p.gaze_y);
+        let f = uniform(r, p.ha_rate_hz);
+        let amp = uniform(r, p.ha_jaw);
+        let mut t = t0 + p.first_ha_delay_s;
+        while t < t1c - p.last_ha_margin_s {
+            let d = amp * (-(t - t0) / (t1 - t0) * p.ha_decay).exp();
+            self.tg.add(sig::JAW, t, t + p.ha_open_fraction / f, d);
+            self.tg
+                .add(sig::PITCH, t, t + p.ha_pitch_fraction / f, p.ha_pitch_rad);
+            t += 1.0 / f;
         }
     }
 
-    // ---- Slow drifts (OU), then the spring dynamics ----
+    /// Gaze targets, and the head following a fraction of the gaze angle.
+    fn gaze_targets(&mut self) {
+        let p = &self.p.gaze;
+        let gaze = &self.gaze;
+        for (k, g) in gaze.iter().enumerate() {
+            let next = gaze.get(k + 1).map_or(self.end, |n| n.0);
+            self.tg.add(sig::GAZE_X, g.0, next, g.1);
+            self.tg.add(sig::GAZE_Y, g.0, next, g.2);
+            self.tg
+                .add(sig::YAW, g.0, next, p.head_follow * p.x_rad * g.1);
+            self.tg
+                .add(sig::PITCH, g.0, next, -p.head_follow * p.y_rad * g.2);
+            if k > 0 {
+                let prev = gaze[k - 1];
+                let amp = ((g.1 - prev.1) * p.x_rad)
+                    .hypot((g.2 - prev.2) * p.y_rad)
+                    .to_degrees();
+                self.events.push(Event {
+                    kind: EventKind::GazeShift,
+                    start_s: g.0,
+                    end_s: next,
+                    value: amp,
+                });
+            }
+        }
+    }
+}
+
+/// Blinks: a point process with state, boundary and refractory terms.
+fn blinks(
+    p: &BlinkParams,
+    seed: u64,
+    turns: &[(Turn, f64, f64)],
+    mood: &Engagement,
+    end: f64,
+    tg: &mut Targets,
+    events: &mut Vec<Event>,
+) {
+    let mut br = rng_stream(seed, 5);
+    let bh = p.step_s;
+    let mut t = 0.0;
+    let mut last_blink = p.initial_last_s;
+    let mut turn_i = 0;
+    while t < end {
+        while turn_i + 1 < turns.len() && turns[turn_i].2 <= t {
+            turn_i += 1;
+        }
+        let (turn, tb, _) = turns[turn_i];
+        let base = match turn {
+            Turn::Speaking => p.rate_speaking_hz,
+            Turn::Listening => p.rate_listening_hz,
+            Turn::Pause => p.rate_pause_hz,
+            Turn::Laughing => p.rate_laughing_hz,
+        } * (1.0 - p.rate_engagement * mood.at(t)).max(p.rate_engagement_min);
+        let boost = if turn_i > 0 {
+            1.0 + p.boost * (-(t - tb) / p.boost_tau_s).exp()
+        } else {
+            1.0
+        };
+        let since = t - last_blink;
+        let refr = ((since - p.refractory_s) / p.refractory_ramp_s).clamp(0.0, 1.0);
+        if br.gen::<f64>() < base * boost * refr * bh {
+            let double = br.gen::<f64>() < p.p_double;
+            let n = if double { 2 } else { 1 };
+            for k in 0..n {
+                let tk = t + k as f64 * p.double_gap_s;
+                let amp = if br.gen::<f64>() < p.p_partial {
+                    uniform(&mut br, p.partial)
+                } else {
+                    uniform(&mut br, p.full)
+                };
+                let close = uniform(&mut br, p.close_s);
+                tg.add(sig::LID, tk, tk + close, amp);
+                events.push(Event {
+                    kind: EventKind::Blink,
+                    start_s: tk,
+                    end_s: tk + p.event_s,
+                    value: amp.min(1.0),
+                });
+            }
+            last_blink = t + (n - 1) as f64 * p.double_gap_s;
+        }
+        t += bh;
+    }
+}
+
+/// Signals whose targets are clamped to `[0, 1]`.
+const UNIT_SIGNALS: [usize; 7] = [
+    sig::SMILE,
+    sig::BROW_RAISE,
+    sig::SQUINT,
+    sig::ROUND,
+    sig::SPREAD,
+    sig::PRESS,
+    sig::FROWN,
+];
+
+/// Slow drifts (OU) added to the targets, then the spring dynamics; returns
+/// the signals at the frame times.
+fn dynamics(p: &BehaviourParams, seed: u64, grid: &Grid, tg: &Targets) -> Vec<[f64; N_SIGNALS]> {
+    let h = grid.h;
     let mut nr = rng_stream(seed, 6);
-    // (signal, tau s, sd) of the drift added to the target.
-    const OU: [(usize, f64, f64); 9] = [
-        (sig::YAW, 2.5, 0.05),
-        (sig::PITCH, 1.5, 0.02),
-        (sig::ROLL, 3.0, 0.03),
-        (sig::TX, 6.0, 0.05),
-        (sig::TY, 6.0, 0.03),
-        (sig::SCALE, 20.0, 0.03),
-        (sig::BROW_RAISE, 1.0, 0.03),
-        (sig::SMILE, 5.0, 0.03),
-        (sig::GAZE_X, 0.8, 0.02),
-    ];
-    let mut ou = [0.0f64; 9];
-    let mut ou_a = [0.0; 9];
-    let mut ou_s = [0.0; 9];
-    for (k, &(_, tau, sd)) in OU.iter().enumerate() {
-        ou_a[k] = (-h / tau).exp();
-        ou_s[k] = sd * (1.0 - ou_a[k] * ou_a[k]).sqrt();
-        ou[k] = sd * normal(&mut nr);
+    let drifts = &p.drifts;
+    let nd = drifts.len();
+    let mut ou = vec![0.0f64; nd];
+    let mut ou_a = vec![0.0; nd];
+    let mut ou_s = vec![0.0; nd];
+    for (k, d) in drifts.iter().enumerate() {
+        ou_a[k] = (-h / d.tau_s).exp();
+        ou_s[k] = d.sd * (1.0 - ou_a[k] * ou_a[k]).sqrt();
+        ou[k] = d.sd * normal(&mut nr);
     }
     let mut x = [0.0f64; N_SIGNALS];
     let mut v = [0.0f64; N_SIGNALS];
-    let target = |row: &[f32; N_SIGNALS], ou: &[f64; 9]| {
+    let target = |row: &[f32; N_SIGNALS], ou: &[f64]| {
         let mut u = [0.0f64; N_SIGNALS];
         for s in 0..N_SIGNALS {
             u[s] = row[s] as f64;
         }
-        for (k, &(s, _, _)) in OU.iter().enumerate() {
-            u[s] += ou[k];
+        for (k, d) in drifts.iter().enumerate() {
+            u[d.signal] += ou[k];
         }
-        for s in [
-            sig::SMILE,
-            sig::BROW_RAISE,
-            sig::SQUINT,
-            sig::ROUND,
-            sig::SPREAD,
-            sig::PRESS,
-            sig::FROWN,
-        ] {
+        for s in UNIT_SIGNALS {
             u[s] = u[s].clamp(0.0, 1.0);
         }
-        u[sig::LID] = u[sig::LID].clamp(0.0, 1.05);
+        u[sig::LID] = u[sig::LID].clamp(0.0, p.lid_target_max);
         u
     };
     x.copy_from_slice(&target(&tg.rows[0], &ou));
-    let mut signals = Vec::with_capacity(n_frames);
+    let mut signals = Vec::with_capacity(grid.n_frames);
     for (i, row) in tg.rows.iter().enumerate() {
-        if i % substeps == 0 && signals.len() < n_frames {
+        if i % grid.substeps == 0 && signals.len() < grid.n_frames {
             signals.push(x);
         }
         let u = target(row, &ou);
         for s in 0..N_SIGNALS {
-            let (wu, wd, z) = SPRINGS[s];
+            let Spring {
+                omega_rise: wu,
+                omega_fall: wd,
+                zeta: z,
+            } = p.springs[s];
             let w = if u[s] > x[s] { wu } else { wd };
             let acc = w * w * (u[s] - x[s]) - 2.0 * z * w * v[s];
             v[s] += h * acc;
             x[s] += h * v[s];
         }
-        for k in 0..9 {
+        for k in 0..nd {
             ou[k] = ou_a[k] * ou[k] + ou_s[k] * normal(&mut nr);
         }
     }
+    signals
+}
 
-    let secs = n_frames as f64 / fps;
+/// Simulates `seconds` of behaviour at `fps`, deterministically from `seed`,
+/// with the default parameters ([`BehaviourParams::default`]).
+///
+/// The processes are generated forward in time from independent random
+/// streams, so a shorter actor is an exact prefix of a longer one with the same
+/// seed.
+pub fn simulate(seed: u64, seconds: f64, fps: f64) -> Timeline {
+    simulate_with(&BehaviourParams::default(), seed, seconds, fps)
+}
+
+/// Simulates `seconds` of behaviour at `fps` with the parameters `p`,
+/// deterministically from `seed` (see [`simulate`]).
+pub fn simulate_with(p: &BehaviourParams, seed: u64, seconds: f64, fps: f64) -> Timeline {
+    let grid = Grid::new(seconds, fps, p.max_step_s);
+    let end = grid.end;
+    let mood = Engagement::simulate(&p.engagement, seed, &grid);
+
+    // ---- Turn process (semi-Markov, non-exponential durations) ----
+    let turns = turn_process(&p.turns, seed, end, &mood);
+    let mut events: Vec<Event> = turns
+        .iter()
+        .map(|&(k, t0, t1)| Event {
+            kind: k.kind(),
+            start_s: t0,
+            end_s: t1,
+            value: 1.0,
+        })
+        .collect();
+
+    // ---- Episode contents ----
+    let mut ep = Episodes {
+        p,
+        tg: Targets {
+            h: grid.h,
+            rows: vec![[0.0; N_SIGNALS]; grid.n_sub],
+        },
+        events: Vec::new(),
+        // Gaze fixations (time, x, y), in time order; the first at t = 0.
+        gaze: vec![(0.0, 0.0, 0.0)],
+        gr: rng_stream(seed, 3),
+        r: rng_stream(seed, 4),
+        end,
+    };
+    for &(turn, t0, t1) in &turns {
+        let e = mood.at(t0);
+        match turn {
+            Turn::Speaking => ep.speaking(t0, t1, e),
+            Turn::Listening => ep.listening(t0, t1, e),
+            Turn::Pause => ep.pause(t0, t1),
+            Turn::Laughing => ep.laughing(t0, t1),
+        }
+    }
+    ep.gaze_targets();
+    events.append(&mut ep.events);
+    let mut tg = ep.tg;
+
+    // ---- Blinks, then the slow drifts and the spring dynamics ----
+    blinks(&p.blinks, seed, &turns, &mood, end, &mut tg, &mut events);
+    let signals = dynamics(p, seed, &grid, &tg);
+
+    let secs = grid.n_frames as f64 / fps;
     events.retain(|e| e.start_s < secs);
     for e in &mut events {
         e.end_s = e.end_s.min(secs);
@@ -623,9 +803,16 @@ fn look(t: f64, x: f64, y: f64, gaze: &mut Vec<(f64, f64, f64)>) {
 }
 
 /// A smile episode with slow onset and offset (the smile spring does the rest).
-fn smile(tg: &mut Targets, events: &mut Vec<Event>, r: &mut ChaCha8Rng, t: f64, scale: f64) {
-    let d = lognormal(r, 3.0, 0.4).clamp(1.0, 10.0);
-    let a = r.gen_range(0.35..0.7) * scale;
+fn smile(
+    p: &SmileParams,
+    tg: &mut Targets,
+    events: &mut Vec<Event>,
+    r: &mut ChaCha8Rng,
+    t: f64,
+    scale: f64,
+) {
+    let d = lognormal_duration(r, &p.duration, 1.0);
+    let a = uniform(r, p.amplitude) * scale;
     tg.add(sig::SMILE, t, t + d, a);
     events.push(Event {
         kind: EventKind::Smile,
@@ -638,6 +825,7 @@ fn smile(tg: &mut Targets, events: &mut Vec<Event>, r: &mut ChaCha8Rng, t: f64, 
 /// One intonational phrase of syllables from `t0`, ending by `t1`; returns its end.
 #[allow(clippy::too_many_arguments)]
 fn phrase(
+    p: &SpeechParams,
     tg: &mut Targets,
     events: &mut Vec<Event>,
     r: &mut ChaCha8Rng,
@@ -650,8 +838,9 @@ fn phrase(
     let mut bounds = vec![t0];
     let mut t = t0;
     loop {
-        let d = lognormal(r, 1.0 / rate, 0.22).clamp(0.11, 0.45);
-        if t + 0.6 * d > t1 && bounds.len() > 1 {
+        let d = lognormal(r, 1.0 / rate, p.syllable_sigma)
+            .clamp(p.syllable_clamp_s.lo, p.syllable_clamp_s.hi);
+        if t + p.last_syllable_fit * d > t1 && bounds.len() > 1 {
             break;
         }
         t += d;
@@ -662,51 +851,46 @@ fn phrase(
     }
     let n = bounds.len() - 1;
     let mut accent = vec![false; n];
-    if r.gen::<f64>() < 0.85 {
+    if r.gen::<f64>() < p.p_nuclear_accent {
         let mut k = 0;
-        while k + 1 < n && r.gen::<f64>() < 0.4 {
+        while k + 1 < n && r.gen::<f64>() < p.p_accent_shift {
             k += 1;
         }
         accent[n - 1 - k] = true;
     }
-    if n > 3 && r.gen::<f64>() < 0.5 {
-        accent[r.gen_range(0..2)] = true;
+    if n > p.early_accent_min_syllables && r.gen::<f64>() < p.p_early_accent {
+        accent[r.gen_range(0..p.early_accent_span)] = true;
     }
     for s in 0..n {
         let (a, b) = (bounds[s], bounds[s + 1]);
         let d = b - a;
-        let decl = 1.1 - 0.25 * s as f64 / n as f64;
-        let stress = if accent[s] { 1.35 } else { 1.0 };
-        let amp = loud * decl * stress * r.gen_range(0.75..1.1);
+        let decl = p.declination_start - p.declination_drop * s as f64 / n as f64;
+        let stress = if accent[s] { p.stress } else { 1.0 };
+        let amp = loud * decl * stress * uniform(r, p.amplitude_jitter);
         // Onset consonant: bilabial closure, labiodental, or another.
         let u: f64 = r.gen();
-        let on = a + 0.3 * d;
-        if u < 0.22 {
-            tg.add(sig::PRESS, a, on, 0.7);
-            tg.add(sig::JAW, a, on, 0.02);
-        } else if u < 0.32 {
-            tg.add(sig::PRESS, a, on, 0.35);
-            tg.add(sig::JAW, a, on, 0.08);
-        } else {
-            tg.add(sig::JAW, a, on, 0.12 * amp);
+        let on = a + p.onset_fraction * d;
+        match p.consonants.iter().find(|c| u < c.cum_p) {
+            Some(c) => {
+                tg.add(sig::PRESS, a, on, c.press);
+                tg.add(sig::JAW, a, on, c.jaw);
+            }
+            None => tg.add(sig::JAW, a, on, p.other_onset_jaw * amp),
         }
         // Vowel nucleus: open, mid, spread or rounded.
         let v: f64 = r.gen();
-        let (jaw, round, spread) = if v < 0.35 {
-            (r.gen_range(0.5..0.72), 0.0, 0.1)
-        } else if v < 0.6 {
-            (r.gen_range(0.3..0.45), 0.0, 0.3)
-        } else if v < 0.8 {
-            (r.gen_range(0.15..0.3), 0.0, 0.75)
-        } else {
-            (r.gen_range(0.25..0.45), 0.8, 0.0)
-        };
-        let nuc_end = a + 0.85 * d;
-        let jaw = (jaw * amp).min(0.85);
+        let vowel = p
+            .vowels
+            .iter()
+            .find(|w| v < w.cum_p)
+            .unwrap_or(&p.vowels[p.vowels.len() - 1]);
+        let (jaw, round, spread) = (uniform(r, vowel.jaw), vowel.round, vowel.spread);
+        let nuc_end = a + p.nucleus_fraction * d;
+        let jaw = (jaw * amp).min(p.jaw_max);
         tg.add(sig::JAW, on, nuc_end, jaw);
         tg.add(sig::ROUND, on, nuc_end, round);
         tg.add(sig::SPREAD, on, nuc_end, spread);
-        tg.add(sig::JAW, nuc_end, b, 0.15 * amp);
+        tg.add(sig::JAW, nuc_end, b, p.coda_jaw * amp);
         events.push(Event {
             kind: EventKind::Syllable,
             start_s: a,
@@ -720,9 +904,9 @@ fn phrase(
                 end_s: b,
                 value: stress,
             });
-            if r.gen::<f64>() < 0.55 {
-                let br = r.gen_range(0.5..1.0);
-                let bd = r.gen_range(0.3..0.6);
+            if r.gen::<f64>() < p.p_accent_brow {
+                let br = uniform(r, p.accent_brow);
+                let bd = uniform(r, p.accent_brow_s);
                 tg.add(sig::BROW_RAISE, a, a + bd, br);
                 events.push(Event {
                     kind: EventKind::BrowRaise,
@@ -731,13 +915,13 @@ fn phrase(
                     value: br,
                 });
             }
-            if r.gen::<f64>() < 0.6 {
-                let depth = r.gen_range(0.045..0.09);
-                tg.add(sig::PITCH, on, on + 0.18, depth);
+            if r.gen::<f64>() < p.p_accent_nod {
+                let depth = uniform(r, p.accent_nod_rad);
+                tg.add(sig::PITCH, on, on + p.accent_nod_s, depth);
                 events.push(Event {
                     kind: EventKind::Nod,
                     start_s: on,
-                    end_s: on + 0.4,
+                    end_s: on + p.accent_nod_event_s,
                     value: depth.to_degrees(),
                 });
             }
