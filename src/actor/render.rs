@@ -1,27 +1,27 @@
-//! A small software rasteriser that paints the actor's face from its projected
-//! geometry ([`super::head::Face`]).
+//! The face drawing: paints the actor's face from its projected geometry
+//! ([`super::head::Face`]) with the rasteriser of [`raster`].
 //!
 //! Regions (face, hair, neck, ears, eyes, lips, mouth interior) are polygons
 //! through the landmarks, smoothed by Catmull–Rom splines that pass *through*
-//! the landmarks, so the landmarks lie on the rendered feature boundaries.
-//! Polygons are scan-converted with four sub-scanlines per row and exact
-//! horizontal coverage (anti-aliased edges); each covered pixel is coloured by
-//! a per-region shader. Skin is lit per pixel with a Lambert-plus-specular
-//! model whose normal comes from intersecting the pixel's viewing ray with the
-//! face ellipsoid in the current head pose, so shading follows the pose.
-//! Strokes and soft blobs (brows, lash lines, creases, folds, wrinkles, nose
-//! shading) are distance-field primitives evaluated inside their bounding
-//! boxes. Texture follows behaviour: the mouth interior, teeth and tongue
-//! appear as the jaw opens, the lids cover the eyes, the irises follow gaze,
-//! smiles deepen the nasolabial folds and blush the cheeks, brow raises wrinkle
-//! the forehead and frowns crease the glabella.
+//! the landmarks, so the landmarks lie on the rendered feature boundaries;
+//! each covered pixel is coloured by a per-region shader. Skin is lit per
+//! pixel with a Lambert-plus-specular model whose normal comes from
+//! intersecting the pixel's viewing ray with the face ellipsoid in the current
+//! head pose, so shading follows the pose. Brows, lash lines, creases, folds,
+//! wrinkles and nose shading are strokes and soft blobs. Texture follows
+//! behaviour: the mouth interior, teeth and tongue appear as the jaw opens,
+//! the lids cover the eyes, the irises follow gaze, smiles deepen the
+//! nasolabial folds and blush the cheeks, brow raises wrinkle the forehead and
+//! frowns crease the glabella.
 
 use super::behaviour::sig;
 use super::head::{Face, FACE_AXES, FACE_CENTRE};
 use image::RgbImage;
 
-type P2 = [f64; 2];
-type Rgb = [f32; 3];
+pub mod raster;
+
+use raster::{add, edge, lerp, mix, norm, scale, y_at, Rgb, P2};
+pub use raster::{background, smooth_closed, smooth_open, Canvas};
 
 const SKIN: Rgb = [0.87, 0.66, 0.54];
 const HAIR: Rgb = [0.22, 0.14, 0.09];
@@ -30,305 +30,6 @@ const SHIRT: Rgb = [0.20, 0.30, 0.46];
 const BROW: Rgb = [0.2, 0.13, 0.09];
 const IRIS: Rgb = [0.36, 0.25, 0.14];
 const SHADOW: Rgb = [0.35, 0.18, 0.12];
-
-/// An RGB floating-point canvas with reusable scratch buffers.
-pub struct Canvas {
-    w: usize,
-    h: usize,
-    px: Vec<Rgb>,
-    cov: Vec<f32>,
-    xs: Vec<f32>,
-    edges: Vec<[f32; 4]>,
-}
-
-/// The plain background (a gentle vertical gradient), precomputed once per size.
-pub fn background(w: u32, h: u32) -> Vec<Rgb> {
-    let (w, h) = (w as usize, h as usize);
-    let mut v = Vec::with_capacity(w * h);
-    for y in 0..h {
-        let t = y as f32 / h.max(1) as f32;
-        let c = [0.56 - 0.08 * t, 0.60 - 0.08 * t, 0.64 - 0.07 * t];
-        v.extend(std::iter::repeat(c).take(w));
-    }
-    v
-}
-
-impl Canvas {
-    fn new(w: usize, h: usize, bg: &[Rgb]) -> Canvas {
-        Canvas {
-            w,
-            h,
-            px: bg.to_vec(),
-            cov: vec![0.0; w + 2],
-            xs: Vec::with_capacity(64),
-            edges: Vec::with_capacity(128),
-        }
-    }
-
-    #[inline]
-    fn blend(&mut self, x: usize, y: usize, c: Rgb, a: f32) {
-        let p = &mut self.px[y * self.w + x];
-        for k in 0..3 {
-            p[k] += a * (c[k] - p[k]);
-        }
-    }
-
-    /// Fills a polygon (even-odd rule) with anti-aliased edges; `shade(x, y)` colours each pixel.
-    fn fill(&mut self, pts: &[P2], opacity: f32, mut shade: impl FnMut(f64, f64) -> Rgb) {
-        if pts.len() < 3 {
-            return;
-        }
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for p in pts {
-            x0 = x0.min(p[0]);
-            x1 = x1.max(p[0]);
-            y0 = y0.min(p[1]);
-            y1 = y1.max(p[1]);
-        }
-        if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
-            return;
-        }
-        let xmin = (x0 - 1.0).floor().max(0.0) as usize;
-        let xmax = ((x1 + 1.0).ceil().max(0.0) as usize).min(self.w - 1);
-        let ymin = (y0 - 1.0).floor().max(0.0) as usize;
-        let ymax = ((y1 + 1.0).ceil().max(0.0) as usize).min(self.h - 1);
-        if xmin > xmax || ymin > ymax {
-            return;
-        }
-        self.edges.clear();
-        for k in 0..pts.len() {
-            let a = pts[k];
-            let b = pts[(k + 1) % pts.len()];
-            if a[1] != b[1] {
-                self.edges
-                    .push([a[0] as f32, a[1] as f32, b[0] as f32, b[1] as f32]);
-            }
-        }
-        let mut cov = std::mem::take(&mut self.cov);
-        let mut xs = std::mem::take(&mut self.xs);
-        for y in ymin..=ymax {
-            let (mut lo, mut hi) = (usize::MAX, 0usize);
-            for sub in 0..4 {
-                let sy = y as f32 - 0.5 + (sub as f32 + 0.5) * 0.25;
-                xs.clear();
-                for e in &self.edges {
-                    if (e[1] <= sy) != (e[3] <= sy) {
-                        xs.push(e[0] + (sy - e[1]) * (e[2] - e[0]) / (e[3] - e[1]));
-                    }
-                }
-                if xs.len() < 2 {
-                    continue;
-                }
-                xs.sort_unstable_by(|a, b| a.total_cmp(b));
-                for pair in xs.chunks_exact(2) {
-                    let a = (pair[0] + 0.5).clamp(xmin as f32, xmax as f32 + 1.0);
-                    let b = (pair[1] + 0.5).clamp(xmin as f32, xmax as f32 + 1.0);
-                    if b <= a {
-                        continue;
-                    }
-                    let (ia, ib) = (a as usize, b as usize);
-                    lo = lo.min(ia);
-                    hi = hi.max(ib.min(xmax));
-                    if ia == ib {
-                        cov[ia] += 0.25 * (b - a);
-                    } else {
-                        cov[ia] += 0.25 * (ia as f32 + 1.0 - a);
-                        for c in &mut cov[ia + 1..ib] {
-                            *c += 0.25;
-                        }
-                        if ib <= xmax {
-                            cov[ib] += 0.25 * (b - ib as f32);
-                        }
-                    }
-                }
-            }
-            if lo > hi {
-                continue;
-            }
-            for (x, c) in cov.iter_mut().enumerate().take(hi + 1).skip(lo) {
-                if *c > 0.002 {
-                    let a = c.min(1.0) * opacity;
-                    *c = 0.0;
-                    let col = shade(x as f64, y as f64);
-                    let p = &mut self.px[y * self.w + x];
-                    for k in 0..3 {
-                        p[k] += a * (col[k] - p[k]);
-                    }
-                }
-            }
-            for c in &mut cov[lo..=hi + 1] {
-                *c = 0.0;
-            }
-        }
-        self.cov = cov;
-        self.xs = xs;
-    }
-
-    /// Paints a polyline with per-vertex half-widths `hw`: `solid` gives an
-    /// anti-aliased stroke, otherwise a soft falloff (for shading and creases).
-    fn stroke(&mut self, pts: &[P2], hw: &[f64], color: Rgb, alpha: f32, solid: bool) {
-        if pts.is_empty() || alpha <= 0.001 {
-            return;
-        }
-        let m = hw.iter().cloned().fold(0.0, f64::max) + 1.0;
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for p in pts {
-            x0 = x0.min(p[0] - m);
-            x1 = x1.max(p[0] + m);
-            y0 = y0.min(p[1] - m);
-            y1 = y1.max(p[1] + m);
-        }
-        if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
-            return;
-        }
-        let xmin = x0.floor().max(0.0) as usize;
-        let xmax = (x1.ceil().max(0.0) as usize).min(self.w - 1);
-        let ymin = y0.floor().max(0.0) as usize;
-        let ymax = (y1.ceil().max(0.0) as usize).min(self.h - 1);
-        if xmin > xmax || ymin > ymax {
-            return;
-        }
-        let nseg = pts.len().saturating_sub(1).max(1);
-        for y in ymin..=ymax {
-            for x in xmin..=xmax {
-                let (px, py) = (x as f64, y as f64);
-                let mut best = 0.0f64;
-                for k in 0..nseg {
-                    let a = pts[k];
-                    let b = pts[(k + 1).min(pts.len() - 1)];
-                    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-                    let l2 = dx * dx + dy * dy;
-                    let t = if l2 > 1e-12 {
-                        (((px - a[0]) * dx + (py - a[1]) * dy) / l2).clamp(0.0, 1.0)
-                    } else {
-                        0.0
-                    };
-                    let (ex, ey) = (px - a[0] - t * dx, py - a[1] - t * dy);
-                    let d = (ex * ex + ey * ey).sqrt();
-                    let w = hw[k.min(hw.len() - 1)] * (1.0 - t) + hw[(k + 1).min(hw.len() - 1)] * t;
-                    let v = if solid {
-                        (w - d + 0.5).clamp(0.0, 1.0)
-                    } else {
-                        let u = (1.0 - d / w.max(1e-6)).max(0.0);
-                        u * u * (3.0 - 2.0 * u)
-                    };
-                    best = best.max(v);
-                }
-                if best > 0.0 {
-                    self.blend(x, y, color, alpha * best as f32);
-                }
-            }
-        }
-    }
-
-    /// A soft elliptical blob (axis-aligned radii `rx`, `ry`).
-    fn blob(&mut self, c: P2, rx: f64, ry: f64, color: Rgb, alpha: f32) {
-        if alpha <= 0.001 || rx <= 0.0 || ry <= 0.0 {
-            return;
-        }
-        let xmin = (c[0] - rx).floor().max(0.0) as usize;
-        let xmax = ((c[0] + rx).ceil().max(0.0) as usize).min(self.w - 1);
-        let ymin = (c[1] - ry).floor().max(0.0) as usize;
-        let ymax = ((c[1] + ry).ceil().max(0.0) as usize).min(self.h - 1);
-        for y in ymin..=ymax {
-            let dy = (y as f64 - c[1]) / ry;
-            for x in xmin..=xmax {
-                let dx = (x as f64 - c[0]) / rx;
-                let u = 1.0 - (dx * dx + dy * dy);
-                if u > 0.0 {
-                    let u = u.min(1.0);
-                    self.blend(x, y, color, alpha * (u * u * (3.0 - 2.0 * u)) as f32);
-                }
-            }
-        }
-    }
-
-    fn into_image(self) -> RgbImage {
-        let mut buf = Vec::with_capacity(self.w * self.h * 3);
-        for p in &self.px {
-            for &v in p {
-                buf.push((v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8);
-            }
-        }
-        RgbImage::from_raw(self.w as u32, self.h as u32, buf).expect("buffer matches size")
-    }
-}
-
-/// Closed Catmull–Rom spline through `pts`, `n` samples per segment.
-pub fn smooth_closed(pts: &[P2], n: usize) -> Vec<P2> {
-    let m = pts.len();
-    let mut out = Vec::with_capacity(m * n);
-    for i in 0..m {
-        let p0 = pts[(i + m - 1) % m];
-        let p1 = pts[i];
-        let p2 = pts[(i + 1) % m];
-        let p3 = pts[(i + 2) % m];
-        for k in 0..n {
-            out.push(catmull(p0, p1, p2, p3, k as f64 / n as f64));
-        }
-    }
-    out
-}
-
-/// Open Catmull–Rom spline through `pts` (end points duplicated), `n` samples per segment.
-pub fn smooth_open(pts: &[P2], n: usize) -> Vec<P2> {
-    let m = pts.len();
-    let mut out = Vec::with_capacity(m * n);
-    for i in 0..m.saturating_sub(1) {
-        let p0 = pts[i.saturating_sub(1)];
-        let p1 = pts[i];
-        let p2 = pts[i + 1];
-        let p3 = pts[(i + 2).min(m - 1)];
-        for k in 0..n {
-            out.push(catmull(p0, p1, p2, p3, k as f64 / n as f64));
-        }
-    }
-    if let Some(&l) = pts.last() {
-        out.push(l);
-    }
-    out
-}
-
-fn catmull(p0: P2, p1: P2, p2: P2, p3: P2, t: f64) -> P2 {
-    let t2 = t * t;
-    let t3 = t2 * t;
-    let mut o = [0.0; 2];
-    for k in 0..2 {
-        o[k] = 0.5
-            * (2.0 * p1[k]
-                + (-p0[k] + p2[k]) * t
-                + (2.0 * p0[k] - 5.0 * p1[k] + 4.0 * p2[k] - p3[k]) * t2
-                + (-p0[k] + 3.0 * p1[k] - 3.0 * p2[k] + p3[k]) * t3);
-    }
-    o
-}
-
-fn lerp(a: P2, b: P2, t: f64) -> P2 {
-    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]
-}
-
-fn add(a: P2, d: P2) -> P2 {
-    [a[0] + d[0], a[1] + d[1]]
-}
-
-/// `a` where `w = 0`, `b` where `w = 1`.
-fn mix(a: Rgb, b: Rgb, w: f32) -> Rgb {
-    [
-        a[0] + (b[0] - a[0]) * w,
-        a[1] + (b[1] - a[1]) * w,
-        a[2] + (b[2] - a[2]) * w,
-    ]
-}
-
-/// 0 inside radius `r`, 1 outside, a smoothstep over one pixel across it.
-fn edge(r: f64, d: f64) -> f32 {
-    let u = ((d - r) + 0.5).clamp(0.0, 1.0);
-    (u * u * (3.0 - 2.0 * u)) as f32
-}
-
-fn scale(c: Rgb, f: f32) -> Rgb {
-    [c[0] * f, c[1] * f, c[2] * f]
-}
 
 /// Per-pixel lighting of the face ellipsoid in the current pose.
 struct Shading {
@@ -401,39 +102,52 @@ impl Shading {
     }
 }
 
-fn norm(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
-}
-
-/// Linear interpolation of a left-to-right polyline's y at `x`.
-fn y_at(line: &[P2], x: f64) -> f64 {
-    if x <= line[0][0] {
-        return line[0][1];
-    }
-    for w in line.windows(2) {
-        if x <= w[1][0] {
-            let t = (x - w[0][0]) / (w[1][0] - w[0][0]).max(1e-9);
-            return w[0][1] + t * (w[1][1] - w[0][1]);
-        }
-    }
-    line[line.len() - 1][1]
+/// What every drawing step of [`render`] reads: the face, the head unit in
+/// pixels, the expression signals, and the skin and hair lighting.
+struct Frame<'a> {
+    face: &'a Face,
+    u: f64,
+    smile: f32,
+    raise: f32,
+    frown: f32,
+    squint: f32,
+    sh: Shading,
+    hair_sh: Shading,
 }
 
 /// Renders one frame of the face on the background `bg` (`w` × `h`).
 pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
     let mut cv = Canvas::new(w as usize, h as usize, bg);
-    let lm = &face.lm;
     let s = &face.s;
-    let u = face.pose.unit;
-    let smile = s[sig::SMILE].clamp(0.0, 1.0) as f32;
-    let raise = s[sig::BROW_RAISE].clamp(0.0, 1.0) as f32;
-    let frown = s[sig::FROWN].clamp(0.0, 1.0) as f32;
-    let squint = s[sig::SQUINT].clamp(0.0, 1.0) as f32;
-    let sh = Shading::new(face, FACE_AXES);
-    let hair_sh = Shading::new(face, [1.05, 1.45, 1.1]);
+    let f = Frame {
+        face,
+        u: face.pose.unit,
+        smile: s[sig::SMILE].clamp(0.0, 1.0) as f32,
+        raise: s[sig::BROW_RAISE].clamp(0.0, 1.0) as f32,
+        frown: s[sig::FROWN].clamp(0.0, 1.0) as f32,
+        squint: s[sig::SQUINT].clamp(0.0, 1.0) as f32,
+        sh: Shading::new(face, FACE_AXES),
+        hair_sh: Shading::new(face, [1.05, 1.45, 1.1]),
+    };
+    // Back to front: the body, the ears, the face and its details, the hair,
+    // then the features.
+    shirt_and_neck(&mut cv, &f);
+    ears(&mut cv, &f);
+    face_skin(&mut cv, &f);
+    skin_details(&mut cv, &f);
+    nose(&mut cv, &f);
+    chin(&mut cv, &f);
+    hair(&mut cv, &f);
+    eyes(&mut cv, &f);
+    brows(&mut cv, &f);
+    mouth(&mut cv, &f);
+    cv.into_image()
+}
 
-    // Shirt and neck.
+/// The shirt and the neck, lit from the side.
+fn shirt_and_neck(cv: &mut Canvas, f: &Frame) {
+    let face = f.face;
+    let u = f.u;
     let sy0 = face.shirt[0][1];
     cv.fill(&face.shirt, 1.0, |_, y| {
         scale(SHIRT, (1.0 - 0.002 * (y - sy0)) as f32)
@@ -447,8 +161,13 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         let below = ((y - ntop) / (0.5 * u)).clamp(0.0, 1.0);
         scale(SKIN, (0.32 + diff * (0.45 + 0.55 * below)) as f32)
     });
+}
 
-    // Ears, behind the face.
+/// The ears, behind the face.
+fn ears(cv: &mut Canvas, f: &Frame) {
+    let face = f.face;
+    let u = f.u;
+    let sh = &f.sh;
     for ear in &face.ears {
         let e = smooth_closed(ear, 3);
         cv.fill(&e, 1.0, |x, y| {
@@ -457,14 +176,27 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         let c = [0.5 * (ear[0][0] + ear[5][0]), 0.5 * (ear[2][1] + ear[7][1])];
         cv.blob(c, 0.06 * u, 0.13 * u, SHADOW, 0.35);
     }
+}
 
-    // Face.
+/// The face: the jaw line and the forehead, filled with lit skin.
+fn face_skin(cv: &mut Canvas, f: &Frame) {
+    let face = f.face;
+    let lm = &f.face.lm;
+    let sh = &f.sh;
     let mut outline: Vec<P2> = lm[..17].to_vec();
     outline.extend_from_slice(&face.forehead);
     let outline = smooth_closed(&outline, 3);
     cv.fill(&outline, 1.0, |x, y| sh.skin(x, y));
+}
 
-    // Skin details.
+/// Skin details: eye sockets, lower lids, cheek blush, nasolabial folds that deepen with smiles, forehead wrinkles with brow raises and glabella creases with frowns.
+fn skin_details(cv: &mut Canvas, f: &Frame) {
+    let lm = &f.face.lm;
+    let u = f.u;
+    let smile = f.smile;
+    let raise = f.raise;
+    let frown = f.frown;
+    let squint = f.squint;
     for (e0, e1) in [(36, 39), (42, 45)] {
         let c = lerp(lm[e0], lm[e1], 0.5);
         let b = lerp(lm[if e0 == 36 { 19 } else { 24 }], c, 0.5);
@@ -516,7 +248,12 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
             cv.stroke(&[a, b], &[0.014 * u], SHADOW, 0.35 * frown, false);
         }
     }
-    // Nose: side shadow, wings, nostrils, tip highlight, shadow below.
+}
+
+/// The nose: side shadow, wings, nostrils, tip highlight, shadow below.
+fn nose(cv: &mut Canvas, f: &Frame) {
+    let lm = &f.face.lm;
+    let u = f.u;
     let side: Vec<P2> = [27usize, 28, 29, 30]
         .iter()
         .map(|&i| add(lm[i], [0.06 * u, 0.0]))
@@ -550,7 +287,12 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         .map(|&i| add(lm[i], [0.0, 0.035 * u]))
         .collect();
     cv.stroke(&under, &[0.035 * u], SHADOW, 0.14, false);
-    // Shadow under the lower lip, highlight on the chin.
+}
+
+/// The shadow under the lower lip and the highlight on the chin.
+fn chin(cv: &mut Canvas, f: &Frame) {
+    let lm = &f.face.lm;
+    let u = f.u;
     cv.blob(
         add(lm[57], [0.0, 0.06 * u]),
         0.15 * u,
@@ -565,8 +307,12 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         [1.0, 0.85, 0.75],
         0.08,
     );
+}
 
-    // Hair over the forehead.
+/// The hair over the forehead, with strands and a sheen.
+fn hair(cv: &mut Canvas, f: &Frame) {
+    let face = f.face;
+    let hair_sh = &f.hair_sh;
     let hair = smooth_closed(&face.hair, 2);
     let hc = face.hair[7];
     cv.fill(&hair, 1.0, |x, y| {
@@ -579,8 +325,13 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
             HAIR[2] * f + 0.08 * sp,
         ]
     });
+}
 
-    // Eyes.
+/// The eyes: sclera, iris, pupil, highlight, lid crease, lash line and lower lid.
+fn eyes(cv: &mut Canvas, f: &Frame) {
+    let face = f.face;
+    let lm = &f.face.lm;
+    let u = f.u;
     for (k, idx) in [[36usize, 37, 38, 39, 40, 41], [42, 43, 44, 45, 46, 47]]
         .iter()
         .enumerate()
@@ -645,8 +396,12 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
             true,
         );
     }
+}
 
-    // Brows.
+/// The brows, tapering strokes through their landmarks.
+fn brows(cv: &mut Canvas, f: &Frame) {
+    let lm = &f.face.lm;
+    let u = f.u;
     for idx in [[17usize, 18, 19, 20, 21], [26, 25, 24, 23, 22]] {
         let pts: Vec<P2> = idx.iter().map(|&i| lm[i]).collect();
         let pts = smooth_open(&pts, 3);
@@ -659,8 +414,14 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
             .collect();
         cv.stroke(&pts, &hw, BROW, 0.9, true);
     }
+}
 
-    // Lips and mouth interior.
+/// The lips, and the mouth interior (teeth, tongue, darkness) as the jaw opens.
+fn mouth(cv: &mut Canvas, f: &Frame) {
+    let face = f.face;
+    let lm = &f.face.lm;
+    let u = f.u;
+    let sh = &f.sh;
     let outer: Vec<P2> = (48..60).map(|i| lm[i]).collect();
     let outer = smooth_closed(&outer, 3);
     let (ml, mr) = (lm[48], lm[54]);
@@ -726,50 +487,4 @@ pub fn render(face: &Face, bg: &[Rgb], w: u32, h: u32) -> RgbImage {
         0.35 + 0.45 * closed,
         false,
     );
-
-    cv.into_image()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn polygon_coverage_is_exact_for_a_square() {
-        let bg = vec![[0.0; 3]; 16 * 16];
-        let mut cv = Canvas::new(16, 16, &bg);
-        // Square covering pixel cells [2.5, 6.5) x [2.5, 6.5): exactly 4 x 4 pixels.
-        cv.fill(
-            &[[2.5, 2.5], [6.5, 2.5], [6.5, 6.5], [2.5, 6.5]],
-            1.0,
-            |_, _| [1.0, 1.0, 1.0],
-        );
-        let sum: f32 = cv.px.iter().map(|p| p[0]).sum();
-        assert!((sum - 16.0).abs() < 1e-4, "{sum}");
-        assert_eq!(cv.px[3 * 16 + 3][0], 1.0);
-        assert_eq!(cv.px[2 * 16 + 2][0], 0.0);
-        // Half-pixel offset: the edge pixels get half coverage.
-        let mut cv = Canvas::new(16, 16, &bg);
-        cv.fill(
-            &[[3.0, 2.5], [7.0, 2.5], [7.0, 6.5], [3.0, 6.5]],
-            1.0,
-            |_, _| [1.0, 1.0, 1.0],
-        );
-        assert!((cv.px[4 * 16 + 3][0] - 0.5).abs() < 1e-4);
-        let sum: f32 = cv.px.iter().map(|p| p[0]).sum();
-        assert!((sum - 16.0).abs() < 1e-4, "{sum}");
-    }
-
-    #[test]
-    fn splines_pass_through_their_points() {
-        let pts = [[0.0, 0.0], [4.0, 1.0], [8.0, 0.0], [4.0, -3.0]];
-        let c = smooth_closed(&pts, 4);
-        for (k, p) in pts.iter().enumerate() {
-            assert_eq!(c[4 * k], *p);
-        }
-        let o = smooth_open(&pts, 3);
-        assert_eq!(o[0], pts[0]);
-        assert_eq!(*o.last().unwrap(), pts[3]);
-        assert_eq!(o[3], pts[1]);
-    }
 }
