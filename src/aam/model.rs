@@ -204,52 +204,13 @@ impl Aam {
         progress: Progress,
     ) -> Result<(Aam, BuildReport)> {
         let t0 = Instant::now();
-        if !(opts.variance > 0.0 && opts.variance <= 1.0) {
-            return Err(Error::invalid(format!(
-                "--variance must be in (0, 1], got {}",
-                opts.variance
-            )));
-        }
-        let sub = opts
-            .sub_variance
-            .unwrap_or(1.0 - (1.0 - opts.variance) / 4.0);
-        if !(sub > 0.0 && sub <= 1.0) {
-            return Err(Error::invalid(format!(
-                "sub-model variance must be in (0, 1], got {sub}"
-            )));
-        }
-        if opts.frames < 2 {
-            return Err(Error::invalid(format!(
-                "--frames must be at least 2, got {}",
-                opts.frames
-            )));
-        }
+        let sub = check_options(video, opts)?;
         let n = video.len();
-        if n < 2 {
-            return Err(Error::invalid(format!(
-                "{}: has {n} frame(s); building an AAM needs at least 2",
-                video.describe()
-            )));
-        }
         let np = video.n_points();
-        if np < 3 {
-            return Err(Error::invalid(format!(
-                "{}: {np} landmarks per frame; at least 3 needed",
-                video.describe()
-            )));
-        }
         let (iw, ih) = video.size();
+        // 1. frames
         let k = opts.frames.min(n);
-        let build_idx = spread(n, k);
-        let held_idx: Vec<usize> = {
-            let mut in_build = vec![false; n];
-            for &i in &build_idx {
-                in_build[i] = true;
-            }
-            let rest: Vec<usize> = (0..n).filter(|&i| !in_build[i]).collect();
-            let h = opts.held_out.min(rest.len());
-            spread(rest.len(), h).into_iter().map(|j| rest[j]).collect()
-        };
+        let (build_idx, held_idx) = choose_frames(n, k, opts.held_out);
 
         // 2. shapes and GPA
         let shapes: Vec<Vec<[f64; 2]>> = build_idx
@@ -258,107 +219,21 @@ impl Aam {
             .collect::<Result<_>>()?;
         let gpa = procrustes::gpa(&shapes, 100, 1e-10);
 
-        // 3. reference frame
-        let mut scales: Vec<f64> = gpa.poses.iter().map(|p| p.scale).collect();
-        scales.sort_by(|a, b| a.total_cmp(b));
-        let median_scale = scales[scales.len() / 2];
-        let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for p in &gpa.mean {
-            minx = minx.min(p[0]);
-            miny = miny.min(p[1]);
-            maxx = maxx.max(p[0]);
-            maxy = maxy.max(p[1]);
-        }
-        let natural = (maxx - minx) * median_scale;
-        let width = match opts.texture_width {
-            Some(w) => w as f64,
-            None => natural.min(AUTO_MAX_TEXTURE_WIDTH),
-        }
-        .max(8.0);
-        let sc = width / (maxx - minx);
-        let margin = 2.0;
-        let ref_shape: Vec<[f64; 2]> = gpa
-            .mean
-            .iter()
-            .map(|p| [(p[0] - minx) * sc + margin, (p[1] - miny) * sc + margin])
-            .collect();
-        let gw = ((maxx - minx) * sc + 2.0 * margin).ceil() as usize + 1;
-        let gh = ((maxy - miny) * sc + 2.0 * margin).ceil() as usize + 1;
-        let tris = delaunay(&ref_shape).map_err(|e| {
-            Error::invalid(format!(
-                "{}: triangulating the mean shape: {e}",
-                video.describe()
-            ))
-        })?;
-        let frame = RefFrame::new(ref_shape, tris, gw, gh);
-        let t = frame.n_texels();
-        let d = 3 * t;
-
-        // textures of the build frames, one column each (D × K, column-major)
-        let mut xdata = vec![0.0; d * k];
-        let per_frame: Vec<(f64, f64, [f64; 3], u64)> = xdata
-            .par_chunks_mut(d)
-            .enumerate()
-            .map(|(j, col)| {
-                let i = build_idx[j];
-                let img = video.image(i)?;
-                if img.dimensions() != (iw, ih) {
-                    return Err(Error::invalid(format!(
-                        "{}: frame {i} is {}×{}, expected {iw}×{ih}",
-                        video.describe(),
-                        img.width(),
-                        img.height()
-                    )));
-                }
-                frame.sample(&img, &shapes[j], col);
-                let (a, b) = texture::normalise(col);
-                let (s, c) = background_sum(&img, &shapes[j]);
-                progress(1);
-                Ok((a, b, s, c))
-            })
-            .collect::<Result<_>>()?;
+        // 3. reference frame, and the textures of the build frames
+        let frame = reference_frame(video, &gpa, opts.texture_width)?;
+        let (mut xdata, per_frame) = sample_textures(video, &frame, &build_idx, &shapes, progress)?;
+        let d = 3 * frame.n_texels();
 
         // 4. texture PCA through the Gram matrix
-        let mut gmean = vec![0.0; d];
-        for col in xdata.chunks(d) {
-            for (m, v) in gmean.iter_mut().zip(col) {
-                *m += v;
-            }
-        }
-        for m in &mut gmean {
-            *m /= k as f64;
-        }
-        xdata.par_chunks_mut(d).for_each(|col| {
-            for (v, m) in col.iter_mut().zip(&gmean) {
-                *v -= m;
-            }
-        });
-        let gram = gram_matrix(&xdata, d, k);
-        let denom = (k - 1).max(1) as f64;
-        let eig = SymmetricEigen::new(gram);
-        let mut order: Vec<usize> = (0..k).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        let lam: Vec<f64> = order
-            .iter()
-            .map(|&i| eig.eigenvalues[i].max(0.0) / denom)
-            .collect();
-        let t_total: f64 = lam.iter().sum();
-        let rank = lam
-            .iter()
-            .take_while(|&&l| l > 1e-12 * lam[0].max(1e-300))
-            .count()
-            .max(1);
-        let mt = modes_for_fraction(&lam, t_total, sub).clamp(1, rank);
-        let sigma: Vec<f64> = lam[..mt].iter().map(|l| (l * denom).sqrt()).collect();
-        // b_g of frame i on mode j = σ_j u_ij
-        let bg = DMatrix::from_fn(k, mt, |i, j| sigma[j] * eig.eigenvectors[(i, order[j])]);
+        let tex = TexturePca::fit(&mut xdata, d, k, sub);
+        let mt = tex.modes();
 
         // shape PCA
         let sdata = DMatrix::from_fn(k, 2 * np, |i, j| gpa.aligned[i][j / 2][j % 2]);
         let spca = Pca::fit(&sdata, sub, None);
         let ms = spca.n_modes();
         let r = if spca.total_variance > 0.0 {
-            (t_total / spca.total_variance).sqrt()
+            (tex.total / spca.total_variance).sqrt()
         } else {
             1.0
         };
@@ -371,95 +246,24 @@ impl Aam {
             if j < ms {
                 r * bs[i][j]
             } else {
-                bg[(i, j - ms)]
+                tex.scores[(i, j - ms)]
             }
         });
         let cpca = Pca::fit(&cdata, opts.variance, None);
         let m = cpca.n_modes();
 
         // 6. eq. 1 matrices
-        let mut shape_mean = spca.mean.clone();
-        for (j, pj) in spca.components.iter().enumerate() {
-            let w = cpca.mean[j] / r;
-            for (x, p) in shape_mean.iter_mut().zip(pj) {
-                *x += w * p;
-            }
-        }
-        let mut shape_modes = vec![0.0; m * 2 * np];
-        for (mi, q) in cpca.components.iter().enumerate() {
-            let row = &mut shape_modes[mi * 2 * np..(mi + 1) * 2 * np];
-            for (j, pj) in spca.components.iter().enumerate() {
-                let w = q[j] / r;
-                for (x, p) in row.iter_mut().zip(pj) {
-                    *x += w * p;
-                }
-            }
-        }
-        // P_g = X U Σ⁻¹, so P_g v = X (U Σ⁻¹ v): weights (K × (M+1)), then one product with X.
-        let wts = DMatrix::from_fn(k, m + 1, |i, col| {
-            let v = |j: usize| {
-                if col < m {
-                    cpca.components[col][ms + j]
-                } else {
-                    cpca.mean[ms + j]
-                }
-            };
-            (0..mt)
-                .map(|j| eig.eigenvectors[(i, order[j])] / sigma[j] * v(j))
-                .sum::<f64>()
-        });
-        let xview = DMatrixView::from_slice(&xdata, d, k);
-        let y = xview * wts; // D × (M+1)
-        let mut texture_modes = vec![0.0; m * d];
-        for mi in 0..m {
-            texture_modes[mi * d..(mi + 1) * d].copy_from_slice(y.column(mi).as_slice());
-        }
-        let texture_mean: Vec<f64> = gmean
-            .iter()
-            .zip(y.column(m).iter())
-            .map(|(a, b)| a + b)
-            .collect();
+        let (shape_mean, shape_modes) = shape_matrices(&spca, &cpca, r, np);
+        let (texture_mean, texture_modes) = texture_matrices(&xdata, d, &tex, &cpca, ms);
         drop(xdata);
 
-        // pose scaling
-        let raws: Vec<[f64; 6]> = gpa
-            .poses
-            .iter()
-            .zip(&per_frame)
-            .map(|(p, f)| raw_pose(p, f.0, f.1))
-            .collect();
-        let mut mean = [0.0; 6];
-        let mut sd = [0.0; 6];
-        for z in &raws {
-            for j in 0..6 {
-                mean[j] += z[j] / k as f64;
-            }
-        }
-        for z in &raws {
-            for j in 0..6 {
-                sd[j] += (z[j] - mean[j]).powi(2) / denom;
-            }
-        }
-        for s in &mut sd {
-            *s = s.sqrt().max(1e-9);
-        }
-        let kscale = (cpca.variances.iter().sum::<f64>() / m as f64)
-            .sqrt()
-            .max(1e-12);
-        let (mut bsum, mut bn) = ([0.0; 3], 0u64);
-        for f in &per_frame {
-            for (b, v) in bsum.iter_mut().zip(f.2) {
-                *b += v;
-            }
-            bn += f.3;
-        }
-        let background = std::array::from_fn(|c| bsum[c] / bn.max(1) as f64);
-
+        let pose = pose_scaling(&gpa, &per_frame, &cpca, tex.denom);
+        let background = mean_background(&per_frame);
         let stats = ModelStats {
             shape_variances: spca.variances.clone(),
             shape_total: spca.total_variance,
-            texture_variances: lam[..mt].to_vec(),
-            texture_total: t_total,
+            texture_variances: tex.variances[..mt].to_vec(),
+            texture_total: tex.total,
             combined_variances: cpca.variances.clone(),
             combined_total: cpca.total_variance,
         };
@@ -475,11 +279,7 @@ impl Aam {
             r,
             texture_mean,
             texture_modes,
-            pose: PoseScaling {
-                mean,
-                sd,
-                k: kscale,
-            },
+            pose,
             background,
             stats,
             meta: serde_json::json!({
@@ -520,6 +320,333 @@ impl Aam {
         };
         Ok((aam, report))
     }
+}
+
+/// Checks the options and the video's size; returns the sub-model variance.
+fn check_options(video: &dyn VideoSource, opts: &BuildOptions) -> Result<f64> {
+    if !(opts.variance > 0.0 && opts.variance <= 1.0) {
+        return Err(Error::invalid(format!(
+            "--variance must be in (0, 1], got {}",
+            opts.variance
+        )));
+    }
+    let sub = opts
+        .sub_variance
+        .unwrap_or(1.0 - (1.0 - opts.variance) / 4.0);
+    if !(sub > 0.0 && sub <= 1.0) {
+        return Err(Error::invalid(format!(
+            "sub-model variance must be in (0, 1], got {sub}"
+        )));
+    }
+    if opts.frames < 2 {
+        return Err(Error::invalid(format!(
+            "--frames must be at least 2, got {}",
+            opts.frames
+        )));
+    }
+    let n = video.len();
+    if n < 2 {
+        return Err(Error::invalid(format!(
+            "{}: has {n} frame(s); building an AAM needs at least 2",
+            video.describe()
+        )));
+    }
+    let np = video.n_points();
+    if np < 3 {
+        return Err(Error::invalid(format!(
+            "{}: {np} landmarks per frame; at least 3 needed",
+            video.describe()
+        )));
+    }
+    Ok(sub)
+}
+
+/// Step 1: `k` build frames spread over the `n`, and up to `held_out` of the
+/// others, also spread, for the reconstruction PSNR.
+fn choose_frames(n: usize, k: usize, held_out: usize) -> (Vec<usize>, Vec<usize>) {
+    let build_idx = spread(n, k);
+    let mut in_build = vec![false; n];
+    for &i in &build_idx {
+        in_build[i] = true;
+    }
+    let rest: Vec<usize> = (0..n).filter(|&i| !in_build[i]).collect();
+    let h = held_out.min(rest.len());
+    let held_idx = spread(rest.len(), h).into_iter().map(|j| rest[j]).collect();
+    (build_idx, held_idx)
+}
+
+/// Step 3: the mean shape scaled to the texture width (`texture_width`, or
+/// the natural face width at the median scale, at most
+/// [`AUTO_MAX_TEXTURE_WIDTH`]), with a 2-pixel margin, triangulated.
+fn reference_frame(
+    video: &dyn VideoSource,
+    gpa: &procrustes::Gpa,
+    texture_width: Option<u32>,
+) -> Result<RefFrame> {
+    let mut scales: Vec<f64> = gpa.poses.iter().map(|p| p.scale).collect();
+    scales.sort_by(|a, b| a.total_cmp(b));
+    let median_scale = scales[scales.len() / 2];
+    let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in &gpa.mean {
+        minx = minx.min(p[0]);
+        miny = miny.min(p[1]);
+        maxx = maxx.max(p[0]);
+        maxy = maxy.max(p[1]);
+    }
+    let natural = (maxx - minx) * median_scale;
+    let width = match texture_width {
+        Some(w) => w as f64,
+        None => natural.min(AUTO_MAX_TEXTURE_WIDTH),
+    }
+    .max(8.0);
+    let sc = width / (maxx - minx);
+    let margin = 2.0;
+    let ref_shape: Vec<[f64; 2]> = gpa
+        .mean
+        .iter()
+        .map(|p| [(p[0] - minx) * sc + margin, (p[1] - miny) * sc + margin])
+        .collect();
+    let gw = ((maxx - minx) * sc + 2.0 * margin).ceil() as usize + 1;
+    let gh = ((maxy - miny) * sc + 2.0 * margin).ceil() as usize + 1;
+    let tris = delaunay(&ref_shape).map_err(|e| {
+        Error::invalid(format!(
+            "{}: triangulating the mean shape: {e}",
+            video.describe()
+        ))
+    })?;
+    Ok(RefFrame::new(ref_shape, tris, gw, gh))
+}
+
+/// Per build frame: the photometric normalisation `(α, β)` and the
+/// background colour sum and pixel count.
+type FrameSample = (f64, f64, [f64; 3], u64);
+
+/// The normalised textures of the build frames, one column each (D × K,
+/// column-major), and what each frame's sampling measured.
+fn sample_textures(
+    video: &dyn VideoSource,
+    frame: &RefFrame,
+    build_idx: &[usize],
+    shapes: &[Vec<[f64; 2]>],
+    progress: Progress,
+) -> Result<(Vec<f64>, Vec<FrameSample>)> {
+    let (iw, ih) = video.size();
+    let d = 3 * frame.n_texels();
+    let mut xdata = vec![0.0; d * build_idx.len()];
+    let per_frame: Vec<FrameSample> = xdata
+        .par_chunks_mut(d)
+        .enumerate()
+        .map(|(j, col)| {
+            let i = build_idx[j];
+            let img = video.image(i)?;
+            if img.dimensions() != (iw, ih) {
+                return Err(Error::invalid(format!(
+                    "{}: frame {i} is {}×{}, expected {iw}×{ih}",
+                    video.describe(),
+                    img.width(),
+                    img.height()
+                )));
+            }
+            frame.sample(&img, &shapes[j], col);
+            let (a, b) = texture::normalise(col);
+            let (s, c) = background_sum(&img, &shapes[j]);
+            progress(1);
+            Ok((a, b, s, c))
+        })
+        .collect::<Result<_>>()?;
+    Ok((xdata, per_frame))
+}
+
+/// Step 4: the texture PCA, through the eigen-decomposition of the K × K Gram
+/// matrix of the centred textures.
+struct TexturePca {
+    /// Mean texture ḡ.
+    mean: Vec<f64>,
+    /// The Gram matrix's eigen-decomposition.
+    eig: SymmetricEigen<f64, nalgebra::Dyn>,
+    /// Eigenvalue indices in descending order.
+    order: Vec<usize>,
+    /// Mode variances, descending (all K).
+    variances: Vec<f64>,
+    /// Total variance.
+    total: f64,
+    /// Singular values `σ_j = √(λ_j (K − 1))` of the retained modes.
+    sigma: Vec<f64>,
+    /// Scores `b_g` (K × modes): frame i on mode j is `σ_j u_ij`.
+    scores: DMatrix<f64>,
+    /// `K − 1` (at least 1), the variance denominator.
+    denom: f64,
+}
+
+impl TexturePca {
+    /// Centres the D × K `xdata` in place and fits the PCA, keeping the
+    /// fewest modes that retain `sub` of the variance.
+    fn fit(xdata: &mut [f64], d: usize, k: usize, sub: f64) -> TexturePca {
+        let mut gmean = vec![0.0; d];
+        for col in xdata.chunks(d) {
+            for (m, v) in gmean.iter_mut().zip(col) {
+                *m += v;
+            }
+        }
+        for m in &mut gmean {
+            *m /= k as f64;
+        }
+        xdata.par_chunks_mut(d).for_each(|col| {
+            for (v, m) in col.iter_mut().zip(&gmean) {
+                *v -= m;
+            }
+        });
+        let gram = gram_matrix(xdata, d, k);
+        let denom = (k - 1).max(1) as f64;
+        let eig = SymmetricEigen::new(gram);
+        let mut order: Vec<usize> = (0..k).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let lam: Vec<f64> = order
+            .iter()
+            .map(|&i| eig.eigenvalues[i].max(0.0) / denom)
+            .collect();
+        let t_total: f64 = lam.iter().sum();
+        let rank = lam
+            .iter()
+            .take_while(|&&l| l > 1e-12 * lam[0].max(1e-300))
+            .count()
+            .max(1);
+        let mt = modes_for_fraction(&lam, t_total, sub).clamp(1, rank);
+        let sigma: Vec<f64> = lam[..mt].iter().map(|l| (l * denom).sqrt()).collect();
+        let scores = DMatrix::from_fn(k, mt, |i, j| sigma[j] * eig.eigenvectors[(i, order[j])]);
+        TexturePca {
+            mean: gmean,
+            eig,
+            order,
+            variances: lam,
+            total: t_total,
+            sigma,
+            scores,
+            denom,
+        }
+    }
+
+    /// Number of retained modes.
+    fn modes(&self) -> usize {
+        self.sigma.len()
+    }
+}
+
+/// Step 6, shape: `x₀ = x̄ + P_s b̄_s / r` and the rows of `Q_s = P_s Q_{c,s} / r`.
+fn shape_matrices(spca: &Pca, cpca: &Pca, r: f64, np: usize) -> (Vec<f64>, Vec<f64>) {
+    let m = cpca.n_modes();
+    let mut shape_mean = spca.mean.clone();
+    for (j, pj) in spca.components.iter().enumerate() {
+        let w = cpca.mean[j] / r;
+        for (x, p) in shape_mean.iter_mut().zip(pj) {
+            *x += w * p;
+        }
+    }
+    let mut shape_modes = vec![0.0; m * 2 * np];
+    for (mi, q) in cpca.components.iter().enumerate() {
+        let row = &mut shape_modes[mi * 2 * np..(mi + 1) * 2 * np];
+        for (j, pj) in spca.components.iter().enumerate() {
+            let w = q[j] / r;
+            for (x, p) in row.iter_mut().zip(pj) {
+                *x += w * p;
+            }
+        }
+    }
+    (shape_mean, shape_modes)
+}
+
+/// Step 6, texture: `g₀ = ḡ + P_g b̄_g` and the rows of `Q_g = P_g Q_{c,g}`,
+/// from the centred D × K textures `xdata` (`ms` shape modes come first in
+/// the combined model).
+fn texture_matrices(
+    xdata: &[f64],
+    d: usize,
+    tex: &TexturePca,
+    cpca: &Pca,
+    ms: usize,
+) -> (Vec<f64>, Vec<f64>) {
+    let m = cpca.n_modes();
+    let k = tex.scores.nrows();
+    let mt = tex.modes();
+    // P_g = X U Σ⁻¹, so P_g v = X (U Σ⁻¹ v): weights (K × (M+1)), then one product with X.
+    let wts = DMatrix::from_fn(k, m + 1, |i, col| {
+        let v = |j: usize| {
+            if col < m {
+                cpca.components[col][ms + j]
+            } else {
+                cpca.mean[ms + j]
+            }
+        };
+        (0..mt)
+            .map(|j| tex.eig.eigenvectors[(i, tex.order[j])] / tex.sigma[j] * v(j))
+            .sum::<f64>()
+    });
+    let xview = DMatrixView::from_slice(xdata, d, k);
+    let y = xview * wts; // D × (M+1)
+    let mut texture_modes = vec![0.0; m * d];
+    for mi in 0..m {
+        texture_modes[mi * d..(mi + 1) * d].copy_from_slice(y.column(mi).as_slice());
+    }
+    let texture_mean: Vec<f64> = tex
+        .mean
+        .iter()
+        .zip(y.column(m).iter())
+        .map(|(a, b)| a + b)
+        .collect();
+    (texture_mean, texture_modes)
+}
+
+/// The scaling of the raw pose numbers: their mean and standard deviation
+/// over the build frames, and the typical appearance-parameter size `k`.
+fn pose_scaling(
+    gpa: &procrustes::Gpa,
+    per_frame: &[FrameSample],
+    cpca: &Pca,
+    denom: f64,
+) -> PoseScaling {
+    let k = per_frame.len();
+    let m = cpca.n_modes();
+    let raws: Vec<[f64; 6]> = gpa
+        .poses
+        .iter()
+        .zip(per_frame)
+        .map(|(p, f)| raw_pose(p, f.0, f.1))
+        .collect();
+    let mut mean = [0.0; 6];
+    let mut sd = [0.0; 6];
+    for z in &raws {
+        for j in 0..6 {
+            mean[j] += z[j] / k as f64;
+        }
+    }
+    for z in &raws {
+        for j in 0..6 {
+            sd[j] += (z[j] - mean[j]).powi(2) / denom;
+        }
+    }
+    for s in &mut sd {
+        *s = s.sqrt().max(1e-9);
+    }
+    let kscale = (cpca.variances.iter().sum::<f64>() / m as f64)
+        .sqrt()
+        .max(1e-12);
+    PoseScaling {
+        mean,
+        sd,
+        k: kscale,
+    }
+}
+
+/// The mean background colour over the build frames.
+fn mean_background(per_frame: &[FrameSample]) -> [f64; 3] {
+    let (mut bsum, mut bn) = ([0.0; 3], 0u64);
+    for f in per_frame {
+        for (b, v) in bsum.iter_mut().zip(f.2) {
+            *b += v;
+        }
+        bn += f.3;
+    }
+    std::array::from_fn(|c| bsum[c] / bn.max(1) as f64)
 }
 
 /// `XᵀX` for the D × K column-major `x`, accumulated over row blocks in parallel.
