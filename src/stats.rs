@@ -1,5 +1,6 @@
-//! Order statistics shared by the stages: the empirical quantile and the
-//! median. Empty input gives NaN, never a panic.
+//! Order statistics shared by the stages: the empirical quantile, the median,
+//! the median of the values that are not NaN, and the upper median. Empty
+//! input gives NaN, never a panic.
 
 /// The `q`-quantile (`q` clamped to `[0, 1]`) of `sorted` (ascending) by
 /// linear interpolation between order statistics (Hyndman & Fan 1996, type 7;
@@ -30,6 +31,27 @@ pub fn median(values: &[f64]) -> f64 {
     quantile(values, 0.5)
 }
 
+/// The median of the values of `values` that are not NaN (see [`median`]);
+/// NaN if there are none.
+pub fn median_ignoring_nan(values: &[f64]) -> f64 {
+    let v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+    median(&v)
+}
+
+/// The upper median `x₍⌊n/2⌋₎` of unsorted `values` (0-based order statistic,
+/// sorted by `f64::total_cmp`): the middle value for an odd count, the upper
+/// of the two middle ones for an even count, so always a value that was
+/// observed (the benchmarks report a run that was measured). NaN if empty.
+pub fn upper_median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,5 +67,14 @@ mod tests {
         assert_eq!(quantile_sorted(&[7.0], 0.75), 7.0);
         assert!(median(&[]).is_nan());
         assert!(quantile_sorted(&[], 0.3).is_nan());
+    }
+
+    #[test]
+    fn nan_skipping_and_upper_medians() {
+        assert_eq!(median_ignoring_nan(&[4.0, 1.0, f64::NAN, 2.0, 3.0]), 2.5);
+        assert!(median_ignoring_nan(&[f64::NAN]).is_nan());
+        assert_eq!(upper_median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(upper_median(&[4.0, 1.0, 3.0, 2.0]), 3.0);
+        assert!(upper_median(&[]).is_nan());
     }
 }

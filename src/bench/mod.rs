@@ -22,24 +22,4 @@ pub mod models;
 pub mod pools;
 
 /// The upper median `v[n/2]` of the sorted values; NaN for none.
-pub fn upper_median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn upper_median_of_odd_even_and_empty_runs() {
-        assert_eq!(upper_median(&[3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(upper_median(&[4.0, 1.0, 3.0, 2.0]), 3.0);
-        assert!(upper_median(&[]).is_nan());
-    }
-}
+pub use crate::stats::upper_median;

@@ -270,22 +270,9 @@ impl Gaussian {
     }
 }
 
-/// Empirical quantile (linear interpolation) of unsorted values; 0 if empty.
-pub fn quantile(values: &[f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let pos = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
-    let i = pos.floor() as usize;
-    let f = pos - i as f64;
-    if i + 1 < v.len() {
-        v[i] * (1.0 - f) + v[i + 1] * f
-    } else {
-        v[i]
-    }
-}
+/// Empirical quantile of unsorted values ([`crate::stats::quantile`]: type 7,
+/// NaN if empty).
+pub use crate::stats::quantile;
 
 /// Mean and (population) standard deviation.
 pub fn mean_sd(v: &[f64]) -> (f64, f64) {

@@ -183,13 +183,8 @@ fn mean(v: &[f64]) -> f64 {
 }
 
 /// Median of the values that are not NaN (NaN if there are none).
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| !x.is_nan());
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        features::quantile(&v, 0.5)
-    }
+fn median(v: Vec<f64>) -> f64 {
+    crate::stats::median_ignoring_nan(&v)
 }
 
 /// `KL(o ‖ p)` of a state sequence's occupancy to `p`, and its largest share.
