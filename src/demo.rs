@@ -420,31 +420,20 @@ impl Run<'_> {
                 Box::new(file::VideoFrames(open_video(&b.video, Some(fps), None)?))
             };
             // Every round reads every frame: hold them in memory when that is modest.
-            let frames: Box<dyn FrameSource> = if file::InMemory::bytes_for(frames.as_ref()) <= 4 << 30 {
-                Box::new(file::InMemory::load(frames.as_ref())?)
-            } else {
-                frames
-            };
+            let frames = file::InMemory::hold_if_modest(frames)?;
             let work_ann = out.join("annotations");
             if work_ann.exists() {
                 std::fs::remove_dir_all(&work_ann).map_err(|e| crate::Error::io(&work_ann, e))?;
             }
             copy_files(&b.annotations, &work_ann, "pts")?;
-            let oracle_map = match &b.oracle {
-                Some(p) => Some(bootstrap::read_oracle(p)?),
-                None => None,
-            };
-            let oracle_path = b.oracle.clone().unwrap_or_default();
-            let oracle_fn = |f: usize| -> crate::Result<crate::video::Landmarks> {
-                oracle_map
-                    .as_ref()
-                    .and_then(|m| m.get(&f).cloned())
-                    .ok_or_else(|| {
-                        crate::Error::parse(&oracle_path, format!("has no landmarks for frame {f}"))
-                    })
-            };
+            let lookup = b
+                .oracle
+                .as_deref()
+                .map(file::LandmarkLookup::read)
+                .transpose()?;
+            let oracle_fn = lookup.as_ref().map(|l| move |f: usize| l.get(f));
             type Oracle<'o> = &'o (dyn Fn(usize) -> crate::Result<crate::video::Landmarks> + Sync);
-            let oracle: Option<Oracle> = oracle_map.as_ref().map(|_| &oracle_fn as Oracle);
+            let oracle: Option<Oracle> = oracle_fn.as_ref().map(|f| f as Oracle);
             let total = (frames.len() * opts.max_rounds) as u64;
             let report = with_bar(ui, "aam bootstrap", total, |p| {
                 Ok(bootstrap::run(

@@ -30,6 +30,7 @@ pub mod ui;
 use crate::aam::Aam;
 use crate::error::{Error, Result};
 use crate::video::annotations;
+use crate::video::file::{parse_sparse_csv_rows, FrameOrder};
 use crate::video::sequence::{parse_landmark_csv, OUTSIDE_MARGIN};
 use crate::video::{Landmarks, VideoSource};
 use image::RgbImage;
@@ -140,8 +141,7 @@ impl FrameDir {
         let Some(first) = images.values().next() else {
             return Ok(None);
         };
-        let size = image::image_dimensions(first)
-            .map_err(|e| Error::parse(first, format!("cannot read image: {e}")))?;
+        let size = crate::video::image_size(first)?;
         Ok(Some(FrameDir {
             dir: dir.to_path_buf(),
             images,
@@ -179,23 +179,7 @@ impl FrameImages for FrameDir {
     }
     fn image(&self, frame: usize) -> Result<RgbImage> {
         self.check(frame)?;
-        let p = &self.images[&frame];
-        let img = image::open(p)
-            .map_err(|e| Error::parse(p, format!("cannot read image: {e}")))?
-            .to_rgb8();
-        if img.dimensions() != self.size {
-            return Err(Error::parse(
-                p,
-                format!(
-                    "image is {}×{}, but the other frames are {}×{}",
-                    img.width(),
-                    img.height(),
-                    self.size.0,
-                    self.size.1
-                ),
-            ));
-        }
-        Ok(img)
+        crate::video::read_image(&self.images[&frame], self.size)
     }
 }
 
@@ -243,7 +227,7 @@ pub fn read_start(path: &Path) -> Result<StartPoints> {
         if head.split(',').next().map(str::trim) == Some("frame")
             && head.split(',').nth(1).map(str::trim) == Some("x0")
         {
-            for (f, (pts, line)) in parse_sparse_csv(&text, path)? {
+            for (f, (pts, line)) in parse_sparse_csv_rows(&text, path, FrameOrder::Any)? {
                 frames.insert(f, (pts, path.to_path_buf(), Some(line)));
             }
         } else {
@@ -262,83 +246,6 @@ pub fn read_start(path: &Path) -> Result<StartPoints> {
         path: path.to_path_buf(),
         frames,
     })
-}
-
-/// Parses a `frame,x0,y0,x1,y1,…` CSV whose rows are any frames, each once.
-fn parse_sparse_csv(text: &str, path: &Path) -> Result<BTreeMap<usize, (Landmarks, usize)>> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (_, head) = lines
-        .next()
-        .ok_or_else(|| Error::parse(path, "file is empty: expected a header row"))?;
-    let cols: Vec<&str> = head.split(',').map(str::trim).collect();
-    let n = (cols.len() - 1) / 2;
-    let good_header = cols.len() >= 7
-        && (cols.len() - 1) % 2 == 0
-        && (0..n).all(|i| cols[1 + 2 * i] == format!("x{i}") && cols[2 + 2 * i] == format!("y{i}"));
-    if !good_header {
-        return Err(Error::at_line(
-            path,
-            1,
-            "header must be frame,x0,y0,x1,y1,… with at least 3 points",
-        ));
-    }
-    let mut out = BTreeMap::new();
-    for (i, l) in lines {
-        let ln = i + 1;
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        if f.len() != cols.len() {
-            return Err(Error::at_line(
-                path,
-                ln,
-                format!(
-                    "expected {} fields (as in the header), found {}",
-                    cols.len(),
-                    f.len()
-                ),
-            ));
-        }
-        let frame: usize = f[0].parse().map_err(|_| {
-            Error::at_line(path, ln, format!("frame {:?} is not a frame number", f[0]))
-        })?;
-        let mut pts = Vec::with_capacity(n);
-        for k in 0..n {
-            let mut xy = [0.0; 2];
-            for (a, v) in xy.iter_mut().enumerate() {
-                let c = 1 + 2 * k + a;
-                *v = f[c]
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| {
-                        Error::at_line(
-                            path,
-                            ln,
-                            format!(
-                                "column {} ({}) is not a finite number: {:?}",
-                                c + 1,
-                                cols[c],
-                                f[c]
-                            ),
-                        )
-                    })?;
-            }
-            pts.push(xy);
-        }
-        if out.insert(frame, (pts, ln)).is_some() {
-            return Err(Error::at_line(
-                path,
-                ln,
-                format!("frame {frame} appears twice"),
-            ));
-        }
-    }
-    if out.is_empty() {
-        return Err(Error::parse(path, "no data rows after the header"));
-    }
-    Ok(out)
 }
 
 /// The AAM's mean shape at its mean pose (behaviour vector 0), scaled to a

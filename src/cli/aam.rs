@@ -228,31 +228,15 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     use crate::aam::bootstrap::{self, BootstrapOptions, Outcome};
     let (frames, _, _) = open_frames(&a.video)?;
     // Every round reads every frame: hold them in memory when that is modest.
-    let frames: Box<dyn crate::video::file::FrameSource> =
-        if crate::video::file::InMemory::bytes_for(frames.as_ref()) <= 4 << 30 {
-            Box::new(crate::video::file::InMemory::load(frames.as_ref())?)
-        } else {
-            frames
-        };
-    let oracle_map = match &a.oracle {
-        Some(p) => Some(bootstrap::read_oracle(p)?),
-        None => None,
-    };
-    let oracle_path = a.oracle.clone().unwrap_or_default();
-    let oracle_fn = |f: usize| -> crate::Result<crate::video::Landmarks> {
-        oracle_map
-            .as_ref()
-            .and_then(|m| m.get(&f).cloned())
-            .ok_or_else(|| {
-                crate::Error::parse(&oracle_path, format!("has no landmarks for frame {f}"))
-            })
-    };
-    let oracle: Option<&(dyn Fn(usize) -> crate::Result<crate::video::Landmarks> + Sync)> =
-        if oracle_map.is_some() {
-            Some(&oracle_fn)
-        } else {
-            None
-        };
+    let frames = crate::video::file::InMemory::hold_if_modest(frames)?;
+    let lookup = a
+        .oracle
+        .as_deref()
+        .map(crate::video::file::LandmarkLookup::read)
+        .transpose()?;
+    let oracle_fn = lookup.as_ref().map(|l| move |f: usize| l.get(f));
+    type Oracle<'o> = &'o (dyn Fn(usize) -> crate::Result<crate::video::Landmarks> + Sync);
+    let oracle: Option<Oracle> = oracle_fn.as_ref().map(|f| f as Oracle);
     let opts = BootstrapOptions {
         worst: a.worst,
         max_rounds: a.max_rounds,

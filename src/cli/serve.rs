@@ -1,12 +1,10 @@
 //! `jphmm serve`: run the experiment online, in participants' browsers
 //! (see `docs/online.md`).
 
-use crate::aam::Aam;
 use crate::experiment::Experiment;
 use crate::serve::state::{random_hex, App};
 use crate::session::logic::Setup;
 use crate::session::player::FrameRenderer;
-use anyhow::Context;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -40,16 +38,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let experiment = Experiment::load(&args.experiment)?;
     // The same checks as a desktop session's (the subject id is the page's, checked per request).
     let setup = Setup::new(experiment, &args.stimuli, &args.results, "online", false)?;
-    let aam_path = setup.pool.manifest.aam_path(&setup.pool.dir);
-    let aam = Aam::load(&aam_path)
-        .with_context(|| format!("loading the pool's AAM {}", aam_path.display()))?;
-    if aam.id() != setup.pool.manifest.aam_id {
-        anyhow::bail!(
-            "{}: this AAM is not the one the pool was made with (manifest aam_id {}); rebuild the pool",
-            aam_path.display(),
-            setup.pool.manifest.aam_id
-        );
-    }
+    let aam = super::session::pool_aam(&setup)?;
     if let Some(u) = &args.public_url {
         if !(u.starts_with("http://") || u.starts_with("https://")) {
             anyhow::bail!("--public-url {u:?} must start with http:// or https://");

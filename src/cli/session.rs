@@ -63,6 +63,22 @@ impl SessionArgs {
     }
 }
 
+/// Loads the AAM the checked pool of `setup` was made with, and checks that it
+/// is that one (its id is the manifest's `aam_id`).
+pub(crate) fn pool_aam(setup: &Setup) -> anyhow::Result<Aam> {
+    let aam_path = setup.pool.manifest.aam_path(&setup.pool.dir);
+    let aam = Aam::load(&aam_path)
+        .with_context(|| format!("loading the pool's AAM {}", aam_path.display()))?;
+    if aam.id() != setup.pool.manifest.aam_id {
+        anyhow::bail!(
+            "{}: this AAM is not the one the pool was made with (manifest aam_id {}); rebuild the pool",
+            aam_path.display(),
+            setup.pool.manifest.aam_id
+        );
+    }
+    Ok(aam)
+}
+
 /// Checks every input (experiment, pool, AAM, subject id, results directory,
 /// the session to resume), then opens the session window.
 pub fn run(args: SessionArgs) -> anyhow::Result<()> {
@@ -74,16 +90,7 @@ pub fn run(args: SessionArgs) -> anyhow::Result<()> {
         &args.subject,
         args.resume,
     )?;
-    let aam_path = setup.pool.manifest.aam_path(&setup.pool.dir);
-    let aam = Aam::load(&aam_path)
-        .with_context(|| format!("loading the pool's AAM {}", aam_path.display()))?;
-    if aam.id() != setup.pool.manifest.aam_id {
-        anyhow::bail!(
-            "{}: this AAM is not the one the pool was made with (manifest aam_id {}); rebuild the pool",
-            aam_path.display(),
-            setup.pool.manifest.aam_id
-        );
-    }
+    let aam = pool_aam(&setup)?;
     let renderer: Arc<dyn FrameRenderer> = Arc::new(aam);
     let session = Session::new(setup, renderer, true);
     let mut viewport = egui::ViewportBuilder::default()

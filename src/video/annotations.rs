@@ -131,33 +131,7 @@ pub fn check_against_video(
     n_frames: usize,
     size: (u32, u32),
 ) -> Result<()> {
-    for (&frame, pts) in annotations {
-        let path = pts_path(dir, frame);
-        if frame >= n_frames {
-            return Err(Error::parse(
-                &path,
-                format!("annotates frame {frame}, but the video has {n_frames} frames (0-based)"),
-            ));
-        }
-        let (w, h) = (size.0 as f64, size.1 as f64);
-        if let Some(k) = pts
-            .iter()
-            .position(|p| p[0] < -0.5 || p[1] < -0.5 || p[0] > w - 0.5 || p[1] > h - 0.5)
-        {
-            return Err(Error::parse(
-                &path,
-                format!(
-                    "point {} ({:.1}, {:.1}) lies outside the {}×{} frame",
-                    k + 1,
-                    pts[k][0],
-                    pts[k][1],
-                    size.0,
-                    size.1
-                ),
-            ));
-        }
-    }
-    Ok(())
+    super::check_frames_inside(annotations, n_frames, size, |f| pts_path(dir, f), false)
 }
 
 #[cfg(test)]

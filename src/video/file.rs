@@ -65,83 +65,61 @@ pub trait FrameSource: Sync {
     fn describe(&self) -> String;
 }
 
-impl<T: FrameSource + ?Sized> FrameSource for &T {
-    fn len(&self) -> usize {
-        (**self).len()
-    }
-    fn fps(&self) -> f64 {
-        (**self).fps()
-    }
-    fn size(&self) -> (u32, u32) {
-        (**self).size()
-    }
-    fn image(&self, i: usize) -> Result<RgbImage> {
-        (**self).image(i)
-    }
-    fn describe(&self) -> String {
-        (**self).describe()
-    }
+/// Forwards [`FrameSource`] through references and boxes.
+macro_rules! forward_frame_source {
+    ($($ptr:ty),*) => {$(
+        impl<T: FrameSource + ?Sized> FrameSource for $ptr {
+            fn len(&self) -> usize {
+                (**self).len()
+            }
+            fn fps(&self) -> f64 {
+                (**self).fps()
+            }
+            fn size(&self) -> (u32, u32) {
+                (**self).size()
+            }
+            fn image(&self, i: usize) -> Result<RgbImage> {
+                (**self).image(i)
+            }
+            fn describe(&self) -> String {
+                (**self).describe()
+            }
+        }
+    )*};
 }
 
-impl<T: FrameSource + ?Sized> FrameSource for Box<T> {
-    fn len(&self) -> usize {
-        (**self).len()
-    }
-    fn fps(&self) -> f64 {
-        (**self).fps()
-    }
-    fn size(&self) -> (u32, u32) {
-        (**self).size()
-    }
-    fn image(&self, i: usize) -> Result<RgbImage> {
-        (**self).image(i)
-    }
-    fn describe(&self) -> String {
-        (**self).describe()
-    }
-}
+forward_frame_source!(&T, Box<T>);
 
 /// The frames of a landmarked video, landmarks ignored.
 pub struct FramesOf<'a>(pub &'a dyn VideoSource);
 
-impl FrameSource for FramesOf<'_> {
-    fn len(&self) -> usize {
-        self.0.len()
-    }
-    fn fps(&self) -> f64 {
-        self.0.fps()
-    }
-    fn size(&self) -> (u32, u32) {
-        self.0.size()
-    }
-    fn image(&self, i: usize) -> Result<RgbImage> {
-        self.0.image(i)
-    }
-    fn describe(&self) -> String {
-        self.0.describe()
-    }
-}
-
 /// The frames of an owned landmarked video, landmarks ignored.
 pub struct VideoFrames(pub Box<dyn VideoSource>);
 
-impl FrameSource for VideoFrames {
-    fn len(&self) -> usize {
-        self.0.len()
-    }
-    fn fps(&self) -> f64 {
-        self.0.fps()
-    }
-    fn size(&self) -> (u32, u32) {
-        self.0.size()
-    }
-    fn image(&self, i: usize) -> Result<RgbImage> {
-        self.0.image(i)
-    }
-    fn describe(&self) -> String {
-        self.0.describe()
-    }
+/// Implements [`FrameSource`] for views of a [`VideoSource`] (field `.0`).
+macro_rules! frames_of_video {
+    ($($t:ty),*) => {$(
+        impl FrameSource for $t {
+            fn len(&self) -> usize {
+                self.0.len()
+            }
+            fn fps(&self) -> f64 {
+                self.0.fps()
+            }
+            fn size(&self) -> (u32, u32) {
+                self.0.size()
+            }
+            fn image(&self, i: usize) -> Result<RgbImage> {
+                self.0.image(i)
+            }
+            fn describe(&self) -> String {
+                self.0.describe()
+            }
+        }
+    )*};
 }
+
+frames_of_video!(FramesOf<'_>, VideoFrames);
 
 /// Every frame of a source decoded once and held in memory (`3·w·h` bytes
 /// per frame), for loops that read the whole video many times.
@@ -153,6 +131,20 @@ pub struct InMemory {
 }
 
 impl InMemory {
+    /// Frames that [`InMemory::hold_if_modest`] keeps in memory: at most 4 GiB.
+    pub const MODEST_BYTES: u64 = 4 << 30;
+
+    /// `src` decoded into memory if that takes at most
+    /// [`InMemory::MODEST_BYTES`], else `src` itself: for work that reads
+    /// every frame several times.
+    pub fn hold_if_modest(src: Box<dyn FrameSource>) -> Result<Box<dyn FrameSource>> {
+        Ok(if InMemory::bytes_for(src.as_ref()) <= Self::MODEST_BYTES {
+            Box::new(InMemory::load(src.as_ref())?)
+        } else {
+            src
+        })
+    }
+
     /// Decodes every frame of `src` (in parallel).
     pub fn load(src: &dyn FrameSource) -> Result<InMemory> {
         use rayon::prelude::*;
@@ -472,6 +464,30 @@ impl FrameSource for VideoFile {
 /// Parses a landmark CSV `frame,x0,y0,…` whose `frame` column lists some
 /// frames (whole numbers, strictly increasing), 0-based pixel coordinates.
 pub fn parse_sparse_csv(text: &str, path: &Path) -> Result<BTreeMap<usize, Landmarks>> {
+    Ok(parse_sparse_csv_rows(text, path, FrameOrder::Increasing)?
+        .into_iter()
+        .map(|(f, (pts, _))| (f, pts))
+        .collect())
+}
+
+/// The order the rows of a sparse landmark CSV must list their frames in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameOrder {
+    /// Strictly increasing, as a tracker writes them (a video's landmarks).
+    Increasing,
+    /// Any order, each frame once (hand corrections, written in the order they
+    /// were made).
+    Any,
+}
+
+/// Parses a landmark CSV `frame,x0,y0,x1,y1,…` (at least 3 points) whose rows
+/// are some frames, in `order`; returns each frame's landmarks (0-based
+/// pixels) and the 1-based line it came from. Errors name the file and line.
+pub fn parse_sparse_csv_rows(
+    text: &str,
+    path: &Path,
+    order: FrameOrder,
+) -> Result<BTreeMap<usize, (Landmarks, usize)>> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -479,7 +495,7 @@ pub fn parse_sparse_csv(text: &str, path: &Path) -> Result<BTreeMap<usize, Landm
     let (_, head) = lines
         .next()
         .ok_or_else(|| Error::parse(path, "file is empty: expected a header row"))?;
-    let cols: Vec<&str> = head.split(',').map(|s| s.trim()).collect();
+    let cols: Vec<&str> = head.split(',').map(str::trim).collect();
     if cols.first() != Some(&"frame") || cols.len() < 7 || (cols.len() - 1) % 2 != 0 {
         return Err(Error::at_line(
             path,
@@ -505,18 +521,22 @@ pub fn parse_sparse_csv(text: &str, path: &Path) -> Result<BTreeMap<usize, Landm
     let mut last: Option<usize> = None;
     for (i, l) in lines {
         let ln = i + 1;
-        let f: Vec<&str> = l.split(',').map(|s| s.trim()).collect();
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
         if f.len() != cols.len() {
             return Err(Error::at_line(
                 path,
                 ln,
-                format!("expected {} fields, found {}", cols.len(), f.len()),
+                format!(
+                    "expected {} fields (as in the header), found {}",
+                    cols.len(),
+                    f.len()
+                ),
             ));
         }
         let frame: usize = f[0].parse().map_err(|_| {
             Error::at_line(path, ln, format!("frame is not a whole number: {:?}", f[0]))
         })?;
-        if last.is_some_and(|p| frame <= p) {
+        if order == FrameOrder::Increasing && last.is_some_and(|p| frame <= p) {
             return Err(Error::at_line(
                 path,
                 ln,
@@ -529,9 +549,9 @@ pub fn parse_sparse_csv(text: &str, path: &Path) -> Result<BTreeMap<usize, Landm
         let mut pts = Vec::with_capacity(np);
         for k in 0..np {
             let mut xy = [0.0; 2];
-            for (c, v) in xy.iter_mut().enumerate() {
-                let s = f[1 + 2 * k + c];
-                *v = s
+            for (a, v) in xy.iter_mut().enumerate() {
+                let c = 1 + 2 * k + a;
+                *v = f[c]
                     .parse::<f64>()
                     .ok()
                     .filter(|v| v.is_finite())
@@ -539,18 +559,54 @@ pub fn parse_sparse_csv(text: &str, path: &Path) -> Result<BTreeMap<usize, Landm
                         Error::at_line(
                             path,
                             ln,
-                            format!("column {} is not a finite number: {s:?}", 2 + 2 * k + c),
+                            format!(
+                                "column {} ({}) is not a finite number: {:?}",
+                                c + 1,
+                                cols[c],
+                                f[c]
+                            ),
                         )
                     })?;
             }
             pts.push(xy);
         }
-        out.insert(frame, pts);
+        if out.insert(frame, (pts, ln)).is_some() {
+            return Err(Error::at_line(
+                path,
+                ln,
+                format!("frame {frame} appears twice"),
+            ));
+        }
     }
     if out.is_empty() {
         return Err(Error::parse(path, "no data rows after the header"));
     }
     Ok(out)
+}
+
+/// Landmarks of some frames read from a file ([`read_landmarks`]), looked up
+/// by frame; a missing frame is an error naming the file.
+pub struct LandmarkLookup {
+    path: PathBuf,
+    map: BTreeMap<usize, Landmarks>,
+}
+
+impl LandmarkLookup {
+    /// Reads `path` (see [`read_landmarks`]).
+    pub fn read(path: &Path) -> Result<LandmarkLookup> {
+        Ok(LandmarkLookup {
+            path: path.to_path_buf(),
+            map: read_landmarks(path)?,
+        })
+    }
+
+    /// The landmarks of `frame`.
+    pub fn get(&self, frame: usize) -> Result<Landmarks> {
+        self.map
+            .get(&frame)
+            .cloned()
+            .ok_or_else(|| Error::parse(&self.path, format!("has no landmarks for frame {frame}")))
+    }
 }
 
 /// Reads landmarks for some frames from `path`: an annotation directory of
@@ -593,32 +649,7 @@ pub fn check_landmarks(
     if path.is_dir() {
         return annotations::check_against_video(path, map, n_frames, size);
     }
-    let (w, h) = (size.0 as f64, size.1 as f64);
-    for (&frame, pts) in map {
-        if frame >= n_frames {
-            return Err(Error::parse(
-                path,
-                format!("annotates frame {frame}, but the video has {n_frames} frames (0-based)"),
-            ));
-        }
-        if let Some(k) = pts
-            .iter()
-            .position(|p| p[0] < -0.5 || p[1] < -0.5 || p[0] > w - 0.5 || p[1] > h - 0.5)
-        {
-            return Err(Error::parse(
-                path,
-                format!(
-                    "frame {frame}: point {} ({:.1}, {:.1}) lies outside the {}×{} frame",
-                    k + 1,
-                    pts[k][0],
-                    pts[k][1],
-                    size.0,
-                    size.1
-                ),
-            ));
-        }
-    }
-    Ok(())
+    super::check_frames_inside(map, n_frames, size, |_| path.to_path_buf(), true)
 }
 
 /// Where landmarks beside a video file may sit: `(talk.annotations/, talk.landmarks.csv)`.

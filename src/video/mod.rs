@@ -11,8 +11,10 @@
 //! where the frames come from, and assumes no particular landmark layout or
 //! point count.
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use image::RgbImage;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 pub mod annotations;
 pub mod file;
@@ -42,4 +44,77 @@ pub trait VideoSource: Sync {
     fn image(&self, i: usize) -> Result<RgbImage>;
     /// A short human-readable description (used in model metadata).
     fn describe(&self) -> String;
+}
+
+/// Reads the image file `path` as RGB and checks that it is `size`, the
+/// other frames' size; errors name the file.
+pub fn read_image(path: &Path, size: (u32, u32)) -> Result<RgbImage> {
+    let img = image::open(path)
+        .map_err(|e| Error::parse(path, format!("cannot read image: {e}")))?
+        .to_rgb8();
+    if img.dimensions() != size {
+        return Err(Error::parse(
+            path,
+            format!(
+                "image is {}×{}, but the other frames are {}×{}",
+                img.width(),
+                img.height(),
+                size.0,
+                size.1
+            ),
+        ));
+    }
+    Ok(img)
+}
+
+/// The width and height of the image file `path`, read from its header;
+/// errors name the file.
+pub fn image_size(path: &Path) -> Result<(u32, u32)> {
+    image::image_dimensions(path).map_err(|e| Error::parse(path, format!("cannot read image: {e}")))
+}
+
+/// Checks landmarks for some frames against a video of `n_frames` frames of
+/// `size`: every frame exists, and every point lies inside the image (pixel
+/// centres at whole coordinates, so the image spans −0.5 to `w − 0.5`).
+/// `file_of(frame)` is the file the frame's landmarks came from; with
+/// `name_frame` (one file holding many frames) messages also name the frame.
+pub(crate) fn check_frames_inside(
+    map: &BTreeMap<usize, Landmarks>,
+    n_frames: usize,
+    size: (u32, u32),
+    file_of: impl Fn(usize) -> PathBuf,
+    name_frame: bool,
+) -> Result<()> {
+    let (w, h) = (size.0 as f64, size.1 as f64);
+    for (&frame, pts) in map {
+        let path = file_of(frame);
+        if frame >= n_frames {
+            return Err(Error::parse(
+                &path,
+                format!("annotates frame {frame}, but the video has {n_frames} frames (0-based)"),
+            ));
+        }
+        if let Some(k) = pts
+            .iter()
+            .position(|p| p[0] < -0.5 || p[1] < -0.5 || p[0] > w - 0.5 || p[1] > h - 0.5)
+        {
+            let at = if name_frame {
+                format!("frame {frame}: ")
+            } else {
+                String::new()
+            };
+            return Err(Error::parse(
+                &path,
+                format!(
+                    "{at}point {} ({:.1}, {:.1}) lies outside the {}×{} frame",
+                    k + 1,
+                    pts[k][0],
+                    pts[k][1],
+                    size.0,
+                    size.1
+                ),
+            ));
+        }
+    }
+    Ok(())
 }

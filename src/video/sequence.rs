@@ -562,8 +562,7 @@ impl ImageSequence {
         // image sizes: all equal; landmarks inside
         let mut size = None;
         for (i, img) in frames.iter().enumerate() {
-            let d = image::image_dimensions(img)
-                .map_err(|e| Error::parse(img, format!("cannot read image: {e}")))?;
+            let d = super::image_size(img)?;
             match size {
                 None => size = Some(d),
                 Some(s) if s != d => {
@@ -631,22 +630,7 @@ impl VideoSource for ImageSequence {
                 self.len()
             ))
         })?;
-        let img = image::open(p)
-            .map_err(|e| Error::parse(p, format!("cannot read image: {e}")))?
-            .to_rgb8();
-        if img.dimensions() != self.size {
-            return Err(Error::parse(
-                p,
-                format!(
-                    "image is {}×{}, expected {}×{}",
-                    img.width(),
-                    img.height(),
-                    self.size.0,
-                    self.size.1
-                ),
-            ));
-        }
-        Ok(img)
+        super::read_image(p, self.size)
     }
     fn describe(&self) -> String {
         format!(
