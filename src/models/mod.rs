@@ -807,6 +807,32 @@ struct Header {
     model: ModelName,
 }
 
+/// `save` of a model that is one file, `<model>.json` in `dir`.
+pub(crate) fn save_single_file<T: Serialize>(
+    dir: &Path,
+    model: ModelName,
+    training: &TrainingInfo,
+    body: &T,
+) -> Result<Vec<PathBuf>> {
+    let p = dir.join(model.file_name());
+    write_model_file(&p, model, training, body)?;
+    Ok(vec![p])
+}
+
+/// `summary` of a model that is one Gaussian HMM: its file, size and fit.
+pub(crate) fn hmm_summary(
+    model: ModelName,
+    hmm: &GaussianHmm,
+    fit: &impl Serialize,
+) -> serde_json::Value {
+    serde_json::json!({
+        "file": model.file_name(),
+        "states": hmm.n_states(),
+        "dim": hmm.dim(),
+        "fit": fit,
+    })
+}
+
 /// Writes a model file: the envelope plus the model's fields.
 pub(crate) fn write_model_file<T: Serialize>(
     path: &Path,

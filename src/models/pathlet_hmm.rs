@@ -137,16 +137,9 @@ impl BehaviourModel for PathletHmm {
         super::finish_track(&self.body.space, &pts, frames, self.name(), seed)
     }
     fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
-        let p = dir.join(self.name().file_name());
-        super::write_model_file(&p, self.name(), &self.training, &self.body)?;
-        Ok(vec![p])
+        super::save_single_file(dir, self.name(), &self.training, &self.body)
     }
     fn summary(&self) -> serde_json::Value {
-        serde_json::json!({
-            "file": self.name().file_name(),
-            "states": self.body.hmm.n_states(),
-            "dim": self.body.hmm.dim(),
-            "fit": self.body.fit,
-        })
+        super::hmm_summary(self.name(), &self.body.hmm, &self.body.fit)
     }
 }
