@@ -324,41 +324,39 @@ fn turn_process(p: &TurnParams, seed: u64, end: f64, mood: &Engagement) -> Vec<(
             .clamp(p.p_laugh_clamp.lo, p.p_laugh_clamp.hi);
         let u: f64 = r.gen();
         cur = match cur {
-            Turn::Speaking => {
-                if u < laugh {
-                    Turn::Laughing
-                } else if u < laugh + p.p_pause_after_speaking {
-                    Turn::Pause
-                } else {
-                    Turn::Listening
-                }
-            }
-            Turn::Listening => {
-                if u < laugh {
-                    Turn::Laughing
-                } else if u < laugh + p.p_pause_after_listening {
-                    Turn::Pause
-                } else {
-                    Turn::Speaking
-                }
-            }
-            Turn::Pause => {
-                if u < p.p_speaking_after_pause {
-                    Turn::Speaking
-                } else {
-                    Turn::Listening
-                }
-            }
-            Turn::Laughing => {
-                if u < p.p_speaking_after_laughing {
-                    Turn::Speaking
-                } else {
-                    Turn::Listening
-                }
-            }
+            Turn::Speaking => next_after_talk(u, laugh, p.p_pause_after_speaking, Turn::Listening),
+            Turn::Listening => next_after_talk(u, laugh, p.p_pause_after_listening, Turn::Speaking),
+            Turn::Pause => either(u, p.p_speaking_after_pause, Turn::Speaking, Turn::Listening),
+            Turn::Laughing => either(
+                u,
+                p.p_speaking_after_laughing,
+                Turn::Speaking,
+                Turn::Listening,
+            ),
         };
     }
     turns
+}
+
+/// The turn after speaking or listening, from the uniform draw `u`: laughing
+/// with probability `laugh`, a pause with probability `p_pause`, else `other`.
+fn next_after_talk(u: f64, laugh: f64, p_pause: f64, other: Turn) -> Turn {
+    if u < laugh {
+        Turn::Laughing
+    } else if u < laugh + p_pause {
+        Turn::Pause
+    } else {
+        other
+    }
+}
+
+/// `a` with probability `p` (the uniform draw `u` below it), else `b`.
+fn either(u: f64, p: f64, a: Turn, b: Turn) -> Turn {
+    if u < p {
+        a
+    } else {
+        b
+    }
 }
 
 /// What the episode generators write into: the targets, the events, the gaze
@@ -394,13 +392,12 @@ impl Episodes<'_> {
         let loud = (p.loudness + p.loudness_sd * normal(r) + p.loudness_engagement * e)
             .clamp(p.loudness_clamp.lo, p.loudness_clamp.hi);
         if r.gen::<f64>() < p.p_smile {
-            let ts = t0 + r.gen::<f64>() * (t1 - t0) * p.smile_window;
             smile(
                 &self.p.smiles,
                 &mut self.tg,
                 &mut self.events,
                 r,
-                ts,
+                (t0, t1, p.smile_window),
                 p.smile_scale,
             );
         }
@@ -459,13 +456,12 @@ impl Episodes<'_> {
             (p.smile + p.smile_engagement * e).max(0.0),
         );
         if r.gen::<f64>() < p.p_smile + p.p_smile_engagement * e {
-            let ts = t0 + r.gen::<f64>() * (t1 - t0) * p.smile_window;
             smile(
                 &self.p.smiles,
                 &mut self.tg,
                 &mut self.events,
                 r,
-                ts,
+                (t0, t1, p.smile_window),
                 p.smile_scale,
             );
         }
@@ -802,15 +798,19 @@ fn look(t: f64, x: f64, y: f64, gaze: &mut Vec<(f64, f64, f64)>) {
     }
 }
 
-/// A smile episode with slow onset and offset (the smile spring does the rest).
+/// A smile episode with slow onset and offset (the smile spring does the
+/// rest), starting uniformly in the leading `window` fraction of the turn
+/// `[t0, t1)` (`turn = (t0, t1, window)`), its amplitude scaled by `scale`.
 fn smile(
     p: &SmileParams,
     tg: &mut Targets,
     events: &mut Vec<Event>,
     r: &mut ChaCha8Rng,
-    t: f64,
+    turn: (f64, f64, f64),
     scale: f64,
 ) {
+    let (t0, t1, window) = turn;
+    let t = t0 + r.gen::<f64>() * (t1 - t0) * window;
     let d = lognormal_duration(r, &p.duration, 1.0);
     let a = uniform(r, p.amplitude) * scale;
     tg.add(sig::SMILE, t, t + d, a);
