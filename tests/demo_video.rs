@@ -31,21 +31,19 @@ fn video(dir: &Path, a: &ActorVideo) -> PathBuf {
 
 /// A small experiment on `talk.mkv` with `source_extra` added to `[source]`.
 fn experiment(dir: &Path, name: &str, source_extra: &str) -> PathBuf {
+    let head = common::experiment::Head {
+        name,
+        stimulus_seconds: 2.0,
+        response_seconds: 3.0,
+        neutral_seconds: 0.5,
+        break_seconds: 10.0,
+        blocks: "[2, 2]",
+        rest_seconds: 5.0,
+        subjects: 1,
+    }
+    .toml();
     let text = format!(
-        r#"name = "{name}"
-fps = 25.0
-stimulus_seconds = 2.0
-response_seconds = 3.0
-neutral_seconds = 0.5
-reference = "jphmm"
-comparisons = ["original", "appearance_hmm", "pathlet_hmm", "smoothed_pathlet_hmm"]
-practice_trials = 1
-break_seconds = 10.0
-blocks = [2, 2]
-rest_seconds = 5.0
-subjects = 1
-instructions = "Choose the more realistic face."
-
+        r#"{head}
 [pool]
 size = 3
 seed = 42

@@ -86,21 +86,21 @@ fn track(data: Vec<f64>) -> Track {
     t
 }
 
-const EXPERIMENT: &str = r#"
-name = "tiny"
-fps = 25.0
-stimulus_seconds = 2.0
-response_seconds = 3.0
-neutral_seconds = 0.5
-reference = "jphmm"
-comparisons = ["original", "appearance_hmm", "pathlet_hmm", "smoothed_pathlet_hmm"]
-practice_trials = 1
-break_seconds = 10.0
-blocks = [4, 4]
-rest_seconds = 5.0
-subjects = 2
-instructions = "Choose the more realistic face."
-
+/// The experiment file of the pilot tests.
+fn experiment_text() -> String {
+    let head = common::experiment::Head {
+        name: "tiny",
+        stimulus_seconds: 2.0,
+        response_seconds: 3.0,
+        neutral_seconds: 0.5,
+        break_seconds: 10.0,
+        blocks: "[4, 4]",
+        rest_seconds: 5.0,
+        subjects: 2,
+    }
+    .toml();
+    format!(
+        r#"{head}
 [pool]
 size = 3
 seed = 42
@@ -122,13 +122,15 @@ pathlet_length = 10
 pathlet_variance = 0.99
 holdout = 0.2
 seed = 7
-"#;
+"#
+    )
+}
 
 /// A tiny pool: `stimuli/tiny/` with a training track (2000 frames, last 20 %
 /// held out) and three stimuli per model made by `make(model, index)`.
 fn make_pool(root: &Path, make: &dyn Fn(&str, usize) -> Vec<f64>) -> (Experiment, PathBuf) {
     let exp_path = root.join("tiny.toml");
-    std::fs::write(&exp_path, EXPERIMENT).unwrap();
+    std::fs::write(&exp_path, experiment_text()).unwrap();
     let exp = Experiment::load(&exp_path).unwrap();
     let stimuli = root.join("stimuli");
     let dir = exp.pool_dir(&stimuli);

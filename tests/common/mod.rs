@@ -3,6 +3,7 @@
 //! video files in [`video`].
 #![allow(dead_code)]
 
+pub mod experiment;
 pub mod session;
 pub mod video;
 

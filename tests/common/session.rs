@@ -37,21 +37,19 @@ impl FrameRenderer for FakeRenderer {
 /// A short experiment: 1 practice trial, blocks [2, 3], 0.2 s stimuli at 25 fps
 /// (5 frames), 1 s to respond, 6 stimuli per type (no repeats needed).
 pub fn tiny_experiment(name: &str) -> String {
+    let head = super::experiment::Head {
+        name,
+        stimulus_seconds: 0.2,
+        response_seconds: 1.0,
+        neutral_seconds: 0.1,
+        break_seconds: 5.0,
+        blocks: "[2, 3]",
+        rest_seconds: 1.0,
+        subjects: 2,
+    }
+    .toml();
     format!(
-        r#"name = "{name}"
-fps = 25.0
-stimulus_seconds = 0.2
-response_seconds = 1.0
-neutral_seconds = 0.1
-reference = "jphmm"
-comparisons = ["original", "appearance_hmm", "pathlet_hmm", "smoothed_pathlet_hmm"]
-practice_trials = 1
-break_seconds = 5.0
-break_message = "Break for questions"
-blocks = [2, 3]
-rest_seconds = 1.0
-subjects = 2
-instructions = "Choose the more realistic face."
+        r#"{head}break_message = "Break for questions"
 
 [pool]
 size = 6
