@@ -195,6 +195,26 @@ pub fn is_video_file(path: &Path) -> bool {
 /// The install hint shown when ffmpeg or ffprobe cannot be run.
 pub const INSTALL_HINT: &str = "install ffmpeg (`apt-get install ffmpeg`, or run ./scripts/test)";
 
+/// `ffprobe -show_entries ENTRIES -of FORMAT` on the first video stream of `path`.
+fn ffprobe_video(path: &Path, entries: &str, format: &str) -> Result<Vec<u8>> {
+    let p = path.to_string_lossy();
+    run_tool(
+        "ffprobe",
+        &[
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            entries,
+            "-of",
+            format,
+            &p,
+        ],
+        path,
+    )
+}
+
 fn run_tool(tool: &str, args: &[&str], path: &Path) -> Result<Vec<u8>> {
     let out = Command::new(tool)
         .args(args)
@@ -253,21 +273,10 @@ impl VideoFile {
                 std::io::Error::new(std::io::ErrorKind::NotFound, "no such video file"),
             ));
         }
-        let p = path.to_string_lossy();
-        let stream = run_tool(
-            "ffprobe",
-            &[
-                "-v",
-                "error",
-                "-select_streams",
-                "v:0",
-                "-show_entries",
-                "stream=width,height,avg_frame_rate,r_frame_rate",
-                "-of",
-                "default=noprint_wrappers=1",
-                &p,
-            ],
+        let stream = ffprobe_video(
             path,
+            "stream=width,height,avg_frame_rate,r_frame_rate",
+            "default=noprint_wrappers=1",
         )?;
         let text = String::from_utf8_lossy(&stream);
         let field = |k: &str| {
@@ -297,21 +306,7 @@ impl VideoFile {
                 .ok_or_else(|| Error::parse(path, "ffprobe reports no frame rate; give --fps"))?,
         };
         // Every decoded frame's size: a change mid-video is an error naming the frame.
-        let frames = run_tool(
-            "ffprobe",
-            &[
-                "-v",
-                "error",
-                "-select_streams",
-                "v:0",
-                "-show_entries",
-                "frame=width,height",
-                "-of",
-                "csv=p=0",
-                &p,
-            ],
-            path,
-        )?;
+        let frames = ffprobe_video(path, "frame=width,height", "csv=p=0")?;
         let mut n = 0usize;
         for line in String::from_utf8_lossy(&frames).lines() {
             let line = line.trim().trim_end_matches(',');
@@ -341,6 +336,7 @@ impl VideoFile {
         if n == 0 {
             return Err(Error::parse(path, "the video has no decodable frames"));
         }
+        let p = path.to_string_lossy();
         let mut raw = tempfile::tempfile().map_err(|e| Error::io(std::env::temp_dir(), e))?;
         let mut child = Command::new("ffmpeg")
             .args([
