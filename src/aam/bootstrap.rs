@@ -13,7 +13,11 @@
 //! 2. fit the whole video with it ([`super::fit`]), annotated frames as anchors;
 //! 3. rank the other frames by matching error and write the `worst` ones to
 //!    `OUT/round_N/` as `NNNNNN.png` plus the fitted points as a 1-based
-//!    `NNNNNN.pts`, for correction (`jphmm annotate … --start OUT/round_N`);
+//!    `NNNNNN.pts`, for correction (`jphmm annotate … --start OUT/round_N`).
+//!    The worst frames are taken at least [`BootstrapOptions::spacing`]
+//!    frames apart (worst first, skipping frames near one already taken):
+//!    a failure lasts many frames, and ten neighbours of one failure add one
+//!    example ten times where ten failures add ten;
 //! 4. record the round in `OUT/rounds.csv`, the per-frame errors in
 //!    `OUT/round_N/fit.csv`, and redraw `OUT/rounds.png` (error per frame,
 //!    round by round: [`plot`]);
@@ -24,18 +28,21 @@
 //!    annotations then present).
 //!
 //! When the loop ends, the model, track and landmarks of the round with the
-//! lowest worst-frames error (adding frames can make a round worse: a model
-//! with more modes can lose the face where a smaller one held it) are
-//! written to `OUT/aam/`, `OUT/track.track` and `OUT/landmarks.csv`.
+//! lowest worst-frames matching error are written to `OUT/aam/`,
+//! `OUT/track.track` and `OUT/landmarks.csv` (the matching error, not the
+//! oracle, chooses: a real video has no oracle).
 //!
 //! `OUT/rounds.csv` columns: `round,annotated,median_error,worst_error,max_error,lost,`
-//! `point_error_median,point_error_p99,point_error_max,seconds` (`worst_error` is the
-//! mean of the `worst` largest errors; point errors, fractions of the
-//! inter-ocular distance against the oracle, are empty without one).
+//! `restarted,point_error_median,point_error_p99,point_error_max,seconds`
+//! (`worst_error` is the mean of the `worst` largest errors; point errors,
+//! fractions of the inter-ocular distance against the oracle, are empty
+//! without one). With an oracle, `OUT/round_N/point_error.csv`
+//! (`frame,point_error`) holds every frame's point error.
 
 use super::fit::{self, FitOptions, Fitter, VideoFit};
 use super::{Aam, BuildOptions};
 use crate::error::{Error, Result};
+use crate::stats::{median, quantile};
 use crate::video::annotations;
 use crate::video::file::{FrameSource, Landmarked};
 use crate::video::Landmarks;
@@ -47,6 +54,8 @@ use std::path::{Path, PathBuf};
 pub struct BootstrapOptions {
     /// Frames marked up per round.
     pub worst: usize,
+    /// The worst frames of a round are at least this many frames apart.
+    pub spacing: usize,
     /// Rounds at most.
     pub max_rounds: usize,
     /// Stop when the worst frame's matching error is below this.
@@ -61,6 +70,7 @@ impl Default for BootstrapOptions {
     fn default() -> Self {
         BootstrapOptions {
             worst: 10,
+            spacing: 25,
             max_rounds: 10,
             accept: 0.03,
             variance: 0.98,
@@ -84,6 +94,8 @@ pub struct Round {
     pub max_error: f64,
     /// Lost frames.
     pub lost: usize,
+    /// Frames whose search was restarted after an error jump.
+    pub restarted: usize,
     /// The worst unannotated frames, worst first.
     pub worst_frames: Vec<usize>,
     /// Point errors against the oracle (median, p99, max), if there is one.
@@ -123,15 +135,22 @@ pub fn round_dir(out: &Path, n: usize) -> PathBuf {
 
 fn write_rounds_csv(path: &Path, rounds: &[Round]) -> Result<()> {
     crate::io::write_atomic(path, |w| {
-        writeln!(w, "round,annotated,median_error,worst_error,max_error,lost,point_error_median,point_error_p99,point_error_max,seconds")?;
+        writeln!(w, "round,annotated,median_error,worst_error,max_error,lost,restarted,point_error_median,point_error_p99,point_error_max,seconds")?;
         for r in rounds {
             let p = r.point_error.map_or(",,".to_string(), |p| {
                 format!("{:.6},{:.6},{:.6}", p[0], p[1], p[2])
             });
             writeln!(
                 w,
-                "{},{},{:.6},{:.6},{:.6},{},{p},{:.1}",
-                r.round, r.annotated, r.median_error, r.worst_error, r.max_error, r.lost, r.seconds
+                "{},{},{:.6},{:.6},{:.6},{},{},{p},{:.1}",
+                r.round,
+                r.annotated,
+                r.median_error,
+                r.worst_error,
+                r.max_error,
+                r.lost,
+                r.restarted,
+                r.seconds
             )?;
         }
         Ok(())
@@ -201,7 +220,7 @@ pub fn run(
         let e: Vec<f64> = vf.frames.iter().map(|f| f.error).collect();
         let mut ranked: Vec<usize> = (0..n).filter(|i| !ann.contains_key(i)).collect();
         ranked.sort_by(|&a, &b| e[b].total_cmp(&e[a]).then(a.cmp(&b)));
-        let worst: Vec<usize> = ranked.iter().take(opts.worst).copied().collect();
+        let worst = spaced(&ranked, opts.worst, opts.spacing);
         let dir = round_dir(out, round);
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         vf.write_errors_csv(&dir.join("fit.csv"))?;
@@ -216,10 +235,17 @@ pub fn run(
                     .map(|i| Ok(fit::point_error(&vf.frames[i].landmarks, &o(i)?)))
                     .collect::<Result<_>>()?;
                 let un: Vec<f64> = ranked.iter().map(|&i| v[i]).collect();
+                crate::io::write_atomic(&dir.join("point_error.csv"), |w| {
+                    writeln!(w, "frame,point_error")?;
+                    for (i, e) in v.iter().enumerate() {
+                        writeln!(w, "{i},{e:.6}")?;
+                    }
+                    Ok(())
+                })?;
                 point_errors.push(v);
                 Some([
-                    fit::quantile(&un, 0.5),
-                    fit::quantile(&un, 0.99),
+                    median(&un),
+                    quantile(&un, 0.99),
                     un.iter().copied().fold(0.0, f64::max),
                 ])
             }
@@ -228,10 +254,11 @@ pub fn run(
         let r = Round {
             round,
             annotated: ann.len(),
-            median_error: fit::quantile(&e, 0.5),
+            median_error: median(&e),
             worst_error: worst.iter().map(|&f| e[f]).sum::<f64>() / worst.len().max(1) as f64,
             max_error: worst.first().map_or(0.0, |&f| e[f]),
             lost: vf.lost(),
+            restarted: vf.restarted(),
             worst_frames: worst.clone(),
             point_error: pe,
             seconds: t0.elapsed().as_secs_f64(),
@@ -286,6 +313,21 @@ pub fn run(
         outcome,
     };
     Ok(report)
+}
+
+/// The first `k` frames of `ranked` (worst first) at least `spacing` frames
+/// from every frame already taken.
+pub fn spaced(ranked: &[usize], k: usize, spacing: usize) -> Vec<usize> {
+    let mut out: Vec<usize> = Vec::with_capacity(k);
+    for &f in ranked {
+        if out.len() == k {
+            break;
+        }
+        if out.iter().all(|&g| f.abs_diff(g) >= spacing) {
+            out.push(f);
+        }
+    }
+    out
 }
 
 fn draw_err<E: std::fmt::Display>(e: E) -> Error {

@@ -39,14 +39,24 @@
 //! through the same 2×2 box. The search runs from the coarsest level to the
 //! finest, each level starting from the previous level's result.
 //!
+//! **Never worse than the start.** Each frame's result is compared, by
+//! matching error, with its starting points (the previous frame's result,
+//! projected onto the model); when the search ended worse than where it
+//! began (it diverged), the start is kept. A search from the previous frame
+//! can then lag behind a fast movement but cannot leave the face.
+//!
 //! **Lost track.** A frame whose error exceeds [`FitOptions::lost_factor`]
-//! times the median of the last [`RECENT`] good frames' errors, and that
-//! median plus [`FitOptions::lost_margin`], is a jump: the
-//! search is repeated from the last good frame's result, from the last good
-//! pose with the mean shape, and from that pose shifted by ±10 % of the face
-//! width, keeping the best. If even that is above the threshold the frame is
-//! *lost*: its (best) result is kept but flagged, and the next frame starts
-//! from the last good frame's result.
+//! times the running median `m` of the last [`RECENT`] good frames' errors,
+//! and `m` plus [`FitOptions::lost_margin`] (the threshold's minimum), is a
+//! *jump*. The running median starts from the error of the annotated frame
+//! a run starts from, so the first frame after an annotated frame is checked
+//! like every other. After a jump the search is repeated from the last good
+//! frame's result, from the last good pose with the mean shape, and from that
+//! pose shifted by ±10 % of the face width, keeping the best; the frame is
+//! flagged *restarted*. If even the best is above the threshold the frame is
+//! *lost*: its (best) result is kept but flagged, it does not enter the
+//! running median, and the next frame starts from the last good frame's
+//! result.
 //!
 //! **Order and anchors.** Annotated frames (anchors) keep their annotated
 //! points and reset the search. Tracking runs forward from each anchor to
@@ -62,6 +72,7 @@ use super::texture;
 use super::warp::RefFrame;
 use super::Aam;
 use crate::error::{Error, Result};
+use crate::stats::{median, quantile};
 use crate::video::file::FrameSource;
 use crate::video::Landmarks;
 use image::RgbImage;
@@ -95,8 +106,8 @@ impl Default for FitOptions {
             levels: 2,
             max_iterations: 20,
             tolerance: 0.02,
-            lost_factor: 3.0,
-            lost_margin: 0.05,
+            lost_factor: 4.0,
+            lost_margin: 0.1,
             shape_limit: 3.0,
         }
     }
@@ -135,7 +146,9 @@ pub struct FrameFit {
     pub error: f64,
     /// The search converged (the last level's update fell below the tolerance).
     pub converged: bool,
-    /// The track was lost on this frame (see the module docs).
+    /// The error jumped on this frame and the search was restarted (see the module docs).
+    pub restarted: bool,
+    /// The track was lost on this frame: even the restarts stayed above the threshold.
     pub lost: bool,
     /// The frame's points were given (annotated), not fitted.
     pub annotated: bool,
@@ -153,19 +166,28 @@ impl VideoFit {
     pub fn lost(&self) -> usize {
         self.frames.iter().filter(|f| f.lost).count()
     }
+    /// Number of frames whose search was restarted after an error jump.
+    pub fn restarted(&self) -> usize {
+        self.frames.iter().filter(|f| f.restarted).count()
+    }
     /// The fitted landmarks of every frame.
     pub fn landmarks(&self) -> Vec<Landmarks> {
         self.frames.iter().map(|f| f.landmarks.clone()).collect()
     }
-    /// Writes `frame,error,converged,lost,annotated` (one row per frame) atomically.
+    /// Writes `frame,error,converged,lost,annotated,restarted` (one row per
+    /// frame) atomically.
     pub fn write_errors_csv(&self, path: &std::path::Path) -> Result<()> {
         crate::io::write_atomic(path, |w| {
-            writeln!(w, "frame,error,converged,lost,annotated")?;
+            writeln!(w, "frame,error,converged,lost,annotated,restarted")?;
             for (i, f) in self.frames.iter().enumerate() {
                 writeln!(
                     w,
-                    "{i},{:.8},{},{},{}",
-                    f.error, f.converged as u8, f.lost as u8, f.annotated as u8
+                    "{i},{:.8},{},{},{},{}",
+                    f.error,
+                    f.converged as u8,
+                    f.lost as u8,
+                    f.annotated as u8,
+                    f.restarted as u8
                 )?;
             }
             Ok(())
@@ -658,14 +680,25 @@ impl Fitter {
             converged = c;
         }
         let error = self.error(&pyr[0], &mesh);
+        let error = if error.is_finite() {
+            error
+        } else {
+            f64::INFINITY
+        };
+        // Never worse than the start (module docs): the start projected onto the model.
+        let lv = &self.levels[0];
+        let start_c = self.constrain(lv, start);
+        let start_error = self.error(&pyr[0], &start_c);
+        let (mesh, error) = if start_error < error {
+            (start_c, start_error)
+        } else {
+            (mesh, error)
+        };
         FrameFit {
             landmarks: mesh,
-            error: if error.is_finite() {
-                error
-            } else {
-                f64::INFINITY
-            },
+            error,
             converged,
+            restarted: false,
             lost: false,
             annotated: false,
         }
@@ -724,20 +757,23 @@ impl Fitter {
                 pyr.push(h);
             }
             let mut fit = self.fit_pyramid(&pyr, &last_good);
-            let threshold = if recent.len() >= 3 {
-                let mut v: Vec<f64> = recent.iter().copied().collect();
-                v.sort_by(|a, b| a.total_cmp(b));
-                let med = v[v.len() / 2];
-                Some((self.opts.lost_factor * med).max(med + self.opts.lost_margin))
-            } else {
+            let threshold = if recent.is_empty() {
                 None
+            } else {
+                let v: Vec<f64> = recent.iter().copied().collect();
+                let med = crate::stats::median(&v);
+                Some((self.opts.lost_factor * med).max(med + self.opts.lost_margin))
             };
             if let Some(th) = threshold {
                 if fit.error > th {
+                    fit.restarted = true;
                     for cand in self.restarts(&last_good) {
                         let f2 = self.fit_pyramid(&pyr, &cand);
                         if f2.error < fit.error {
-                            fit = f2;
+                            fit = FrameFit {
+                                restarted: true,
+                                ..f2
+                            };
                         }
                     }
                     if fit.error > th {
@@ -860,6 +896,7 @@ impl Fitter {
                         landmarks: pts.clone(),
                         error: e,
                         converged: true,
+                        restarted: false,
                         lost: false,
                         annotated: true,
                     },
@@ -974,6 +1011,8 @@ pub struct BenchReport {
     pub frames_above_10pct: usize,
     /// Lost frames.
     pub lost: usize,
+    /// Frames whose search was restarted after an error jump.
+    pub restarted: usize,
     /// Frames per second of fitting alone (frames already decoded in memory), wall clock.
     pub fit_fps: f64,
     /// Frames per CPU-second of fitting (process CPU time; on a shared
@@ -1005,16 +1044,6 @@ impl FrameSource for Cached {
     fn describe(&self) -> String {
         format!("{} frames in memory", self.imgs.len())
     }
-}
-
-/// Quantile `q` of `v` (sorted copy, nearest rank).
-pub fn quantile(v: &[f64], q: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    if s.is_empty() {
-        return f64::NAN;
-    }
-    s[((q * (s.len() - 1) as f64).round() as usize).min(s.len() - 1)]
 }
 
 /// `jphmm bench fit`: an AAM from `annotated` frames of the default actor
@@ -1074,14 +1103,15 @@ pub fn bench(o: &BenchOptions) -> Result<BenchReport> {
         annotated: k,
         shape_modes: fitter.n_shape_modes(),
         levels: fitter.n_levels(),
-        point_error_median: quantile(&errs, 0.5),
+        point_error_median: median(&errs),
         point_error_p99: quantile(&errs, 0.99),
         point_error_max: errs.iter().copied().fold(0.0, f64::max),
         frames_above_10pct: errs.iter().filter(|&&e| e > 0.10).count(),
         lost: fit.lost(),
+        restarted: fit.restarted(),
         fit_fps: n as f64 / secs,
         fit_frames_per_cpu_second: n as f64 / cpu.max(1e-9),
-        matching_error_median: quantile(&me, 0.5),
+        matching_error_median: median(&me),
     })
 }
 

@@ -77,6 +77,9 @@ struct BootstrapArgs {
     /// Frames marked up per round.
     #[arg(long, default_value_t = 10)]
     worst: usize,
+    /// The worst frames of a round are at least this many frames apart.
+    #[arg(long, default_value_t = 25)]
+    spacing: usize,
     /// Rounds at most.
     #[arg(long, default_value_t = 10)]
     max_rounds: usize,
@@ -198,8 +201,8 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
     let conv = vf.frames.iter().filter(|f| f.converged).count();
     let summary = serde_json::json!({
         "frames": track.frames(), "dims": track.dims(), "aam_id": track.aam_id,
-        "annotated": map.len(), "lost": vf.lost(), "converged": conv,
-        "median_error": crate::aam::fit::quantile(&e, 0.5),
+        "annotated": map.len(), "lost": vf.lost(), "restarted": vf.restarted(), "converged": conv,
+        "median_error": crate::stats::median(&e),
         "max_error": e.iter().copied().fold(0.0, f64::max),
         "seconds": secs, "out": a.out.display().to_string(),
         "errors": errors_out.display().to_string(),
@@ -211,7 +214,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
             "fitted {} frames ({} annotated) in {secs:.1} s: median matching error {:.4}, {} converged, {} lost",
             track.frames(),
             map.len(),
-            crate::aam::fit::quantile(&e, 0.5),
+            crate::stats::median(&e),
             conv,
             vf.lost()
         );
@@ -255,6 +258,7 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
         };
     let opts = BootstrapOptions {
         worst: a.worst,
+        spacing: a.spacing,
         max_rounds: a.max_rounds,
         accept: a.accept,
         ..Default::default()
@@ -277,8 +281,8 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
                     )
                 });
                 println!(
-                    "round {}: {} annotated frames, matching error median {:.4}, worst-{} {:.4} (max {:.4}), {} lost{pe} ({:.0} s)",
-                    r.round, r.annotated, r.median_error, r.worst_frames.len(), r.worst_error, r.max_error, r.lost, r.seconds
+                    "round {}: {} annotated frames, matching error median {:.4}, worst-{} {:.4} (max {:.4}), {} lost, {} restarted{pe} ({:.0} s)",
+                    r.round, r.annotated, r.median_error, r.worst_frames.len(), r.worst_error, r.max_error, r.lost, r.restarted, r.seconds
                 );
             }
         },
