@@ -114,10 +114,11 @@ fn fit_tracks_a_video_file_from_annotated_frames() {
     // errors CSV: one row per frame, annotated frames flagged
     let errs = std::fs::read_to_string(track.with_extension("fit.csv")).unwrap();
     let rows: Vec<&str> = errs.lines().collect();
-    assert_eq!(rows[0], "frame,error,converged,lost,annotated");
+    assert_eq!(rows[0], "frame,error,converged,lost,annotated,restarted");
     assert_eq!(rows.len(), FRAMES + 1);
+    let annotated = |r: &str| r.split(',').nth(4).unwrap().to_string();
     assert!(
-        rows[9].ends_with(",1") && rows[10].ends_with(",0"),
+        annotated(rows[9]) == "1" && annotated(rows[10]) == "0",
         "{}",
         rows[9]
     );
@@ -321,4 +322,16 @@ fn bootstrap_with_an_oracle_marks_up_the_worst_frames() {
         o.contains("jphmm annotate --video") && o.contains("--start") && o.contains("round_0"),
         "{o}"
     );
+}
+
+#[test]
+fn the_worst_frames_are_spaced_apart_and_always_as_many_as_asked() {
+    use jphmm::aam::bootstrap::spaced;
+    // frames ranked worst first: one failure (100..104) and two others
+    let ranked = [101, 102, 100, 103, 400, 104, 250, 7];
+    assert_eq!(spaced(&ranked, 3, 25), vec![101, 400, 250]);
+    assert_eq!(spaced(&ranked, 4, 25), vec![101, 400, 250, 7]);
+    // too few far-apart frames: the next worst fill up, order kept
+    assert_eq!(spaced(&ranked, 6, 25), vec![101, 102, 100, 400, 250, 7]);
+    assert_eq!(spaced(&ranked, 3, 1), vec![101, 102, 100]);
 }

@@ -15,7 +15,8 @@
 //!    `OUT/round_N/` as `NNNNNN.png` plus the fitted points as a 1-based
 //!    `NNNNNN.pts`, for correction (`jphmm annotate … --start OUT/round_N`).
 //!    The worst frames are taken at least [`BootstrapOptions::spacing`]
-//!    frames apart (worst first, skipping frames near one already taken):
+//!    frames apart (worst first, skipping frames near one already taken;
+//!    [`spaced`]):
 //!    a failure lasts many frames, and ten neighbours of one failure add one
 //!    example ten times where ten failures add ten;
 //! 4. record the round in `OUT/rounds.csv`, the per-frame errors in
@@ -315,18 +316,33 @@ pub fn run(
     Ok(report)
 }
 
-/// The first `k` frames of `ranked` (worst first) at least `spacing` frames
-/// from every frame already taken.
+/// `k` frames of `ranked` (worst first): worst first, each at least
+/// `spacing` frames from every frame already taken; when fewer than `k` are
+/// that far apart (a short video), the next worst of the rest fill up.
+/// Returned worst first.
 pub fn spaced(ranked: &[usize], k: usize, spacing: usize) -> Vec<usize> {
+    let mut taken = vec![false; ranked.len()];
     let mut out: Vec<usize> = Vec::with_capacity(k);
-    for &f in ranked {
+    for (j, &f) in ranked.iter().enumerate() {
         if out.len() == k {
             break;
         }
         if out.iter().all(|&g| f.abs_diff(g) >= spacing) {
             out.push(f);
+            taken[j] = true;
         }
     }
+    for (j, &f) in ranked.iter().enumerate() {
+        if out.len() == k {
+            break;
+        }
+        if !taken[j] {
+            out.push(f);
+        }
+    }
+    let rank: std::collections::HashMap<usize, usize> =
+        ranked.iter().enumerate().map(|(j, &f)| (f, j)).collect();
+    out.sort_by_key(|f| rank[f]);
     out
 }
 

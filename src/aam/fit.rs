@@ -52,7 +52,8 @@
 //! a run starts from, so the first frame after an annotated frame is checked
 //! like every other. After a jump the search is repeated from the last good
 //! frame's result, from the last good pose with the mean shape, and from that
-//! pose shifted by ±10 % of the face width, keeping the best; the frame is
+//! pose shifted by ±10 %, ±25 % and ±50 % of the face width in x and y, keeping the
+//! best; the frame is
 //! flagged *restarted*. If even the best is above the threshold the frame is
 //! *lost*: its (best) result is kept but flagged, it does not enter the
 //! running median, and the next frame starts from the last good frame's
@@ -183,11 +184,7 @@ impl VideoFit {
                 writeln!(
                     w,
                     "{i},{:.8},{},{},{},{}",
-                    f.error,
-                    f.converged as u8,
-                    f.lost as u8,
-                    f.annotated as u8,
-                    f.restarted as u8
+                    f.error, f.converged as u8, f.lost as u8, f.annotated as u8, f.restarted as u8
                 )?;
             }
             Ok(())
@@ -215,8 +212,74 @@ pub fn write_landmarks_csv(path: &std::path::Path, lms: &[Landmarks]) -> Result<
     })
 }
 
+/// `Σ aᵢ bᵢ`, summed in 8 interleaved partial sums so that the compiler
+/// vectorises it (a single running sum is a serial dependency chain).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f64>() + tail
+}
+
+/// [`dot`] in f32 with 16 partial sums.
+fn dot32(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f32; 16];
+    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..16 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Samples `img` under `shape` at every texel of `frame` (bilinear, RGB,
+/// clamped at the border): [`RefFrame::sample`] with the bilinear weights
+/// computed once per texel and no library `floor` (coordinates are clamped
+/// non-negative first, so truncation is the floor).
+fn sample_into(frame: &RefFrame, img: &RgbImage, shape: &[[f64; 2]], out: &mut [f64]) {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let (mx, my) = ((w - 1) as f64, (h - 1) as f64);
+    let raw = img.as_raw();
+    for ((o, &ti), l) in out
+        .chunks_exact_mut(3)
+        .zip(&frame.texel_tri)
+        .zip(&frame.texel_bary)
+    {
+        let t = frame.triangles[ti as usize];
+        let (a, b, c) = (shape[t[0]], shape[t[1]], shape[t[2]]);
+        let x = (l[0] * a[0] + l[1] * b[0] + l[2] * c[0]).clamp(0.0, mx);
+        let y = (l[0] * a[1] + l[1] * b[1] + l[2] * c[1]).clamp(0.0, my);
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let dx = if x0 + 1 < w { 3 } else { 0 };
+        let dy = if y0 + 1 < h { 3 * w } else { 0 };
+        let i = 3 * (y0 * w + x0);
+        let (w00, w10, w01, w11) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
+        for (c, oc) in o.iter_mut().enumerate() {
+            *oc = w00 * raw[i + c] as f64
+                + w10 * raw[i + dx + c] as f64
+                + w01 * raw[i + dy + c] as f64
+                + w11 * raw[i + dx + dy + c] as f64;
+        }
+    }
 }
 
 /// Gram–Schmidt (twice, for stability) of `vs` against `basis` and each
@@ -578,16 +641,13 @@ impl Fitter {
         let mut e = vec![0f32; dl];
         mesh = self.constrain(lv, &mesh);
         for _ in 0..self.opts.max_iterations {
-            lv.frame.sample(img, &mesh, &mut g);
+            sample_into(&lv.frame, img, &mesh, &mut g);
             texture::normalise(&mut g);
             for ((ei, gi), ai) in e.iter_mut().zip(&g).zip(&lv.a0) {
                 *ei = (gi - ai) as f32;
             }
             let dp: Vec<f64> = (0..k)
-                .map(|j| {
-                    let row = &lv.r[j * dl..(j + 1) * dl];
-                    row.iter().zip(&e).map(|(a, b)| a * b).sum::<f32>() as f64
-                })
+                .map(|j| dot32(&lv.r[j * dl..(j + 1) * dl], &e) as f64)
                 .collect();
             // s₀ − Σ Δp_j s_j in the reference frame
             let mut sref: Vec<[f64; 2]> = lv.frame.shape.clone();
@@ -639,18 +699,14 @@ impl Fitter {
     pub fn error(&self, img: &RgbImage, landmarks: &[[f64; 2]]) -> f64 {
         let lv = &self.levels[0];
         let mut g = vec![0.0; lv.a0.len()];
-        lv.frame.sample(img, landmarks, &mut g);
+        sample_into(&lv.frame, img, landmarks, &mut g);
         texture::normalise(&mut g);
         for (x, a) in g.iter_mut().zip(&lv.a0) {
             *x -= a;
         }
-        for a in &lv.app {
-            let p = dot(&g, a);
-            for (x, y) in g.iter_mut().zip(a) {
-                *x -= p * y;
-            }
-        }
-        dot(&g, &g) / g.len() as f64
+        // ‖e − A Aᵀe‖² = ‖e‖² − ‖Aᵀe‖² for orthonormal A.
+        let explained: f64 = lv.app.iter().map(|a| dot(&g, a).powi(2)).sum();
+        (dot(&g, &g) - explained).max(0.0) / g.len() as f64
     }
 
     /// Fits one frame from `start` (frame pixel coordinates), coarse to fine.
@@ -794,8 +850,8 @@ impl Fitter {
         Ok(out)
     }
 
-    /// Restart points after a jump: the last good shape, its pose with the
-    /// mean shape, and that pose shifted by ±10 % of the face width.
+    /// Restart points after a jump: the last good pose with the mean shape,
+    /// and that pose shifted by ±10 %, ±25 % and ±50 % of the face width in x and y.
     fn restarts(&self, last: &[[f64; 2]]) -> Vec<Vec<[f64; 2]>> {
         let lv = &self.levels[0];
         let (pose, _) = procrustes::align(&lv.s0c, last);
@@ -805,10 +861,12 @@ impl Fitter {
             x0 = x0.min(p[0]);
             x1 = x1.max(p[0]);
         }
-        let d = 0.1 * (x1 - x0);
         let mut v = vec![mean.clone()];
-        for (dx, dy) in [(d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)] {
-            v.push(mean.iter().map(|p| [p[0] + dx, p[1] + dy]).collect());
+        for f in [0.1, 0.25, 0.5] {
+            let d = f * (x1 - x0);
+            for (dx, dy) in [(d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)] {
+                v.push(mean.iter().map(|p| [p[0] + dx, p[1] + dy]).collect());
+            }
         }
         v
     }
