@@ -42,8 +42,9 @@
 //! **Never worse than the start.** Each frame's result is compared, by
 //! matching error, with its starting points (the previous frame's result,
 //! projected onto the model); when the search ended worse than where it
-//! began (it diverged), the start is kept. A search from the previous frame
-//! can then lag behind a fast movement but cannot leave the face.
+//! began (it diverged), the start is kept. A search can then lag behind a
+//! fast movement for a frame, but a diverged result never replaces a better
+//! start.
 //!
 //! **Lost track.** A frame whose error exceeds [`FitOptions::lost_factor`]
 //! times the running median `m` of the last [`RECENT`] good frames' errors,
@@ -51,9 +52,8 @@
 //! *jump*. The running median starts from the error of the annotated frame
 //! a run starts from, so the first frame after an annotated frame is checked
 //! like every other. After a jump the search is repeated from the last good
-//! frame's result, from the last good pose with the mean shape, and from that
-//! pose shifted by ±10 %, ±25 % and ±50 % of the face width in x and y, keeping the
-//! best; the frame is
+//! pose with the mean shape, and from that pose shifted by ±10 %, ±25 % and
+//! ±50 % of the face width in x and y, keeping the best; the frame is
 //! flagged *restarted*. If even the best is above the threshold the frame is
 //! *lost*: its (best) result is kept but flagged, it does not enter the
 //! running median, and the next frame starts from the last good frame's
@@ -65,8 +65,8 @@
 //! between anchors are independent and run in parallel. With no anchor the
 //! search starts at frame 0 from the initial points given.
 //!
-//! Choice, by measured accuracy on the actor (`jphmm bench fit`): see
-//! docs/aam.md, "Tracking a video".
+//! Accuracy and speed on the actor (`jphmm bench fit`, `jphmm aam
+//! bootstrap --oracle`): docs/aam.md, "Tracking a video".
 
 use super::procrustes;
 use super::texture;
