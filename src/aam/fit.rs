@@ -39,14 +39,25 @@
 //! through the same 2×2 box. The search runs from the coarsest level to the
 //! finest, each level starting from the previous level's result.
 //!
+//! **Never worse than the start.** Each frame's result is compared, by
+//! matching error, with its starting points (the previous frame's result,
+//! projected onto the model); when the search ended worse than where it
+//! began (it diverged), the start is kept. A search can then lag behind a
+//! fast movement for a frame, but a diverged result never replaces a better
+//! start.
+//!
 //! **Lost track.** A frame whose error exceeds [`FitOptions::lost_factor`]
-//! times the median of the last [`RECENT`] good frames' errors, and that
-//! median plus [`FitOptions::lost_margin`], is a jump: the
-//! search is repeated from the last good frame's result, from the last good
-//! pose with the mean shape, and from that pose shifted by ±10 % of the face
-//! width, keeping the best. If even that is above the threshold the frame is
-//! *lost*: its (best) result is kept but flagged, and the next frame starts
-//! from the last good frame's result.
+//! times the running median `m` of the last [`RECENT`] good frames' errors,
+//! and `m` plus [`FitOptions::lost_margin`] (the threshold's minimum), is a
+//! *jump*. The running median starts from the error of the annotated frame
+//! a run starts from, so the first frame after an annotated frame is checked
+//! like every other. After a jump the search is repeated from the last good
+//! pose with the mean shape, and from that pose shifted by ±10 %, ±25 % and
+//! ±50 % of the face width in x and y, keeping the best; the frame is
+//! flagged *restarted*. If even the best is above the threshold the frame is
+//! *lost*: its (best) result is kept but flagged, it does not enter the
+//! running median, and the next frame starts from the last good frame's
+//! result.
 //!
 //! **Order and anchors.** Annotated frames (anchors) keep their annotated
 //! points and reset the search. Tracking runs forward from each anchor to
@@ -54,14 +65,15 @@
 //! between anchors are independent and run in parallel. With no anchor the
 //! search starts at frame 0 from the initial points given.
 //!
-//! Choice, by measured accuracy on the actor (`jphmm bench fit`): see
-//! docs/aam.md, "Tracking a video".
+//! Accuracy and speed on the actor (`jphmm bench fit`, `jphmm aam
+//! bootstrap --oracle`): docs/aam.md, "Tracking a video".
 
 use super::procrustes;
 use super::texture;
 use super::warp::RefFrame;
 use super::Aam;
 use crate::error::{Error, Result};
+use crate::stats::{median, quantile};
 use crate::video::file::FrameSource;
 use crate::video::Landmarks;
 use image::RgbImage;
@@ -95,8 +107,8 @@ impl Default for FitOptions {
             levels: 2,
             max_iterations: 20,
             tolerance: 0.02,
-            lost_factor: 3.0,
-            lost_margin: 0.05,
+            lost_factor: 4.0,
+            lost_margin: 0.1,
             shape_limit: 3.0,
         }
     }
@@ -135,7 +147,9 @@ pub struct FrameFit {
     pub error: f64,
     /// The search converged (the last level's update fell below the tolerance).
     pub converged: bool,
-    /// The track was lost on this frame (see the module docs).
+    /// The error jumped on this frame and the search was restarted (see the module docs).
+    pub restarted: bool,
+    /// The track was lost on this frame: even the restarts stayed above the threshold.
     pub lost: bool,
     /// The frame's points were given (annotated), not fitted.
     pub annotated: bool,
@@ -153,19 +167,24 @@ impl VideoFit {
     pub fn lost(&self) -> usize {
         self.frames.iter().filter(|f| f.lost).count()
     }
+    /// Number of frames whose search was restarted after an error jump.
+    pub fn restarted(&self) -> usize {
+        self.frames.iter().filter(|f| f.restarted).count()
+    }
     /// The fitted landmarks of every frame.
     pub fn landmarks(&self) -> Vec<Landmarks> {
         self.frames.iter().map(|f| f.landmarks.clone()).collect()
     }
-    /// Writes `frame,error,converged,lost,annotated` (one row per frame) atomically.
+    /// Writes `frame,error,converged,lost,annotated,restarted` (one row per
+    /// frame) atomically.
     pub fn write_errors_csv(&self, path: &std::path::Path) -> Result<()> {
         crate::io::write_atomic(path, |w| {
-            writeln!(w, "frame,error,converged,lost,annotated")?;
+            writeln!(w, "frame,error,converged,lost,annotated,restarted")?;
             for (i, f) in self.frames.iter().enumerate() {
                 writeln!(
                     w,
-                    "{i},{:.8},{},{},{}",
-                    f.error, f.converged as u8, f.lost as u8, f.annotated as u8
+                    "{i},{:.8},{},{},{},{}",
+                    f.error, f.converged as u8, f.lost as u8, f.annotated as u8, f.restarted as u8
                 )?;
             }
             Ok(())
@@ -193,8 +212,74 @@ pub fn write_landmarks_csv(path: &std::path::Path, lms: &[Landmarks]) -> Result<
     })
 }
 
+/// `Σ aᵢ bᵢ`, summed in 8 interleaved partial sums so that the compiler
+/// vectorises it (a single running sum is a serial dependency chain).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f64>() + tail
+}
+
+/// [`dot`] in f32 with 16 partial sums.
+fn dot32(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f32; 16];
+    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..16 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Samples `img` under `shape` at every texel of `frame` (bilinear, RGB,
+/// clamped at the border): [`RefFrame::sample`] with the bilinear weights
+/// computed once per texel and no library `floor` (coordinates are clamped
+/// non-negative first, so truncation is the floor).
+fn sample_into(frame: &RefFrame, img: &RgbImage, shape: &[[f64; 2]], out: &mut [f64]) {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let (mx, my) = ((w - 1) as f64, (h - 1) as f64);
+    let raw = img.as_raw();
+    for ((o, &ti), l) in out
+        .chunks_exact_mut(3)
+        .zip(&frame.texel_tri)
+        .zip(&frame.texel_bary)
+    {
+        let t = frame.triangles[ti as usize];
+        let (a, b, c) = (shape[t[0]], shape[t[1]], shape[t[2]]);
+        let x = (l[0] * a[0] + l[1] * b[0] + l[2] * c[0]).clamp(0.0, mx);
+        let y = (l[0] * a[1] + l[1] * b[1] + l[2] * c[1]).clamp(0.0, my);
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let dx = if x0 + 1 < w { 3 } else { 0 };
+        let dy = if y0 + 1 < h { 3 * w } else { 0 };
+        let i = 3 * (y0 * w + x0);
+        let (w00, w10, w01, w11) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
+        for (c, oc) in o.iter_mut().enumerate() {
+            *oc = w00 * raw[i + c] as f64
+                + w10 * raw[i + dx + c] as f64
+                + w01 * raw[i + dy + c] as f64
+                + w11 * raw[i + dx + dy + c] as f64;
+        }
+    }
 }
 
 /// Gram–Schmidt (twice, for stability) of `vs` against `basis` and each
@@ -556,16 +641,13 @@ impl Fitter {
         let mut e = vec![0f32; dl];
         mesh = self.constrain(lv, &mesh);
         for _ in 0..self.opts.max_iterations {
-            lv.frame.sample(img, &mesh, &mut g);
+            sample_into(&lv.frame, img, &mesh, &mut g);
             texture::normalise(&mut g);
             for ((ei, gi), ai) in e.iter_mut().zip(&g).zip(&lv.a0) {
                 *ei = (gi - ai) as f32;
             }
             let dp: Vec<f64> = (0..k)
-                .map(|j| {
-                    let row = &lv.r[j * dl..(j + 1) * dl];
-                    row.iter().zip(&e).map(|(a, b)| a * b).sum::<f32>() as f64
-                })
+                .map(|j| dot32(&lv.r[j * dl..(j + 1) * dl], &e) as f64)
                 .collect();
             // s₀ − Σ Δp_j s_j in the reference frame
             let mut sref: Vec<[f64; 2]> = lv.frame.shape.clone();
@@ -617,18 +699,14 @@ impl Fitter {
     pub fn error(&self, img: &RgbImage, landmarks: &[[f64; 2]]) -> f64 {
         let lv = &self.levels[0];
         let mut g = vec![0.0; lv.a0.len()];
-        lv.frame.sample(img, landmarks, &mut g);
+        sample_into(&lv.frame, img, landmarks, &mut g);
         texture::normalise(&mut g);
         for (x, a) in g.iter_mut().zip(&lv.a0) {
             *x -= a;
         }
-        for a in &lv.app {
-            let p = dot(&g, a);
-            for (x, y) in g.iter_mut().zip(a) {
-                *x -= p * y;
-            }
-        }
-        dot(&g, &g) / g.len() as f64
+        // ‖e − A Aᵀe‖² = ‖e‖² − ‖Aᵀe‖² for orthonormal A.
+        let explained: f64 = lv.app.iter().map(|a| dot(&g, a).powi(2)).sum();
+        (dot(&g, &g) - explained).max(0.0) / g.len() as f64
     }
 
     /// Fits one frame from `start` (frame pixel coordinates), coarse to fine.
@@ -658,14 +736,25 @@ impl Fitter {
             converged = c;
         }
         let error = self.error(&pyr[0], &mesh);
+        let error = if error.is_finite() {
+            error
+        } else {
+            f64::INFINITY
+        };
+        // Never worse than the start (module docs): the start projected onto the model.
+        let lv = &self.levels[0];
+        let start_c = self.constrain(lv, start);
+        let start_error = self.error(&pyr[0], &start_c);
+        let (mesh, error) = if start_error < error {
+            (start_c, start_error)
+        } else {
+            (mesh, error)
+        };
         FrameFit {
             landmarks: mesh,
-            error: if error.is_finite() {
-                error
-            } else {
-                f64::INFINITY
-            },
+            error,
             converged,
+            restarted: false,
             lost: false,
             annotated: false,
         }
@@ -724,20 +813,23 @@ impl Fitter {
                 pyr.push(h);
             }
             let mut fit = self.fit_pyramid(&pyr, &last_good);
-            let threshold = if recent.len() >= 3 {
-                let mut v: Vec<f64> = recent.iter().copied().collect();
-                v.sort_by(|a, b| a.total_cmp(b));
-                let med = v[v.len() / 2];
-                Some((self.opts.lost_factor * med).max(med + self.opts.lost_margin))
-            } else {
+            let threshold = if recent.is_empty() {
                 None
+            } else {
+                let v: Vec<f64> = recent.iter().copied().collect();
+                let med = crate::stats::median(&v);
+                Some((self.opts.lost_factor * med).max(med + self.opts.lost_margin))
             };
             if let Some(th) = threshold {
                 if fit.error > th {
+                    fit.restarted = true;
                     for cand in self.restarts(&last_good) {
                         let f2 = self.fit_pyramid(&pyr, &cand);
                         if f2.error < fit.error {
-                            fit = f2;
+                            fit = FrameFit {
+                                restarted: true,
+                                ..f2
+                            };
                         }
                     }
                     if fit.error > th {
@@ -758,8 +850,8 @@ impl Fitter {
         Ok(out)
     }
 
-    /// Restart points after a jump: the last good shape, its pose with the
-    /// mean shape, and that pose shifted by ±10 % of the face width.
+    /// Restart points after a jump: the last good pose with the mean shape,
+    /// and that pose shifted by ±10 %, ±25 % and ±50 % of the face width in x and y.
     fn restarts(&self, last: &[[f64; 2]]) -> Vec<Vec<[f64; 2]>> {
         let lv = &self.levels[0];
         let (pose, _) = procrustes::align(&lv.s0c, last);
@@ -769,10 +861,12 @@ impl Fitter {
             x0 = x0.min(p[0]);
             x1 = x1.max(p[0]);
         }
-        let d = 0.1 * (x1 - x0);
         let mut v = vec![mean.clone()];
-        for (dx, dy) in [(d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)] {
-            v.push(mean.iter().map(|p| [p[0] + dx, p[1] + dy]).collect());
+        for f in [0.1, 0.25, 0.5] {
+            let d = f * (x1 - x0);
+            for (dx, dy) in [(d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)] {
+                v.push(mean.iter().map(|p| [p[0] + dx, p[1] + dy]).collect());
+            }
         }
         v
     }
@@ -860,6 +954,7 @@ impl Fitter {
                         landmarks: pts.clone(),
                         error: e,
                         converged: true,
+                        restarted: false,
                         lost: false,
                         annotated: true,
                     },
@@ -974,6 +1069,8 @@ pub struct BenchReport {
     pub frames_above_10pct: usize,
     /// Lost frames.
     pub lost: usize,
+    /// Frames whose search was restarted after an error jump.
+    pub restarted: usize,
     /// Frames per second of fitting alone (frames already decoded in memory), wall clock.
     pub fit_fps: f64,
     /// Frames per CPU-second of fitting (process CPU time; on a shared
@@ -1005,16 +1102,6 @@ impl FrameSource for Cached {
     fn describe(&self) -> String {
         format!("{} frames in memory", self.imgs.len())
     }
-}
-
-/// Quantile `q` of `v` (sorted copy, nearest rank).
-pub fn quantile(v: &[f64], q: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    if s.is_empty() {
-        return f64::NAN;
-    }
-    s[((q * (s.len() - 1) as f64).round() as usize).min(s.len() - 1)]
 }
 
 /// `jphmm bench fit`: an AAM from `annotated` frames of the default actor
@@ -1074,14 +1161,15 @@ pub fn bench(o: &BenchOptions) -> Result<BenchReport> {
         annotated: k,
         shape_modes: fitter.n_shape_modes(),
         levels: fitter.n_levels(),
-        point_error_median: quantile(&errs, 0.5),
+        point_error_median: median(&errs),
         point_error_p99: quantile(&errs, 0.99),
         point_error_max: errs.iter().copied().fold(0.0, f64::max),
         frames_above_10pct: errs.iter().filter(|&&e| e > 0.10).count(),
         lost: fit.lost(),
+        restarted: fit.restarted(),
         fit_fps: n as f64 / secs,
         fit_frames_per_cpu_second: n as f64 / cpu.max(1e-9),
-        matching_error_median: quantile(&me, 0.5),
+        matching_error_median: median(&me),
     })
 }
 
