@@ -314,6 +314,7 @@ impl Run<'_> {
                     seed,
                     seconds,
                     fps: self.exp.fps,
+                    tracker_noise: self.exp.tracker_noise(),
                     ..ActorParams::default()
                 };
                 params.validate().map_err(|e| {

@@ -161,6 +161,10 @@ pub struct SourceOptions {
     /// Length of the synthetic actor's video, seconds (paper: about an hour).
     #[serde(default)]
     pub actor_seconds: Option<f64>,
+    /// The synthetic actor's tracker noise (`"model_based"`, the default, or
+    /// `"generic"`; see [`crate::actor::TrackerNoise`]); only with the actor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracker_noise: Option<crate::actor::TrackerNoise>,
     /// A video directory (actor dir or image sequence with landmarks) instead of
     /// the synthetic actor; relative paths are relative to the experiment file.
     #[serde(default)]
@@ -529,6 +533,12 @@ impl Experiment {
             (None, Some(_), Some(s)) => positive("source.actor_seconds", s)?,
         }
         let s = &self.source;
+        if s.tracker_noise.is_some() && s.video.is_some() {
+            return Err(self.bad(
+                "source.tracker_noise",
+                "applies to the synthetic actor only, not to `source.video`",
+            ));
+        }
         if s.annotations.is_some() && s.video.is_none() {
             return Err(self.bad("source.annotations", "needs `source.video`"));
         }
@@ -673,6 +683,11 @@ impl Experiment {
             accept: s.accept.unwrap_or(d.accept),
             oracle: s.oracle.as_ref().map(resolve),
         })
+    }
+
+    /// The synthetic actor's tracker noise (the default when the file does not say).
+    pub fn tracker_noise(&self) -> crate::actor::TrackerNoise {
+        self.source.tracker_noise.unwrap_or_default()
     }
 
     /// The data source, with a relative `video` path resolved against the

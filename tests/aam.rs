@@ -256,6 +256,7 @@ fn actor_frames_reconstruct_within_bound() {
         fps: 25.0,
         width: 128,
         height: 128,
+        ..ActorParams::default()
     });
     let opts = BuildOptions {
         frames: 120,

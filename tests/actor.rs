@@ -17,6 +17,7 @@ fn params(seed: u64, seconds: f64, size: u32) -> ActorParams {
         fps: 25.0,
         width: size,
         height: size,
+        ..ActorParams::default()
     }
 }
 

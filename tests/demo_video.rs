@@ -21,6 +21,7 @@ fn actor() -> ActorVideo {
         fps: 25.0,
         width: SIZE,
         height: SIZE,
+        ..ActorParams::default()
     })
 }
 

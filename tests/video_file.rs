@@ -14,6 +14,7 @@ fn actor(seconds: f64, size: u32) -> ActorVideo {
         fps: 25.0,
         width: size,
         height: size,
+        ..ActorParams::default()
     })
 }
 

@@ -1029,6 +1029,7 @@ pub fn bench(o: &BenchOptions) -> Result<BenchReport> {
         fps: 25.0,
         width: o.size,
         height: o.size,
+        ..ActorParams::default()
     };
     params.validate().map_err(Error::invalid)?;
     let actor = ActorVideo::new(params);

@@ -53,6 +53,10 @@ pub struct ActorJson {
     /// Program that wrote the file.
     #[serde(default)]
     pub generator: String,
+    /// The tracker noise on `landmarks.csv` (`"model_based"`, the default,
+    /// is not written; `"generic"`), see [`super::TrackerNoise`].
+    #[serde(default, skip_serializing_if = "super::TrackerNoise::is_default")]
+    pub tracker_noise: super::TrackerNoise,
 }
 
 /// Writes `actor.json` for `p`.
@@ -71,6 +75,7 @@ pub fn write_actor_json(p: &ActorParams, path: &Path) -> Result<()> {
         coordinates: "pixels, 0-based, origin at the centre of the top-left pixel, x right, y down"
             .into(),
         generator: format!("jphmm {}", env!("CARGO_PKG_VERSION")),
+        tracker_noise: p.tracker_noise,
     };
     crate::io::write_json(path, &j)
 }
@@ -110,6 +115,7 @@ pub fn read_actor_json(path: &Path) -> Result<ActorParams> {
         fps: j.fps,
         width: j.width,
         height: j.height,
+        tracker_noise: j.tracker_noise,
     };
     p.validate().map_err(|m| Error::parse(path, m))?;
     if p.n_frames() != j.n_frames {
@@ -194,6 +200,7 @@ mod tests {
             fps: 25.0,
             width: 64,
             height: 64,
+            ..ActorParams::default()
         };
         write_actor_json(&good, &p).unwrap();
         assert_eq!(read_actor_json(&p).unwrap(), good);

@@ -54,6 +54,95 @@ pub struct ActorParams {
     pub width: u32,
     /// Image height in pixels (default 256).
     pub height: u32,
+    /// The kind of tracker error on the landmarks (default
+    /// [`TrackerNoise::ModelBased`]). Omitted from serialisations when it
+    /// is the default, so default actors keep their files and cache keys.
+    #[serde(default, skip_serializing_if = "TrackerNoise::is_default")]
+    pub tracker_noise: TrackerNoise,
+}
+
+/// The tracker error added to the actor's true landmarks.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackerNoise {
+    /// A model-based tracker's error (an AAM or ASM fits a shape model): a
+    /// Gaussian translation shared by each facial feature plus a little
+    /// independent per-point noise ([`jitter_sd`], [`jitter_group`]).
+    #[default]
+    #[value(name = "model_based")]
+    ModelBased,
+    /// A generic 68-point landmark detector's error, independent per point
+    /// and per frame with heavy tails: each point's 2-D error is bivariate
+    /// Student-t with [`GENERIC_NU`] degrees of freedom, scaled so that the
+    /// mean point-to-point error is [`GENERIC_MEAN_ERROR`] of the frame's
+    /// inter-pupil distance (see [`generic_scale`]).
+    #[value(name = "generic")]
+    Generic,
+}
+
+impl TrackerNoise {
+    /// Whether this is the default ([`TrackerNoise::ModelBased`]).
+    pub fn is_default(&self) -> bool {
+        *self == TrackerNoise::ModelBased
+    }
+
+    /// The snake_case name used in files and on the command line.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            TrackerNoise::ModelBased => "model_based",
+            TrackerNoise::Generic => "generic",
+        }
+    }
+}
+
+/// Degrees of freedom of the generic tracker's Student-t point error: the
+/// smallest integer for which the kurtosis is finite (excess kurtosis
+/// `6/(ν−4) = 6`), so that its heavy tails are measurable.
+pub const GENERIC_NU: f64 = 5.0;
+
+/// Mean point-to-point error of the generic tracker as a fraction of the
+/// inter-pupil distance (eye centres): 6.40 %, the error of the ensemble of
+/// regression trees (Kazemi & Sullivan, "One millisecond face alignment with
+/// an ensemble of regression trees", CVPR 2014 — the method of dlib's
+/// 68-point shape predictor) on the 300-W full test set (Sagonas et al.,
+/// "300 Faces in-the-Wild Challenge", ICCV-W 2013), as tabulated with the
+/// same normalisation by Zhu et al., "Face alignment by coarse-to-fine shape
+/// searching", CVPR 2015, table 2.
+pub const GENERIC_MEAN_ERROR: f64 = 0.064;
+
+/// Scale `s` of the generic tracker's bivariate Student-t error for a face
+/// with inter-pupil distance `ipd` pixels.
+///
+/// The error is `e = s · z · √(ν/w)` with `z ~ N(0, I₂)` and `w ~ χ²_ν`, so
+/// `E‖e‖ = s · E‖z‖ · E√(ν/w) = s · √(π/2) · √(ν/2) Γ((ν−1)/2) / Γ(ν/2)`,
+/// which for ν = 5 (Γ(2) = 1, Γ(5/2) = ¾√π) is `s · √5 / 1.5`. Setting
+/// `E‖e‖ = GENERIC_MEAN_ERROR · ipd` gives `s`. Its RMS is
+/// `√(E‖e‖²) = s √(2ν/(ν−2))`.
+pub fn generic_scale(ipd: f64) -> f64 {
+    GENERIC_MEAN_ERROR * ipd * 1.5 / 5f64.sqrt()
+}
+
+/// Inter-pupil distance of 68 iBUG landmarks: the distance between the
+/// centres (means) of the two eyes' six points, 36–41 and 42–47.
+pub fn inter_pupil_distance(lm: &[[f64; 2]]) -> f64 {
+    let centre = |r: std::ops::Range<usize>| {
+        let n = r.len() as f64;
+        r.fold([0.0, 0.0], |c, p| {
+            [c[0] + lm[p][0] / n, c[1] + lm[p][1] / n]
+        })
+    };
+    let (a, b) = (centre(36..42), centre(42..48));
+    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 impl Default for ActorParams {
@@ -64,6 +153,7 @@ impl Default for ActorParams {
             fps: 25.0,
             width: 256,
             height: 256,
+            tracker_noise: TrackerNoise::ModelBased,
         }
     }
 }
@@ -238,12 +328,15 @@ impl VideoSource for ActorVideo {
     fn n_points(&self) -> usize {
         head::N_POINTS
     }
-    /// True landmarks plus independent Gaussian jitter (seeded by seed and
-    /// frame), quantised to 1/1000 pixel.
+    /// True landmarks plus tracker noise (seeded by seed and frame; see
+    /// [`TrackerNoise`]), quantised to 1/1000 pixel.
     fn landmarks(&self, i: usize) -> Result<Landmarks> {
         let f = self.face(i)?;
         let mut rng = ChaCha8Rng::seed_from_u64(self.params.seed ^ 0x6a09_e667_f3bc_c908);
         rng.set_stream(i as u64);
+        if self.params.tracker_noise == TrackerNoise::Generic {
+            return Ok(generic_noise(&f.lm, &mut rng));
+        }
         let k = self.params.width.min(self.params.height) as f64 / 256.0;
         let mut shift = [[0.0f64; 2]; 7];
         for s in shift.iter_mut() {
@@ -284,6 +377,23 @@ impl VideoSource for ActorVideo {
             self.params.height
         )
     }
+}
+
+/// The generic tracker's landmarks: each true point plus its own bivariate
+/// Student-t error (ν = [`GENERIC_NU`], scale [`generic_scale`] of the
+/// frame's true inter-pupil distance), quantised to 1/1000 pixel.
+fn generic_noise(lm: &[[f64; 2]], rng: &mut ChaCha8Rng) -> Landmarks {
+    let s = generic_scale(inter_pupil_distance(lm));
+    let chi2 = rand_distr::ChiSquared::new(GENERIC_NU).expect("ν > 0");
+    lm.iter()
+        .map(|xy| {
+            let zx: f64 = StandardNormal.sample(rng);
+            let zy: f64 = StandardNormal.sample(rng);
+            let w: f64 = chi2.sample(rng);
+            let t = s * (GENERIC_NU / w.max(1e-300)).sqrt();
+            [quantise(xy[0] + t * zx), quantise(xy[1] + t * zy)]
+        })
+        .collect()
 }
 
 fn quantise(v: f64) -> f64 {
@@ -383,6 +493,7 @@ mod tests {
             fps: 25.0,
             width: 128,
             height: 128,
+            ..ActorParams::default()
         })
     }
 

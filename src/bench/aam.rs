@@ -103,6 +103,7 @@ pub fn run(
         fps: 25.0,
         width: a.size,
         height: a.size,
+        ..ActorParams::default()
     };
     params.validate().map_err(anyhow::Error::msg)?;
     let actor = ActorVideo::new(params);

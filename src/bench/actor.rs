@@ -57,6 +57,7 @@ pub fn run(o: &ActorBenchOptions, progress: Progress) -> crate::Result<ActorBenc
         fps,
         width: o.size,
         height: o.size,
+        ..ActorParams::default()
     });
     let timeline_s = t.elapsed().as_secs_f64();
     let n = o.frames.min(full.len());

@@ -72,6 +72,11 @@ pub struct ActorArgs {
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+    /// The tracker noise on the landmarks: `model_based` (a shape-model
+    /// tracker's feature-correlated jitter) or `generic` (a 68-point
+    /// detector's independent, heavy-tailed per-point error; docs/actor.md).
+    #[arg(long, value_enum, default_value = "model_based")]
+    pub tracker_noise: crate::actor::TrackerNoise,
 }
 
 /// Runs `jphmm actor`.
@@ -82,6 +87,7 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
         fps: args.fps,
         width: args.size,
         height: args.size,
+        tracker_noise: args.tracker_noise,
     };
     params
         .validate()

@@ -68,6 +68,7 @@ pub fn tiny_aam(size: u32) -> Aam {
         fps: 25.0,
         width: size,
         height: size,
+        ..ActorParams::default()
     });
     let opts = BuildOptions {
         frames: 40,
