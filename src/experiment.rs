@@ -256,6 +256,11 @@ pub struct ModelOptions {
     /// paper). See [`crate::models::TrainOptions::jphmm_lookahead`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jphmm_lookahead: Option<u32>,
+    /// Fixed smoothing period of the smoothed pathlet HMM, in points; absent =
+    /// ρ chosen by generalised cross-validation on the training points. See
+    /// [`crate::models::TrainOptions::smoothing_period`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothing_period: Option<f64>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -295,6 +300,7 @@ impl ModelOptions {
             jphmm_lookahead: self
                 .jphmm_lookahead
                 .map_or(d.jphmm_lookahead, |n| n as usize),
+            smoothing_period: self.smoothing_period,
             holdout: self.holdout,
             seed: self.seed,
             ..d
@@ -583,6 +589,14 @@ impl Experiment {
                 return Err(self.bad(
                     "models.jphmm_evidence_weight",
                     format!("{w} must be a finite number ≥ 0"),
+                ));
+            }
+        }
+        if let Some(p) = self.models.smoothing_period {
+            if !(p.is_finite() && p >= 2.0) {
+                return Err(self.bad(
+                    "models.smoothing_period",
+                    format!("{p} must be a finite number of points ≥ 2"),
                 ));
             }
         }

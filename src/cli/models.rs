@@ -48,7 +48,7 @@ pub struct TrainArgs {
     /// Seed of the HMM initialisations.
     #[arg(long, default_value_t = TrainOptions::DEFAULT_SEED)]
     pub seed: u64,
-    /// Smoothing cut-off period of the smoothed pathlet HMM, in points (default: the pathlet length).
+    /// Fixed smoothing cut-off period of the smoothed pathlet HMM, in points (default: ρ chosen by generalised cross-validation on the training points; docs/models.md, "Smoothing by GCV").
     #[arg(long)]
     pub smoothing_period: Option<f64>,
     /// Exponent of the evidence term of the JPHMM's eq. 6 (1: the paper; 0: states from the transition matrix alone; see docs/models.md).

@@ -1,7 +1,9 @@
 //! Splines used by pathlet space: a natural cubic spline through the frames of a
 //! track (uniform knots), a shape-preserving piecewise-cubic Hermite
 //! interpolant (PCHIP, Fritsch–Carlson) for non-uniform knots, and a
-//! Whittaker–Henderson smoother (the discrete smoothing spline).
+//! Whittaker–Henderson smoother (the discrete smoothing spline) with its
+//! smoothing parameter chosen by generalised cross-validation
+//! ([`whittaker_gcv`]).
 //!
 //! All work on `n × d` row-major data, one spline per column, sharing the knot
 //! structure so that the banded solves are factorised once for all columns.
@@ -228,6 +230,205 @@ pub fn whittaker_rho_for_period(p: f64) -> f64 {
     1.0 / (2.0 - 2.0 * w.cos()).powi(2)
 }
 
+/// The Whittaker ρ whose response is one half at period `p` samples, inverted:
+/// `cos(2π/p) = 1 − 1/(2√ρ)`. Below `ρ = 1/16` the half-response lies beyond
+/// the Nyquist period and 2 is returned.
+pub fn whittaker_period_for_rho(rho: f64) -> f64 {
+    if !(rho > 1.0 / 16.0) {
+        return 2.0;
+    }
+    let c = 1.0 - 0.5 / rho.sqrt();
+    2.0 * std::f64::consts::PI / c.clamp(-1.0, 1.0).acos()
+}
+
+/// The banded `L D Lᵀ` factorisation of the Whittaker matrix
+/// `A = I + ρ DᵀD` (D the second-difference operator): `l1[i] = L[i][i−1]`,
+/// `l2[i] = L[i][i−2]`, `dg[i] = D[i]`.
+struct WhittakerLdl {
+    l1: Vec<f64>,
+    l2: Vec<f64>,
+    dg: Vec<f64>,
+}
+
+impl WhittakerLdl {
+    fn new(n: usize, rho: f64) -> WhittakerLdl {
+        // A's diagonals: main a0, first and second super-diagonals a1, a2.
+        let mut a0 = vec![1.0; n];
+        let mut a1 = vec![0.0; n];
+        let mut a2 = vec![0.0; n];
+        let c = [1.0, -2.0, 1.0];
+        for r in 0..n.saturating_sub(2) {
+            for p in 0..3 {
+                for q in p..3 {
+                    let v = rho * c[p] * c[q];
+                    match q - p {
+                        0 => a0[r + p] += v,
+                        1 => a1[r + p] += v,
+                        _ => a2[r + p] += v,
+                    }
+                }
+            }
+        }
+        let (mut l1, mut l2, mut dg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for i in 0..n {
+            if i >= 2 {
+                l2[i] = a2[i - 2] / dg[i - 2];
+            }
+            if i >= 1 {
+                let mut v = a1[i - 1];
+                if i >= 2 {
+                    v -= l2[i] * l1[i - 1] * dg[i - 2];
+                }
+                l1[i] = v / dg[i - 1];
+            }
+            let mut v = a0[i];
+            if i >= 1 {
+                v -= l1[i] * l1[i] * dg[i - 1];
+            }
+            if i >= 2 {
+                v -= l2[i] * l2[i] * dg[i - 2];
+            }
+            dg[i] = v.max(1e-300);
+        }
+        WhittakerLdl { l1, l2, dg }
+    }
+
+    /// Solves `A z = y` for every column of `y` (n × d) in place.
+    fn solve(&self, z: &mut [f64], d: usize) {
+        let n = self.dg.len();
+        for j in 0..d {
+            for i in 0..n {
+                let mut v = z[i * d + j];
+                if i >= 1 {
+                    v -= self.l1[i] * z[(i - 1) * d + j];
+                }
+                if i >= 2 {
+                    v -= self.l2[i] * z[(i - 2) * d + j];
+                }
+                z[i * d + j] = v;
+            }
+            for i in 0..n {
+                z[i * d + j] /= self.dg[i];
+            }
+            for i in (0..n).rev() {
+                let mut v = z[i * d + j];
+                if i + 1 < n {
+                    v -= self.l1[i + 1] * z[(i + 1) * d + j];
+                }
+                if i + 2 < n {
+                    v -= self.l2[i + 2] * z[(i + 2) * d + j];
+                }
+                z[i * d + j] = v;
+            }
+        }
+    }
+
+    /// `tr A⁻¹` from the band of `Σ = A⁻¹` alone, in O(n) (Hutchinson &
+    /// de Hoog, "Smoothing noisy data with spline functions", Numer. Math.
+    /// 47, 1985; the Takahashi recursion). From `Σ = D⁻¹L⁻¹ + (I − Lᵀ)Σ`,
+    /// for `i = n−1 … 0`:
+    /// `Σ[i][i+1] = −(L[i+1][i] Σ[i+1][i+1] + L[i+2][i] Σ[i+2][i+1])`,
+    /// `Σ[i][i+2] = −(L[i+1][i] Σ[i+1][i+2] + L[i+2][i] Σ[i+2][i+2])`,
+    /// `Σ[i][i]   = 1/D[i] − L[i+1][i] Σ[i][i+1] − L[i+2][i] Σ[i][i+2]`.
+    fn trace_inverse(&self) -> f64 {
+        let n = self.dg.len();
+        let (mut s0, mut s1, mut s2) = (vec![0.0; n + 2], vec![0.0; n + 2], vec![0.0; n + 2]);
+        let mut tr = 0.0;
+        for i in (0..n).rev() {
+            let a = if i + 1 < n { self.l1[i + 1] } else { 0.0 };
+            let b = if i + 2 < n { self.l2[i + 2] } else { 0.0 };
+            s1[i] = -(a * s0[i + 1] + b * s1[i + 1]);
+            s2[i] = -(a * s1[i + 1] + b * s0[i + 2]);
+            s0[i] = 1.0 / self.dg[i] - a * s1[i] - b * s2[i];
+            tr += s0[i];
+        }
+        tr
+    }
+}
+
+/// One evaluation of the GCV criterion of the Whittaker smoother.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GcvPoint {
+    /// The smoothing parameter ρ.
+    pub rho: f64,
+    /// `GCV(ρ) = n · RSS(ρ) / (n − tr H(ρ))²`.
+    pub gcv: f64,
+    /// Equivalent degrees of freedom `tr H(ρ)` of each column's fit.
+    pub edf: f64,
+    /// Residual sum of squares over all columns.
+    pub rss: f64,
+}
+
+/// Evaluates the GCV criterion of [`whittaker`] at `rho` for the columns of
+/// `y` (n × d) smoothed with one common ρ: `GCV(ρ) = n · RSS(ρ) / (n − tr H)²`
+/// with `H = (I + ρ DᵀD)⁻¹` the hat matrix of each column and `RSS` summed
+/// over columns (Craven & Wahba, "Smoothing noisy data with spline
+/// functions", Numer. Math. 31, 1979; for the Whittaker smoother, Eilers, "A
+/// perfect smoother", Anal. Chem. 75, 2003). One banded factorisation, one
+/// solve per column and the O(n) trace: O(n·d) per ρ.
+pub fn whittaker_gcv_at(y: &[f64], d: usize, rho: f64) -> GcvPoint {
+    let n = y.len() / d;
+    let f = WhittakerLdl::new(n, rho.max(0.0));
+    let mut z = y.to_vec();
+    f.solve(&mut z, d);
+    let rss: f64 = y.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum();
+    let edf = f.trace_inverse();
+    let nf = n as f64;
+    GcvPoint {
+        rho,
+        gcv: nf * rss / (nf - edf).max(1e-12).powi(2),
+        edf,
+        rss,
+    }
+}
+
+/// Range of `log10 ρ` searched by [`whittaker_gcv`].
+pub const GCV_LOG10_RHO: [f64; 2] = [-2.0, 8.0];
+
+/// Chooses the Whittaker ρ for `y` (n × d) by generalised cross-validation:
+/// [`whittaker_gcv_at`] on a grid of `log10 ρ` over [`GCV_LOG10_RHO`] in
+/// steps of 0.25, then golden-section search on `log10 ρ` between the grid
+/// neighbours of the grid minimum (to 0.001 decade). Returns the minimum and
+/// the grid. Needs n ≥ 4.
+pub fn whittaker_gcv(y: &[f64], d: usize) -> (GcvPoint, Vec<GcvPoint>) {
+    let [lo, hi] = GCV_LOG10_RHO;
+    let steps = ((hi - lo) / 0.25).round() as usize;
+    let grid: Vec<GcvPoint> = (0..=steps)
+        .map(|k| whittaker_gcv_at(y, d, 10f64.powf(lo + 0.25 * k as f64)))
+        .collect();
+    let kbest = (0..grid.len())
+        .min_by(|&a, &b| grid[a].gcv.total_cmp(&grid[b].gcv))
+        .unwrap_or(0);
+    let (mut a, mut b) = (
+        lo + 0.25 * kbest.saturating_sub(1) as f64,
+        lo + 0.25 * (kbest + 1).min(steps) as f64,
+    );
+    let eval = |x: f64| whittaker_gcv_at(y, d, 10f64.powf(x));
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut e) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fe) = (eval(c), eval(e));
+    while b - a > 1e-3 {
+        if fc.gcv < fe.gcv {
+            b = e;
+            e = c;
+            fe = fc;
+            c = b - g * (b - a);
+            fc = eval(c);
+        } else {
+            a = c;
+            c = e;
+            fc = fe;
+            e = a + g * (b - a);
+            fe = eval(e);
+        }
+    }
+    let best = [fc, fe, grid[kbest]]
+        .into_iter()
+        .min_by(|x, y| x.gcv.total_cmp(&y.gcv))
+        .expect("three candidates");
+    (best, grid)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -281,5 +482,58 @@ mod tests {
         let z = whittaker(&sig, 1, whittaker_rho_for_period(p));
         let amp = z[900..1100].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!((amp - 0.5).abs() < 0.02, "{amp}");
+    }
+
+    #[test]
+    fn whittaker_ldl_matches_the_banded_cholesky_and_the_dense_trace() {
+        let n = 13;
+        let y: Vec<f64> = (0..n * 2).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
+        for rho in [0.3, 5.0, 4e3] {
+            let mut z = y.clone();
+            WhittakerLdl::new(n, rho).solve(&mut z, 2);
+            let w = whittaker(&y, 2, rho);
+            assert!(z.iter().zip(&w).all(|(a, b)| (a - b).abs() < 1e-9));
+            // dense A = I + ρ DᵀD, its inverse's trace by Gauss–Jordan
+            let mut a = vec![vec![0.0; 2 * n]; n];
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] = 1.0;
+                row[n + i] = 1.0;
+            }
+            for r in 0..n - 2 {
+                let c = [1.0, -2.0, 1.0];
+                for p in 0..3 {
+                    for q in 0..3 {
+                        a[r + p][r + q] += rho * c[p] * c[q];
+                    }
+                }
+            }
+            for col in 0..n {
+                let piv = a[col][col];
+                for v in a[col].iter_mut() {
+                    *v /= piv;
+                }
+                for r in 0..n {
+                    if r != col {
+                        let f = a[r][col];
+                        let src = a[col].clone();
+                        for (v, s) in a[r].iter_mut().zip(&src) {
+                            *v -= f * s;
+                        }
+                    }
+                }
+            }
+            let dense: f64 = (0..n).map(|i| a[i][n + i]).sum();
+            let fast = WhittakerLdl::new(n, rho).trace_inverse();
+            assert!((dense - fast).abs() < 1e-9, "ρ {rho}: {dense} vs {fast}");
+        }
+    }
+
+    #[test]
+    fn period_and_rho_are_inverse() {
+        for p in [2.5, 4.0, 10.0, 37.0] {
+            let back = whittaker_period_for_rho(whittaker_rho_for_period(p));
+            assert!((back - p).abs() < 1e-9 * p, "{p} -> {back}");
+        }
+        assert_eq!(whittaker_period_for_rho(0.01), 2.0);
     }
 }
