@@ -72,6 +72,16 @@ pub struct ActorArgs {
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Also write a mark-up of `--annotated-frames` frames, spread evenly over
+    /// the video, to this directory: one 1-based iBUG `NNNNNN.pts` per frame
+    /// (0-based frame number) holding the true geometry, as a careful
+    /// annotator would mark it (the `annotations` of an experiment's
+    /// `[source]`, docs/aam.md "Tracking a video").
+    #[arg(long, value_name = "DIR")]
+    pub annotations: Option<PathBuf>,
+    /// Number of frames `--annotations` marks up.
+    #[arg(long, default_value_t = 20, requires = "annotations")]
+    pub annotated_frames: usize,
     /// The tracker noise on the landmarks: `model_based` (a shape-model
     /// tracker's feature-correlated jitter) or `generic` (a 68-point
     /// detector's independent, heavy-tailed per-point error; docs/actor.md).
@@ -129,6 +139,23 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
             .map(|i| Ok(actor.face(i)?.lm.to_vec()))
             .collect::<crate::Result<Vec<_>>>()?;
         crate::aam::fit::write_landmarks_csv(path, &truth)?;
+    }
+    if let Some(dir) = &args.annotations {
+        let k = args.annotated_frames;
+        if k < 1 || k > n {
+            anyhow::bail!("--annotated-frames {k}: must be in 1..={n} (the actor's frames)");
+        }
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
+        for j in 0..k {
+            // the centre of the j-th of k equal parts
+            let f = (2 * j + 1) * n / (2 * k);
+            let lm = actor.face(f)?.lm.to_vec();
+            crate::video::annotations::write_pts(
+                &crate::video::annotations::pts_path(dir, f),
+                &lm,
+            )?;
+        }
     }
     let mut pngs = 0;
     if let Some(r) = args.png_frames {
