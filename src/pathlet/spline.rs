@@ -234,7 +234,7 @@ pub fn whittaker_rho_for_period(p: f64) -> f64 {
 /// `cos(2π/p) = 1 − 1/(2√ρ)`. Below `ρ = 1/16` the half-response lies beyond
 /// the Nyquist period and 2 is returned.
 pub fn whittaker_period_for_rho(rho: f64) -> f64 {
-    if !(rho > 1.0 / 16.0) {
+    if rho.is_nan() || rho <= 1.0 / 16.0 {
         return 2.0;
     }
     let c = 1.0 - 0.5 / rho.sqrt();
