@@ -156,3 +156,25 @@ fn tracker_noise_is_recorded_in_actor_json_and_the_default_is_not_written() {
     });
     assert_ne!(a.landmarks(2).unwrap(), b.landmarks(2).unwrap());
 }
+
+#[test]
+fn the_default_noise_is_pinned_bit_for_bit() {
+    use sha2::{Digest, Sha256};
+    let dir = tempfile::tempdir().unwrap();
+    let a = ActorVideo::new(ActorParams {
+        seed: 3,
+        seconds: 20.0,
+        ..ActorParams::default()
+    });
+    a.write(dir.path()).unwrap();
+    let bytes = std::fs::read(dir.path().join("landmarks.csv")).unwrap();
+    let hash: String = Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    // `jphmm actor --seconds 20 --seed 3`: the model-based noise's landmarks
+    assert_eq!(
+        hash,
+        "725ac257e15087e3461ba9007c3f17ac9a66a712a4e2390df025d8f791da4d2c"
+    );
+}

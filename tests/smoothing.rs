@@ -1,6 +1,6 @@
 //! The smoothed pathlet HMM's smoothing: generalised cross-validation picks a
 //! sensible ρ on a known signal plus noise, and the model file records how ρ
-//! was chosen (reading files written before GCV as a fixed period).
+//! was chosen (reading version-1 files, which hold no `smoothing` field, as a fixed period).
 
 use jphmm::models::smoothed_pathlet_hmm::{SmoothedPathletHmm, Smoothing};
 use jphmm::models::{self, BehaviourModel, ModelName, TrainOptions};
