@@ -161,6 +161,10 @@ pub struct SourceOptions {
     /// Length of the synthetic actor's video, seconds (paper: about an hour).
     #[serde(default)]
     pub actor_seconds: Option<f64>,
+    /// The synthetic actor's tracker noise (`"model_based"`, the default, or
+    /// `"generic"`; see [`crate::actor::TrackerNoise`]); only with the actor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracker_noise: Option<crate::actor::TrackerNoise>,
     /// A video directory (actor dir or image sequence with landmarks) instead of
     /// the synthetic actor; relative paths are relative to the experiment file.
     #[serde(default)]
@@ -252,6 +256,11 @@ pub struct ModelOptions {
     /// paper). See [`crate::models::TrainOptions::jphmm_lookahead`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jphmm_lookahead: Option<u32>,
+    /// Fixed smoothing period of the smoothed pathlet HMM, in points; absent =
+    /// ρ chosen by generalised cross-validation on the training points. See
+    /// [`crate::models::TrainOptions::smoothing_period`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothing_period: Option<f64>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -291,6 +300,7 @@ impl ModelOptions {
             jphmm_lookahead: self
                 .jphmm_lookahead
                 .map_or(d.jphmm_lookahead, |n| n as usize),
+            smoothing_period: self.smoothing_period,
             holdout: self.holdout,
             seed: self.seed,
             ..d
@@ -529,6 +539,12 @@ impl Experiment {
             (None, Some(_), Some(s)) => positive("source.actor_seconds", s)?,
         }
         let s = &self.source;
+        if s.tracker_noise.is_some() && s.video.is_some() {
+            return Err(self.bad(
+                "source.tracker_noise",
+                "applies to the synthetic actor only, not to `source.video`",
+            ));
+        }
         if s.annotations.is_some() && s.video.is_none() {
             return Err(self.bad("source.annotations", "needs `source.video`"));
         }
@@ -573,6 +589,14 @@ impl Experiment {
                 return Err(self.bad(
                     "models.jphmm_evidence_weight",
                     format!("{w} must be a finite number ≥ 0"),
+                ));
+            }
+        }
+        if let Some(p) = self.models.smoothing_period {
+            if !(p.is_finite() && p >= 2.0) {
+                return Err(self.bad(
+                    "models.smoothing_period",
+                    format!("{p} must be a finite number of points ≥ 2"),
                 ));
             }
         }
@@ -673,6 +697,11 @@ impl Experiment {
             accept: s.accept.unwrap_or(d.accept),
             oracle: s.oracle.as_ref().map(resolve),
         })
+    }
+
+    /// The synthetic actor's tracker noise (the default when the file does not say).
+    pub fn tracker_noise(&self) -> crate::actor::TrackerNoise {
+        self.source.tracker_noise.unwrap_or_default()
     }
 
     /// The data source, with a relative `video` path resolved against the
