@@ -62,6 +62,7 @@ fn a_cut_is_detected_and_recovered_and_ordinary_frames_are_not_flagged() {
         fps: 25.0,
         width: SIZE,
         height: SIZE,
+        ..ActorParams::default()
     });
     let n = a.len();
     let mut build = BTreeMap::new();
