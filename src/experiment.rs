@@ -252,6 +252,12 @@ pub struct ModelOptions {
     /// paper). See [`crate::models::TrainOptions::jphmm_lookahead`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jphmm_lookahead: Option<u32>,
+    /// How the pathlet models add back the reconstruction residual
+    /// (`"independent"` or `"var"`); absent =
+    /// [`crate::models::TrainOptions::DEFAULT_RESIDUAL`]. See
+    /// [`crate::models::TrainOptions::residual`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual: Option<crate::models::residual::ResidualKind>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -291,6 +297,7 @@ impl ModelOptions {
             jphmm_lookahead: self
                 .jphmm_lookahead
                 .map_or(d.jphmm_lookahead, |n| n as usize),
+            residual: self.residual.unwrap_or(d.residual),
             holdout: self.holdout,
             seed: self.seed,
             ..d

@@ -26,6 +26,8 @@
 //!     Beside it, [`annotate`]: the mark-up tool, correcting frames' landmarks by hand.
 //! 13. [`serve`] — online sessions: the same session in participants' browsers.
 //! 14. [`pilot`] — simulated observers.
+//!     Beside it, [`chain`]: held-out footage passed through each step of the
+//!     pathlet models' chain, measured with the pilot's realism measures.
 //! 15. [`analyse`] — Table 1 and its statistics.
 //! 16. [`demo`] — every stage above on one experiment file, with a stage cache.
 //!
@@ -79,6 +81,7 @@ pub mod actor;
 pub mod analyse;
 pub mod annotate;
 pub mod bench;
+pub mod chain;
 pub mod demo;
 pub mod experiment;
 pub mod figures;

@@ -28,6 +28,8 @@ enum Command {
     Generate(cli::models::GenerateArgs),
     /// Draw the paper's figures 1(a), 3(a) and 3(b).
     Figures(cli::models::FiguresArgs),
+    /// Held-out footage through each step of the pathlet chain: jump ratio and speed quantiles per step.
+    Chain(cli::models::ChainArgs),
     /// Generate the stimulus pools of an experiment.
     Pools(cli::stimuli::PoolsArgs),
     /// Export a stimulus as GIF, PNG frames or MP4.
@@ -62,6 +64,7 @@ fn main() {
         Command::Train(a) => cli::models::train(a),
         Command::Generate(a) => cli::models::generate(a),
         Command::Figures(a) => cli::models::figures(a),
+        Command::Chain(a) => cli::models::chain(a),
         Command::Pools(a) => cli::stimuli::pools(a),
         Command::Export(a) => cli::stimuli::export(a),
         Command::Demo(a) => cli::demo::run(a),

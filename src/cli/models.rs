@@ -63,6 +63,9 @@ pub struct TrainArgs {
     /// Make the JPHMM states the training data does not support unreachable (not in the paper; see docs/models.md, "unsupported states").
     #[arg(long, alias = "jphmm-prune-unsupported-states")]
     pub jphmm_prune_unsupported: bool,
+    /// How the pathlet models add back the reconstruction residual: independent (probabilistic PCA) or var (an autoregression fitted to the training residual; see docs/models.md).
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_RESIDUAL)]
+    pub residual: models::residual::ResidualKind,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -90,6 +93,7 @@ impl TrainArgs {
             covariance_prior: self.covariance_prior,
             jphmm_prune_unsupported: self.jphmm_prune_unsupported,
             jphmm_lookahead: self.jphmm_lookahead,
+            residual: self.residual,
         })
     }
 }
@@ -208,6 +212,50 @@ pub fn generate(args: GenerateArgs) -> anyhow::Result<()> {
             args.out.display(),
             gen_s * 1e3
         );
+    }
+    Ok(())
+}
+
+/// `jphmm chain`: the held-out footage through each step of the pathlet
+/// chain, measured against itself (see [`crate::chain`]).
+#[derive(Debug, clap::Args)]
+pub struct ChainArgs {
+    /// The behaviour track the models were trained on.
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Models directory (its `jphmm.json` is used).
+    #[arg(long)]
+    pub models: PathBuf,
+    /// Generated clips of the `generated` row.
+    #[arg(long, default_value_t = 20)]
+    pub clips: usize,
+    /// Seconds per generated clip.
+    #[arg(long, default_value_t = 10.0)]
+    pub clip_seconds: f64,
+    /// Seed of every draw.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the table as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `jphmm chain`.
+pub fn chain(args: ChainArgs) -> anyhow::Result<()> {
+    let model = crate::models::jphmm::Jphmm::load(&args.models.join(ModelName::Jphmm.file_name()))?;
+    let track = Track::read(&args.track)?;
+    let opts = crate::chain::ChainOptions {
+        clips: args.clips,
+        clip_seconds: args.clip_seconds,
+        seed: args.seed,
+    };
+    let pb = super::progress(9, "chain");
+    let table = crate::chain::chain_table(&model, &track, &opts, &|_| pb.inc(1))?;
+    pb.finish_and_clear();
+    if args.json {
+        super::print_json(&serde_json::to_value(&table)?);
+    } else {
+        print!("{}", table.to_markdown());
     }
     Ok(())
 }

@@ -63,7 +63,8 @@
 //! second-block marginal (which that mixture decomposes in the data).
 //!
 //! Model file fields: `space`, `hmm` (over long pathlets, dimension `2m`),
-//! `fit`, `prior_strength` (κ), `transitions` (list of `{from, to, count,
+//! `fit`, `residual` and `residual_var`
+//! ([`super::residual::ResidualFields`]), `prior_strength` (κ), `transitions` (list of `{from, to, count,
 //! mean, cov}` for the aligned transitions, after shrinkage).
 
 use super::{
@@ -122,6 +123,8 @@ struct Body {
     /// module docs).
     #[serde(default)]
     lookahead: usize,
+    #[serde(flatten)]
+    residual: super::residual::ResidualFields,
 }
 
 fn one() -> f64 {
@@ -165,6 +168,7 @@ pub struct Jphmm {
     /// First-state distribution of generation: the stationary distribution of
     /// `A` (see *The first state* in [`crate::models`]).
     first: Vec<f64>,
+    residual: super::residual::Residual,
 }
 
 /// Draws of `λ_{n+1}` tried before keeping the most typical one (see
@@ -197,7 +201,8 @@ impl Fit for Jphmm {
     /// alignment, transition Gaussians (the last one unit of progress).
     fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<Jphmm> {
         let (space, points) = data.space(opts, progress)?;
-        let m = Self::fit_in_space(space, points, data.info.clone(), opts, progress)?;
+        let residual = data.residual(opts, progress)?.clone();
+        let m = Self::fit_in_space(space, points, data.info.clone(), opts, residual, progress)?;
         progress(1);
         Ok(m)
     }
@@ -210,6 +215,7 @@ impl Jphmm {
         points: &[f64],
         training: TrainingInfo,
         opts: &TrainOptions,
+        residual: super::residual::Residual,
         progress: Progress,
     ) -> Result<Jphmm> {
         opts.validate()?;
@@ -296,6 +302,7 @@ impl Jphmm {
                 min_support,
                 pruned_states,
                 lookahead: opts.jphmm_lookahead,
+                residual: super::residual::ResidualFields::from_residual(&residual),
             },
         )
     }
@@ -361,7 +368,9 @@ impl Jphmm {
             })
             .collect::<Result<Vec<_>>>()?;
         let first = body.hmm.stationary_distribution();
+        let residual = body.residual.to_residual(body.space.dims())?;
         Ok(Jphmm {
+            residual,
             training,
             body,
             start,
@@ -391,6 +400,10 @@ impl Jphmm {
     /// The pathlet space.
     pub fn space(&self) -> &PathletSpace {
         &self.body.space
+    }
+    /// The reconstruction residual generation adds back.
+    pub fn residual(&self) -> &super::residual::Residual {
+        &self.residual
     }
     /// The aligned transition Gaussians.
     pub fn transitions(&self) -> &[TransitionGaussian] {
@@ -487,7 +500,7 @@ impl Jphmm {
         let mut w = Vec::with_capacity(self.start.len());
         let mut scratch = Vec::with_capacity(self.start.len());
         let mut buf = Vec::with_capacity(m);
-        let points = super::generate_points(space, seconds, Some(seed), |out| {
+        let points = super::generate_points(space, seconds, Some((&self.residual, seed)), |out| {
             if states.is_empty() {
                 q = super::draw(&self.first, &mut rng);
                 let big = self.start[q].sample(&mut rng);
@@ -586,6 +599,7 @@ impl BehaviourModel for Jphmm {
             "aligned_transitions": counts.len(),
             "evidence_weight": self.body.evidence_weight,
             "lookahead": self.body.lookahead,
+            "residual": self.residual.kind(),
             "min_support": self.body.min_support,
             "pruned_states": self.body.pruned_states,
             "transitions_below_dim_samples": counts.iter().filter(|&&c| c < self.body.space.dim()).count(),

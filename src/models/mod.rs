@@ -45,6 +45,7 @@ pub mod appearance_hmm;
 pub mod jphmm;
 pub mod original;
 pub mod pathlet_hmm;
+pub mod residual;
 pub mod smoothed_pathlet_hmm;
 
 use crate::error::{Error, Result};
@@ -65,8 +66,13 @@ pub use crate::progress::Progress;
 
 /// `format` field of every model file.
 pub const MODEL_FORMAT: &str = "jphmm-behaviour-model";
-/// Current model file version.
-pub const MODEL_VERSION: u32 = 1;
+/// Current model file version. 2: the pathlet models record how their
+/// reconstruction residual is drawn (`residual`, `residual_var`; see
+/// [`residual`]). Version 1 files are read as `residual = "independent"`,
+/// which is how they were generated.
+pub const MODEL_VERSION: u32 = 2;
+/// Model file versions this jphmm reads.
+pub const MODEL_VERSIONS_READ: [u32; 2] = [1, 2];
 /// Revision of the generation code: bumped whenever the same model file and
 /// seed would generate a different track (so `jphmm demo` rebuilds pools made
 /// by an older generator). 2: first states drawn from the stationary
@@ -316,6 +322,10 @@ pub struct TrainOptions {
     /// `max(covariance_prior, 1) · 2m`; see *Unsupported states* in
     /// [`crate::models::jphmm`].
     pub jphmm_prune_unsupported: bool,
+    /// How the pathlet models add back the reconstruction residual
+    /// (default [`TrainOptions::DEFAULT_RESIDUAL`]; the paper adds none,
+    /// `independent` is its probabilistic-PCA reading; see [`residual`]).
+    pub residual: residual::ResidualKind,
 }
 
 impl Default for TrainOptions {
@@ -337,6 +347,7 @@ impl Default for TrainOptions {
             covariance_prior: Self::DEFAULT_COVARIANCE_PRIOR,
             jphmm_prune_unsupported: Self::DEFAULT_JPHMM_PRUNE_UNSUPPORTED,
             jphmm_lookahead: Self::DEFAULT_JPHMM_LOOKAHEAD,
+            residual: Self::DEFAULT_RESIDUAL,
         }
     }
 }
@@ -370,6 +381,9 @@ impl TrainOptions {
     pub const DEFAULT_JPHMM_PRUNE_UNSUPPORTED: bool = false;
     /// Default [`TrainOptions::jphmm_lookahead`] (the paper: 0).
     pub const DEFAULT_JPHMM_LOOKAHEAD: usize = 0;
+    /// Default [`TrainOptions::residual`] (evidence in docs/models.md,
+    /// "The reconstruction residual").
+    pub const DEFAULT_RESIDUAL: residual::ResidualKind = residual::ResidualKind::Independent;
 
     /// The work units [`train_all`] reports to its [`Progress`] in all: one
     /// for the pathlet space, one per EM iteration of each HMM fit (the
@@ -463,6 +477,7 @@ pub struct TrainingSet {
     pub info: TrainingInfo,
     space: OnceCell<(PathletSpace, Vec<f64>)>,
     pathlet_hmm: OnceCell<pathlet_hmm::PathletHmm>,
+    residual: OnceCell<residual::Residual>,
 }
 
 impl TrainingSet {
@@ -474,6 +489,7 @@ impl TrainingSet {
             info,
             space: OnceCell::new(),
             pathlet_hmm: OnceCell::new(),
+            residual: OnceCell::new(),
         })
     }
 
@@ -507,6 +523,22 @@ impl TrainingSet {
             let _ = self.pathlet_hmm.set(fitted);
         }
         Ok(self.pathlet_hmm.get().expect("set above"))
+    }
+
+    /// The reconstruction residual model of `opts.residual` on the pathlet
+    /// space's training points (fitted on the first call, shared by the
+    /// pathlet models; the space must have been fitted).
+    pub(crate) fn residual(
+        &self,
+        opts: &TrainOptions,
+        progress: Progress,
+    ) -> Result<&residual::Residual> {
+        if self.residual.get().is_none() {
+            let (space, points) = self.space(opts, progress)?;
+            let r = residual::Residual::fit(opts.residual, space, points)?;
+            let _ = self.residual.set(r);
+        }
+        Ok(self.residual.get().expect("set above"))
     }
 
     /// The pathlet space, if a model has fitted it.
@@ -754,17 +786,24 @@ const RESIDUAL_STREAM: u64 = 0x7265_7369_6475_616c;
 /// until they last at least `seconds` plus one frame; guards against a model
 /// whose time steps never add up.
 ///
-/// `residual_seed`: for models that draw whole pathlets, the seed of the PCA
-/// residual noise added to each step's new pathlets
-/// ([`PathletSpace::add_residual`]; its own stream, so the model's draws do
-/// not depend on it); `None` for models that draw points.
+/// `residual`: for models that draw whole pathlets, the reconstruction
+/// residual added to each step's new pathlets and the seed of its noise
+/// (its own stream, so the model's draws do not depend on it; see
+/// [`residual`]); `None` for models that draw points.
 pub(crate) fn generate_points(
     space: &PathletSpace,
     seconds: f64,
-    residual_seed: Option<u64>,
+    residual: Option<(&residual::Residual, u64)>,
     mut step: impl FnMut(&mut Vec<f64>) -> Result<()>,
 ) -> Result<Vec<f64>> {
-    let mut noise = residual_seed.map(|s| ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM));
+    let mut noise = residual.map(|(r, s)| {
+        let mut rng = ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM);
+        let var = match r {
+            residual::Residual::Var(v) => Some(v.sampler(&mut rng)),
+            residual::Residual::Independent => None,
+        };
+        (rng, var)
+    });
     let p = space.point_dim();
     let d = space.dims();
     let need = seconds + 2.0 / crate::pathlet::OUTPUT_FPS;
@@ -775,8 +814,11 @@ pub(crate) fn generate_points(
     loop {
         let before = pts.len();
         step(&mut pts)?;
-        if let Some(rng) = noise.as_mut() {
-            space.add_residual(&mut pts[before..], rng);
+        if let Some((rng, var)) = noise.as_mut() {
+            match var {
+                None => space.add_residual(&mut pts[before..], rng),
+                Some(v) => v.add_to_points(&mut pts[before..], rng),
+            }
         }
         // duration of all points but the last (the last has no successor)
         let n = pts.len() / p;
@@ -844,10 +886,10 @@ pub(crate) fn read_model_file<T: serde::de::DeserializeOwned>(
             format!("format is {:?}, expected {MODEL_FORMAT:?}", h.format),
         ));
     }
-    if h.version != MODEL_VERSION {
+    if !MODEL_VERSIONS_READ.contains(&h.version) {
         return Err(Error::parse(
             path,
-            format!("model file version {} is not supported (this jphmm reads version {MODEL_VERSION}): retrain with `jphmm train`", h.version),
+            format!("model file version {} is not supported (this jphmm reads versions 1 and {MODEL_VERSION}): retrain with `jphmm train`", h.version),
         ));
     }
     if h.model != want {

@@ -5,7 +5,8 @@
 //! independently of `λ_{n−1}`; choose `q_{n+1} ~ a_{q_n,·}`; repeat — with the
 //! pathlets' points concatenated as drawn (so joins need not be continuous).
 //!
-//! Model file fields: `space`, `hmm` (over pathlet coordinates), `fit`.
+//! Model file fields: `space`, `hmm` (over pathlet coordinates), `fit`,
+//! `residual` and `residual_var` ([`super::residual::ResidualFields`]).
 
 use super::{
     BehaviourModel, Fit, HmmFitInfo, ModelName, Progress, StateSampler, TrainOptions, TrainingInfo,
@@ -25,6 +26,8 @@ pub(crate) struct Body {
     pub(crate) space: PathletSpace,
     pub(crate) hmm: GaussianHmm,
     pub(crate) fit: HmmFitInfo,
+    #[serde(flatten)]
+    pub(crate) residual: super::residual::ResidualFields,
 }
 
 /// A trained pathlet HMM.
@@ -33,6 +36,7 @@ pub struct PathletHmm {
     pub(crate) training: TrainingInfo,
     pub(crate) body: Body,
     sampler: StateSampler,
+    residual: super::residual::Residual,
 }
 
 impl Fit for PathletHmm {
@@ -57,20 +61,30 @@ impl PathletHmm {
         let (space, points) = data.space(opts, progress)?;
         let seqs = space.pathlets(points, true, 1);
         let (hmm, fit) = super::fit_hmm(label, &seqs, opts.pathlet_hmm_states, opts, progress)?;
+        let residual = data.residual(opts, progress)?;
         Ok(Self::assemble(
             data.info.clone(),
             Body {
                 space: space.clone(),
                 hmm,
                 fit,
+                residual: super::residual::ResidualFields::from_residual(residual),
             },
         ))
     }
 
+    /// The model of a body checked by [`Self::check_body`] (or fitted): a
+    /// residual that does not convert (only possible unchecked) is
+    /// `independent`.
     pub(crate) fn assemble(training: TrainingInfo, body: Body) -> PathletHmm {
+        let residual = body
+            .residual
+            .to_residual(body.space.dims())
+            .unwrap_or_default();
         PathletHmm {
             training,
             sampler: StateSampler::new(&body.hmm),
+            residual,
             body,
         }
     }
@@ -79,7 +93,11 @@ impl PathletHmm {
         body.space
             .validate()
             .map_err(|e| crate::Error::parse(path, e.to_string()))?;
-        super::check_hmm(path, &body.hmm, body.space.dim(), "hmm")
+        super::check_hmm(path, &body.hmm, body.space.dim(), "hmm")?;
+        body.residual
+            .to_residual(body.space.dims())
+            .map_err(|e| crate::Error::parse(path, e.to_string()))?;
+        Ok(())
     }
 
     /// Reads a model file.
@@ -98,6 +116,10 @@ impl PathletHmm {
     pub fn space(&self) -> &PathletSpace {
         &self.body.space
     }
+    /// The reconstruction residual generation adds back.
+    pub fn residual(&self) -> &super::residual::Residual {
+        &self.residual
+    }
 
     /// Points of `seconds` of raw (unsmoothed) pathlet-HMM output, and the
     /// index of the first point of every pathlet after the first (the joins).
@@ -110,7 +132,7 @@ impl PathletHmm {
         let mut q: Option<usize> = None;
         let mut joins = Vec::new();
         let p = space.point_dim();
-        let pts = super::generate_points(space, seconds, Some(seed), |out| {
+        let pts = super::generate_points(space, seconds, Some((&self.residual, seed)), |out| {
             let g = self.sampler.next(hmm, &mut q, &mut rng);
             if !out.is_empty() {
                 joins.push(out.len() / p);
@@ -146,6 +168,7 @@ impl BehaviourModel for PathletHmm {
             "file": self.name().file_name(),
             "states": self.body.hmm.n_states(),
             "dim": self.body.hmm.dim(),
+            "residual": self.residual.kind(),
             "fit": self.body.fit,
         })
     }

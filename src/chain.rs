@@ -1,0 +1,331 @@
+//! The pathlet chain table (`jphmm chain`): where the fast events of the
+//! footage go on their way through the pathlet models.
+//!
+//! The held-out footage `H` (the end of the track that no model was trained
+//! on) is passed through each step of the chain the pathlet models use, and
+//! each result is measured against `H` itself with the measures of
+//! `jphmm realism` ([`crate::pilot::realism`]), in the same perceptual space
+//! ([`crate::pilot::features::Space`], fitted on `H`):
+//!
+//! | row | what `H` goes through |
+//! |---|---|
+//! | `footage` | nothing (the reference: jump ratio 1, KS 0) |
+//! | `resample` | arc-length resampling into points, then PCHIP back to 25 fps |
+//! | `pca_uncapped` | + the pathlet PCA at the requested variance with no dimension cap (refitted on the training part) |
+//! | `pca` | + the model's pathlet PCA (with its dimension cap) |
+//! | `residual_independent` | + the residual added back as independent noise |
+//! | `residual_var` | + the residual drawn from the autoregression (fitted on the training part) |
+//! | `hmm_gaussians` | each pathlet replaced by a draw from its Viterbi state's Gaussian (JPHMM, second block), + the model's residual |
+//! | `conditional` | each pathlet replaced by eq. 10's draw given the footage's previous pathlet and the Viterbi state, + the model's residual |
+//! | `generated` | free JPHMM generation (clips of the pool's length) |
+//!
+//! The representation rows are the reconstruction path (offset-0 pathlets of
+//! `H`, projected and decoded), not generation. Every row ends with the
+//! same PCHIP back to the footage's frame rate. Measures per row:
+//! `jump_ratio` (the fraction of steps whose speed ‖v_t‖ exceeds `H`'s 99th
+//! percentile, divided by 0.01, as in `jphmm realism`), `velocity_ks` (KS
+//! distance of the speeds to `H`'s), `velocity_rms_ratio`, and the speed
+//! quantiles q10, q50, q90, q99 divided by `H`'s.
+
+use crate::error::{Error, Result};
+use crate::hmm::Sequences;
+use crate::models::jphmm::Jphmm;
+use crate::models::residual::{Residual, ResidualVar};
+use crate::pathlet::PathletSpace;
+use crate::pilot::features::{ks_distance, norms, quantile, Clip, Space};
+use crate::track::Track;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+/// Speed quantiles reported, as fractions.
+pub const SPEED_QUANTILES: [f64; 4] = [0.1, 0.5, 0.9, 0.99];
+
+/// One row of the table.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ChainRow {
+    /// Step name (see the module docs).
+    pub step: String,
+    /// Frames measured.
+    pub frames: usize,
+    /// Jump ratio (1: as the footage).
+    pub jump_ratio: f64,
+    /// KS distance of the speeds to the footage's.
+    pub velocity_ks: f64,
+    /// rms speed / the footage's.
+    pub velocity_rms_ratio: f64,
+    /// Speed quantiles ([`SPEED_QUANTILES`]) divided by the footage's.
+    pub speed_quantile_ratios: Vec<f64>,
+}
+
+/// The table.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ChainTable {
+    /// Format version (1).
+    pub version: u32,
+    /// Held-out frames.
+    pub heldout_frames: usize,
+    /// The footage's speed quantiles ([`SPEED_QUANTILES`]), perceptual units per frame.
+    pub heldout_speed_quantiles: Vec<f64>,
+    /// Pathlet dimensions of the model's space and of the uncapped space.
+    pub pathlet_dims: [usize; 2],
+    /// The rows, in chain order.
+    pub rows: Vec<ChainRow>,
+}
+
+/// Options of [`chain_table`].
+#[derive(Debug, Clone)]
+pub struct ChainOptions {
+    /// Generated clips of the `generated` row.
+    pub clips: usize,
+    /// Seconds per generated clip.
+    pub clip_seconds: f64,
+    /// Seed of every draw.
+    pub seed: u64,
+}
+
+impl Default for ChainOptions {
+    fn default() -> Self {
+        ChainOptions {
+            clips: 20,
+            clip_seconds: 10.0,
+            seed: 1,
+        }
+    }
+}
+
+/// The measures of one processed track against the footage.
+struct Reference {
+    space: Space,
+    speeds: Vec<f64>,
+    q: Vec<f64>,
+    rms: f64,
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+impl Reference {
+    fn new(held: &Track) -> Result<Reference> {
+        let clip = Clip::from_track(held);
+        let space = Space::fit(&clip)?;
+        let speeds = norms(&space.project(&clip)?.diff());
+        let q = SPEED_QUANTILES
+            .iter()
+            .map(|&p| quantile(&speeds, p))
+            .collect();
+        Ok(Reference {
+            rms: rms(&speeds),
+            space,
+            speeds,
+            q,
+        })
+    }
+
+    fn row(&self, step: &str, tracks: &[Track]) -> Result<ChainRow> {
+        let mut speeds = Vec::new();
+        let mut frames = 0;
+        for t in tracks {
+            speeds.extend(norms(&self.space.project(&Clip::from_track(t))?.diff()));
+            frames += t.frames();
+        }
+        let q99 = self.q[SPEED_QUANTILES.len() - 1];
+        let jump =
+            speeds.iter().filter(|&&s| s > q99).count() as f64 / speeds.len().max(1) as f64 / 0.01;
+        Ok(ChainRow {
+            step: step.to_string(),
+            frames,
+            jump_ratio: jump,
+            velocity_ks: ks_distance(&speeds, &self.speeds),
+            velocity_rms_ratio: rms(&speeds) / self.rms,
+            speed_quantile_ratios: SPEED_QUANTILES
+                .iter()
+                .zip(&self.q)
+                .map(|(&p, &h)| quantile(&speeds, p) / h)
+                .collect(),
+        })
+    }
+}
+
+/// Decodes offset-0 pathlet coordinates (`n × dim`) to points, adds a
+/// residual draw (`None`: none), and returns the track at `fps`.
+fn decode(
+    space: &PathletSpace,
+    lambdas: &[f64],
+    residual: Option<&Residual>,
+    fps: f64,
+    frames: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<Track> {
+    let mut pts = space.decode_sequence(lambdas);
+    match residual {
+        None => {}
+        Some(Residual::Independent) => space.add_residual(&mut pts, rng),
+        Some(Residual::Var(v)) => v.sampler(rng).add_to_points(&mut pts, rng),
+    }
+    space.points_to_track(&pts, fps, Some(frames))
+}
+
+/// Computes the chain table of a JPHMM on the track it was trained on
+/// (the model's training record gives the hold-out). `progress` is called
+/// once per row.
+pub fn chain_table(
+    model: &Jphmm,
+    track: &Track,
+    opts: &ChainOptions,
+    progress: &dyn Fn(&str),
+) -> Result<ChainTable> {
+    use crate::models::BehaviourModel;
+    let info = model.training();
+    model.check_track(track)?;
+    if track.frames() != info.track_frames {
+        return Err(Error::invalid(format!(
+            "the track has {} frames but the model was trained on one of {}: pass the track it was trained on",
+            track.frames(),
+            info.track_frames
+        )));
+    }
+    if info.holdout_frames < 3 * model.space().length + 1 {
+        return Err(Error::invalid(format!(
+            "the model's hold-out has {} frames: too few to measure (train with a hold-out)",
+            info.holdout_frames
+        )));
+    }
+    let train = track.slice(0, info.train_frames);
+    let held = track.slice(info.train_frames, info.track_frames);
+    let (fps, frames) = (held.fps, held.frames());
+    let reference = Reference::new(&held)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let space = model.space();
+    let mut rows = Vec::new();
+    let mut push = |step: &str, tracks: &[Track]| -> Result<()> {
+        rows.push(reference.row(step, tracks)?);
+        progress(step);
+        Ok(())
+    };
+    push("footage", std::slice::from_ref(&held))?;
+
+    let pts = space.points(&held)?;
+    push(
+        "resample",
+        &[space.points_to_track(&pts, fps, Some(frames))?],
+    )?;
+
+    let (uncapped, train_pts_u) =
+        PathletSpace::fit(&train, space.length, space.variance_fraction, None)?;
+    let upts = uncapped.points(&held)?;
+    let useqs = uncapped.pathlets(&upts, false, 1);
+    push(
+        "pca_uncapped",
+        &[decode(&uncapped, &useqs.data, None, fps, frames, &mut rng)?],
+    )?;
+    drop(train_pts_u);
+
+    let seqs = space.pathlets(&pts, false, 1);
+    push(
+        "pca",
+        &[decode(space, &seqs.data, None, fps, frames, &mut rng)?],
+    )?;
+    push(
+        "residual_independent",
+        &[decode(
+            space,
+            &seqs.data,
+            Some(&Residual::Independent),
+            fps,
+            frames,
+            &mut rng,
+        )?],
+    )?;
+    let var = match model.residual() {
+        Residual::Var(v) => v.clone(),
+        Residual::Independent => ResidualVar::fit_space(space, &space.points(&train)?)?,
+    };
+    push(
+        "residual_var",
+        &[decode(
+            space,
+            &seqs.data,
+            Some(&Residual::Var(var)),
+            fps,
+            frames,
+            &mut rng,
+        )?],
+    )?;
+
+    // the model's HMM on the footage's long pathlets
+    let m = space.dim();
+    let long = seqs.long();
+    let s = Sequences {
+        data: &long.data,
+        dim: long.dim,
+        lengths: &long.lengths,
+    };
+    let (_, path) = model.hmm().decode(&s)?;
+    let n_pathlets = seqs.len();
+    let own = model.residual();
+    let mut drawn = Vec::with_capacity(n_pathlets * m);
+    let mut cond = Vec::with_capacity(n_pathlets * m);
+    for n in 0..n_pathlets {
+        // long pathlet n−1 holds pathlets n−1 and n; pathlet 0 takes the first state
+        let q = path[n.saturating_sub(1).min(path.len() - 1)];
+        let g = model.hmm().state_gaussian(q);
+        let block = if n == 0 { 0..m } else { m..2 * m };
+        drawn.extend(g.marginal(block)?.sample(&mut rng));
+        if n == 0 {
+            cond.extend_from_slice(seqs.row(0));
+        } else {
+            cond.extend(
+                model
+                    .state_conditional(q)
+                    .sample_given(seqs.row(n - 1), &mut rng),
+            );
+        }
+    }
+    push(
+        "hmm_gaussians",
+        &[decode(space, &drawn, Some(own), fps, frames, &mut rng)?],
+    )?;
+    push(
+        "conditional",
+        &[decode(space, &cond, Some(own), fps, frames, &mut rng)?],
+    )?;
+
+    let clips = (0..opts.clips.max(1))
+        .map(|i| model.generate(opts.clip_seconds, opts.seed.wrapping_add(1000 + i as u64)))
+        .collect::<Result<Vec<_>>>()?;
+    push("generated", &clips)?;
+
+    Ok(ChainTable {
+        version: 1,
+        heldout_frames: frames,
+        heldout_speed_quantiles: reference.q.clone(),
+        pathlet_dims: [space.dim(), uncapped.dim()],
+        rows,
+    })
+}
+
+impl ChainTable {
+    /// The table as Markdown.
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::from(
+            "| step | jump ratio | velocity KS | rms speed | q10 | q50 | q90 | q99 |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for r in &self.rows {
+            s.push_str(&format!(
+                "| {} | {:.2} | {:.3} | {:.2} | {} |\n",
+                r.step,
+                r.jump_ratio,
+                r.velocity_ks,
+                r.velocity_rms_ratio,
+                r.speed_quantile_ratios
+                    .iter()
+                    .map(|v| format!("{v:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            ));
+        }
+        s
+    }
+}
