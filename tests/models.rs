@@ -724,7 +724,9 @@ fn bad_model_files_are_refused_with_the_file_named() {
         .unwrap()
         .to_string();
     assert!(e.contains("jphmm.json"), "{e}");
-    std::fs::write(&p, text.replacen("\"version\":1", "\"version\":99", 1)).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["version"] = 99.into();
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
     let e = models::load(dir.path(), ModelName::Jphmm)
         .err()
         .unwrap()
@@ -831,4 +833,75 @@ fn figures_are_written() {
         "length,data_dims,random_dims,full_dims"
     );
     assert_eq!(csv.lines().count(), 5);
+}
+
+#[test]
+fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
+    use jphmm::models::residual::{Residual, ResidualKind};
+    let j = jphmm_model();
+    assert_eq!(
+        TrainOptions::default().residual,
+        ResidualKind::Var,
+        "the autoregression is the default"
+    );
+    let Residual::Var(v) = j.residual() else {
+        panic!("the default model draws its residual from the autoregression")
+    };
+    assert_eq!(v.dims, j.space().dims());
+    // the residual model is every pathlet model's: the pathlet HMM's is the same fit
+    assert_eq!(pathlet_model().residual(), j.residual());
+    // a version-1 file (no residual fields) reads as the independent residual
+    let dir = tempfile::tempdir().unwrap();
+    model(ModelName::Jphmm).save(dir.path()).unwrap();
+    let p = dir.path().join("jphmm.json");
+    let mut v1: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    assert_eq!(v1["version"], 2);
+    assert_eq!(v1["residual"], "var");
+    let o = v1.as_object_mut().unwrap();
+    o.remove("residual");
+    o.remove("residual_var");
+    o.insert("version".into(), 1.into());
+    std::fs::write(&p, serde_json::to_string(&v1).unwrap()).unwrap();
+    let old = Jphmm::load(&p).unwrap();
+    assert_eq!(old.residual(), &Residual::Independent);
+    let (a, b) = (old.generate(4.0, 3).unwrap(), j.generate(4.0, 3).unwrap());
+    assert_eq!(a.frames(), b.frames());
+    assert_ne!(a.data, b.data, "the residual is drawn another way");
+    // a "var" file without its autoregression is refused, naming the file
+    write_var_without_its_model(&p, &v1);
+    let e = Jphmm::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("jphmm.json") && e.contains("residual_var"),
+        "{e}"
+    );
+    // version 3 is not read
+    let mut v3 = v1.clone();
+    v3["version"] = 3.into();
+    std::fs::write(&p, serde_json::to_string(&v3).unwrap()).unwrap();
+    assert!(Jphmm::load(&p)
+        .unwrap_err()
+        .to_string()
+        .contains("version 3"));
+}
+
+fn write_var_without_its_model(p: &std::path::Path, v1: &serde_json::Value) {
+    let mut v = v1.clone();
+    v["version"] = 2.into();
+    v["residual"] = "var".into();
+    std::fs::write(p, serde_json::to_string(&v).unwrap()).unwrap();
+}
+
+#[test]
+fn the_independent_residual_is_the_papers_reading_and_stays_available() {
+    use jphmm::models::residual::{Residual, ResidualKind};
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm],
+        residual: ResidualKind::Independent,
+        ..opts()
+    };
+    let j = fit_jphmm(track(), &opts);
+    assert_eq!(j.residual(), &Residual::Independent);
+    assert_eq!(j.summary()["residual"], "independent");
+    assert_eq!(jphmm_model().summary()["residual"], "var");
 }

@@ -1,0 +1,64 @@
+//! The pathlet chain table on a small synthetic track: the held-out
+//! footage's fast steps through each step of the chain.
+
+use jphmm::chain::{chain_table, ChainOptions};
+use jphmm::models::jphmm::Jphmm;
+use jphmm::models::{self, BehaviourModel, ModelName, TrainOptions};
+use jphmm::pathlet::synthetic;
+
+#[test]
+fn the_chain_table_measures_each_step_against_the_footage() {
+    let track = synthetic::track(400.0, 25.0, 6, 0.02, 11).track;
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm],
+        jphmm_states: 12,
+        iters: 6,
+        ..TrainOptions::default()
+    };
+    let trained = models::train_all(&track, &opts, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    trained.models[0].save(dir.path()).unwrap();
+    let j = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
+    let copts = ChainOptions {
+        clips: 4,
+        ..ChainOptions::default()
+    };
+    let t = chain_table(&j, &track, &copts, &|_| {}).unwrap();
+    let table = t.to_markdown();
+    eprintln!("{table}");
+    let steps: Vec<&str> = t.rows.iter().map(|r| r.step.as_str()).collect();
+    assert_eq!(
+        steps,
+        [
+            "footage",
+            "resample",
+            "pca_uncapped",
+            "pca",
+            "residual_independent",
+            "residual_var",
+            "hmm_gaussians",
+            "conditional",
+            "generated"
+        ]
+    );
+    let row = |s: &str| t.rows.iter().find(|r| r.step == s).unwrap();
+    // the footage against itself
+    let f = row("footage");
+    assert_eq!(f.velocity_ks, 0.0);
+    assert!((f.jump_ratio - 1.0).abs() < 0.05, "{}", f.jump_ratio);
+    assert!(f
+        .speed_quantile_ratios
+        .iter()
+        .all(|q| (q - 1.0).abs() < 1e-12));
+    // the held-out footage's jump ratio survives the representation within the targets
+    for s in ["resample", "residual_var"] {
+        let r = row(s).jump_ratio;
+        assert!((0.8..=1.25).contains(&r), "{s}: jump ratio {r}\n{table}");
+    }
+    assert_eq!(t.heldout_frames, trained.training.holdout_frames);
+    // a track of another length is refused
+    let short = track.slice(0, track.frames() - 5);
+    let e = chain_table(&j, &short, &copts, &|_| {}).unwrap_err();
+    assert!(e.to_string().contains("frames"), "{e}");
+    assert_eq!(j.generate(2.0, 1).unwrap().frames(), 50);
+}
