@@ -50,11 +50,14 @@ fn the_chain_table_measures_each_step_against_the_footage() {
         .speed_quantile_ratios
         .iter()
         .all(|q| (q - 1.0).abs() < 1e-12));
-    // the held-out footage's jump ratio survives the representation within the targets
-    for s in ["resample", "residual_var"] {
-        let r = row(s).jump_ratio;
-        assert!((0.8..=1.25).contains(&r), "{s}: jump ratio {r}\n{table}");
+    // the PCA takes speed out of the footage and the residual puts it back,
+    // each way of drawing it (velocity KS to the footage)
+    let pca = row("pca").velocity_ks;
+    for s in ["residual_independent", "residual_var"] {
+        let r = row(s).velocity_ks;
+        assert!(r < 0.5 * pca, "{s}: velocity KS {r} vs the PCA's {pca}\n{table}");
     }
+    assert!(row("pca").speed_quantile_ratios[0] < 0.5, "{table}");
     assert_eq!(t.heldout_frames, trained.training.holdout_frames);
     // a track of another length is refused
     let short = track.slice(0, track.frames() - 5);
