@@ -55,7 +55,10 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     let pca = row("pca").velocity_ks;
     for s in ["residual_independent", "residual_var"] {
         let r = row(s).velocity_ks;
-        assert!(r < 0.5 * pca, "{s}: velocity KS {r} vs the PCA's {pca}\n{table}");
+        assert!(
+            r < 0.5 * pca,
+            "{s}: velocity KS {r} vs the PCA's {pca}\n{table}"
+        );
     }
     assert!(row("pca").speed_quantile_ratios[0] < 0.5, "{table}");
     assert_eq!(t.heldout_frames, trained.training.holdout_frames);

@@ -1,5 +1,6 @@
 //! The reconstruction-residual autoregression: its statistics are recovered
 //! from a known process, and its draws reproduce them.
+#![allow(clippy::needless_range_loop)] // indices name matrix entries, as in the maths
 
 use jphmm::models::residual::{is_stationary, ResidualVar, VAR_ORDER};
 use rand::SeedableRng;

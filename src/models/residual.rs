@@ -305,15 +305,18 @@ impl VarSampler<'_> {
             *z = rand_distr::StandardNormal.sample(rng);
         }
         let next = (self.head + 1) % p;
-        for j in 0..d {
-            let row = &v.innovation_chol[j];
+        for (j, (o, (row, coef))) in out[..d]
+            .iter_mut()
+            .zip(v.innovation_chol.iter().zip(&v.coef))
+            .enumerate()
+        {
             let mut y: f64 = row.iter().zip(&self.z).map(|(a, b)| a * b).sum();
-            for (k, phi) in v.coef[j].iter().enumerate() {
+            for (k, phi) in coef.iter().enumerate() {
                 // lag k + 1 is k slots behind the head
                 let slot = (self.head + p - k) % p;
                 y += phi * self.hist[slot * d + j];
             }
-            out[j] = y;
+            *o = y;
         }
         self.hist[next * d..(next + 1) * d].copy_from_slice(&out[..d]);
         self.head = next;
