@@ -838,22 +838,30 @@ fn figures_are_written() {
 #[test]
 fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
     use jphmm::models::residual::{Residual, ResidualKind};
-    let j = jphmm_model();
     assert_eq!(
         TrainOptions::default().residual,
-        ResidualKind::Var,
-        "the autoregression is the default"
+        ResidualKind::Independent,
+        "independent noise is the default"
     );
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm, ModelName::PathletHmm],
+        residual: ResidualKind::Var,
+        ..opts()
+    };
+    let t = models::train_all(track(), &opts, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    t.save(dir.path()).unwrap();
+    let p = dir.path().join("jphmm.json");
+    let j = Jphmm::load(&p).unwrap();
     let Residual::Var(v) = j.residual() else {
-        panic!("the default model draws its residual from the autoregression")
+        panic!("a var model draws its residual from the autoregression")
     };
     assert_eq!(v.dims, j.space().dims());
+    assert_eq!(j.summary()["residual"], "var");
     // the residual model is every pathlet model's: the pathlet HMM's is the same fit
-    assert_eq!(pathlet_model().residual(), j.residual());
+    let ph = PathletHmm::load(&dir.path().join("pathlet_hmm.json")).unwrap();
+    assert_eq!(ph.residual(), j.residual());
     // a version-1 file (no residual fields) reads as the independent residual
-    let dir = tempfile::tempdir().unwrap();
-    model(ModelName::Jphmm).save(dir.path()).unwrap();
-    let p = dir.path().join("jphmm.json");
     let mut v1: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
     assert_eq!(v1["version"], 2);
@@ -894,14 +902,9 @@ fn write_var_without_its_model(p: &std::path::Path, v1: &serde_json::Value) {
 
 #[test]
 fn the_independent_residual_is_the_papers_reading_and_stays_available() {
-    use jphmm::models::residual::{Residual, ResidualKind};
-    let opts = TrainOptions {
-        only: vec![ModelName::Jphmm],
-        residual: ResidualKind::Independent,
-        ..opts()
-    };
-    let j = fit_jphmm(track(), &opts);
+    use jphmm::models::residual::Residual;
+    let j = jphmm_model();
     assert_eq!(j.residual(), &Residual::Independent);
     assert_eq!(j.summary()["residual"], "independent");
-    assert_eq!(jphmm_model().summary()["residual"], "var");
+    assert_eq!(pathlet_model().residual(), &Residual::Independent);
 }

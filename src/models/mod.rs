@@ -323,8 +323,9 @@ pub struct TrainOptions {
     /// [`crate::models::jphmm`].
     pub jphmm_prune_unsupported: bool,
     /// How the pathlet models add back the reconstruction residual
-    /// (default [`TrainOptions::DEFAULT_RESIDUAL`], `var`; the paper adds
-    /// none, `independent` is its probabilistic-PCA reading; see [`residual`]).
+    /// (default [`TrainOptions::DEFAULT_RESIDUAL`], `independent`, the
+    /// probabilistic-PCA reading of the paper's PCA; `var` draws it from an
+    /// autoregression; see [`residual`]).
     pub residual: residual::ResidualKind,
 }
 
@@ -383,7 +384,7 @@ impl TrainOptions {
     pub const DEFAULT_JPHMM_LOOKAHEAD: usize = 0;
     /// Default [`TrainOptions::residual`] (evidence in docs/models.md,
     /// "The reconstruction residual").
-    pub const DEFAULT_RESIDUAL: residual::ResidualKind = residual::ResidualKind::Var;
+    pub const DEFAULT_RESIDUAL: residual::ResidualKind = residual::ResidualKind::Independent;
 
     /// The work units [`train_all`] reports to its [`Progress`] in all: one
     /// for the pathlet space, one per EM iteration of each HMM fit (the
