@@ -1,4 +1,4 @@
-//! CLI tests of `jphmm train`, `jphmm generate`, `jphmm figures` and `jphmm structure`.
+//! CLI tests of `jphmm train`, `jphmm generate`, `jphmm figures`, `jphmm structure` and `jphmm chain`.
 
 mod common;
 
@@ -265,6 +265,53 @@ fn train_generate_figures() {
         !out.status.success()
             && err.contains("covariance prior")
             && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    // the chain table of the trained JPHMM on its own track
+    let out = jphmm(&[
+        "chain",
+        "--models",
+        s(&md),
+        "--track",
+        s(&tp),
+        "--clips",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["rows"].as_array().unwrap().len(), 9);
+    assert_eq!(v["rows"][0]["step"], "footage");
+    assert_eq!(v["heldout_frames"], 300);
+    // an unknown residual is refused by name, in one line
+    let out = jphmm(&[
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md),
+        "--residual",
+        "ar",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success() && err.contains("ar") && err.contains("var"),
+        "{err}"
+    );
+    // the chain of a track the model was not trained on is refused
+    let short = dir.path().join("short.track");
+    synthetic::track(60.0, 25.0, 4, 0.02, 2)
+        .track
+        .write(&short)
+        .unwrap();
+    let out = jphmm(&["chain", "--models", s(&md), "--track", s(&short)]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success() && err.contains("frames") && err.trim().lines().count() == 1,
         "{err}"
     );
 }
