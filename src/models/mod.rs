@@ -34,9 +34,9 @@
 //! occupancy of a window cut at a random time. `π` itself stays in the model
 //! file (it is part of the fitted HMM and of its likelihood).
 //!
-//! # Model files (version 1)
+//! # Model files (version 2)
 //! `MODELSDIR/<name>.json`, a JSON object with `"format": "jphmm-behaviour-model"`,
-//! `"version": 1`, `"model": "<name>"`, `"training"` ([`TrainingInfo`]) and the
+//! `"version": 2` (version 1 files are read too, see [`MODEL_VERSION`]), `"model": "<name>"`, `"training"` ([`TrainingInfo`]) and the
 //! model's own fields (documented in each module and in `docs/models.md`). The
 //! `original` model also writes `original.track` (the training frames).
 //! `MODELSDIR/summary.json` summarises a `jphmm train` run.
