@@ -261,6 +261,12 @@ pub struct ModelOptions {
     /// [`crate::models::TrainOptions::smoothing_period`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smoothing_period: Option<f64>,
+    /// How the pathlet models add back the reconstruction residual
+    /// (`"independent"` or `"var"`); absent =
+    /// [`crate::models::TrainOptions::DEFAULT_RESIDUAL`]. See
+    /// [`crate::models::TrainOptions::residual`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual: Option<crate::models::residual::ResidualKind>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -301,6 +307,7 @@ impl ModelOptions {
                 .jphmm_lookahead
                 .map_or(d.jphmm_lookahead, |n| n as usize),
             smoothing_period: self.smoothing_period,
+            residual: self.residual.unwrap_or(d.residual),
             holdout: self.holdout,
             seed: self.seed,
             ..d
