@@ -159,24 +159,7 @@ pub fn whittaker(y: &[f64], d: usize, rho: f64) -> Vec<f64> {
     if n < 3 || rho <= 0.0 {
         return y.to_vec();
     }
-    // Build A = I + ρ DᵀD as three diagonals (main, first and second super).
-    let mut a0 = vec![1.0; n];
-    let mut a1 = vec![0.0; n];
-    let mut a2 = vec![0.0; n];
-    for r in 0..n - 2 {
-        // row r of D: [1, −2, 1] at columns r, r+1, r+2
-        let c = [1.0, -2.0, 1.0];
-        for p in 0..3 {
-            for q in p..3 {
-                let v = rho * c[p] * c[q];
-                match q - p {
-                    0 => a0[r + p] += v,
-                    1 => a1[r + p] += v,
-                    _ => a2[r + p] += v,
-                }
-            }
-        }
-    }
+    let (a0, a1, a2) = whittaker_diagonals(n, rho);
     // Banded Cholesky A = L Lᵀ with bandwidth 2: l0 (diag), l1, l2 (sub-diagonals).
     let mut l0 = vec![0.0; n];
     let mut l1 = vec![0.0; n];
@@ -250,25 +233,32 @@ struct WhittakerLdl {
     dg: Vec<f64>,
 }
 
-impl WhittakerLdl {
-    fn new(n: usize, rho: f64) -> WhittakerLdl {
-        // A's diagonals: main a0, first and second super-diagonals a1, a2.
-        let mut a0 = vec![1.0; n];
-        let mut a1 = vec![0.0; n];
-        let mut a2 = vec![0.0; n];
-        let c = [1.0, -2.0, 1.0];
-        for r in 0..n.saturating_sub(2) {
-            for p in 0..3 {
-                for q in p..3 {
-                    let v = rho * c[p] * c[q];
-                    match q - p {
-                        0 => a0[r + p] += v,
-                        1 => a1[r + p] += v,
-                        _ => a2[r + p] += v,
-                    }
+/// `A = I + ρ DᵀD` (D the `(n−2) × n` second-difference matrix) as its three
+/// diagonals: the main one and the first and second super-diagonals.
+fn whittaker_diagonals(n: usize, rho: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut a0 = vec![1.0; n];
+    let mut a1 = vec![0.0; n];
+    let mut a2 = vec![0.0; n];
+    // row r of D: [1, −2, 1] at columns r, r+1, r+2
+    let c = [1.0, -2.0, 1.0];
+    for r in 0..n.saturating_sub(2) {
+        for p in 0..3 {
+            for q in p..3 {
+                let v = rho * c[p] * c[q];
+                match q - p {
+                    0 => a0[r + p] += v,
+                    1 => a1[r + p] += v,
+                    _ => a2[r + p] += v,
                 }
             }
         }
+    }
+    (a0, a1, a2)
+}
+
+impl WhittakerLdl {
+    fn new(n: usize, rho: f64) -> WhittakerLdl {
+        let (a0, a1, a2) = whittaker_diagonals(n, rho);
         let (mut l1, mut l2, mut dg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for i in 0..n {
             if i >= 2 {
