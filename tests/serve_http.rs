@@ -7,6 +7,7 @@
 mod serve_common;
 
 use jphmm::results::{read_session_csv, SessionMeta, SessionMode, Side};
+use jphmm::serve::client::request;
 use jphmm::serve::stimulus::unpack;
 use jphmm::session::schedule::Schedule;
 use jphmm::session::Pool;
@@ -365,16 +366,34 @@ fn oversized_bodies_are_refused() {
     let a = quick_area();
     let s = a.serve();
     let st = start(&s, "P05");
+    // The server answers 413 and closes without reading the rest of the body,
+    // so the connection may be reset before its answer is read: either is a
+    // refusal, and nothing may be recorded.
+    let refused = |target: &str, b: &serde_json::Value, what: &str| match request(
+        s.addr,
+        "POST",
+        target,
+        Some(b.to_string().as_bytes()),
+        T,
+    ) {
+        Ok(r) => {
+            assert_eq!(r.status, 413, "{what}");
+            assert_refused(&r, what);
+        }
+        Err(e) => assert!(
+            matches!(
+                e.kind(),
+                std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset
+            ),
+            "{what}: {e}"
+        ),
+    };
     let mut b = trial_body(st["secret"].as_str().unwrap(), 1, 50);
     b["padding"] = "x".repeat(100_000).into();
-    let r = post(&s, "/api/trial", &b);
-    assert_eq!(r.status, 413);
-    assert_refused(&r, "oversized trial");
+    refused("/api/trial", &b, "oversized trial");
     let mut b = start_body("P06");
     b["user_agent"] = "x".repeat(1_000_000).into();
-    let r = post(&s, "/api/start", &b);
-    assert_eq!(r.status, 413);
-    assert_refused(&r, "oversized start");
+    refused("/api/start", &b, "oversized start");
     assert_eq!(
         read_session_csv(&only(&a.results_dir(), "csv"))
             .unwrap()

@@ -59,7 +59,17 @@ pub fn request(
     if let Some(b) = body {
         out.extend_from_slice(b);
     }
-    s.write_all(&out)?;
+    // A server may answer a body it refuses (413) and close before reading
+    // all of it: the write then fails, but its answer may still be readable.
+    let written = s.write_all(&out);
+    if let Err(e) = &written {
+        if !matches!(
+            e.kind(),
+            std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset
+        ) {
+            return Err(written.unwrap_err());
+        }
+    }
     let mut raw = Vec::new();
     let mut buf = [0u8; 16 * 1024];
     loop {
@@ -73,7 +83,8 @@ pub fn request(
             Ok(n) => raw.extend_from_slice(&buf[..n]),
             // A server may answer (e.g. 413) and close before reading the whole body.
             Err(e) if !raw.is_empty() && e.kind() == std::io::ErrorKind::ConnectionReset => break,
-            Err(e) => return Err(e),
+            // Nothing came back after a failed write: report the write's error.
+            Err(e) => return Err(written.err().unwrap_or(e)),
         }
     }
     parse(&raw)
