@@ -16,6 +16,7 @@
 #        JP=<prebuilt jphmm binary, skips the release build>
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. benches/common.sh
 SECS=${SECONDS_:-20}
 SIZE=${SIZE:-256}
 ANNOTATED=${ANNOTATED:-20}
@@ -24,10 +25,7 @@ WORK=${WORK:-/tmp/dlib_bench}
 mkdir -p "$WORK"
 command -v ffmpeg >/dev/null || { echo "ffmpeg is needed: run ./scripts/test, which installs it" >&2; exit 1; }
 
-if ! "$VENV/bin/python" -c "import dlib, numpy, PIL" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q dlib-bin numpy pillow
-fi
+venv "$VENV" "dlib, numpy, PIL" dlib-bin numpy pillow
 PY="$VENV/bin/python"
 MODEL="$WORK/shape_predictor_68_face_landmarks.dat"
 if [ ! -f "$MODEL" ]; then
@@ -35,10 +33,7 @@ if [ ! -f "$MODEL" ]; then
   tar -xzf "$WORK"/sdist/face_recognition_models-*.tar.gz -C "$WORK/sdist" --wildcards '*/shape_predictor_68_face_landmarks.dat'
   find "$WORK/sdist" -name shape_predictor_68_face_landmarks.dat -exec mv {} "$MODEL" \;
 fi
-if [ -z "${JP:-}" ]; then
-  cargo build --release --quiet
-  JP=${CARGO_TARGET_DIR:-target}/release/jphmm
-fi
+jphmm_binary
 export JPHMM_NO_PROGRESS=1
 
 N=$("$PY" -c "print(round($SECS * 25))")

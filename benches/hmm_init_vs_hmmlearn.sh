@@ -17,6 +17,7 @@
 #        REUSE_HL=1 (keep earlier hmmlearn fits in $WORK)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. benches/common.sh
 K=${K:-6}
 D=${D:-8}
 N=${N:-6000}
@@ -28,15 +29,9 @@ VENV=${VENV:-/tmp/hmmvenv}
 WORK=${WORK:-/tmp/hmm_init_bench}
 mkdir -p "$WORK"
 
-if ! "$VENV/bin/python" -c "import hmmlearn" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q hmmlearn==0.3.3
-fi
+venv "$VENV" hmmlearn hmmlearn==0.3.3
 PY="$VENV/bin/python"
-if [ -z "${JP:-}" ]; then
-  cargo build --release --quiet
-  JP=${CARGO_TARGET_DIR:-target}/release/jphmm
-fi
+jphmm_binary
 export JPHMM_NO_PROGRESS=1
 NI=()
 if [ -n "${N_INIT:-}" ]; then NI=(--n-init "$N_INIT"); fi

@@ -18,6 +18,7 @@
 #        REUSE_HL=1 (keep earlier hmmlearn timings in $WORK)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. benches/common.sh
 N=${N:-88000}
 JP_ITERS=${JP_ITERS:-5}
 HL_ITERS=${HL_ITERS:-1}
@@ -26,15 +27,9 @@ WORK=${WORK:-/tmp/hmm_bench}
 WORKLOADS=${*:-a c b}
 mkdir -p "$WORK"
 
-if ! "$VENV/bin/python" -c "import hmmlearn" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q hmmlearn==0.3.3
-fi
+venv "$VENV" hmmlearn hmmlearn==0.3.3
 PY="$VENV/bin/python"
-if [ -z "${JP:-}" ]; then
-  cargo build --release --quiet
-  JP=${CARGO_TARGET_DIR:-target}/release/jphmm
-fi
+jphmm_binary
 export JPHMM_NO_PROGRESS=1
 
 spec() { case $1 in a) echo "80 60 10";; b) echo "300 54 1";; c) echo "200 30 10";; *) echo "unknown workload $1" >&2; exit 2;; esac; }
