@@ -3,7 +3,7 @@
 mod common;
 
 use jphmm::aam::fit::point_error;
-use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::actor::ActorVideo;
 use jphmm::track::Track;
 use jphmm::video::annotations;
 use jphmm::video::file;
@@ -15,14 +15,7 @@ const SIZE: u32 = 128;
 const FRAMES: usize = 60;
 
 fn actor() -> ActorVideo {
-    ActorVideo::new(ActorParams {
-        seed: 1,
-        seconds: FRAMES as f64 / 25.0,
-        fps: 25.0,
-        width: SIZE,
-        height: SIZE,
-        ..ActorParams::default()
-    })
+    common::video::actor(FRAMES as f64 / 25.0, SIZE)
 }
 
 /// The actor's frames as a lossless video file `dir/talk.mkv`.

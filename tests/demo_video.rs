@@ -6,7 +6,7 @@
 mod common;
 
 use common::bin;
-use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::actor::ActorVideo;
 use jphmm::video::annotations;
 use jphmm::video::VideoSource;
 use std::path::{Path, PathBuf};
@@ -15,14 +15,7 @@ const SIZE: u32 = 128;
 const SECONDS: f64 = 12.0;
 
 fn actor() -> ActorVideo {
-    ActorVideo::new(ActorParams {
-        seed: 1,
-        seconds: SECONDS,
-        fps: 25.0,
-        width: SIZE,
-        height: SIZE,
-        ..ActorParams::default()
-    })
+    common::video::actor(SECONDS, SIZE)
 }
 
 /// The actor's frames as a lossless video file `dir/talk.mkv`.

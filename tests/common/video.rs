@@ -25,3 +25,15 @@ pub fn lossless_video(dir: &Path, a: &dyn VideoSource) -> PathBuf {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     out
 }
+
+/// The default actor (seed 1, 25 fps) at `size`×`size`, `seconds` long.
+pub fn actor(seconds: f64, size: u32) -> jphmm::actor::ActorVideo {
+    jphmm::actor::ActorVideo::new(jphmm::actor::ActorParams {
+        seed: 1,
+        seconds,
+        fps: 25.0,
+        width: size,
+        height: size,
+        ..jphmm::actor::ActorParams::default()
+    })
+}
