@@ -159,11 +159,15 @@ fn decode(
 ) -> Result<Track> {
     let mut pts = space.decode_sequence(lambdas);
     match residual {
-        None => {}
+        None | Some(Residual::Frame(_)) => {}
         Some(Residual::Independent) => space.add_residual(&mut pts, rng),
         Some(Residual::Var(v)) => v.sampler(rng).add_to_points(&mut pts, rng),
     }
-    space.points_to_track(&pts, fps, Some(frames))
+    let mut t = space.points_to_track(&pts, fps, Some(frames))?;
+    if let Some(Residual::Frame(v)) = residual {
+        v.sampler(rng).add_to_frames(&mut t.data, rng);
+    }
+    Ok(t)
 }
 
 /// Computes the chain table of a JPHMM on the track it was trained on
@@ -242,9 +246,10 @@ pub fn chain_table(
             &mut rng,
         )?],
     )?;
+    let train_pts = space.points(&train)?;
     let var = match model.residual() {
         Residual::Var(v) => v.clone(),
-        Residual::Independent => ResidualVar::fit_space(space, &space.points(&train)?)?,
+        _ => ResidualVar::fit_space(space, &train_pts)?,
     };
     push(
         "residual_var",
@@ -252,6 +257,21 @@ pub fn chain_table(
             space,
             &seqs.data,
             Some(&Residual::Var(var)),
+            fps,
+            frames,
+            &mut rng,
+        )?],
+    )?;
+    let frame = match model.residual() {
+        Residual::Frame(v) => v.clone(),
+        _ => ResidualVar::fit_frames(space, &train_pts, &train)?,
+    };
+    push(
+        "residual_frame",
+        &[decode(
+            space,
+            &seqs.data,
+            Some(&Residual::Frame(frame)),
             fps,
             frames,
             &mut rng,

@@ -36,6 +36,7 @@ fn the_chain_table_measures_each_step_against_the_footage() {
             "pca",
             "residual_independent",
             "residual_var",
+            "residual_frame",
             "hmm_gaussians",
             "conditional",
             "generated"
@@ -61,6 +62,15 @@ fn the_chain_table_measures_each_step_against_the_footage() {
         );
     }
     assert!(row("pca").speed_quantile_ratios[0] < 0.5, "{table}");
+    // the frame residual puts speed back into the slow frames too (it adds the
+    // training frames' residual independently of the reconstruction, so it
+    // does not cancel the reconstruction's own motion where the footage is still)
+    let fr = row("residual_frame");
+    assert!(fr.velocity_ks < 0.8 * pca, "{table}");
+    assert!(
+        fr.speed_quantile_ratios[0] > 2.0 * row("pca").speed_quantile_ratios[0],
+        "{table}"
+    );
     assert_eq!(t.heldout_frames, trained.training.holdout_frames);
     // a track of another length is refused
     let short = track.slice(0, track.frames() - 5);

@@ -1007,6 +1007,81 @@ fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
         .contains("version 3"));
 }
 
+#[test]
+fn the_frame_residual_is_fitted_on_the_frames_stored_and_drawn_per_frame() {
+    use jphmm::models::residual::{frame_residual, Residual, ResidualKind, SPEED_BINS};
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm, ModelName::PathletHmm],
+        residual: ResidualKind::Frame,
+        ..opts()
+    };
+    let t = models::train_all(track(), &opts, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    t.save(dir.path()).unwrap();
+    let p = dir.path().join("jphmm.json");
+    let j = Jphmm::load(&p).unwrap();
+    let Residual::Frame(v) = j.residual() else {
+        panic!("a frame model draws its residual per frame")
+    };
+    assert_eq!(j.summary()["residual"], "frame");
+    let sc = v
+        .speed_scale
+        .as_ref()
+        .expect("the frame residual follows the speed");
+    assert_eq!(sc.scale.len(), SPEED_BINS);
+    let ph = PathletHmm::load(&dir.path().join("pathlet_hmm.json")).unwrap();
+    assert_eq!(ph.residual(), j.residual());
+    // fitted on the training frames: one residual vector per frame the
+    // reconstruction covers (all but the last pathlet's worth)
+    let space = j.space();
+    let train = track().slice(0, j.training().train_frames);
+    let (res, rec) = frame_residual(space, &space.points(&train).unwrap(), &train).unwrap();
+    assert_eq!(res.len(), rec.len());
+    assert_eq!(v.n, res.len() / space.dims());
+    assert!(
+        20 * v.n >= 19 * train.frames(),
+        "{} of {}",
+        v.n,
+        train.frames()
+    );
+    // a generated clip is its points' PCHIP plus one draw per frame, as large
+    // as the training frames' residual (total variance within 30 %)
+    let d = space.dims();
+    let g = j.generate(200.0, 5).unwrap();
+    let pts = j.generate_pathlets(200.0, 5).unwrap().points;
+    let smooth = space
+        .points_to_track(&pts, g.fps, Some(g.frames()))
+        .unwrap();
+    assert_eq!(smooth.frames(), g.frames());
+    let draw: Vec<f64> = g
+        .data
+        .iter()
+        .zip(&smooth.data)
+        .map(|(a, b)| a - b)
+        .collect();
+    let total_var = |x: &[f64]| -> f64 {
+        let n = (x.len() / d) as f64;
+        (0..d)
+            .map(|c| {
+                let m = x.chunks(d).map(|r| r[c]).sum::<f64>() / n;
+                x.chunks(d).map(|r| (r[c] - m).powi(2)).sum::<f64>() / n
+            })
+            .sum()
+    };
+    let (got, want) = (total_var(&draw), total_var(&res));
+    assert!(
+        (got / want - 1.0).abs() < 0.3,
+        "drawn {got} vs training {want}"
+    );
+    // a hostile speed scale is refused, naming the file
+    let mut bad: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    bad["residual_var"]["speed_scale"]["scale"][0][0] = (-1.0).into();
+    std::fs::write(&p, serde_json::to_string(&bad).unwrap()).unwrap();
+    let e = Jphmm::load(&p).unwrap_err().to_string();
+    assert!(e.contains("jphmm.json") && e.contains("speed_scale"), "{e}");
+}
+
 fn write_var_without_its_model(p: &std::path::Path, v1: &serde_json::Value) {
     let mut v = v1.clone();
     v["version"] = 2.into();

@@ -284,7 +284,7 @@ fn train_generate_figures() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["rows"].as_array().unwrap().len(), 9);
+    assert_eq!(v["rows"].as_array().unwrap().len(), 10);
     assert_eq!(v["rows"][0]["step"], "footage");
     assert_eq!(v["heldout_frames"], 300);
     // an unknown residual is refused by name, in one line

@@ -3,7 +3,7 @@
 #![allow(clippy::needless_range_loop)] // indices name matrix entries, as in the maths
 
 use jphmm::models::residual::{is_stationary, ResidualVar, VAR_ORDER};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -163,4 +163,97 @@ fn white_noise_fits_as_white_noise_and_bad_input_is_refused() {
     assert!(!is_stationary(&bad.coef[0]));
     assert!(bad.validate(2).is_err());
     assert!(v.validate(3).is_err());
+}
+
+#[test]
+fn the_speed_scale_recovers_how_the_residual_grows_with_motion() {
+    use jphmm::models::residual::{SpeedScale, SPEED_BINS};
+    // column j of the residual is (1 + g_j·s_t)·z_t with s_t ~ U(0, 1): a
+    // known standard deviation per frame speed
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let n = 100_000;
+    let g = [4.0, 0.0];
+    let speeds: Vec<f64> = (0..n).map(|_| rng.gen::<f64>()).collect();
+    let mut res = Vec::with_capacity(2 * n);
+    for &s in &speeds {
+        for gj in g {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            res.push((1.0 + gj * s) * z);
+        }
+    }
+    let sc = SpeedScale::fit(&res, 2, &speeds);
+    assert_eq!(sc.edges.len(), SPEED_BINS - 1);
+    for (j, gj) in g.into_iter().enumerate() {
+        // E[(1 + g s)²] over all s, and over the bin [b/B, (b+1)/B)
+        let m2 = |a: f64, b: f64| {
+            let f = |s: f64| s + gj * s * s + gj * gj * s * s * s / 3.0;
+            (f(b) - f(a)) / (b - a)
+        };
+        for b in 0..SPEED_BINS {
+            let (lo, hi) = (
+                b as f64 / SPEED_BINS as f64,
+                (b + 1) as f64 / SPEED_BINS as f64,
+            );
+            let want = (m2(lo, hi) / m2(0.0, 1.0)).sqrt();
+            let got = sc.scale[b][j];
+            assert!(
+                (got / want - 1.0).abs() < 0.03,
+                "column {j}, bin {b}: scale {got} vs {want}"
+            );
+        }
+    }
+}
+
+#[test]
+fn frame_draws_follow_the_speed_of_the_frames_they_are_added_to() {
+    use jphmm::models::residual::SpeedScale;
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let white: Vec<f64> = (0..20_000)
+        .map(|_| StandardNormal.sample(&mut rng))
+        .collect();
+    let mut v = ResidualVar::fit(&white, 2, VAR_ORDER).unwrap();
+    v.speed_scale = Some(SpeedScale {
+        edges: vec![0.5],
+        scale: vec![vec![1.0, 1.0], vec![3.0, 0.5]],
+    });
+    v.validate(2).unwrap();
+    // blocks of 50 still frames, then 50 frames moving by 1 per frame (column 0)
+    let n = 20_000;
+    let base: Vec<f64> = (0..n)
+        .flat_map(|t| {
+            let x = if (t / 50) % 2 == 1 { t as f64 } else { 0.0 };
+            [x, 0.0]
+        })
+        .collect();
+    let mut data = base.clone();
+    v.sampler(&mut rng).add_to_frames(&mut data, &mut rng);
+    let (mut still, mut moving) = ([0.0f64; 2], [0.0f64; 2]);
+    let (mut ns, mut nm) = (0.0, 0.0);
+    for t in 0..n {
+        // the first frame of a block is where the speed changes
+        if t % 50 == 0 {
+            continue;
+        }
+        let r = [data[2 * t] - base[2 * t], data[2 * t + 1] - base[2 * t + 1]];
+        let (acc, k) = if (t / 50) % 2 == 1 {
+            (&mut moving, &mut nm)
+        } else {
+            (&mut still, &mut ns)
+        };
+        *k += 1.0;
+        for j in 0..2 {
+            acc[j] += r[j] * r[j];
+        }
+    }
+    let ratio0 = (moving[0] / nm) / (still[0] / ns);
+    let ratio1 = (moving[1] / nm) / (still[1] / ns);
+    assert!((ratio0 / 9.0 - 1.0).abs() < 0.1, "column 0: {ratio0}");
+    assert!((ratio1 / 0.25 - 1.0).abs() < 0.1, "column 1: {ratio1}");
+    // a hostile scale is refused
+    let mut bad = v.clone();
+    bad.speed_scale.as_mut().unwrap().scale[1][0] = -1.0;
+    assert!(bad.validate(2).is_err());
+    let mut bad = v.clone();
+    bad.speed_scale.as_mut().unwrap().edges.push(0.1);
+    assert!(bad.validate(2).is_err());
 }

@@ -113,7 +113,7 @@ impl BehaviourModel for AppearanceHmm {
             out.extend(g.sample(&mut rng));
             Ok(())
         })?;
-        super::finish_track(&self.body.space, &pts, frames, self.name(), seed)
+        super::finish_track(&self.body.space, &pts, frames, self.name(), seed, None)
     }
     fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         super::save_single_file(dir, self.name(), &self.training, &self.body)

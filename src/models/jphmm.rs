@@ -650,7 +650,14 @@ impl Jphmm {
     pub fn generate_with_states(&self, seconds: f64, seed: u64) -> Result<(Track, Vec<usize>)> {
         let frames = super::check_seconds(seconds)?;
         let g = self.generate_pathlets(seconds, seed)?;
-        let track = super::finish_track(&self.body.space, &g.points, frames, self.name(), seed)?;
+        let track = super::finish_track(
+            &self.body.space,
+            &g.points,
+            frames,
+            self.name(),
+            seed,
+            Some(&self.residual),
+        )?;
         Ok((track, g.states))
     }
 }

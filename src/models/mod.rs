@@ -570,7 +570,7 @@ impl TrainingSet {
     ) -> Result<&residual::Residual> {
         if self.residual.get().is_none() {
             let (space, points) = self.space(opts, progress)?;
-            let r = residual::Residual::fit(opts.residual, space, points)?;
+            let r = residual::Residual::fit(opts.residual, space, points, &self.train)?;
             let _ = self.residual.set(r);
         }
         Ok(self.residual.get().expect("set above"))
@@ -797,8 +797,13 @@ pub(crate) fn finish_track(
     frames: usize,
     model: ModelName,
     seed: u64,
+    residual: Option<&residual::Residual>,
 ) -> Result<Track> {
     let mut t = space.points_to_track(points, crate::pathlet::OUTPUT_FPS, Some(frames))?;
+    if let Some(residual::Residual::Frame(v)) = residual {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ RESIDUAL_STREAM);
+        v.sampler(&mut rng).add_to_frames(&mut t.data, &mut rng);
+    }
     if t.frames() < frames {
         return Err(Error::invalid(format!(
             "{model}: generated {} frames, fewer than the {frames} requested",
@@ -826,13 +831,15 @@ pub(crate) fn generate_points(
     residual: Option<(&residual::Residual, u64)>,
     mut step: impl FnMut(&mut Vec<f64>) -> Result<()>,
 ) -> Result<Vec<f64>> {
-    let mut noise = residual.map(|(r, s)| {
+    let mut noise = residual.and_then(|(r, s)| {
         let mut rng = ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM);
         let var = match r {
-            residual::Residual::Var(v) => Some(v.sampler(&mut rng)),
-            residual::Residual::Independent => None,
-        };
-        (rng, var)
+            residual::Residual::Var(v) => Some(Some(v.sampler(&mut rng))),
+            residual::Residual::Independent => Some(None),
+            // drawn per frame by `finish_track`
+            residual::Residual::Frame(_) => None,
+        }?;
+        Some((rng, var))
     });
     let p = space.point_dim();
     let d = space.dims();

@@ -156,7 +156,14 @@ impl BehaviourModel for PathletHmm {
     fn generate(&self, seconds: f64, seed: u64) -> Result<Track> {
         let frames = super::check_seconds(seconds)?;
         let (pts, _) = self.generate_points(seconds, seed)?;
-        super::finish_track(&self.body.space, &pts, frames, self.name(), seed)
+        super::finish_track(
+            &self.body.space,
+            &pts,
+            frames,
+            self.name(),
+            seed,
+            Some(&self.residual),
+        )
     }
     fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         super::save_single_file(dir, self.name(), &self.training, &self.body)

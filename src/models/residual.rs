@@ -5,9 +5,10 @@
 //! minus its own pathlet reconstruction, behaviour columns only: the time
 //! column stays a function of the pathlets) is what the dropped modes carry.
 //! Every model that draws whole pathlets (`jphmm`, `pathlet_hmm`,
-//! `smoothed_pathlet_hmm`) adds a draw of it to the points it decodes, in one
-//! of two ways ([`ResidualKind`], experiment key `[models] residual`, command
-//! line `--residual`):
+//! `smoothed_pathlet_hmm`) adds a draw of it back, in one of three ways
+//! ([`ResidualKind`], experiment key `[models] residual`, command line
+//! `--residual`): the first two to the points it decodes, the third to the
+//! frames they become (for the smoothed pathlet HMM, after its smoothing):
 //!
 //! * `independent` — probabilistic PCA (Tipping & Bishop 1999): every
 //!   behaviour value of a decoded pathlet gets independent Gaussian noise
@@ -20,6 +21,13 @@
 //!   full covariance, so the residual keeps both its temporal
 //!   autocorrelation and its correlation across columns (a tracker's errors
 //!   move a whole feature group together).
+//! * `frame` — the same autoregression, fitted instead to the *frame
+//!   residual* ([`frame_residual`]: the training track minus its pathlet
+//!   reconstruction, brought back to the track's frames), and drawn once per
+//!   output frame after the PCHIP, its size following the speed of the
+//!   frame it is added to ([`SpeedScale`]). What the points' residual cannot
+//!   hold — a tracker's frame-to-frame error, which the PCHIP between points
+//!   smooths away — is drawn where it occurred, on the frames.
 //!
 //! # The VAR model
 //! With `y_t = r_t − μ` (the residual less its mean, `μ` per column),
@@ -51,6 +59,7 @@
 
 use crate::error::{Error, Result};
 use crate::pathlet::PathletSpace;
+use crate::track::Track;
 use nalgebra::{DMatrix, DVector};
 use rand_distr::Distribution;
 use serde::{Deserialize, Serialize};
@@ -65,16 +74,25 @@ pub enum ResidualKind {
     Independent,
     /// A vector autoregression fitted to the training residual ([`ResidualVar`]).
     Var,
+    /// A vector autoregression fitted to the *frame* residual: the training
+    /// track minus its pathlet reconstruction at the track's frame rate
+    /// ([`frame_residual`]), drawn once per output frame after the PCHIP.
+    Frame,
 }
 
 impl ResidualKind {
     /// Both, in option order.
-    pub const ALL: [ResidualKind; 2] = [ResidualKind::Independent, ResidualKind::Var];
+    pub const ALL: [ResidualKind; 3] = [
+        ResidualKind::Independent,
+        ResidualKind::Var,
+        ResidualKind::Frame,
+    ];
     /// The spelling in files and on the command line.
     pub const fn as_str(self) -> &'static str {
         match self {
             ResidualKind::Independent => "independent",
             ResidualKind::Var => "var",
+            ResidualKind::Frame => "frame",
         }
     }
     /// Parses `independent` or `var`.
@@ -84,7 +102,7 @@ impl ResidualKind {
             .find(|k| k.as_str() == s.trim())
             .ok_or_else(|| {
                 Error::invalid(format!(
-                    "unknown residual {s:?}: expected independent or var"
+                    "unknown residual {s:?}: expected independent, var or frame"
                 ))
             })
     }
@@ -126,6 +144,108 @@ pub struct ResidualVar {
     pub variance: Vec<f64>,
     /// Residual vectors fitted on.
     pub n: usize,
+    /// For the frame residual: how its size follows the motion (absent: a
+    /// stationary draw).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_scale: Option<SpeedScale>,
+}
+
+/// Number of speed bins of a [`SpeedScale`] (deciles of the training
+/// reconstruction's frame speed).
+pub const SPEED_BINS: usize = 10;
+
+/// How the frame residual's standard deviation follows the motion of the
+/// frames it is added to: the frame speed `s_t = ‖x̂_t − x̂_{t−1}‖` of the
+/// reconstruction (`t = 0` takes frame 1's) falls in one of [`SPEED_BINS`]
+/// bins, and column `j` of the residual is `scale[b][j]` times a draw of the
+/// stationary autoregression fitted to the residual divided by the same
+/// scales. A tracker's error is the same in still and moving frames, the
+/// representation's error grows with the motion; the scale keeps both.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SpeedScale {
+    /// Upper edges of the first `B − 1` bins, increasing (track units per frame).
+    pub edges: Vec<f64>,
+    /// Standard-deviation multiplier per bin (rows, `B`) and column (`D`).
+    pub scale: Vec<Vec<f64>>,
+}
+
+impl SpeedScale {
+    /// The bin of a frame speed.
+    pub fn bin(&self, speed: f64) -> usize {
+        self.edges.partition_point(|&e| e < speed)
+    }
+
+    /// Fits the scales of a residual (`n × d`) on the speeds of the frames it
+    /// belongs to: the bin edges are the speed deciles, and `scale[b][j]` is
+    /// the root mean square of column `j`'s centred residual over the frames
+    /// in bin `b`, over its root mean square over all frames (floored at 1e-3).
+    pub fn fit(res: &[f64], d: usize, speeds: &[f64]) -> SpeedScale {
+        let n = speeds.len();
+        let mut sorted = speeds.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let edges: Vec<f64> = (1..SPEED_BINS)
+            .map(|b| sorted[(b * n / SPEED_BINS).min(n - 1)])
+            .collect();
+        let mean: Vec<f64> = (0..d)
+            .map(|j| (0..n).map(|t| res[t * d + j]).sum::<f64>() / n as f64)
+            .collect();
+        let mut all = vec![0.0; d];
+        let mut per = vec![vec![0.0; d]; SPEED_BINS];
+        let mut count = vec![0usize; SPEED_BINS];
+        let tmp = SpeedScale {
+            edges: edges.clone(),
+            scale: Vec::new(),
+        };
+        for t in 0..n {
+            let b = tmp.bin(speeds[t]);
+            count[b] += 1;
+            for j in 0..d {
+                let y = (res[t * d + j] - mean[j]).powi(2);
+                all[j] += y;
+                per[b][j] += y;
+            }
+        }
+        let scale = per
+            .iter()
+            .zip(&count)
+            .map(|(row, &c)| {
+                row.iter()
+                    .zip(&all)
+                    .map(|(&s, &a)| {
+                        if c == 0 || a <= 0.0 {
+                            1.0
+                        } else {
+                            ((s / c as f64) / (a / n as f64)).sqrt().max(1e-3)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        SpeedScale { edges, scale }
+    }
+}
+
+/// Frame speeds `‖x_t − x_{t−1}‖` of row-major frames of `d` columns
+/// (frame 0 takes frame 1's; a single frame is still).
+pub fn frame_speeds(data: &[f64], d: usize) -> Vec<f64> {
+    let n = data.len() / d;
+    let mut s: Vec<f64> = (0..n)
+        .map(|t| {
+            if t == 0 {
+                return 0.0;
+            }
+            data[(t - 1) * d..t * d]
+                .iter()
+                .zip(&data[t * d..(t + 1) * d])
+                .map(|(a, b)| (b - a) * (b - a))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    if n > 1 {
+        s[0] = s[1];
+    }
+    s
 }
 
 impl ResidualVar {
@@ -217,6 +337,7 @@ impl ResidualVar {
                 .collect(),
             variance,
             n,
+            speed_scale: None,
         })
     }
 
@@ -227,6 +348,24 @@ impl ResidualVar {
     pub fn fit_space(space: &PathletSpace, points: &[f64]) -> Result<ResidualVar> {
         let res = reconstruction_residual(space, points);
         ResidualVar::fit(&res, space.dims(), VAR_ORDER)
+    }
+
+    /// Fits the autoregression to the frame residual of a training track
+    /// ([`frame_residual`]).
+    pub fn fit_frames(space: &PathletSpace, points: &[f64], track: &Track) -> Result<ResidualVar> {
+        let d = space.dims();
+        let (mut res, rec) = frame_residual(space, points, track)?;
+        let sc = SpeedScale::fit(&res, d, &frame_speeds(&rec, d));
+        let speeds = frame_speeds(&rec, d);
+        for (t, row) in res.chunks_mut(d).enumerate() {
+            let k = &sc.scale[sc.bin(speeds[t])];
+            for (v, s) in row.iter_mut().zip(k) {
+                *v /= s;
+            }
+        }
+        let mut v = ResidualVar::fit(&res, d, VAR_ORDER)?;
+        v.speed_scale = Some(sc);
+        Ok(v)
     }
 
     /// Checks the shapes and values of a deserialised model.
@@ -265,6 +404,22 @@ impl ResidualVar {
         }
         if self.coef.iter().any(|c| !is_stationary(c)) {
             return bad("an AR polynomial is not stationary");
+        }
+        if let Some(sc) = &self.speed_scale {
+            if sc.edges.len() + 1 != sc.scale.len() || sc.scale.iter().any(|r| r.len() != dims) {
+                return bad("speed_scale has the wrong shape");
+            }
+            if sc.edges.iter().any(|e| !e.is_finite()) || sc.edges.windows(2).any(|w| w[0] > w[1]) {
+                return bad("speed_scale edges must be finite and increasing");
+            }
+            if sc
+                .scale
+                .iter()
+                .flatten()
+                .any(|v| !(v.is_finite() && *v > 0.0))
+            {
+                return bad("speed_scale values must be finite and positive");
+            }
         }
         Ok(())
     }
@@ -325,6 +480,27 @@ impl VarSampler<'_> {
         }
     }
 
+    /// Adds one residual draw to every frame of `data` (rows of `D`).
+    ///
+    /// With a [`SpeedScale`], each draw is scaled by the bin of the frame's
+    /// speed in `data` before the residual is added.
+    pub fn add_to_frames<R: rand::Rng>(&mut self, data: &mut [f64], rng: &mut R) {
+        let d = self.var.dims;
+        let speeds = self.var.speed_scale.as_ref().map(|_| frame_speeds(data, d));
+        let mut r = vec![0.0; d];
+        for (t, x) in data.chunks_mut(d).enumerate() {
+            self.next_into(&mut r, rng);
+            if let (Some(sc), Some(sp)) = (&self.var.speed_scale, &speeds) {
+                for (v, s) in r.iter_mut().zip(&sc.scale[sc.bin(sp[t])]) {
+                    *v *= s;
+                }
+            }
+            for (a, b) in x.iter_mut().zip(&r) {
+                *a += b;
+            }
+        }
+    }
+
     /// Adds one residual draw to the behaviour columns of every point in
     /// `points` (rows of `D + 1`; the time column is left alone).
     pub fn add_to_points<R: rand::Rng>(&mut self, points: &mut [f64], rng: &mut R) {
@@ -375,6 +551,35 @@ pub fn reconstruction_residual(space: &PathletSpace, points: &[f64]) -> Vec<f64>
     res
 }
 
+/// The frame residual of a training track: its frames minus their pathlet
+/// reconstruction (`frames × D`, row-major, over the frames the offset-0
+/// pathlets cover). The reconstruction decodes the behaviour columns of each
+/// point from its pathlet's PCA coordinates but keeps the point's own time
+/// column, so the reconstructed points fall where the track's did, and is
+/// brought back to the track's frames by the PCHIP generation uses
+/// ([`PathletSpace::points_to_track`]).
+pub fn frame_residual(
+    space: &PathletSpace,
+    points: &[f64],
+    track: &Track,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let p = space.point_dim();
+    let d = space.dims();
+    let seqs = space.pathlets(points, false, 1);
+    let mut back = space.decode_sequence(&seqs.data);
+    for (xh, x) in back.chunks_mut(p).zip(points.chunks(p)) {
+        xh[d] = x[d];
+    }
+    let rec = space.points_to_track(&back, track.fps, Some(track.frames()))?;
+    let n = rec.frames();
+    let res = track.data[..n * d]
+        .iter()
+        .zip(&rec.data[..n * d])
+        .map(|(a, b)| a - b)
+        .collect();
+    Ok((res, rec.data))
+}
+
 /// The residual a model adds back, as stored in its file (`residual` and
 /// `residual_var` fields; files without them are `independent`).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -384,6 +589,8 @@ pub enum Residual {
     Independent,
     /// [`ResidualKind::Var`] with its fitted model.
     Var(ResidualVar),
+    /// [`ResidualKind::Frame`] with its fitted model.
+    Frame(ResidualVar),
 }
 
 impl Residual {
@@ -392,13 +599,21 @@ impl Residual {
         match self {
             Residual::Independent => ResidualKind::Independent,
             Residual::Var(_) => ResidualKind::Var,
+            Residual::Frame(_) => ResidualKind::Frame,
         }
     }
-    /// Fits the residual of `kind` on a space's training points.
-    pub fn fit(kind: ResidualKind, space: &PathletSpace, points: &[f64]) -> Result<Residual> {
+    /// Fits the residual of `kind` on a space's training points and the
+    /// training track they were resampled from.
+    pub fn fit(
+        kind: ResidualKind,
+        space: &PathletSpace,
+        points: &[f64],
+        track: &Track,
+    ) -> Result<Residual> {
         Ok(match kind {
             ResidualKind::Independent => Residual::Independent,
             ResidualKind::Var => Residual::Var(ResidualVar::fit_space(space, points)?),
+            ResidualKind::Frame => Residual::Frame(ResidualVar::fit_frames(space, points, track)?),
         })
     }
 }
@@ -423,6 +638,10 @@ impl ResidualFields {
                 residual: ResidualKind::Var,
                 residual_var: Some(v.clone()),
             },
+            Residual::Frame(v) => ResidualFields {
+                residual: ResidualKind::Frame,
+                residual_var: Some(v.clone()),
+            },
         }
     }
     /// Back to a residual, checked against the space's behaviour columns.
@@ -433,9 +652,13 @@ impl ResidualFields {
                 v.validate(dims)?;
                 Ok(Residual::Var(v.clone()))
             }
-            (ResidualKind::Var, None) => Err(Error::invalid(
-                "residual is \"var\" but the file has no residual_var",
-            )),
+            (ResidualKind::Frame, Some(v)) => {
+                v.validate(dims)?;
+                Ok(Residual::Frame(v.clone()))
+            }
+            (kind, None) => Err(Error::invalid(format!(
+                "residual is \"{kind}\" but the file has no residual_var"
+            ))),
         }
     }
 }

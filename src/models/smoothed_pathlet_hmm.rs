@@ -244,7 +244,14 @@ impl BehaviourModel for SmoothedPathletHmm {
         for i in 0..m {
             pts[i * p..i * p + d].copy_from_slice(&z[i * d..(i + 1) * d]);
         }
-        super::finish_track(space, &pts, frames, self.name(), seed)
+        super::finish_track(
+            space,
+            &pts,
+            frames,
+            self.name(),
+            seed,
+            Some(self.inner.residual()),
+        )
     }
     fn save(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         let p = dir.join(self.name().file_name());
