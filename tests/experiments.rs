@@ -44,17 +44,27 @@ fn every_experiment_file_loads() {
 }
 
 #[test]
-fn generic_tracker_is_bmvc2003_with_the_generic_noise() {
+fn generic_tracker_is_bmvc2003_with_the_generic_noise_and_the_frame_residual() {
     let strip = |mut v: Value| {
         let t = v.as_table_mut().unwrap();
         t.remove("name");
         t.remove("description");
         t["source"].as_table_mut().unwrap().remove("tracker_noise");
+        t["models"].as_table_mut().unwrap().remove("residual");
         v
     };
     let g = read("generic_tracker.toml");
     assert_eq!(g["source"]["tracker_noise"].as_str(), Some("generic"));
-    assert_eq!(strip(g), strip(read("bmvc2003.toml")));
+    // the residual that holds a generic tracker's independent error
+    assert_eq!(g["models"]["residual"].as_str(), Some("frame"));
+    let b = read("bmvc2003.toml");
+    assert_eq!(b["models"]["residual"].as_str(), Some("independent"));
+    assert_eq!(strip(g), strip(b));
+    let e = Experiment::load(&experiments_dir().join("generic_tracker.toml")).unwrap();
+    assert_eq!(
+        e.models.train_options().residual,
+        jphmm::models::residual::ResidualKind::Frame
+    );
 }
 
 #[test]
