@@ -81,7 +81,7 @@ pub enum ResidualKind {
 }
 
 impl ResidualKind {
-    /// Both, in option order.
+    /// All three, in option order.
     pub const ALL: [ResidualKind; 3] = [
         ResidualKind::Independent,
         ResidualKind::Var,
@@ -95,7 +95,7 @@ impl ResidualKind {
             ResidualKind::Frame => "frame",
         }
     }
-    /// Parses `independent` or `var`.
+    /// Parses `independent`, `var` or `frame`.
     pub fn parse(s: &str) -> Result<ResidualKind> {
         ResidualKind::ALL
             .into_iter()
@@ -179,8 +179,15 @@ impl SpeedScale {
     /// belongs to: the bin edges are the speed deciles, and `scale[b][j]` is
     /// the root mean square of column `j`'s centred residual over the frames
     /// in bin `b`, over its root mean square over all frames (floored at 1e-3).
+    /// With no frames every scale is 1.
     pub fn fit(res: &[f64], d: usize, speeds: &[f64]) -> SpeedScale {
         let n = speeds.len();
+        if n == 0 {
+            return SpeedScale {
+                edges: vec![0.0; SPEED_BINS - 1],
+                scale: vec![vec![1.0; d]; SPEED_BINS],
+            };
+        }
         let mut sorted = speeds.to_vec();
         sorted.sort_by(f64::total_cmp);
         let edges: Vec<f64> = (1..SPEED_BINS)
@@ -355,8 +362,15 @@ impl ResidualVar {
     pub fn fit_frames(space: &PathletSpace, points: &[f64], track: &Track) -> Result<ResidualVar> {
         let d = space.dims();
         let (mut res, rec) = frame_residual(space, points, track)?;
-        let sc = SpeedScale::fit(&res, d, &frame_speeds(&rec, d));
         let speeds = frame_speeds(&rec, d);
+        if speeds.len() < 10 * SPEED_BINS {
+            return Err(Error::invalid(format!(
+                "residual: {} frames are too few to fit the frame residual (at least {})",
+                speeds.len(),
+                10 * SPEED_BINS
+            )));
+        }
+        let sc = SpeedScale::fit(&res, d, &speeds);
         for (t, row) in res.chunks_mut(d).enumerate() {
             let k = &sc.scale[sc.bin(speeds[t])];
             for (v, s) in row.iter_mut().zip(k) {
