@@ -15,6 +15,7 @@
 //! | `pca` | + the model's pathlet PCA (with its dimension cap) |
 //! | `residual_independent` | + the residual added back as independent noise |
 //! | `residual_var` | + the residual drawn from the autoregression (fitted on the training part) |
+//! | `residual_frame` | the `pca` row's points at the footage's frame rate, + the frame residual drawn per frame (fitted on the training part) |
 //! | `hmm_gaussians` | each pathlet replaced by a draw from its Viterbi state's Gaussian (JPHMM, second block), + the model's residual |
 //! | `conditional` | each pathlet replaced by eq. 10's draw given the footage's previous pathlet and the Viterbi state, + the model's residual |
 //! | `generated` | free JPHMM generation (clips of the pool's length) |
@@ -26,6 +27,14 @@
 //! percentile, divided by 0.01, as in `jphmm realism`), `velocity_ks` (KS
 //! distance of the speeds to `H`'s), `velocity_rms_ratio`, and the speed
 //! quantiles q10, q50, q90, q99 divided by `H`'s.
+//!
+//! A second table, the *pace* ([`Pace`]), compares how fast the footage and
+//! free generation go through pathlets, and whether a difference comes from
+//! the states the chain visits or from the draws within a state: the mean
+//! log time step `ln Δτ` of the points, in frames (the footage's points with
+//! their Viterbi states, the generated points with the states that drew
+//! them), and the same mean with one side's state occupancy and the other
+//! side's per-state means.
 
 use crate::error::{Error, Result};
 use crate::models::jphmm::Jphmm;
@@ -57,10 +66,86 @@ pub struct ChainRow {
     pub speed_quantile_ratios: Vec<f64>,
 }
 
+/// How fast the footage and free generation go through pathlets (see the
+/// module docs). Each pair is (footage, generated).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Pace {
+    /// Pathlets per 10 s.
+    pub pathlets_per_10s: [f64; 2],
+    /// Mean `ln Δτ` of the points, frames.
+    pub mean_log_step: [f64; 2],
+    /// Mean run of one state, pathlets.
+    pub mean_state_run: [f64; 2],
+    /// Mean `ln Δτ` with the generated state occupancy and the footage's
+    /// per-state means (states both visit).
+    pub generated_occupancy_footage_steps: f64,
+    /// Mean `ln Δτ` with the footage's state occupancy and the generated
+    /// per-state means (states both visit).
+    pub footage_occupancy_generated_steps: f64,
+}
+
+/// Per-state sums of `ln Δτ` (sum, points) and the run lengths of a state
+/// sequence, gathered over pathlets.
+struct PaceSums {
+    per_state: Vec<(f64, usize)>,
+    seconds: f64,
+    pathlets: usize,
+    runs: usize,
+}
+
+impl PaceSums {
+    fn new(k: usize) -> PaceSums {
+        PaceSums {
+            per_state: vec![(0.0, 0); k],
+            seconds: 0.0,
+            pathlets: 0,
+            runs: 0,
+        }
+    }
+    /// Adds the pathlets of `points` (`l` points each) with their states.
+    fn add(&mut self, space: &PathletSpace, points: &[f64], states: &[usize]) {
+        let (p, d, l) = (space.point_dim(), space.dims(), space.length);
+        let [lo, hi] = space.log_step_range;
+        for (n, &q) in states.iter().enumerate() {
+            if (n + 1) * l * p > points.len() {
+                break;
+            }
+            if n == 0 || states[n - 1] != q {
+                self.runs += 1;
+            }
+            self.pathlets += 1;
+            for x in points[n * l * p..(n + 1) * l * p].chunks(p) {
+                let t = (x[d] / space.time_scale).clamp(lo, hi);
+                self.per_state[q].0 += t;
+                self.per_state[q].1 += 1;
+                self.seconds += t.exp() / space.fps;
+            }
+        }
+    }
+    fn mean(&self) -> f64 {
+        let (s, n) = self
+            .per_state
+            .iter()
+            .fold((0.0, 0), |(a, b), &(s, n)| (a + s, b + n));
+        s / n.max(1) as f64
+    }
+    /// Mean of `means`' per-state means weighted by this side's occupancy.
+    fn cross(&self, means: &PaceSums) -> f64 {
+        let (mut s, mut w) = (0.0, 0.0);
+        for (&(_, n), &(ms, mn)) in self.per_state.iter().zip(&means.per_state) {
+            if n > 0 && mn > 0 {
+                s += n as f64 * ms / mn as f64;
+                w += n as f64;
+            }
+        }
+        s / w.max(1.0)
+    }
+}
+
 /// The table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ChainTable {
-    /// Format version (1).
+    /// Format version (2; version 1 had no `pace`).
     pub version: u32,
     /// Held-out frames.
     pub heldout_frames: usize,
@@ -70,6 +155,8 @@ pub struct ChainTable {
     pub pathlet_dims: [usize; 2],
     /// The rows, in chain order.
     pub rows: Vec<ChainRow>,
+    /// The footage's and free generation's pace through pathlets.
+    pub pace: Pace,
 }
 
 /// Options of [`chain_table`].
@@ -317,12 +404,41 @@ pub fn chain_table(
         .collect::<Result<Vec<_>>>()?;
     push("generated", &clips)?;
 
+    // the pace: pathlet n ≥ 1 of the footage is the second of long pathlet n − 1
+    let k = model.hmm().n_states();
+    let mut foot = PaceSums::new(k);
+    let l = space.length;
+    let p = space.point_dim();
+    if n_pathlets > 1 {
+        let states: Vec<usize> = (1..n_pathlets)
+            .map(|n| path[(n - 1).min(path.len() - 1)])
+            .collect();
+        foot.add(space, &pts[l * p..], &states);
+    }
+    let mut gen = PaceSums::new(k);
+    for i in 0..opts.clips.max(1) {
+        let g =
+            model.generate_pathlets(opts.clip_seconds, opts.seed.wrapping_add(1000 + i as u64))?;
+        gen.add(space, &g.points, &g.states);
+    }
+    let per_10s = |s: &PaceSums| 10.0 * s.pathlets as f64 / s.seconds.max(1e-12);
+    let run = |s: &PaceSums| s.pathlets as f64 / s.runs.max(1) as f64;
+    let pace = Pace {
+        pathlets_per_10s: [per_10s(&foot), per_10s(&gen)],
+        mean_log_step: [foot.mean(), gen.mean()],
+        mean_state_run: [run(&foot), run(&gen)],
+        generated_occupancy_footage_steps: gen.cross(&foot),
+        footage_occupancy_generated_steps: foot.cross(&gen),
+    };
+    progress("pace");
+
     Ok(ChainTable {
-        version: 1,
+        version: 2,
         heldout_frames: frames,
         heldout_speed_quantiles: reference.q.clone(),
         pathlet_dims: [space.dim(), uncapped.dim()],
         rows,
+        pace,
     })
 }
 
@@ -346,6 +462,51 @@ impl ChainTable {
                     .join(" | ")
             ));
         }
+        let pc = &self.pace;
+        s.push_str(&format!(
+            "\n| pace | pathlets per 10 s | mean ln Δτ (frames) | mean state run (pathlets) |\n|---|---|---|---|\n\
+             | footage (Viterbi states) | {:.1} | {:.3} | {:.2} |\n\
+             | generated | {:.1} | {:.3} | {:.2} |\n\n\
+             Mean ln Δτ with the generated state occupancy and the footage's per-state means: {:.3}; \
+             with the footage's occupancy and the generated per-state means: {:.3}.\n",
+            pc.pathlets_per_10s[0],
+            pc.mean_log_step[0],
+            pc.mean_state_run[0],
+            pc.pathlets_per_10s[1],
+            pc.mean_log_step[1],
+            pc.mean_state_run[1],
+            pc.generated_occupancy_footage_steps,
+            pc.footage_occupancy_generated_steps,
+        ));
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PaceSums;
+
+    #[test]
+    fn the_pace_decomposition_separates_occupancy_from_the_draws() {
+        // two states: state 0 takes log-steps −1, state 1 takes +1
+        let mut a = PaceSums::new(2);
+        a.per_state = vec![(-30.0, 30), (10.0, 10)];
+        let mut b = PaceSums::new(2);
+        // the same per-state means, the other occupancy
+        b.per_state = vec![(-10.0, 10), (30.0, 30)];
+        assert!((a.mean() + 0.5).abs() < 1e-12);
+        assert!((b.mean() - 0.5).abs() < 1e-12);
+        // with its own means, each side's occupancy gives its own mean
+        assert!((a.cross(&a) - a.mean()).abs() < 1e-12);
+        // b's occupancy with a's per-state means is b's mean: the difference is occupancy
+        assert!((b.cross(&a) - b.mean()).abs() < 1e-12);
+        // per-state means shifted by +0.2: a's occupancy with them is a's mean + 0.2
+        let mut c = PaceSums::new(2);
+        c.per_state = vec![(-0.8 * 5.0, 5), (1.2 * 5.0, 5)];
+        assert!((a.cross(&c) - (a.mean() + 0.2)).abs() < 1e-12);
+        // states one side never visits are left out
+        let mut d = PaceSums::new(2);
+        d.per_state = vec![(-4.0, 4), (0.0, 0)];
+        assert!((a.cross(&d) + 1.0).abs() < 1e-12);
     }
 }

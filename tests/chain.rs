@@ -72,6 +72,25 @@ fn the_chain_table_measures_each_step_against_the_footage() {
         "{table}"
     );
     assert_eq!(t.heldout_frames, trained.training.holdout_frames);
+    // the pace: the footage's pathlets per 10 s are its pathlets over its length
+    let pc = &t.pace;
+    let info = &trained.training;
+    let held = track.slice(info.train_frames, info.track_frames);
+    let n_foot = j
+        .space()
+        .pathlets(&j.space().points(&held).unwrap(), false, 1)
+        .len()
+        - 1;
+    let secs = held.frames() as f64 / held.fps;
+    let want = 10.0 * n_foot as f64 / secs;
+    assert!(
+        (pc.pathlets_per_10s[0] / want - 1.0).abs() < 0.05,
+        "{} vs {want}\n{table}",
+        pc.pathlets_per_10s[0]
+    );
+    assert!(pc.mean_state_run.iter().all(|r| *r >= 1.0), "{table}");
+    assert!(pc.pathlets_per_10s[1] > 0.0 && pc.mean_log_step.iter().all(|v| v.is_finite()));
+    assert!(table.contains("| pace |"), "{table}");
     // a track of another length is refused
     let short = track.slice(0, track.frames() - 5);
     let e = chain_table(&j, &short, &copts, &|_| {}).unwrap_err();

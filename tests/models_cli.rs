@@ -285,6 +285,8 @@ fn train_generate_figures() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["rows"].as_array().unwrap().len(), 10);
+    assert_eq!(v["version"], 2);
+    assert_eq!(v["pace"]["mean_log_step"].as_array().unwrap().len(), 2);
     assert_eq!(v["rows"][0]["step"], "footage");
     assert_eq!(v["heldout_frames"], 300);
     // an unknown residual is refused by name, in one line

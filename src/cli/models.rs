@@ -261,7 +261,7 @@ pub fn chain(args: ChainArgs) -> anyhow::Result<()> {
         clip_seconds: args.clip_seconds,
         seed: args.seed,
     };
-    let pb = super::progress(9, "chain");
+    let pb = super::progress(11, "chain");
     let table = crate::chain::chain_table(&model, &track, &opts, &|_| pb.inc(1))?;
     pb.finish_and_clear();
     if args.json {
