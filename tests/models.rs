@@ -949,6 +949,24 @@ fn figures_are_written() {
     assert_eq!(csv.lines().count(), 5);
 }
 
+/// The JPHMM and pathlet HMM trained with `residual`, saved to a temporary
+/// directory: (the directory, the JPHMM's file, the JPHMM read back).
+fn saved_with_residual(
+    residual: jphmm::models::residual::ResidualKind,
+) -> (tempfile::TempDir, std::path::PathBuf, Jphmm) {
+    let opts = TrainOptions {
+        only: vec![ModelName::Jphmm, ModelName::PathletHmm],
+        residual,
+        ..opts()
+    };
+    let t = models::train_all(track(), &opts, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    t.save(dir.path()).unwrap();
+    let p = dir.path().join("jphmm.json");
+    let j = Jphmm::load(&p).unwrap();
+    (dir, p, j)
+}
+
 #[test]
 fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
     use jphmm::models::residual::{Residual, ResidualKind};
@@ -957,16 +975,7 @@ fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
         ResidualKind::Independent,
         "independent noise is the default"
     );
-    let opts = TrainOptions {
-        only: vec![ModelName::Jphmm, ModelName::PathletHmm],
-        residual: ResidualKind::Var,
-        ..opts()
-    };
-    let t = models::train_all(track(), &opts, &|_| {}).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    t.save(dir.path()).unwrap();
-    let p = dir.path().join("jphmm.json");
-    let j = Jphmm::load(&p).unwrap();
+    let (dir, p, j) = saved_with_residual(ResidualKind::Var);
     let Residual::Var(v) = j.residual() else {
         panic!("a var model draws its residual from the autoregression")
     };
@@ -1010,16 +1019,7 @@ fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
 #[test]
 fn the_frame_residual_is_fitted_on_the_frames_stored_and_drawn_per_frame() {
     use jphmm::models::residual::{frame_residual, Residual, ResidualKind, SPEED_BINS};
-    let opts = TrainOptions {
-        only: vec![ModelName::Jphmm, ModelName::PathletHmm],
-        residual: ResidualKind::Frame,
-        ..opts()
-    };
-    let t = models::train_all(track(), &opts, &|_| {}).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    t.save(dir.path()).unwrap();
-    let p = dir.path().join("jphmm.json");
-    let j = Jphmm::load(&p).unwrap();
+    let (dir, p, j) = saved_with_residual(ResidualKind::Frame);
     let Residual::Frame(v) = j.residual() else {
         panic!("a frame model draws its residual per frame")
     };

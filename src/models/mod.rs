@@ -831,16 +831,18 @@ pub(crate) fn generate_points(
     residual: Option<(&residual::Residual, u64)>,
     mut step: impl FnMut(&mut Vec<f64>) -> Result<()>,
 ) -> Result<Vec<f64>> {
-    let mut noise = residual.and_then(|(r, s)| {
-        let mut rng = ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM);
-        let var = match r {
-            residual::Residual::Var(v) => Some(Some(v.sampler(&mut rng))),
-            residual::Residual::Independent => Some(None),
-            // drawn per frame by `finish_track`
-            residual::Residual::Frame(_) => None,
-        }?;
-        Some((rng, var))
-    });
+    let mut noise = match residual {
+        // the frame residual is drawn per frame by `finish_track`
+        None | Some((residual::Residual::Frame(_), _)) => None,
+        Some((r, s)) => {
+            let mut rng = ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM);
+            let var = match r {
+                residual::Residual::Var(v) => Some(v.sampler(&mut rng)),
+                _ => None,
+            };
+            Some((rng, var))
+        }
+    };
     let p = space.point_dim();
     let d = space.dims();
     let need = seconds + 2.0 / crate::pathlet::OUTPUT_FPS;

@@ -172,7 +172,7 @@ pub struct SpeedScale {
 impl SpeedScale {
     /// The bin of a frame speed.
     pub fn bin(&self, speed: f64) -> usize {
-        self.edges.partition_point(|&e| e < speed)
+        bin_of(&self.edges, speed)
     }
 
     /// Fits the scales of a residual (`n × d`) on the speeds of the frames it
@@ -199,12 +199,8 @@ impl SpeedScale {
         let mut all = vec![0.0; d];
         let mut per = vec![vec![0.0; d]; SPEED_BINS];
         let mut count = vec![0usize; SPEED_BINS];
-        let tmp = SpeedScale {
-            edges: edges.clone(),
-            scale: Vec::new(),
-        };
         for t in 0..n {
-            let b = tmp.bin(speeds[t]);
+            let b = bin_of(&edges, speeds[t]);
             count[b] += 1;
             for j in 0..d {
                 let y = (res[t * d + j] - mean[j]).powi(2);
@@ -230,6 +226,11 @@ impl SpeedScale {
             .collect();
         SpeedScale { edges, scale }
     }
+}
+
+/// The bin of `speed` among increasing upper `edges`.
+fn bin_of(edges: &[f64], speed: f64) -> usize {
+    edges.partition_point(|&e| e < speed)
 }
 
 /// Frame speeds `‖x_t − x_{t−1}‖` of row-major frames of `d` columns
