@@ -12,7 +12,9 @@
 //! | `footage` | nothing (the reference: jump ratio 1, KS 0) |
 //! | `resample` | arc-length resampling into points, then PCHIP back to 25 fps |
 //! | `pca_uncapped` | + the pathlet PCA at the requested variance with no dimension cap (refitted on the training part) |
+//! | `pca_cap{N}`, `pca_cap{N}_independent` | (for each `--caps N`) the PCA refitted with cap `N`, without and with the independent residual |
 //! | `pca` | + the model's pathlet PCA (with its dimension cap) |
+//! | `pca_footage_time` | the `pca` row's points with the footage's own time column |
 //! | `residual_independent` | + the residual added back as independent noise |
 //! | `residual_var` | + the residual drawn from the autoregression (fitted on the training part) |
 //! | `residual_frame` | the `pca` row's points at the footage's frame rate, + the frame residual drawn per frame (fitted on the training part) |
@@ -26,7 +28,11 @@
 //! `jump_ratio` (the fraction of steps whose speed ‖v_t‖ exceeds `H`'s 99th
 //! percentile, divided by 0.01, as in `jphmm realism`), `velocity_ks` (KS
 //! distance of the speeds to `H`'s), `velocity_rms_ratio`, and the speed
-//! quantiles q10, q50, q90, q99 divided by `H`'s.
+//! quantiles q10, q50, q90, q99 divided by `H`'s. The rows that draw (the
+//! residual rows, `hmm_gaussians`, `conditional`) pool
+//! [`ChainOptions::draws`] draws over the footage: one draw gives a jump
+//! ratio from about a hundred steps above the 99th percentile, which moves by
+//! ±0.05–0.1 from one draw to the next.
 //!
 //! A second table, the *pace* ([`Pace`]), compares how fast the footage and
 //! free generation go through pathlets, and whether a difference comes from
@@ -145,8 +151,10 @@ impl PaceSums {
 /// The table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ChainTable {
-    /// Format version (2; version 1 had no `pace`).
+    /// Format version (3; version 2 had no `draws`, version 1 no `pace`).
     pub version: u32,
+    /// Draws pooled in each row that draws ([`ChainOptions::draws`]).
+    pub draws: usize,
     /// Held-out frames.
     pub heldout_frames: usize,
     /// The footage's speed quantiles ([`SPEED_QUANTILES`]), perceptual units per frame.
@@ -168,6 +176,15 @@ pub struct ChainOptions {
     pub clip_seconds: f64,
     /// Seed of every draw.
     pub seed: u64,
+    /// Draws pooled in each row that draws (the residual, `hmm_gaussians`
+    /// and `conditional` rows): one draw over the footage gives a jump ratio
+    /// from about a hundred steps above the footage's 99th percentile, whose
+    /// count varies by ±10 % from draw to draw.
+    pub draws: usize,
+    /// Extra dimension caps to measure: for each, rows `pca_cap{N}` (the
+    /// pathlet PCA refitted on the training part with that cap) and
+    /// `pca_cap{N}_independent` (+ the independent residual).
+    pub caps: Vec<usize>,
 }
 
 impl Default for ChainOptions {
@@ -176,6 +193,8 @@ impl Default for ChainOptions {
             clips: 20,
             clip_seconds: 10.0,
             seed: 1,
+            draws: 5,
+            caps: Vec::new(),
         }
     }
 }
@@ -257,6 +276,21 @@ fn decode(
     Ok(t)
 }
 
+/// [`decode`] `draws` times (at least once), for rows pooled over draws.
+fn decode_draws(
+    space: &PathletSpace,
+    lambdas: &[f64],
+    residual: &Residual,
+    fps: f64,
+    frames: usize,
+    draws: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Track>> {
+    (0..draws.max(1))
+        .map(|_| decode(space, lambdas, Some(residual), fps, frames, rng))
+        .collect()
+}
+
 /// Computes the chain table of a JPHMM on the track it was trained on
 /// (the model's training record gives the hold-out). `progress` is called
 /// once per row.
@@ -275,6 +309,11 @@ pub fn chain_table(
             track.frames(),
             info.track_frames
         )));
+    }
+    if opts.caps.contains(&0) {
+        return Err(Error::invalid(
+            "a dimension cap to measure must be at least 1 (the uncapped PCA is always measured)",
+        ));
     }
     if info.holdout_frames < 3 * model.space().length + 1 {
         return Err(Error::invalid(format!(
@@ -316,22 +355,60 @@ pub fn chain_table(
         &[decode(&uncapped, &useqs.data, None, fps, frames, &mut rng)?],
     )?;
     drop(train_pts_u);
+    for &cap in &opts.caps {
+        let (cs, _) = PathletSpace::fit(
+            &train,
+            space.length,
+            space.variance_fraction,
+            Some(cap),
+            space.time_share,
+        )?;
+        let cq = cs.pathlets(&cs.points(&held)?, false, 1);
+        push(
+            &format!("pca_cap{cap}"),
+            &[decode(&cs, &cq.data, None, fps, frames, &mut rng)?],
+        )?;
+        push(
+            &format!("pca_cap{cap}_independent"),
+            &decode_draws(
+                &cs,
+                &cq.data,
+                &Residual::Independent,
+                fps,
+                frames,
+                opts.draws,
+                &mut rng,
+            )?,
+        )?;
+    }
 
     let seqs = space.pathlets(&pts, false, 1);
     push(
         "pca",
         &[decode(space, &seqs.data, None, fps, frames, &mut rng)?],
     )?;
+    // the same points with the footage's own time column: how much of the
+    // PCA's loss is in the timing of the points
+    let mut own_time = space.decode_sequence(&seqs.data);
+    let (p, d) = (space.point_dim(), space.dims());
+    for (x, y) in own_time.chunks_mut(p).zip(pts.chunks(p)) {
+        x[d] = y[d];
+    }
+    push(
+        "pca_footage_time",
+        &[space.points_to_track(&own_time, fps, Some(frames))?],
+    )?;
     push(
         "residual_independent",
-        &[decode(
+        &decode_draws(
             space,
             &seqs.data,
-            Some(&Residual::Independent),
+            &Residual::Independent,
             fps,
             frames,
+            opts.draws,
             &mut rng,
-        )?],
+        )?,
     )?;
     let train_pts = space.points(&train)?;
     let var = match model.residual() {
@@ -340,14 +417,15 @@ pub fn chain_table(
     };
     push(
         "residual_var",
-        &[decode(
+        &decode_draws(
             space,
             &seqs.data,
-            Some(&Residual::Var(var)),
+            &Residual::Var(var),
             fps,
             frames,
+            opts.draws,
             &mut rng,
-        )?],
+        )?,
     )?;
     let frame = match model.residual() {
         Residual::Frame(v) => v.clone(),
@@ -355,14 +433,15 @@ pub fn chain_table(
     };
     push(
         "residual_frame",
-        &[decode(
+        &decode_draws(
             space,
             &seqs.data,
-            Some(&Residual::Frame(frame)),
+            &Residual::Frame(frame),
             fps,
             frames,
+            opts.draws,
             &mut rng,
-        )?],
+        )?,
     )?;
 
     // the model's HMM on the footage's long pathlets
@@ -372,32 +451,31 @@ pub fn chain_table(
     let (_, path) = model.hmm().decode(&s)?;
     let n_pathlets = seqs.len();
     let own = model.residual();
-    let mut drawn = Vec::with_capacity(n_pathlets * m);
-    let mut cond = Vec::with_capacity(n_pathlets * m);
-    for n in 0..n_pathlets {
-        // long pathlet n−1 holds pathlets n−1 and n; pathlet 0 takes the first state
-        let q = path[n.saturating_sub(1).min(path.len() - 1)];
-        let g = model.hmm().state_gaussian(q);
-        let block = if n == 0 { 0..m } else { m..2 * m };
-        drawn.extend(g.marginal(block)?.sample(&mut rng));
-        if n == 0 {
-            cond.extend_from_slice(seqs.row(0));
-        } else {
-            cond.extend(
-                model
-                    .state_conditional(q)
-                    .sample_given(seqs.row(n - 1), &mut rng),
-            );
+    let (mut drawn, mut cond) = (Vec::new(), Vec::new());
+    for _ in 0..opts.draws.max(1) {
+        let mut d = Vec::with_capacity(n_pathlets * m);
+        let mut c = Vec::with_capacity(n_pathlets * m);
+        for n in 0..n_pathlets {
+            // long pathlet n−1 holds pathlets n−1 and n; pathlet 0 takes the first state
+            let q = path[n.saturating_sub(1).min(path.len() - 1)];
+            let g = model.hmm().state_gaussian(q);
+            let block = if n == 0 { 0..m } else { m..2 * m };
+            d.extend(g.marginal(block)?.sample(&mut rng));
+            if n == 0 {
+                c.extend_from_slice(seqs.row(0));
+            } else {
+                c.extend(
+                    model
+                        .state_conditional(q)
+                        .sample_given(seqs.row(n - 1), &mut rng),
+                );
+            }
         }
+        drawn.push(decode(space, &d, Some(own), fps, frames, &mut rng)?);
+        cond.push(decode(space, &c, Some(own), fps, frames, &mut rng)?);
     }
-    push(
-        "hmm_gaussians",
-        &[decode(space, &drawn, Some(own), fps, frames, &mut rng)?],
-    )?;
-    push(
-        "conditional",
-        &[decode(space, &cond, Some(own), fps, frames, &mut rng)?],
-    )?;
+    push("hmm_gaussians", &drawn)?;
+    push("conditional", &cond)?;
 
     let clips = (0..opts.clips.max(1))
         .map(|i| model.generate(opts.clip_seconds, opts.seed.wrapping_add(1000 + i as u64)))
@@ -408,7 +486,6 @@ pub fn chain_table(
     let k = model.hmm().n_states();
     let mut foot = PaceSums::new(k);
     let l = space.length;
-    let p = space.point_dim();
     if n_pathlets > 1 {
         let states: Vec<usize> = (1..n_pathlets)
             .map(|n| path[(n - 1).min(path.len() - 1)])
@@ -433,7 +510,8 @@ pub fn chain_table(
     progress("pace");
 
     Ok(ChainTable {
-        version: 2,
+        version: 3,
+        draws: opts.draws.max(1),
         heldout_frames: frames,
         heldout_speed_quantiles: reference.q.clone(),
         pathlet_dims: [space.dim(), uncapped.dim()],
@@ -462,6 +540,10 @@ impl ChainTable {
                     .join(" | ")
             ));
         }
+        s.push_str(&format!(
+            "\nThe residual, `hmm_gaussians` and `conditional` rows pool {} draws.\n",
+            self.draws
+        ));
         let pc = &self.pace;
         s.push_str(&format!(
             "\n| pace | pathlets per 10 s | mean ln Δτ (frames) | mean state run (pathlets) |\n|---|---|---|---|\n\

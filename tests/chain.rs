@@ -21,6 +21,8 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     let j = Jphmm::load(&dir.path().join("jphmm.json")).unwrap();
     let copts = ChainOptions {
         clips: 4,
+        draws: 3,
+        caps: vec![30],
         ..ChainOptions::default()
     };
     let t = chain_table(&j, &track, &copts, &|_| {}).unwrap();
@@ -33,7 +35,10 @@ fn the_chain_table_measures_each_step_against_the_footage() {
             "footage",
             "resample",
             "pca_uncapped",
+            "pca_cap30",
+            "pca_cap30_independent",
             "pca",
+            "pca_footage_time",
             "residual_independent",
             "residual_var",
             "residual_frame",
@@ -72,6 +77,24 @@ fn the_chain_table_measures_each_step_against_the_footage() {
         "{table}"
     );
     assert_eq!(t.heldout_frames, trained.training.holdout_frames);
+    // the rows that draw pool `draws` draws over the footage; the others measure it once
+    // (the residual spares the time column, so each draw lasts as long as the `pca` row)
+    for s in ["residual_independent", "residual_var", "residual_frame"] {
+        assert_eq!(row(s).frames, 3 * row("pca").frames, "{s}");
+    }
+    assert_eq!(
+        row("pca_cap30_independent").frames,
+        3 * row("pca_cap30").frames
+    );
+    assert!(row("conditional").frames > 2 * t.heldout_frames);
+    assert!(row("pca_footage_time").frames <= t.heldout_frames);
+    assert_eq!(t.draws, 3);
+    assert!(table.contains("pool 3 draws"), "{table}");
+    // a smaller cap keeps less of the footage's speed than the model's 60
+    assert!(
+        row("pca_cap30").velocity_rms_ratio <= row("pca").velocity_rms_ratio + 1e-9,
+        "{table}"
+    );
     // the pace: the footage's pathlets per 10 s are its pathlets over its length
     let pc = &t.pace;
     let info = &trained.training;
@@ -91,6 +114,13 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     assert!(pc.mean_state_run.iter().all(|r| *r >= 1.0), "{table}");
     assert!(pc.pathlets_per_10s[1] > 0.0 && pc.mean_log_step.iter().all(|v| v.is_finite()));
     assert!(table.contains("| pace |"), "{table}");
+    // a cap of 0 is refused
+    let zero = ChainOptions {
+        caps: vec![0],
+        ..copts.clone()
+    };
+    let e = chain_table(&j, &track, &zero, &|_| {}).unwrap_err();
+    assert!(e.to_string().contains("at least 1"), "{e}");
     // a track of another length is refused
     let short = track.slice(0, track.frames() - 5);
     let e = chain_table(&j, &short, &copts, &|_| {}).unwrap_err();

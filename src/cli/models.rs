@@ -247,6 +247,12 @@ pub struct ChainArgs {
     /// Seed of every draw.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Draws pooled in each row that draws (residual, `hmm_gaussians`, `conditional`).
+    #[arg(long, default_value_t = 5)]
+    pub draws: usize,
+    /// Extra pathlet dimension caps to measure (rows `pca_capN`, `pca_capN_independent`), e.g. `80,150`.
+    #[arg(long, value_delimiter = ',')]
+    pub caps: Vec<usize>,
     /// Print the table as JSON.
     #[arg(long)]
     pub json: bool,
@@ -260,8 +266,10 @@ pub fn chain(args: ChainArgs) -> anyhow::Result<()> {
         clips: args.clips,
         clip_seconds: args.clip_seconds,
         seed: args.seed,
+        draws: args.draws,
+        caps: args.caps.clone(),
     };
-    let pb = super::progress(11, "chain");
+    let pb = super::progress(12 + 2 * args.caps.len() as u64, "chain");
     let table = crate::chain::chain_table(&model, &track, &opts, &|_| pb.inc(1))?;
     pb.finish_and_clear();
     if args.json {
