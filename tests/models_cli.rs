@@ -276,6 +276,10 @@ fn train_generate_figures() {
         s(&tp),
         "--clips",
         "2",
+        "--draws",
+        "2",
+        "--caps",
+        "20",
         "--json",
     ]);
     assert!(
@@ -284,11 +288,30 @@ fn train_generate_figures() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["rows"].as_array().unwrap().len(), 10);
-    assert_eq!(v["version"], 2);
+    // 11 rows, and two for the extra cap
+    assert_eq!(v["rows"].as_array().unwrap().len(), 13);
+    assert_eq!(v["rows"][3]["step"], "pca_cap20");
+    assert_eq!(v["version"], 3);
+    assert_eq!(v["draws"], 2);
     assert_eq!(v["pace"]["mean_log_step"].as_array().unwrap().len(), 2);
     assert_eq!(v["rows"][0]["step"], "footage");
     assert_eq!(v["heldout_frames"], 300);
+    // a cap of 0 is refused in one line
+    let out = jphmm(&[
+        "chain",
+        "--models",
+        s(&md),
+        "--track",
+        s(&tp),
+        "--caps",
+        "0",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("at least 1") && err.trim().lines().count() == 1,
+        "{err}"
+    );
     // an unknown residual is refused by name, in one line
     let out = jphmm(&[
         "train",
