@@ -34,6 +34,13 @@
 //! ratio from about a hundred steps above the 99th percentile, which moves by
 //! ±0.05–0.1 from one draw to the next.
 //!
+//! Last, the *calibration* ([`Calibration`]): whether eq. 6's successor
+//! probabilities and eq. 10's conditionals, given the footage's own pathlet,
+//! spread the next one as widely as the footage's next pathlet falls from
+//! their mean (the one-step variance ratio), and how large free generation's
+//! steps between successive pathlets are against the footage's, whose ratio
+//! is the same test made over the chain's own history.
+//!
 //! A second table, the *pace* ([`Pace`]), compares how fast the footage and
 //! free generation go through pathlets, and whether a difference comes from
 //! the states the chain visits or from the draws within a state: the mean
@@ -88,6 +95,23 @@ pub struct Pace {
     /// Mean `ln Δτ` with the footage's state occupancy and the generated
     /// per-state means (states both visit).
     pub footage_occupancy_generated_steps: f64,
+}
+
+/// Whether eq. 6 and eq. 10 spread the next pathlet as widely as the footage
+/// does, one step ahead and in free generation (see the module docs).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Calibration {
+    /// Held-out footage: `Σ_n ‖λ_{n+1} − E[λ_{n+1}]‖² / Σ_n tr Var[λ_{n+1}]` under the
+    /// one-step predictive mixture `Σ_k p(k | q_n, λ_n) N(μ_{2|1,k}(λ_n), K_{2|1,k})`
+    /// (eq. 6's successor probabilities, eq. 10–11's conditionals; `q_n` the
+    /// Viterbi state that drew `λ_n`). 1: calibrated; above 1: too narrow.
+    pub one_step_variance_ratio: f64,
+    /// rms of the step `λ_{n+1} − λ_n` between successive pathlets, per
+    /// coordinate, free generation over the footage: the median over
+    /// coordinates.
+    pub step_rms_ratio_median: f64,
+    /// The same ratio over all coordinates together.
+    pub step_rms_ratio: f64,
 }
 
 /// Per-state sums of `ln Δτ` (sum, points) and the run lengths of a state
@@ -148,6 +172,37 @@ impl PaceSums {
     }
 }
 
+/// Sums of squared steps between successive pathlets, per coordinate.
+struct StepSums {
+    sq: Vec<f64>,
+    n: usize,
+}
+
+impl StepSums {
+    fn new(m: usize) -> StepSums {
+        StepSums {
+            sq: vec![0.0; m],
+            n: 0,
+        }
+    }
+    /// Adds the steps of one pathlet sequence (`dim` coordinates each).
+    fn add(&mut self, lambdas: &[f64]) {
+        let m = self.sq.len();
+        for w in lambdas.chunks_exact(m).collect::<Vec<_>>().windows(2) {
+            for (j, s) in self.sq.iter_mut().enumerate() {
+                *s += (w[1][j] - w[0][j]).powi(2);
+            }
+            self.n += 1;
+        }
+    }
+    fn per_coord(&self, j: usize) -> f64 {
+        self.sq[j] / self.n.max(1) as f64
+    }
+    fn total(&self) -> f64 {
+        self.sq.iter().sum::<f64>() / self.n.max(1) as f64
+    }
+}
+
 /// The table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ChainTable {
@@ -165,6 +220,8 @@ pub struct ChainTable {
     pub rows: Vec<ChainRow>,
     /// The footage's and free generation's pace through pathlets.
     pub pace: Pace,
+    /// One-step and free-generation spread of the pathlets.
+    pub calibration: Calibration,
 }
 
 /// Options of [`chain_table`].
@@ -493,10 +550,12 @@ pub fn chain_table(
         foot.add(space, &pts[l * p..], &states);
     }
     let mut gen = PaceSums::new(k);
+    let mut gen_steps = StepSums::new(m);
     for i in 0..opts.clips.max(1) {
         let g =
             model.generate_pathlets(opts.clip_seconds, opts.seed.wrapping_add(1000 + i as u64))?;
         gen.add(space, &g.points, &g.states);
+        gen_steps.add(&g.lambdas);
     }
     let per_10s = |s: &PaceSums| 10.0 * s.pathlets as f64 / s.seconds.max(1e-12);
     let run = |s: &PaceSums| s.pathlets as f64 / s.runs.max(1) as f64;
@@ -509,6 +568,42 @@ pub fn chain_table(
     };
     progress("pace");
 
+    // one step ahead on the footage: pathlet n + 1 predicted from pathlet n
+    // and the state that drew it (long pathlet n − 1)
+    let (mut err2, mut var) = (0.0, 0.0);
+    for n in 1..n_pathlets.saturating_sub(1) {
+        let q = path[(n - 1).min(path.len() - 1)];
+        let given = seqs.row(n);
+        let next = seqs.row(n + 1);
+        let mut mean = vec![0.0; m];
+        let mut second = 0.0;
+        for (kk, w) in model.transition_probabilities(q, given) {
+            let c = model.state_conditional(kk);
+            let mu = c.mean_given(given);
+            for (j, v) in mu.iter().enumerate() {
+                mean[j] += w * v;
+                second += w * (c.cov()[(j, j)] + v * v);
+            }
+        }
+        var += second - mean.iter().map(|v| v * v).sum::<f64>();
+        err2 += next
+            .iter()
+            .zip(&mean)
+            .map(|(x, e)| (x - e).powi(2))
+            .sum::<f64>();
+    }
+    let mut foot_steps = StepSums::new(m);
+    foot_steps.add(&seqs.data);
+    let ratios: Vec<f64> = (0..m)
+        .map(|j| (gen_steps.per_coord(j) / foot_steps.per_coord(j)).sqrt())
+        .collect();
+    let calibration = Calibration {
+        one_step_variance_ratio: err2 / var.max(1e-300),
+        step_rms_ratio_median: quantile(&ratios, 0.5),
+        step_rms_ratio: (gen_steps.total() / foot_steps.total()).sqrt(),
+    };
+    progress("calibration");
+
     Ok(ChainTable {
         version: 3,
         draws: opts.draws.max(1),
@@ -517,6 +612,7 @@ pub fn chain_table(
         pathlet_dims: [space.dim(), uncapped.dim()],
         rows,
         pace,
+        calibration,
     })
 }
 
@@ -560,13 +656,33 @@ impl ChainTable {
             pc.generated_occupancy_footage_steps,
             pc.footage_occupancy_generated_steps,
         ));
+        let c = &self.calibration;
+        s.push_str(&format!(
+            "\nOne step ahead on the footage (eq. 6 and eq. 10), squared error over predictive variance: {:.3}. \
+             Step between successive pathlets, rms of free generation over the footage's: {:.3} \
+             (median over coordinates {:.3}).\n",
+            c.one_step_variance_ratio, c.step_rms_ratio, c.step_rms_ratio_median,
+        ));
         s
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::PaceSums;
+    use super::{PaceSums, StepSums};
+
+    #[test]
+    fn step_sums_are_the_squared_steps_between_successive_pathlets() {
+        let mut s = StepSums::new(2);
+        // three pathlets of two coordinates: steps (1, 0) and (2, −3)
+        s.add(&[0.0, 0.0, 1.0, 0.0, 3.0, -3.0]);
+        // a second sequence adds its own steps, not one across the join
+        s.add(&[10.0, 10.0, 10.0, 11.0]);
+        assert_eq!(s.n, 3);
+        assert!((s.per_coord(0) - 5.0 / 3.0).abs() < 1e-12);
+        assert!((s.per_coord(1) - 10.0 / 3.0).abs() < 1e-12);
+        assert!((s.total() - 5.0).abs() < 1e-12);
+    }
 
     #[test]
     fn the_pace_decomposition_separates_occupancy_from_the_draws() {

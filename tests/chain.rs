@@ -114,6 +114,18 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     assert!(pc.mean_state_run.iter().all(|r| *r >= 1.0), "{table}");
     assert!(pc.pathlets_per_10s[1] > 0.0 && pc.mean_log_step.iter().all(|v| v.is_finite()));
     assert!(table.contains("| pace |"), "{table}");
+    // eq. 6 and eq. 10 one step ahead on the footage: near calibrated on this
+    // track (1.07; a predictive variance without the mixture's spread of
+    // means gives 2.9)
+    let c = &t.calibration;
+    assert!(
+        (0.8..1.3).contains(&c.one_step_variance_ratio),
+        "{}\n{table}",
+        c.one_step_variance_ratio
+    );
+    assert!(c.step_rms_ratio > 0.3 && c.step_rms_ratio < 3.0, "{table}");
+    assert!(c.step_rms_ratio_median.is_finite());
+    assert!(table.contains("One step ahead"), "{table}");
     // a cap of 0 is refused
     let zero = ChainOptions {
         caps: vec![0],

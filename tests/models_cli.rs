@@ -293,6 +293,12 @@ fn train_generate_figures() {
     assert_eq!(v["rows"][3]["step"], "pca_cap20");
     assert_eq!(v["version"], 3);
     assert_eq!(v["draws"], 2);
+    assert!(
+        v["calibration"]["one_step_variance_ratio"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
     assert_eq!(v["pace"]["mean_log_step"].as_array().unwrap().len(), 2);
     assert_eq!(v["rows"][0]["step"], "footage");
     assert_eq!(v["heldout_frames"], 300);

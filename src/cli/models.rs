@@ -269,7 +269,7 @@ pub fn chain(args: ChainArgs) -> anyhow::Result<()> {
         draws: args.draws,
         caps: args.caps.clone(),
     };
-    let pb = super::progress(12 + 2 * args.caps.len() as u64, "chain");
+    let pb = super::progress(13 + 2 * args.caps.len() as u64, "chain");
     let table = crate::chain::chain_table(&model, &track, &opts, &|_| pb.inc(1))?;
     pb.finish_and_clear();
     if args.json {
