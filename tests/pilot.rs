@@ -463,6 +463,54 @@ fn cli_pilot_realism_and_analyse() {
         !app["discriminator_evidence"].as_array().unwrap().is_empty(),
         "{app}"
     );
+    // Every feature's shift and contribution: the contributions of two models
+    // differ by as much as their mean log-odds do, the evidence is the most
+    // negative of them, and i.i.d. frames move far faster than the footage.
+    assert_eq!(v["version"], 2);
+    let names: Vec<&str> = v["feature_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    let vec_of = |r: &serde_json::Value, key: &str| -> Vec<f64> {
+        r[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let nats_sum = |model: &str| {
+        let r = rows.iter().find(|r| r["model"] == model).unwrap();
+        let n = vec_of(r, "feature_nats");
+        assert_eq!(n.len(), names.len());
+        assert_eq!(vec_of(r, "feature_shift_sd").len(), names.len());
+        n.iter().sum::<f64>()
+    };
+    for m in ["jphmm", "appearance_hmm", "pathlet_hmm"] {
+        let d = nats_sum(m) - nats_sum("original");
+        let want = value(m, "discriminator_logit") - value("original", "discriminator_logit");
+        assert!((d - want).abs() < 1e-6, "{m}: {d} vs {want}");
+    }
+    let app_nats = vec_of(app, "feature_nats");
+    let worst = app["discriminator_evidence"][0]["nats"].as_f64().unwrap();
+    assert!((app_nats.iter().copied().fold(f64::INFINITY, f64::min) - worst).abs() < 1e-9);
+    let speed0 = names.iter().position(|n| *n == "speed_0").unwrap();
+    assert!(vec_of(app, "feature_shift_sd")[speed0] > 1.0, "{app}");
+    let r = bin()
+        .args(["realism", "--features", "--experiment"])
+        .arg(&exp.path)
+        .arg("--stimuli")
+        .arg(&stimuli)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        text.contains("Window features") && text.contains("velocity_lag1"),
+        "{text}"
+    );
 
     let r = bin()
         .args(["realism", "--experiment"])

@@ -115,6 +115,10 @@ pub struct RealismArgs {
     /// Stimuli root; the pool is `<DIR>/<experiment>/`.
     #[arg(long, default_value = "stimuli")]
     pub stimuli: PathBuf,
+    /// Also print every window feature's shift from the held-out footage and its
+    /// contribution to the discriminator's log-odds, per model.
+    #[arg(long)]
+    pub features: bool,
     /// Print the table as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -131,6 +135,9 @@ pub fn realism(args: RealismArgs) -> anyhow::Result<()> {
         super::print_json(&serde_json::to_value(&table)?);
     } else {
         print!("{}", table.to_text());
+        if args.features {
+            print!("{}", table.features_text());
+        }
     }
     Ok(())
 }

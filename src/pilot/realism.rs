@@ -26,6 +26,15 @@
 //! contribution on held-out footage, e.g. `speed_0 -1.6` (component 0 moves
 //! unlike held-out footage) or `max_jump -0.9`.
 //!
+//! `--features` adds the whole picture behind that evidence: for every
+//! window feature, the shift of the model's mean window from the held-out
+//! footage's mean window, in held-out windows' standard deviations
+//! (`feature_shift_sd`; windows of the discriminator's length, stride half a
+//! window), and its contribution to the log-odds relative to the footage's
+//! (`feature_nats`). A shift earns or costs nats by the sign of the
+//! discriminator's weight, which is linear: a feature pushed *beyond* the
+//! footage, away from the surrogates' side, earns credit.
+//!
 //! `jump_ratio` is the blind form of the join-discontinuity ratio of
 //! `tests/models.rs` (`jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not`):
 //! the observer cannot know where a model joined its pathlets, but joins that
@@ -39,7 +48,7 @@ use super::discriminator::DiscriminatorObserver;
 use super::dynamics::DynamicsObserver;
 use super::features::{
     band_fractions, episode_durations, episode_thresholds, ks_distance, norms, quantile,
-    window_starts, Clip, Projected, Space,
+    window_features, window_starts, Clip, Projected, Space,
 };
 use crate::error::{Error, Result};
 use crate::stimuli::manifest::{Manifest, MODEL_NAMES};
@@ -78,6 +87,13 @@ pub struct RealismRow {
     /// same feature's mean contribution on the held-out footage; most
     /// negative first.
     pub discriminator_evidence: Vec<Evidence>,
+    /// Per window feature ([`RealismTable::feature_names`]): the stimuli's
+    /// mean window minus the held-out footage's, in held-out windows'
+    /// standard deviations.
+    pub feature_shift_sd: Vec<f64>,
+    /// Per window feature: mean contribution to the discriminator's log-odds
+    /// minus the held-out footage's, nats.
+    pub feature_nats: Vec<f64>,
 }
 
 /// One feature's mean contribution to the discriminator's log-odds "real".
@@ -95,7 +111,7 @@ pub const EVIDENCE_FEATURES: usize = 3;
 /// The whole table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct RealismTable {
-    /// Table format version (1).
+    /// Table format version (2; version 1 had no feature names, shifts or nats).
     pub version: u32,
     /// Experiment name.
     pub experiment: String,
@@ -105,6 +121,9 @@ pub struct RealismTable {
     pub training_frames: usize,
     /// Column names.
     pub measures: Vec<String>,
+    /// The discriminator's window features, in the order of each row's
+    /// `feature_shift_sd` and `feature_nats`.
+    pub feature_names: Vec<String>,
     /// One row per model present in the pool, in [`MODEL_NAMES`] order.
     pub rows: Vec<RealismRow>,
 }
@@ -189,6 +208,20 @@ pub fn realism_table(
     let h_dur = episode_durations(&ph, &thresholds);
     let nn_w = ((2.0 * held.fps).round() as usize).min(frames).max(2);
     let h_bands = pooled_bands(std::slice::from_ref(&ph), frames);
+    let win = disc.window();
+    let h_windows = window_feature_rows(&ph, win);
+    let nf = names.len();
+    let h_mean = column_means(&h_windows, nf);
+    let h_sd: Vec<f64> = (0..nf)
+        .map(|j| {
+            let v = h_windows
+                .iter()
+                .map(|f| (f[j] - h_mean[j]).powi(2))
+                .sum::<f64>()
+                / h_windows.len().max(1) as f64;
+            v.sqrt().max(1e-12)
+        })
+        .collect();
     let train_vecs = nn_vectors(&pt, nn_w, 1);
     let held_nn = median_nn(&nn_vectors(&ph, nn_w, nn_w), &train_vecs, ph.k);
 
@@ -214,7 +247,9 @@ pub fn realism_table(
         let mut accs = Vec::new();
         let mut durs = Vec::new();
         let mut vecs = Vec::new();
+        let mut windows = Vec::new();
         for p in &projected {
+            windows.extend(window_feature_rows(p, win));
             let v = p.diff();
             speeds.extend(norms(&v));
             accs.extend(norms(&v.diff()));
@@ -269,6 +304,13 @@ pub fn realism_table(
                 scores.iter().map(|s| s.1).sum::<f64>() / n,
             ],
             discriminator_evidence: evidence,
+            feature_shift_sd: column_means(&windows, nf)
+                .iter()
+                .zip(&h_mean)
+                .zip(&h_sd)
+                .map(|((m, h), sd)| (m - h) / sd)
+                .collect(),
+            feature_nats: contrib,
         });
     }
     if rows.is_empty() {
@@ -278,13 +320,35 @@ pub fn realism_table(
         ));
     }
     Ok(RealismTable {
-        version: 1,
+        version: 2,
         experiment: experiment.name.clone(),
         heldout_frames: held.frames(),
         training_frames: train.frames(),
         measures: MEASURES.iter().map(|s| s.to_string()).collect(),
+        feature_names: names,
         rows,
     })
+}
+
+/// The window features of a projected clip, windows of `w` frames (the
+/// clip's length if shorter) at stride `w/2`, as the discriminator scores.
+fn window_feature_rows(p: &Projected, w: usize) -> Vec<Vec<f64>> {
+    let w = w.min(p.frames());
+    window_starts(p.frames(), w, (w / 2).max(1))
+        .into_iter()
+        .map(|s| window_features(&p.slice(s, s + w)))
+        .collect()
+}
+
+/// Column means of `rows` (each `n` long); zeros when there are none.
+fn column_means(rows: &[Vec<f64>], n: usize) -> Vec<f64> {
+    let mut m = vec![0.0; n];
+    for r in rows {
+        for (a, v) in m.iter_mut().zip(r) {
+            *a += v / rows.len() as f64;
+        }
+    }
+    m
 }
 
 /// Band fractions pooled over clips: the mean of each clip's windows of `w` frames.
@@ -348,6 +412,36 @@ impl RealismTable {
                 e.join(", ")
             };
             s += &format!("{:<w0$} {e}\n", r.model);
+        }
+        s
+    }
+
+    /// Per window feature and model: the shift from the held-out footage (sd)
+    /// and the contribution to the discriminator's log-odds (nats), as text.
+    pub fn features_text(&self) -> String {
+        let mut s = String::from(
+            "\nWindow features, each model against the held-out footage: shift of the mean window (held-out sd) / contribution to the discriminator's log-odds (nats)\n",
+        );
+        let w0 = self
+            .feature_names
+            .iter()
+            .map(|n| n.len())
+            .max()
+            .unwrap_or(7)
+            .max(7);
+        s += &format!("{:<w0$}", "feature");
+        let widths: Vec<usize> = self.rows.iter().map(|r| r.model.len().max(13)).collect();
+        for (r, w) in self.rows.iter().zip(&widths) {
+            s += &format!(" {:>w$}", r.model);
+        }
+        s.push('\n');
+        for (j, name) in self.feature_names.iter().enumerate() {
+            s += &format!("{name:<w0$}");
+            for (r, w) in self.rows.iter().zip(&widths) {
+                let cell = format!("{:+.2} / {:+.2}", r.feature_shift_sd[j], r.feature_nats[j]);
+                s += &format!(" {cell:>w$}");
+            }
+            s.push('\n');
         }
         s
     }
