@@ -310,42 +310,50 @@ impl Reference {
     }
 }
 
-/// Decodes offset-0 pathlet coordinates (`n × dim`) to points, adds a
-/// residual draw (`None`: none), and returns the track at `fps`.
-fn decode(
-    space: &PathletSpace,
-    lambdas: &[f64],
-    residual: Option<&Residual>,
-    fps: f64,
-    frames: usize,
-    rng: &mut ChaCha8Rng,
-) -> Result<Track> {
-    let mut pts = space.decode_sequence(lambdas);
-    match residual {
-        None | Some(Residual::Frame(_)) => {}
-        Some(Residual::Independent) => space.add_residual(&mut pts, rng),
-        Some(Residual::Var(v)) => v.sampler(rng).add_to_points(&mut pts, rng),
-    }
-    let mut t = space.points_to_track(&pts, fps, Some(frames))?;
-    if let Some(Residual::Frame(v)) = residual {
-        v.sampler(rng).add_to_frames(&mut t.data, rng);
-    }
-    Ok(t)
-}
-
-/// [`decode`] `draws` times (at least once), for rows pooled over draws.
-fn decode_draws(
-    space: &PathletSpace,
-    lambdas: &[f64],
-    residual: &Residual,
+/// Decodes pathlet coordinates back to tracks of the footage's frame rate
+/// and length, drawing every residual from one seeded stream.
+struct Decoder {
     fps: f64,
     frames: usize,
     draws: usize,
-    rng: &mut ChaCha8Rng,
-) -> Result<Vec<Track>> {
-    (0..draws.max(1))
-        .map(|_| decode(space, lambdas, Some(residual), fps, frames, rng))
-        .collect()
+    rng: ChaCha8Rng,
+}
+
+impl Decoder {
+    /// Decodes offset-0 pathlet coordinates (`n × dim`) to points, adds a
+    /// residual draw (`None`: none), and returns the track.
+    fn once(
+        &mut self,
+        space: &PathletSpace,
+        lambdas: &[f64],
+        residual: Option<&Residual>,
+    ) -> Result<Track> {
+        let rng = &mut self.rng;
+        let mut pts = space.decode_sequence(lambdas);
+        match residual {
+            None | Some(Residual::Frame(_)) => {}
+            Some(Residual::Independent) => space.add_residual(&mut pts, rng),
+            Some(Residual::Var(v)) => v.sampler(rng).add_to_points(&mut pts, rng),
+        }
+        let mut t = space.points_to_track(&pts, self.fps, Some(self.frames))?;
+        if let Some(Residual::Frame(v)) = residual {
+            v.sampler(rng).add_to_frames(&mut t.data, rng);
+        }
+        Ok(t)
+    }
+
+    /// [`Self::once`] with `residual`, `draws` times (at least once), for
+    /// rows pooled over draws.
+    fn pooled(
+        &mut self,
+        space: &PathletSpace,
+        lambdas: &[f64],
+        residual: &Residual,
+    ) -> Result<Vec<Track>> {
+        (0..self.draws.max(1))
+            .map(|_| self.once(space, lambdas, Some(residual)))
+            .collect()
+    }
 }
 
 /// Computes the chain table of a JPHMM on the track it was trained on
@@ -382,7 +390,12 @@ pub fn chain_table(
     let held = track.slice(info.train_frames, info.track_frames);
     let (fps, frames) = (held.fps, held.frames());
     let reference = Reference::new(&held)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let mut dec = Decoder {
+        fps,
+        frames,
+        draws: opts.draws,
+        rng: ChaCha8Rng::seed_from_u64(opts.seed),
+    };
     let space = model.space();
     let mut rows = Vec::new();
     let mut push = |step: &str, tracks: &[Track]| -> Result<()> {
@@ -407,10 +420,7 @@ pub fn chain_table(
     )?;
     let upts = uncapped.points(&held)?;
     let useqs = uncapped.pathlets(&upts, false, 1);
-    push(
-        "pca_uncapped",
-        &[decode(&uncapped, &useqs.data, None, fps, frames, &mut rng)?],
-    )?;
+    push("pca_uncapped", &[dec.once(&uncapped, &useqs.data, None)?])?;
     drop(train_pts_u);
     for &cap in &opts.caps {
         let (cs, _) = PathletSpace::fit(
@@ -421,29 +431,15 @@ pub fn chain_table(
             space.time_share,
         )?;
         let cq = cs.pathlets(&cs.points(&held)?, false, 1);
-        push(
-            &format!("pca_cap{cap}"),
-            &[decode(&cs, &cq.data, None, fps, frames, &mut rng)?],
-        )?;
+        push(&format!("pca_cap{cap}"), &[dec.once(&cs, &cq.data, None)?])?;
         push(
             &format!("pca_cap{cap}_independent"),
-            &decode_draws(
-                &cs,
-                &cq.data,
-                &Residual::Independent,
-                fps,
-                frames,
-                opts.draws,
-                &mut rng,
-            )?,
+            &dec.pooled(&cs, &cq.data, &Residual::Independent)?,
         )?;
     }
 
     let seqs = space.pathlets(&pts, false, 1);
-    push(
-        "pca",
-        &[decode(space, &seqs.data, None, fps, frames, &mut rng)?],
-    )?;
+    push("pca", &[dec.once(space, &seqs.data, None)?])?;
     // the same points with the footage's own time column: how much of the
     // PCA's loss is in the timing of the points
     let mut own_time = space.decode_sequence(&seqs.data);
@@ -457,15 +453,7 @@ pub fn chain_table(
     )?;
     push(
         "residual_independent",
-        &decode_draws(
-            space,
-            &seqs.data,
-            &Residual::Independent,
-            fps,
-            frames,
-            opts.draws,
-            &mut rng,
-        )?,
+        &dec.pooled(space, &seqs.data, &Residual::Independent)?,
     )?;
     let train_pts = space.points(&train)?;
     let var = match model.residual() {
@@ -474,15 +462,7 @@ pub fn chain_table(
     };
     push(
         "residual_var",
-        &decode_draws(
-            space,
-            &seqs.data,
-            &Residual::Var(var),
-            fps,
-            frames,
-            opts.draws,
-            &mut rng,
-        )?,
+        &dec.pooled(space, &seqs.data, &Residual::Var(var))?,
     )?;
     let frame = match model.residual() {
         Residual::Frame(v) => v.clone(),
@@ -490,15 +470,7 @@ pub fn chain_table(
     };
     push(
         "residual_frame",
-        &decode_draws(
-            space,
-            &seqs.data,
-            &Residual::Frame(frame),
-            fps,
-            frames,
-            opts.draws,
-            &mut rng,
-        )?,
+        &dec.pooled(space, &seqs.data, &Residual::Frame(frame))?,
     )?;
 
     // the model's HMM on the footage's long pathlets
@@ -517,19 +489,19 @@ pub fn chain_table(
             let q = path[n.saturating_sub(1).min(path.len() - 1)];
             let g = model.hmm().state_gaussian(q);
             let block = if n == 0 { 0..m } else { m..2 * m };
-            d.extend(g.marginal(block)?.sample(&mut rng));
+            d.extend(g.marginal(block)?.sample(&mut dec.rng));
             if n == 0 {
                 c.extend_from_slice(seqs.row(0));
             } else {
                 c.extend(
                     model
                         .state_conditional(q)
-                        .sample_given(seqs.row(n - 1), &mut rng),
+                        .sample_given(seqs.row(n - 1), &mut dec.rng),
                 );
             }
         }
-        drawn.push(decode(space, &d, Some(own), fps, frames, &mut rng)?);
-        cond.push(decode(space, &c, Some(own), fps, frames, &mut rng)?);
+        drawn.push(dec.once(space, &d, Some(own))?);
+        cond.push(dec.once(space, &c, Some(own))?);
     }
     push("hmm_gaussians", &drawn)?;
     push("conditional", &cond)?;

@@ -47,7 +47,7 @@
 use super::discriminator::DiscriminatorObserver;
 use super::dynamics::DynamicsObserver;
 use super::features::{
-    band_fractions, episode_durations, episode_thresholds, ks_distance, norms, quantile,
+    band_fractions, episode_durations, episode_thresholds, ks_distance, mean_sd, norms, quantile,
     window_features, window_starts, Clip, Projected, Space,
 };
 use crate::error::{Error, Result};
@@ -211,17 +211,7 @@ pub fn realism_table(
     let win = disc.window();
     let h_windows = window_feature_rows(&ph, win);
     let nf = names.len();
-    let h_mean = column_means(&h_windows, nf);
-    let h_sd: Vec<f64> = (0..nf)
-        .map(|j| {
-            let v = h_windows
-                .iter()
-                .map(|f| (f[j] - h_mean[j]).powi(2))
-                .sum::<f64>()
-                / h_windows.len().max(1) as f64;
-            v.sqrt().max(1e-12)
-        })
-        .collect();
+    let h_stats: Vec<(f64, f64)> = (0..nf).map(|j| mean_sd(&column(&h_windows, j))).collect();
     let train_vecs = nn_vectors(&pt, nn_w, 1);
     let held_nn = median_nn(&nn_vectors(&ph, nn_w, nn_w), &train_vecs, ph.k);
 
@@ -304,11 +294,10 @@ pub fn realism_table(
                 scores.iter().map(|s| s.1).sum::<f64>() / n,
             ],
             discriminator_evidence: evidence,
-            feature_shift_sd: column_means(&windows, nf)
+            feature_shift_sd: h_stats
                 .iter()
-                .zip(&h_mean)
-                .zip(&h_sd)
-                .map(|((m, h), sd)| (m - h) / sd)
+                .enumerate()
+                .map(|(j, &(h, sd))| (mean_sd(&column(&windows, j)).0 - h) / sd.max(1e-12))
                 .collect(),
             feature_nats: contrib,
         });
@@ -340,15 +329,9 @@ fn window_feature_rows(p: &Projected, w: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Column means of `rows` (each `n` long); zeros when there are none.
-fn column_means(rows: &[Vec<f64>], n: usize) -> Vec<f64> {
-    let mut m = vec![0.0; n];
-    for r in rows {
-        for (a, v) in m.iter_mut().zip(r) {
-            *a += v / rows.len() as f64;
-        }
-    }
-    m
+/// Column `j` of `rows`.
+fn column(rows: &[Vec<f64>], j: usize) -> Vec<f64> {
+    rows.iter().map(|r| r[j]).collect()
 }
 
 /// Band fractions pooled over clips: the mean of each clip's windows of `w` frames.
