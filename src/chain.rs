@@ -15,6 +15,7 @@
 //! | `pca_cap{N}`, `pca_cap{N}_independent` | (for each `--caps N`) the PCA refitted with cap `N`, without and with the independent residual |
 //! | `pca` | + the model's pathlet PCA (with its dimension cap) |
 //! | `pca_footage_time` | the `pca` row's points with the footage's own time column |
+//! | `pca_footage_behaviour` | the `pca` row's points with the footage's own behaviour columns (the PCA's time column) |
 //! | `residual_independent` | + the residual added back as independent noise |
 //! | `residual_var` | + the residual drawn from the autoregression (fitted on the training part) |
 //! | `residual_frame` | the `pca` row's points at the footage's frame rate, + the frame residual drawn per frame (fitted on the training part) |
@@ -450,6 +451,16 @@ pub fn chain_table(
     push(
         "pca_footage_time",
         &[space.points_to_track(&own_time, fps, Some(frames))?],
+    )?;
+    // and the converse: the footage's own behaviour columns with the PCA's
+    // time column (how much of the loss is in the behaviour of the points)
+    let mut own_behaviour = space.decode_sequence(&seqs.data);
+    for (x, y) in own_behaviour.chunks_mut(p).zip(pts.chunks(p)) {
+        x[..d].copy_from_slice(&y[..d]);
+    }
+    push(
+        "pca_footage_behaviour",
+        &[space.points_to_track(&own_behaviour, fps, Some(frames))?],
     )?;
     push(
         "residual_independent",

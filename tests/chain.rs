@@ -39,6 +39,7 @@ fn the_chain_table_measures_each_step_against_the_footage() {
             "pca_cap30_independent",
             "pca",
             "pca_footage_time",
+            "pca_footage_behaviour",
             "residual_independent",
             "residual_var",
             "residual_frame",
@@ -88,6 +89,16 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     );
     assert!(row("conditional").frames > 2 * t.heldout_frames);
     assert!(row("pca_footage_time").frames <= t.heldout_frames);
+    // the footage's own behaviour on the PCA's timing: as long as the `pca`
+    // row, with the footage's speeds closer than the PCA's and its slow
+    // frames' jitter back (q10)
+    let fb = row("pca_footage_behaviour");
+    assert_eq!(fb.frames, row("pca").frames);
+    assert!(fb.velocity_ks < 0.85 * pca, "{table}");
+    assert!(
+        fb.speed_quantile_ratios[0] > 1.5 * row("pca").speed_quantile_ratios[0],
+        "{table}"
+    );
     assert_eq!(t.draws, 3);
     assert!(table.contains("pool 3 draws"), "{table}");
     // a smaller cap keeps less of the footage's speed than the model's 60

@@ -288,8 +288,8 @@ fn train_generate_figures() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    // 11 rows, and two for the extra cap
-    assert_eq!(v["rows"].as_array().unwrap().len(), 13);
+    // 12 rows, and two for the extra cap
+    assert_eq!(v["rows"].as_array().unwrap().len(), 14);
     assert_eq!(v["rows"][3]["step"], "pca_cap20");
     assert_eq!(v["version"], 3);
     assert_eq!(v["draws"], 2);
