@@ -18,6 +18,7 @@ import json
 import struct
 
 import numpy as np
+from scipy.cluster.vq import kmeans2
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 ARC_SUBSTEPS = 4
@@ -96,7 +97,8 @@ class Probe:
         ph = ph[: (len(ph) // length) * length].reshape(-1, length * p)
         rec = ((ph - mu) @ basis) @ basis.T + mu
         kept = e[:cap].sum() / e.sum()
-        return dict(a=a, t=t, p=p, inv=inv, ph=ph, rec=rec, resid=resid, kept=kept)
+        return dict(a=a, t=t, p=p, inv=inv, ph=ph, rec=rec, resid=resid, kept=kept,
+                    x=x - mu, modes=v, eig=e, held=ph - mu)
 
     def to_track(self, sp, rows):
         r = rows.reshape(-1, sp["p"])
@@ -169,6 +171,42 @@ def main():
         pr.jump(pr.to_track(base, base["rec"] + np.where(tcol, 0.0, exact))))
     row("+ the exact time residual (the PCA's behaviour, the footage's time)", base["kept"],
         pr.jump(pr.to_track(base, base["rec"] + np.where(tcol, exact, 0.0))))
+
+    # the dropped modes cap+1 … tail in their own basis: exactly (the `pca_cap{tail}`
+    # row), drawn with their variances, and drawn per k-means cluster of the
+    # leading cap coordinates (the cluster's mean and sd of each dropped mode)
+    tail = 200
+    v, e = base["modes"], base["eig"]
+    vt = v[:, cap:tail]
+    row(f"+ modes {cap + 1}–{tail} exactly (the cap-{tail} PCA)", e[:tail].sum() / e.sum(),
+        pr.jump(pr.to_track(base, base["rec"] + base["held"] @ vt @ vt.T)))
+    n = len(base["rec"])
+    row(f"+ modes {cap + 1}–{tail} drawn with their variances", base["kept"],
+        np.mean([pr.jump(pr.to_track(base, base["rec"] + (rng.standard_normal((n, tail - cap))
+                                                        * np.sqrt(e[cap:tail])) @ vt.T))
+                 for _ in range(3)]))
+    head, tails = base["x"] @ v[:, :cap], base["x"] @ vt
+    for clusters in (80, 400):
+        cent, _ = kmeans2(head[::3], clusters, seed=args.seed, minit="++", iter=10)
+
+        def assign(z):
+            return np.concatenate([((z[i:i + 2000, None, :] - cent[None]) ** 2).sum(-1).argmin(1)
+                                   for i in range(0, len(z), 2000)])
+
+        lab = assign(head)
+        mean = np.zeros((clusters, tail - cap))
+        sdev = np.sqrt(e[cap:tail]) * np.ones((clusters, 1))
+        for k in range(clusters):
+            sel = tails[lab == k]
+            if len(sel) > 2:
+                mean[k], sdev[k] = sel.mean(0), sel.std(0)
+        explained = 1 - ((tails - mean[lab]) ** 2).sum() / (tails**2).sum()
+        lh = assign(base["held"] @ v[:, :cap])
+        row(f"+ modes {cap + 1}–{tail} drawn per cluster of the leading {cap} ({clusters} clusters, "
+            f"{100 * explained:.0f} % of their variance explained)", base["kept"],
+            np.mean([pr.jump(pr.to_track(base, base["rec"] + (mean[lh] + rng.standard_normal((n, tail - cap))
+                                                            * sdev[lh]) @ vt.T))
+                     for _ in range(3)]))
 
 
 if __name__ == "__main__":
