@@ -441,27 +441,18 @@ pub fn chain_table(
 
     let seqs = space.pathlets(&pts, false, 1);
     push("pca", &[dec.once(space, &seqs.data, None)?])?;
-    // the same points with the footage's own time column: how much of the
-    // PCA's loss is in the timing of the points
-    let mut own_time = space.decode_sequence(&seqs.data);
+    // the same points with the footage's own time column, then with its own
+    // behaviour columns: how much of the PCA's loss is in each half of a point
     let (p, d) = (space.point_dim(), space.dims());
-    for (x, y) in own_time.chunks_mut(p).zip(pts.chunks(p)) {
-        x[d] = y[d];
-    }
-    push(
-        "pca_footage_time",
-        &[space.points_to_track(&own_time, fps, Some(frames))?],
-    )?;
-    // and the converse: the footage's own behaviour columns with the PCA's
-    // time column (how much of the loss is in the behaviour of the points)
-    let mut own_behaviour = space.decode_sequence(&seqs.data);
-    for (x, y) in own_behaviour.chunks_mut(p).zip(pts.chunks(p)) {
-        x[..d].copy_from_slice(&y[..d]);
-    }
-    push(
-        "pca_footage_behaviour",
-        &[space.points_to_track(&own_behaviour, fps, Some(frames))?],
-    )?;
+    let with_footage = |cols: std::ops::Range<usize>| {
+        let mut x = space.decode_sequence(&seqs.data);
+        for (a, b) in x.chunks_mut(p).zip(pts.chunks(p)) {
+            a[cols.clone()].copy_from_slice(&b[cols.clone()]);
+        }
+        space.points_to_track(&x, fps, Some(frames))
+    };
+    push("pca_footage_time", &[with_footage(d..d + 1)?])?;
+    push("pca_footage_behaviour", &[with_footage(0..d)?])?;
     push(
         "residual_independent",
         &dec.pooled(space, &seqs.data, &Residual::Independent)?,
