@@ -267,21 +267,17 @@ fn train_generate_figures() {
             && err.trim().lines().count() == 1,
         "{err}"
     );
+    // `jphmm chain` of the trained models on a track, with extra arguments
+    let chain = |track: &Path, extra: &[&str]| {
+        let mut args = vec!["chain", "--models", s(&md), "--track", s(track)];
+        args.extend_from_slice(extra);
+        jphmm(&args)
+    };
     // the chain table of the trained JPHMM on its own track
-    let out = jphmm(&[
-        "chain",
-        "--models",
-        s(&md),
-        "--track",
-        s(&tp),
-        "--clips",
-        "2",
-        "--draws",
-        "2",
-        "--caps",
-        "20",
-        "--json",
-    ]);
+    let out = chain(
+        &tp,
+        &["--clips", "2", "--draws", "2", "--caps", "20", "--json"],
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -303,15 +299,7 @@ fn train_generate_figures() {
     assert_eq!(v["rows"][0]["step"], "footage");
     assert_eq!(v["heldout_frames"], 300);
     // a cap of 0 is refused in one line
-    let out = jphmm(&[
-        "chain",
-        "--models",
-        s(&md),
-        "--track",
-        s(&tp),
-        "--caps",
-        "0",
-    ]);
+    let out = chain(&tp, &["--caps", "0"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -339,7 +327,7 @@ fn train_generate_figures() {
         .track
         .write(&short)
         .unwrap();
-    let out = jphmm(&["chain", "--models", s(&md), "--track", s(&short)]);
+    let out = chain(&short, &[]);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(
         !out.status.success() && err.contains("frames") && err.trim().lines().count() == 1,
