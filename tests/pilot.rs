@@ -466,7 +466,7 @@ fn cli_pilot_realism_and_analyse() {
     // Every feature's shift and contribution: the contributions of two models
     // differ by as much as their mean log-odds do, the evidence is the most
     // negative of them, and i.i.d. frames move far faster than the footage.
-    assert_eq!(v["version"], 2);
+    assert_eq!(v["version"], 3);
     let names: Vec<&str> = v["feature_names"]
         .as_array()
         .unwrap()
@@ -498,6 +498,32 @@ fn cli_pilot_realism_and_analyse() {
     assert!((app_nats.iter().copied().fold(f64::INFINITY, f64::min) - worst).abs() < 1e-9);
     let speed0 = names.iter().position(|n| *n == "speed_0").unwrap();
     assert!(vec_of(app, "feature_shift_sd")[speed0] > 1.0, "{app}");
+    // The dynamics observer's statistics: their shares sum to the score, each
+    // −½ mean(z²) is at most −½ (mean z)² (Jensen), and i.i.d. frames put far
+    // too many accelerations in the tail.
+    let stats: Vec<&str> = v["dynamics_statistics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    assert_eq!(stats.len(), 7);
+    for r in rows {
+        let z = vec_of(r, "dynamics_z");
+        let nats = vec_of(r, "dynamics_nats");
+        assert_eq!((z.len(), nats.len()), (7, 7), "{r}");
+        let m = r["model"].as_str().unwrap();
+        let score = value(m, "dynamics_score");
+        assert!((nats.iter().sum::<f64>() - score).abs() < 1e-9, "{m}: {r}");
+        for (z, n) in z.iter().zip(&nats) {
+            assert!(*n <= -0.5 * z * z + 1e-9, "{m}: {r}");
+        }
+    }
+    let tail = stats
+        .iter()
+        .position(|n| *n == "acceleration_tail_rate")
+        .unwrap();
+    assert!(vec_of(app, "dynamics_z")[tail] > 3.0, "{app}");
     let r = bin()
         .args(["realism", "--features", "--experiment"])
         .arg(&exp.path)

@@ -45,7 +45,7 @@
 //! every training window (stride 1 frame); exact Euclidean nearest neighbour.
 
 use super::discriminator::DiscriminatorObserver;
-use super::dynamics::DynamicsObserver;
+use super::dynamics::{DynamicsObserver, STATISTICS};
 use super::features::{
     band_fractions, episode_durations, episode_thresholds, ks_distance, mean_sd, norms, quantile,
     window_features, window_starts, Clip, Projected, Space,
@@ -94,6 +94,14 @@ pub struct RealismRow {
     /// Per window feature: mean contribution to the discriminator's log-odds
     /// minus the held-out footage's, nats.
     pub feature_nats: Vec<f64>,
+    /// Per dynamics-observer statistic ([`RealismTable::dynamics_statistics`]):
+    /// the stimuli's mean standardised value `z_j`
+    /// ([`DynamicsObserver::z_scores`]): its sign says in which direction
+    /// the stimuli are atypical.
+    pub dynamics_z: Vec<f64>,
+    /// Per dynamics-observer statistic: its share `−½ mean(z_j²)` of the
+    /// score (nats); they sum to `dynamics_score`.
+    pub dynamics_nats: Vec<f64>,
 }
 
 /// One feature's mean contribution to the discriminator's log-odds "real".
@@ -111,7 +119,8 @@ pub const EVIDENCE_FEATURES: usize = 3;
 /// The whole table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct RealismTable {
-    /// Table format version (2; version 1 had no feature names, shifts or nats).
+    /// Table format version (3; version 2 had no dynamics statistics,
+    /// version 1 no feature names, shifts or nats).
     pub version: u32,
     /// Experiment name.
     pub experiment: String,
@@ -124,6 +133,9 @@ pub struct RealismTable {
     /// The discriminator's window features, in the order of each row's
     /// `feature_shift_sd` and `feature_nats`.
     pub feature_names: Vec<String>,
+    /// The dynamics observer's statistics, in the order of each row's
+    /// `dynamics_z` and `dynamics_nats` ([`super::dynamics::STATISTICS`]).
+    pub dynamics_statistics: Vec<String>,
     /// One row per model present in the pool, in [`MODEL_NAMES`] order.
     pub rows: Vec<RealismRow>,
 }
@@ -256,11 +268,17 @@ pub fn realism_table(
             .sqrt();
         let jump =
             speeds.iter().filter(|&&s| s > q99).count() as f64 / speeds.len().max(1) as f64 / 0.01;
-        let scores: Vec<(f64, f64, Vec<f64>)> = clips
+        let scores: Vec<([f64; 7], f64, Vec<f64>)> = clips
             .par_iter()
-            .map(|c| Ok((dyn_obs.score(c)?, disc.score(c)?, disc.contributions(c)?)))
+            .map(|c| Ok((dyn_obs.z_scores(c)?, disc.score(c)?, disc.contributions(c)?)))
             .collect::<Result<_>>()?;
         let n = scores.len() as f64;
+        let dynamics_z: Vec<f64> = (0..STATISTICS.len())
+            .map(|j| scores.iter().map(|s| s.0[j]).sum::<f64>() / n)
+            .collect();
+        let dynamics_nats: Vec<f64> = (0..STATISTICS.len())
+            .map(|j| -0.5 * scores.iter().map(|s| s.0[j] * s.0[j]).sum::<f64>() / n)
+            .collect();
         let mut contrib: Vec<f64> = held_contrib.iter().map(|v| -v).collect();
         for (_, _, con) in &scores {
             for (a, b) in contrib.iter_mut().zip(con) {
@@ -290,7 +308,7 @@ pub fn realism_table(
                 spectral,
                 ks_distance(&durs, &h_dur),
                 median_nn(&vecs, &train_vecs, ph.k) / held_nn,
-                scores.iter().map(|s| s.0).sum::<f64>() / n,
+                dynamics_nats.iter().sum(),
                 scores.iter().map(|s| s.1).sum::<f64>() / n,
             ],
             discriminator_evidence: evidence,
@@ -300,6 +318,8 @@ pub fn realism_table(
                 .map(|(j, &(h, sd))| (mean_sd(&column(&windows, j)).0 - h) / sd.max(1e-12))
                 .collect(),
             feature_nats: contrib,
+            dynamics_z,
+            dynamics_nats,
         });
     }
     if rows.is_empty() {
@@ -309,12 +329,13 @@ pub fn realism_table(
         ));
     }
     Ok(RealismTable {
-        version: 2,
+        version: 3,
         experiment: experiment.name.clone(),
         heldout_frames: held.frames(),
         training_frames: train.frames(),
         measures: MEASURES.iter().map(|s| s.to_string()).collect(),
         feature_names: names,
+        dynamics_statistics: STATISTICS.iter().map(|s| s.to_string()).collect(),
         rows,
     })
 }
@@ -395,6 +416,22 @@ impl RealismTable {
                 e.join(", ")
             };
             s += &format!("{:<w0$} {e}\n", r.model);
+        }
+        s += "\nThe dynamics observer's largest penalties (each statistic's share −½ mean z² of the score, nats; in brackets the mean z, its direction):\n";
+        for r in &self.rows {
+            let mut order: Vec<usize> = (0..r.dynamics_nats.len()).collect();
+            order.sort_by(|&a, &b| r.dynamics_nats[a].total_cmp(&r.dynamics_nats[b]));
+            let e: Vec<String> = order
+                .into_iter()
+                .take(EVIDENCE_FEATURES)
+                .map(|j| {
+                    format!(
+                        "{} {:.2} ({:+.2})",
+                        self.dynamics_statistics[j], r.dynamics_nats[j], r.dynamics_z[j]
+                    )
+                })
+                .collect();
+            s += &format!("{:<w0$} {}\n", r.model, e.join(", "));
         }
         s
     }
