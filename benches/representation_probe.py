@@ -131,7 +131,8 @@ def main():
     base = pr.space(10, cap, 0.2, 0.0)
     row("resample (l = 10, time share 0.2)", 1.0, pr.jump(pr.to_track(base, base["ph"])))
     row(f"cap {cap} (the `pca` row)", base["kept"], pr.jump(pr.to_track(base, base["rec"])))
-    for gamma in (0.5, 1.0):
+    # gamma < 0 is the variance weighting w = -gamma (`--pathlet-variance-weight`)
+    for gamma in (0.5, 1.0, -0.75, -1.0):
         sp = pr.space(10, cap, 0.2, gamma)
         row(f"behaviour metric, exponent {gamma}", sp["kept"], pr.jump(pr.to_track(sp, sp["rec"])))
     for length in (3, 5):

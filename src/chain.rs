@@ -418,6 +418,7 @@ pub fn chain_table(
         space.variance_fraction,
         None,
         space.time_share,
+        space.weighting.as_ref().map(|w| w.weight),
     )?;
     let upts = uncapped.points(&held)?;
     let useqs = uncapped.pathlets(&upts, false, 1);
@@ -430,6 +431,7 @@ pub fn chain_table(
             space.variance_fraction,
             Some(cap),
             space.time_share,
+            space.weighting.as_ref().map(|w| w.weight),
         )?;
         let cq = cs.pathlets(&cs.points(&held)?, false, 1);
         push(&format!("pca_cap{cap}"), &[dec.once(&cs, &cq.data, None)?])?;

@@ -284,6 +284,12 @@ pub struct ModelOptions {
     /// [`crate::models::TrainOptions::pathlet_time_share`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pathlet_time_share: Option<f64>,
+    /// Exponent of pathlet space's variance weighting, in [0, 4]; 0 = none
+    /// (the paper); absent =
+    /// [`crate::models::TrainOptions::DEFAULT_PATHLET_VARIANCE_WEIGHT`]. See
+    /// [`crate::models::TrainOptions::pathlet_variance_weight`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pathlet_variance_weight: Option<f64>,
     /// Fraction of the track held out from training, for validation.
     pub holdout: f64,
     /// Seed of model training.
@@ -317,6 +323,9 @@ impl ModelOptions {
                 crate::pathlet::resample::time_share_from,
             ),
             pathlet_max_dims: self.pathlet_max_dims(),
+            pathlet_variance_weight: self
+                .pathlet_variance_weight
+                .map_or(d.pathlet_variance_weight, crate::pathlet::weight_from),
             jphmm_evidence_weight: self
                 .jphmm_evidence_weight
                 .unwrap_or(d.jphmm_evidence_weight),
@@ -666,6 +675,17 @@ impl Experiment {
                 ));
             }
         }
+        if let Some(w) = self.models.pathlet_variance_weight {
+            if crate::pathlet::weight::check_weight(w).is_err() {
+                return Err(self.bad(
+                    "models.pathlet_variance_weight",
+                    format!(
+                        "{w} must be a number in [0, {}] (0: none, the paper's)",
+                        crate::pathlet::weight::MAX_WEIGHT
+                    ),
+                ));
+            }
+        }
         if self.models.n_init == Some(0) {
             return Err(self.bad("models.n_init", "must be at least 1"));
         }
@@ -996,6 +1016,26 @@ mod tests {
         for bad in ["pathlet_time_share = 1.0", "pathlet_time_share = -0.1"] {
             let e = replace("[models]\n", &format!("[models]\n{bad}\n"));
             assert!(e.contains("`models.pathlet_time_share`"), "{e}");
+        }
+        // the variance weighting: 0 spells none, out-of-range values are refused
+        for (key, want) in [
+            ("pathlet_variance_weight = 0.65", Some(0.65)),
+            ("pathlet_variance_weight = 0", None),
+        ] {
+            let ok = base().replacen("[models]\n", &format!("[models]\n{key}\n"), 1);
+            let o = Experiment::from_toml_str(&ok, Path::new("x.toml"))
+                .unwrap()
+                .models
+                .train_options();
+            assert_eq!(o.pathlet_variance_weight, want, "{key}");
+        }
+        for bad in [
+            "pathlet_variance_weight = -0.5",
+            "pathlet_variance_weight = 9.0",
+            "pathlet_variance_weight = nan",
+        ] {
+            let e = replace("[models]\n", &format!("[models]\n{bad}\n"));
+            assert!(e.contains("`models.pathlet_variance_weight`"), "{bad}: {e}");
         }
         let e = replace("[models]\n", "[models]\nn_init = 0\n");
         assert!(e.contains("`models.n_init`"), "{e}");

@@ -321,6 +321,81 @@ fn train_generate_figures() {
         !out.status.success() && err.contains("ar") && err.contains("var"),
         "{err}"
     );
+    // a variance-weighted JPHMM stores its weighting, spends fewer dimensions
+    // on the track's white noise, and generates; a weight out of range is
+    // refused in one line
+    let mw = dir.path().join("models-weighted");
+    let out = jphmm(&[
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&mw),
+        "--only",
+        "jphmm",
+        "--states-jphmm",
+        "4",
+        "--iters",
+        "1",
+        "--pathlet-variance-weight",
+        "1",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let vw: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let dims = |v: &serde_json::Value| v["pathlet_space"]["dim"].as_u64().unwrap();
+    let plain: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(md.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        dims(&vw) < dims(&plain),
+        "{} vs {}",
+        dims(&vw),
+        dims(&plain)
+    );
+    let model: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(mw.join("jphmm.json")).unwrap()).unwrap();
+    assert_eq!(model["space"]["version"], 2);
+    assert_eq!(model["space"]["weighting"]["weight"], 1.0);
+    let gen = dir.path().join("weighted.track");
+    let out = jphmm(&[
+        "generate",
+        "--models",
+        s(&mw),
+        "--model",
+        "jphmm",
+        "--seconds",
+        "4",
+        "--seed",
+        "1",
+        "--out",
+        s(&gen),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let g = Track::read(&gen).unwrap();
+    assert_eq!((g.frames(), g.dims()), (100, 4));
+    assert!(g.data.iter().all(|x| x.is_finite()));
+    let out = jphmm(&[
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&mw),
+        "--pathlet-variance-weight",
+        "-1",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success() && err.contains("variance weight") && err.trim().lines().count() == 1,
+        "{err}"
+    );
     // the chain of a track the model was not trained on is refused
     let short = dir.path().join("short.track");
     synthetic::track(60.0, 25.0, 4, 0.02, 2)

@@ -39,6 +39,9 @@ pub struct TrainArgs {
     /// Upper bound on the pathlet PCA dimension (0: none; not in the paper, see docs/models.md).
     #[arg(long, default_value_t = TrainOptions::DEFAULT_PATHLET_MAX_DIMS)]
     pub pathlet_max_dims: usize,
+    /// Exponent w of pathlet space's variance weighting, in [0, 4]: frame mode k is scaled by (λ_k/λ̄)^(w/2) before resampling and the PCA (0: none, the paper's; see docs/models.md, "Variance weighting").
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_PATHLET_VARIANCE_WEIGHT, allow_hyphen_values = true)]
+    pub pathlet_variance_weight: f64,
     /// Fraction of the track held out at its end (never trained on).
     #[arg(long, default_value_t = TrainOptions::DEFAULT_HOLDOUT)]
     pub holdout: f64,
@@ -94,6 +97,7 @@ impl TrainArgs {
             pathlet_variance: self.pathlet_variance,
             pathlet_time_share: crate::pathlet::resample::time_share_from(self.pathlet_time_share),
             pathlet_max_dims: (self.pathlet_max_dims > 0).then_some(self.pathlet_max_dims),
+            pathlet_variance_weight: crate::pathlet::weight_from(self.pathlet_variance_weight),
             holdout: self.holdout,
             iters: self.iters,
             tol: self.tol,
@@ -137,8 +141,12 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         super::print_json(&trained.summary());
     } else {
         if let Some(s) = &trained.space {
+            let weighting = match &s.weighting {
+                Some(w) => format!(", variance weight {}", w.weight),
+                None => String::new(),
+            };
             println!(
-                "pathlet space: l = {}, {} dimensions ({:.2}% of variance), a = {:.4}",
+                "pathlet space: l = {}, {} dimensions ({:.2}% of variance{weighting}), a = {:.4}",
                 s.length,
                 s.dim(),
                 100.0 * s.pca.variance_retained(),

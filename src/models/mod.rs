@@ -298,6 +298,11 @@ pub struct TrainOptions {
     /// Upper bound on the pathlet PCA dimension (not in the paper; default
     /// [`crate::pathlet::DEFAULT_MAX_DIMS`]; `None`: no bound).
     pub pathlet_max_dims: Option<usize>,
+    /// Exponent `w` of pathlet space's variance weighting (not in the paper;
+    /// [`crate::pathlet::weight`]; default
+    /// [`crate::pathlet::DEFAULT_VARIANCE_WEIGHT`]; `None`: raw behaviour
+    /// coordinates, the paper's). Applies to every pathlet model alike.
+    pub pathlet_variance_weight: Option<f64>,
     /// Hold-out fraction at the end of the track (0.1).
     pub holdout: f64,
     /// EM iterations per HMM.
@@ -358,6 +363,9 @@ impl Default for TrainOptions {
             pathlet_variance: Self::DEFAULT_PATHLET_VARIANCE,
             pathlet_time_share: Some(Self::DEFAULT_PATHLET_TIME_SHARE),
             pathlet_max_dims: Some(Self::DEFAULT_PATHLET_MAX_DIMS),
+            pathlet_variance_weight: crate::pathlet::weight_from(
+                Self::DEFAULT_PATHLET_VARIANCE_WEIGHT,
+            ),
             holdout: Self::DEFAULT_HOLDOUT,
             iters: Self::DEFAULT_ITERS,
             tol: Self::DEFAULT_TOL,
@@ -389,6 +397,8 @@ impl TrainOptions {
     pub const DEFAULT_PATHLET_TIME_SHARE: f64 = crate::pathlet::DEFAULT_TIME_SHARE;
     /// Default bound [`TrainOptions::pathlet_max_dims`].
     pub const DEFAULT_PATHLET_MAX_DIMS: usize = crate::pathlet::DEFAULT_MAX_DIMS;
+    /// Default [`TrainOptions::pathlet_variance_weight`] (0: none).
+    pub const DEFAULT_PATHLET_VARIANCE_WEIGHT: f64 = crate::pathlet::DEFAULT_VARIANCE_WEIGHT;
     /// Default [`TrainOptions::holdout`].
     pub const DEFAULT_HOLDOUT: f64 = 0.1;
     /// Default [`TrainOptions::iters`].
@@ -455,6 +465,9 @@ impl TrainOptions {
             }
         }
         crate::pathlet::resample::check_time_share(self.pathlet_time_share)?;
+        if let Some(w) = self.pathlet_variance_weight {
+            crate::pathlet::weight::check_weight(w)?;
+        }
         if self.n_init == 0 {
             return Err(Error::invalid(
                 "the number of k-means restarts (n_init) must be at least 1",
@@ -646,6 +659,7 @@ fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Vec<f6
         opts.pathlet_variance,
         opts.pathlet_max_dims,
         opts.pathlet_time_share,
+        opts.pathlet_variance_weight,
     )
 }
 

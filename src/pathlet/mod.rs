@@ -39,6 +39,7 @@ pub mod resample;
 pub mod space;
 pub mod spline;
 pub mod synthetic;
+pub mod weight;
 
 pub use crate::hmm::SeqSet;
 pub use pca::{pathlet_layout, pathlet_spectrum};
@@ -49,6 +50,15 @@ pub use space::{PathletSpace, SPACE_VERSION};
 pub const OUTPUT_FPS: f64 = 25.0;
 /// Default pathlet length `l` (the paper's choice, section 6.2).
 pub const DEFAULT_LENGTH: usize = 10;
+/// Default exponent of the variance weighting ([`weight`]; 0: none, the paper's raw coordinates).
+pub const DEFAULT_VARIANCE_WEIGHT: f64 = 0.0;
+
+/// The variance weighting of a command-line or experiment value, where 0
+/// spells none (`None`).
+pub fn weight_from(w: f64) -> Option<f64> {
+    (w != 0.0).then_some(w)
+}
+
 /// Default fraction of pathlet variance retained by the PCA.
 pub const DEFAULT_VARIANCE: f64 = 0.99;
 
@@ -122,7 +132,7 @@ mod tests {
     fn residual_carries_the_discarded_variance_and_spares_time() {
         use rand::SeedableRng;
         let t = demo(120.0, 4);
-        let (s, _) = PathletSpace::fit(&t, 5, 0.99, Some(6), None).unwrap();
+        let (s, _) = PathletSpace::fit(&t, 5, 0.99, Some(6), None, None).unwrap();
         assert_eq!(s.dim(), 6);
         let dropped = 1.0 - s.pca.variance_retained();
         assert!(dropped > 0.005, "the cap should drop variance: {dropped}");
@@ -151,7 +161,7 @@ mod tests {
             }
         }
         // no cap and 100 %: nothing is dropped, nothing is added
-        let (full, _) = PathletSpace::fit(&t, 5, 1.0, None, None).unwrap();
+        let (full, _) = PathletSpace::fit(&t, 5, 1.0, None, None, None).unwrap();
         assert!(full.residual_fraction() < 1e-9);
     }
 
@@ -212,7 +222,7 @@ mod tests {
     #[test]
     fn space_is_consistent_and_time_scale_balances_variance() {
         let t = demo(60.0, 2);
-        let (s, pts) = PathletSpace::fit(&t, 10, 0.99, None, None).unwrap();
+        let (s, pts) = PathletSpace::fit(&t, 10, 0.99, None, None, None).unwrap();
         s.validate().unwrap();
         let p = s.point_dim();
         let m = pts.len() / p;
@@ -232,9 +242,62 @@ mod tests {
     }
 
     #[test]
+    fn a_weighted_space_spends_its_dimensions_on_the_leading_modes_and_maps_back() {
+        let t = demo(120.0, 5);
+        let (raw, _) = PathletSpace::fit(&t, 10, 0.99, None, None, None).unwrap();
+        let (w, pts) = PathletSpace::fit(&t, 10, 0.99, None, None, Some(1.0)).unwrap();
+        w.validate().unwrap();
+        // the low-variance columns (the white measurement noise) weigh less,
+        // so 99 % of the weighted variance needs fewer dimensions
+        assert!(w.dim() < raw.dim(), "{} vs {}", w.dim(), raw.dim());
+        // the points are weighted: decoding them exactly gives back the track
+        let back = w.points_to_track(&pts, t.fps, Some(t.frames())).unwrap();
+        let n = back.frames().min(t.frames()) - 2;
+        let (mut err, mut var) = (0.0, 0.0);
+        let d = t.dims();
+        for j in 0..d {
+            let mu = (0..n).map(|i| t.frame(i)[j]).sum::<f64>() / n as f64;
+            for i in 0..n {
+                err += (back.frame(i)[j] - t.frame(i)[j]).powi(2);
+                var += (t.frame(i)[j] - mu).powi(2);
+            }
+        }
+        assert!(
+            err < 0.02 * var,
+            "uncompressed points decode to the track: {}",
+            err / var
+        );
+        // a weighted space survives its file format; a version-1 file (no weighting) still loads
+        let json = serde_json::to_string(&w).unwrap();
+        let again: PathletSpace = serde_json::from_str(&json).unwrap();
+        again.validate().unwrap();
+        let back2 = again
+            .points_to_track(&pts, t.fps, Some(t.frames()))
+            .unwrap();
+        assert!(back
+            .data
+            .iter()
+            .zip(&back2.data)
+            .all(|(a, b)| (a - b).abs() < 1e-9));
+        let mut v1 = serde_json::to_value(&raw).unwrap();
+        v1["version"] = 1.into();
+        v1.as_object_mut().unwrap().remove("weighting");
+        let old: PathletSpace = serde_json::from_value(v1).unwrap();
+        old.validate().unwrap();
+        assert!(old.weighting.is_none());
+        let mut bad = w.clone();
+        bad.weighting.as_mut().unwrap().scale.pop();
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("variance weighting"));
+    }
+
+    #[test]
     fn round_trip_is_close() {
         let t = demo(60.0, 3);
-        let (s, _) = PathletSpace::fit(&t, 10, 0.99, None, None).unwrap();
+        let (s, _) = PathletSpace::fit(&t, 10, 0.99, None, None, None).unwrap();
         let d = t.dims();
         let var_of = |x: &Track| {
             let n = x.frames();
@@ -320,7 +383,7 @@ mod tests {
     #[test]
     fn refuses_other_dimensions_and_degenerate_tracks() {
         let t = demo(20.0, 4);
-        let (s, _) = PathletSpace::fit(&t, 5, 0.99, None, None).unwrap();
+        let (s, _) = PathletSpace::fit(&t, 5, 0.99, None, None, None).unwrap();
         let other = synthetic::track(20.0, 25.0, 7, 0.01, 4).track;
         let e = s.points(&other).unwrap_err().to_string();
         assert!(e.contains("7 dimensions") && e.contains("6"), "{e}");
@@ -330,7 +393,7 @@ mod tests {
             .to_string()
             .contains("does not move"));
         let short = t.slice(0, 20);
-        assert!(PathletSpace::fit(&short, 10, 0.99, None, None)
+        assert!(PathletSpace::fit(&short, 10, 0.99, None, None, None)
             .unwrap_err()
             .to_string()
             .contains("too short"));

@@ -33,13 +33,7 @@ pub fn resample(track: &Track) -> Result<Resampled> {
             "track has {n} frames: pathlet space needs at least 3"
         )));
     }
-    if let Some(i) = track.data.iter().position(|v| !v.is_finite()) {
-        return Err(Error::invalid(format!(
-            "track value at frame {}, column {} is not finite",
-            i / d,
-            i % d
-        )));
-    }
+    check_finite(track)?;
     let spline = spline::NaturalSpline::fit(&track.data, d);
     let g_n = (n - 1) * ARC_SUBSTEPS + 1;
     let mut cum = vec![0.0; g_n];
@@ -86,6 +80,19 @@ pub fn resample(track: &Track) -> Result<Resampled> {
         t.push((tau[i + 1] - tau[i]).max(MIN_STEP_FRAMES).ln());
     }
     Ok(Resampled { c, t, dims: d })
+}
+
+/// Refuses a track with a value that is not finite, naming its frame and column.
+pub fn check_finite(track: &Track) -> Result<()> {
+    let d = track.dims().max(1);
+    match track.data.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(Error::invalid(format!(
+            "track value at frame {}, column {} is not finite",
+            i / d,
+            i % d
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Resamples a track and scales its time column (steps 1–3 of the module

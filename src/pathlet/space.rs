@@ -4,6 +4,7 @@
 
 use super::pca::{pathlet_eigen, pathlet_layout};
 use super::resample::{join_points, resample, scaled_points};
+use super::weight::VarianceWeighting;
 use super::{spline, SeqSet};
 use crate::error::{Error, Result};
 use crate::linalg::{modes_for_fraction, Pca};
@@ -12,8 +13,10 @@ use nalgebra::DMatrix;
 use rand_distr::Distribution;
 use serde::{Deserialize, Serialize};
 
-/// Version of the serialised [`PathletSpace`].
-pub const SPACE_VERSION: u32 = 1;
+/// Version of the serialised [`PathletSpace`]. Version 2 added
+/// [`PathletSpace::weighting`]; version 1 files (without it) are read as
+/// unweighted.
+pub const SPACE_VERSION: u32 = 2;
 
 /// Pathlet space: the resampling scale, the pathlet length and the PCA.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -52,6 +55,12 @@ pub struct PathletSpace {
     /// files written before it existed: no noise is added then.
     #[serde(default)]
     pub residual_sd: Vec<f64>,
+    /// The variance weighting the points are measured in (see
+    /// [`super::weight`]); `None`: raw behaviour coordinates, the paper's.
+    /// The points, the PCA and [`Self::residual_sd`] are all in weighted
+    /// coordinates; [`Self::points_to_track`] maps back.
+    #[serde(default)]
+    pub weighting: Option<VarianceWeighting>,
 }
 
 impl PathletSpace {
@@ -61,13 +70,17 @@ impl PathletSpace {
     /// modes that retain `variance_fraction` of the pathlet variance, but at
     /// most `max_dims` when given (see [`super::DEFAULT_MAX_DIMS`]). The time
     /// column gets the share `time_share` of a point's variance (see
-    /// [`super::DEFAULT_TIME_SHARE`]; `None` is the paper's).
+    /// [`super::DEFAULT_TIME_SHARE`]; `None` is the paper's). With
+    /// `variance_weight = Some(w)` the points are measured in the variance
+    /// weighting with exponent `w` ([`super::weight`]; `None` is the paper's
+    /// raw coordinates); the returned points are then weighted too.
     pub fn fit(
         track: &Track,
         length: usize,
         variance_fraction: f64,
         max_dims: Option<usize>,
         time_share: Option<f64>,
+        variance_weight: Option<f64>,
     ) -> Result<(PathletSpace, Vec<f64>)> {
         if length == 0 {
             return Err(Error::invalid("pathlet length must be at least 1"));
@@ -77,7 +90,12 @@ impl PathletSpace {
                 "variance fraction must be in (0, 1], got {variance_fraction}"
             )));
         }
-        let (points, a, [tmin, tmax]) = scaled_points(track, time_share)?;
+        let weighting = variance_weight
+            .map(|w| VarianceWeighting::fit(track, w))
+            .transpose()?;
+        let weighted = weighting.as_ref().map(|m| m.forward(track));
+        let (points, a, [tmin, tmax]) =
+            scaled_points(weighted.as_ref().unwrap_or(track), time_share)?;
         let d = track.dims();
         let m = points.len() / (d + 1);
         if m < 3 * length {
@@ -124,6 +142,7 @@ impl PathletSpace {
                 n_pathlets: count,
                 pca,
                 residual_sd,
+                weighting,
             },
             points,
         ))
@@ -145,7 +164,7 @@ impl PathletSpace {
     /// Checks the internal consistency of a deserialised space.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::invalid(format!("pathlet space: {m}")));
-        if self.version != SPACE_VERSION {
+        if !(1..=SPACE_VERSION).contains(&self.version) {
             return bad(format!(
                 "version {} is not supported (expected {SPACE_VERSION})",
                 self.version
@@ -180,6 +199,11 @@ impl PathletSpace {
         if lo.is_nan() || hi.is_nan() || lo > hi {
             return bad("log step range is empty".into());
         }
+        if let Some(w) = &self.weighting {
+            if let Err(e) = w.validate(self.dims()) {
+                return bad(e.to_string());
+            }
+        }
         Ok(())
     }
 
@@ -204,10 +228,13 @@ impl PathletSpace {
         Ok(())
     }
 
-    /// The points `x_i = [c_i, a·t_i]` of a track (M × (D+1)), with this space's `a`.
+    /// The points `x_i = [c_i, a·t_i]` of a track (M × (D+1)), with this
+    /// space's `a` (and in its weighting, if it has one).
     pub fn points(&self, track: &Track) -> Result<Vec<f64>> {
         self.check_track(track)?;
-        let r = resample(track)?;
+        super::resample::check_finite(track)?;
+        let weighted = self.weighting.as_ref().map(|m| m.forward(track));
+        let r = resample(weighted.as_ref().unwrap_or(track))?;
         Ok(join_points(&r.c, &r.t, r.dims, self.time_scale))
     }
 
@@ -301,8 +328,9 @@ impl PathletSpace {
     }
 
     /// Converts points back to a behaviour track at `out_fps`: times from
-    /// `t = x_D / a` (clamped to [`Self::log_step_range`]), then PCHIP
-    /// interpolation of `c` at the output frame times. At most `max_frames`
+    /// `t = x_D / a` (clamped to [`Self::log_step_range`]), `c` out of the
+    /// weighting (if any), then PCHIP interpolation of `c` at the output
+    /// frame times. At most `max_frames`
     /// frames are kept; the track is as long as the points last.
     pub fn points_to_track(
         &self,
@@ -325,7 +353,14 @@ impl PathletSpace {
                 return Err(Error::invalid(format!("point {i} is not finite")));
             }
             times.push(tsec);
-            c.extend_from_slice(&x[..d]);
+            match &self.weighting {
+                Some(w) => {
+                    let s = c.len();
+                    c.resize(s + d, 0.0);
+                    w.inverse_into(&x[..d], &mut c[s..]);
+                }
+                None => c.extend_from_slice(&x[..d]),
+            }
             let lt = (x[d] / self.time_scale).clamp(self.log_step_range[0], self.log_step_range[1]);
             tsec += lt.exp() / self.fps;
         }
