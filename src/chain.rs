@@ -357,6 +357,57 @@ impl Decoder {
     }
 }
 
+/// The representation rows of the chain (`footage`, `resample`, `pca`,
+/// `residual_independent`) for a pathlet space alone: `held` through the
+/// space's resampling, its PCA, and its PCA with the independent residual
+/// (pooled over `draws` draws from `seed`), each measured against `held`
+/// as in [`chain_table`]. `space` should have been fitted on footage other
+/// than `held`. No model is needed: this is what the representation keeps of
+/// the footage's fast steps before any HMM draws.
+pub fn representation_rows(
+    space: &PathletSpace,
+    held: &Track,
+    draws: usize,
+    seed: u64,
+) -> Result<Vec<ChainRow>> {
+    if held.dims() != space.dims() {
+        return Err(Error::invalid(format!(
+            "the footage has {} behaviour dimensions but the pathlet space {}",
+            held.dims(),
+            space.dims()
+        )));
+    }
+    if held.frames() < 3 * space.length + 1 {
+        return Err(Error::invalid(format!(
+            "the footage has {} frames: too few to measure (at least {})",
+            held.frames(),
+            3 * space.length + 1
+        )));
+    }
+    let (fps, frames) = (held.fps, held.frames());
+    let reference = Reference::new(held)?;
+    let mut dec = Decoder {
+        fps,
+        frames,
+        draws,
+        rng: ChaCha8Rng::seed_from_u64(seed),
+    };
+    let pts = space.points(held)?;
+    let seqs = space.pathlets(&pts, false, 1);
+    Ok(vec![
+        reference.row("footage", std::slice::from_ref(held))?,
+        reference.row(
+            "resample",
+            &[space.points_to_track(&pts, fps, Some(frames))?],
+        )?,
+        reference.row("pca", &[dec.once(space, &seqs.data, None)?])?,
+        reference.row(
+            "residual_independent",
+            &dec.pooled(space, &seqs.data, &Residual::Independent)?,
+        )?,
+    ])
+}
+
 /// Computes the chain table of a JPHMM on the track it was trained on
 /// (the model's training record gives the hold-out). `progress` is called
 /// once per row.

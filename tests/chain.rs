@@ -150,3 +150,32 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     assert!(e.to_string().contains("frames"), "{e}");
     assert_eq!(j.generate(2.0, 1).unwrap().frames(), 50);
 }
+
+#[test]
+fn the_representation_rows_need_only_a_pathlet_space() {
+    use jphmm::chain::representation_rows;
+    use jphmm::models::{fit_space, split_holdout};
+    let track = synthetic::track(300.0, 25.0, 6, 0.02, 5).track;
+    let opts = TrainOptions::default();
+    let (train, info) = split_holdout(&track, opts.holdout).unwrap();
+    let held = track.slice(info.train_frames, info.track_frames);
+    let (space, _) = fit_space(&train, &opts).unwrap();
+    let rows = representation_rows(&space, &held, 3, 1).unwrap();
+    let steps: Vec<&str> = rows.iter().map(|r| r.step.as_str()).collect();
+    assert_eq!(
+        steps,
+        ["footage", "resample", "pca", "residual_independent"]
+    );
+    assert_eq!(rows[0].velocity_ks, 0.0);
+    // the residual's draws are pooled, and put speed back into the PCA's slow frames
+    assert_eq!(rows[3].frames, 3 * rows[2].frames);
+    assert!(rows[3].velocity_ks < rows[2].velocity_ks, "{rows:?}");
+    // the same seed gives the same rows
+    assert_eq!(representation_rows(&space, &held, 3, 1).unwrap(), rows);
+    // footage of other dimensions, or too short to measure, is refused
+    let other = synthetic::track(20.0, 25.0, 4, 0.02, 5).track;
+    let e = representation_rows(&space, &other, 3, 1).unwrap_err();
+    assert!(e.to_string().contains("4 behaviour dimensions"), "{e}");
+    let e = representation_rows(&space, &held.slice(0, 20), 3, 1).unwrap_err();
+    assert!(e.to_string().contains("too few"), "{e}");
+}

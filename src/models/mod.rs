@@ -650,9 +650,10 @@ pub fn check_track_against(info: &TrainingInfo, track: &Track) -> Result<()> {
     Ok(())
 }
 
-/// Pathlet space with the options' length, variance and dimension cap,
-/// fitted on a training track; returns it and the training points.
-fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Vec<f64>)> {
+/// Pathlet space with the options' length, variance, dimension cap, time
+/// share and variance weighting, fitted on a training track, as every
+/// pathlet-based model fits it; returns it and the training points.
+pub fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Vec<f64>)> {
     PathletSpace::fit(
         train,
         opts.pathlet_length,

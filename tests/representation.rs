@@ -1,0 +1,97 @@
+//! The held-out footage's fast steps through the pathlet representation, at
+//! paper scale on the default actor (`experiments/bmvc2003.toml`'s 3600 s,
+//! its AAM and its pathlet settings): with the variance weighting
+//! (`models.pathlet_variance_weight`, docs/models.md, *Variance weighting*)
+//! the footage's jump ratio survives the resampling, the PCA and the
+//! independent residual within the generated behaviour's targets (0.8–1.25);
+//! in the paper's raw coordinates it does not.
+//!
+//! The footage is built as `jphmm demo` builds it (actor, AAM, projection),
+//! which takes about a minute and a half; smaller tracks do not reproduce the
+//! paper-scale representation (docs/models.md).
+
+use jphmm::aam::{Aam, BuildOptions};
+use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::chain::{representation_rows, ChainRow};
+use jphmm::experiment::{DataSource, Experiment};
+use jphmm::models::{fit_space, split_holdout};
+use jphmm::track::Track;
+use std::path::Path;
+
+/// The bmvc2003 experiment's behaviour track, as the demo's `track` stage
+/// writes it.
+fn paper_track(exp: &Experiment) -> Track {
+    let DataSource::Actor { seed, seconds } = exp.data_source() else {
+        panic!("bmvc2003.toml's source is the actor");
+    };
+    let actor = ActorVideo::new(ActorParams {
+        seed,
+        seconds,
+        fps: exp.fps,
+        tracker_noise: exp.tracker_noise(),
+        ..ActorParams::default()
+    });
+    let opts = BuildOptions {
+        frames: exp.aam.frames as usize,
+        variance: exp.aam.variance,
+        ..BuildOptions::default()
+    };
+    let (aam, _) = Aam::build(&actor, &opts, &|_| {}).unwrap();
+    aam.project(&actor, &|_| {}).unwrap()
+}
+
+fn row<'a>(rows: &'a [ChainRow], step: &str) -> &'a ChainRow {
+    rows.iter().find(|r| r.step == step).unwrap()
+}
+
+#[test]
+fn the_weighted_representation_keeps_the_footages_jump_ratio_at_paper_scale() {
+    let exp = Experiment::load(Path::new("experiments/bmvc2003.toml")).unwrap();
+    let track = paper_track(&exp);
+    assert_eq!(track.seconds(), 3600.0);
+    let mut opts = exp.models.train_options();
+    let (train, info) = split_holdout(&track, opts.holdout).unwrap();
+    let held = track.slice(info.train_frames, info.track_frames);
+    assert_eq!(
+        opts.pathlet_variance_weight, None,
+        "the paper's coordinates are the default"
+    );
+
+    let mut measure = |w: Option<f64>| {
+        opts.pathlet_variance_weight = w;
+        let (space, _) = fit_space(&train, &opts).unwrap();
+        let rows = representation_rows(&space, &held, 20, 1).unwrap();
+        for r in &rows {
+            eprintln!(
+                "w {w:?}, {} dimensions: {:<22} jump ratio {:.3}, velocity KS {:.3}",
+                space.dim(),
+                r.step,
+                r.jump_ratio,
+                r.velocity_ks
+            );
+        }
+        (space.dim(), rows)
+    };
+    let (raw_dims, raw) = measure(None);
+    let (dims, weighted) = measure(Some(0.75));
+
+    // the 99 % rule keeps about the paper's 30 dimensions once weighted; the
+    // raw coordinates need the 60-dimension cap
+    assert_eq!(raw_dims, 60);
+    assert!((28..=40).contains(&dims), "{dims} weighted dimensions");
+    let jump = row(&weighted, "residual_independent").jump_ratio;
+    assert!(
+        (0.8..=1.25).contains(&jump),
+        "weighted representation's jump ratio {jump:.3}, outside the 0.8–1.25 target"
+    );
+    let ks = row(&weighted, "residual_independent").velocity_ks;
+    assert!(ks <= 0.08, "weighted representation's velocity KS {ks:.3}");
+    // the weighting is what keeps it: the resampling loses less and the
+    // residual puts back more than in the paper's coordinates
+    let raw_jump = row(&raw, "residual_independent").jump_ratio;
+    assert!(
+        raw_jump < 0.8 && jump > raw_jump + 0.1,
+        "raw {raw_jump:.3} vs weighted {jump:.3}"
+    );
+    assert!(row(&weighted, "resample").jump_ratio > row(&raw, "resample").jump_ratio);
+}
