@@ -96,6 +96,66 @@ pub struct Pace {
     /// Mean `ln Δτ` with the footage's state occupancy and the generated
     /// per-state means (states both visit).
     pub footage_occupancy_generated_steps: f64,
+    /// Standard deviation over windows of the clip length of each window's
+    /// mean `ln Δτ`: the footage's consecutive windows, and the generated
+    /// clips.
+    pub window_log_step_sd: [f64; 2],
+    /// Standard deviation over the same windows of each window's rms frame
+    /// acceleration in the perceptual space, divided by the footage windows'
+    /// mean: how much the roughness of one clip differs from another's.
+    pub window_acceleration_sd: [f64; 2],
+    /// Correlation over windows of the mean `ln Δτ` with the rms
+    /// acceleration: how much a window's roughness follows its pace.
+    pub window_pace_roughness_correlation: [f64; 2],
+}
+
+/// Mean `ln Δτ` of the points of each window of `seconds` (by the points'
+/// own durations; an incomplete last window is dropped unless it is the
+/// only one).
+fn window_log_steps(space: &PathletSpace, points: &[f64], seconds: f64) -> Vec<(f64, usize)> {
+    let (p, d) = (space.point_dim(), space.dims());
+    let [lo, hi] = space.log_step_range;
+    let (mut out, mut sum, mut n, mut dur) = (Vec::new(), 0.0, 0usize, 0.0);
+    let mut frame = 0.0;
+    let mut start = 0usize;
+    for x in points.chunks_exact(p) {
+        let t = (x[d] / space.time_scale).clamp(lo, hi);
+        sum += t;
+        n += 1;
+        dur += t.exp() / space.fps;
+        frame += t.exp();
+        if dur >= seconds {
+            out.push((sum / n as f64, start));
+            start = frame.round() as usize;
+            (sum, n, dur) = (0.0, 0, 0.0);
+        }
+    }
+    if out.is_empty() && n > 0 {
+        out.push((sum / n as f64, 0));
+    }
+    out
+}
+
+fn sd(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+fn correlation(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len()).max(1) as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let c: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - ma) * (y - mb))
+        .sum::<f64>()
+        / n;
+    let s = sd(a) * sd(b);
+    if s > 0.0 {
+        c / s
+    } else {
+        0.0
+    }
 }
 
 /// Whether eq. 6 and eq. 10 spread the next pathlet as widely as the footage
@@ -207,7 +267,8 @@ impl StepSums {
 /// The table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ChainTable {
-    /// Format version (3; version 2 had no `draws`, version 1 no `pace`).
+    /// Format version (4; version 3 had no window spreads in `pace`, version
+    /// 2 no `draws`, version 1 no `pace`).
     pub version: u32,
     /// Draws pooled in each row that draws ([`ChainOptions::draws`]).
     pub draws: usize,
@@ -284,6 +345,13 @@ impl Reference {
             speeds,
             q,
         })
+    }
+
+    /// rms frame acceleration of a track in the footage's perceptual space.
+    fn acceleration_rms(&self, t: &Track) -> Result<f64> {
+        Ok(rms(&norms(
+            &self.space.project(&Clip::from_track(t))?.diff().diff(),
+        )))
     }
 
     fn row(&self, step: &str, tracks: &[Track]) -> Result<ChainRow> {
@@ -578,12 +646,30 @@ pub fn chain_table(
     }
     let mut gen = PaceSums::new(k);
     let mut gen_steps = StepSums::new(m);
+    let mut gen_windows = Vec::new();
     for i in 0..opts.clips.max(1) {
         let g =
             model.generate_pathlets(opts.clip_seconds, opts.seed.wrapping_add(1000 + i as u64))?;
         gen.add(space, &g.points, &g.states);
         gen_steps.add(&g.lambdas);
+        gen_windows.push(window_log_steps(space, &g.points, f64::INFINITY)[0].0);
     }
+    // windows of the clip length: pace against roughness, footage and clips
+    let win_frames = ((opts.clip_seconds * fps).round() as usize).max(3);
+    let mut foot_pace = Vec::new();
+    let mut foot_rough = Vec::new();
+    for (t, start) in window_log_steps(space, &pts, opts.clip_seconds) {
+        if start + win_frames <= frames {
+            foot_pace.push(t);
+            foot_rough.push(reference.acceleration_rms(&held.slice(start, start + win_frames))?);
+        }
+    }
+    let gen_rough = clips
+        .iter()
+        .map(|c| reference.acceleration_rms(c))
+        .collect::<Result<Vec<_>>>()?;
+    let rough_mean = foot_rough.iter().sum::<f64>() / foot_rough.len().max(1) as f64;
+    let rel = |v: &[f64]| sd(v) / rough_mean.max(1e-300);
     let per_10s = |s: &PaceSums| 10.0 * s.pathlets as f64 / s.seconds.max(1e-12);
     let run = |s: &PaceSums| s.pathlets as f64 / s.runs.max(1) as f64;
     let pace = Pace {
@@ -592,6 +678,12 @@ pub fn chain_table(
         mean_state_run: [run(&foot), run(&gen)],
         generated_occupancy_footage_steps: gen.cross(&foot),
         footage_occupancy_generated_steps: foot.cross(&gen),
+        window_log_step_sd: [sd(&foot_pace), sd(&gen_windows)],
+        window_acceleration_sd: [rel(&foot_rough), rel(&gen_rough)],
+        window_pace_roughness_correlation: [
+            correlation(&foot_pace, &foot_rough),
+            correlation(&gen_windows, &gen_rough),
+        ],
     };
     progress("pace");
 
@@ -632,7 +724,7 @@ pub fn chain_table(
     progress("calibration");
 
     Ok(ChainTable {
-        version: 3,
+        version: 4,
         draws: opts.draws.max(1),
         heldout_frames: frames,
         heldout_speed_quantiles: reference.q.clone(),
@@ -673,7 +765,10 @@ impl ChainTable {
              | footage (Viterbi states) | {:.1} | {:.3} | {:.2} |\n\
              | generated | {:.1} | {:.3} | {:.2} |\n\n\
              Mean ln Δτ with the generated state occupancy and the footage's per-state means: {:.3}; \
-             with the footage's occupancy and the generated per-state means: {:.3}.\n",
+             with the footage's occupancy and the generated per-state means: {:.3}.\n\n\
+             | windows of the clip length | sd of mean ln Δτ | sd of rms acceleration (/ footage mean) | correlation of the two |\n|---|---|---|---|\n\
+             | footage | {:.3} | {:.3} | {:.2} |\n\
+             | generated | {:.3} | {:.3} | {:.2} |\n",
             pc.pathlets_per_10s[0],
             pc.mean_log_step[0],
             pc.mean_state_run[0],
@@ -682,6 +777,12 @@ impl ChainTable {
             pc.mean_state_run[1],
             pc.generated_occupancy_footage_steps,
             pc.footage_occupancy_generated_steps,
+            pc.window_log_step_sd[0],
+            pc.window_acceleration_sd[0],
+            pc.window_pace_roughness_correlation[0],
+            pc.window_log_step_sd[1],
+            pc.window_acceleration_sd[1],
+            pc.window_pace_roughness_correlation[1],
         ));
         let c = &self.calibration;
         s.push_str(&format!(
@@ -696,7 +797,39 @@ impl ChainTable {
 
 #[cfg(test)]
 mod tests {
-    use super::{PaceSums, StepSums};
+    use super::{correlation, sd, window_log_steps, PaceSums, StepSums};
+    use crate::pathlet::{synthetic, PathletSpace};
+
+    #[test]
+    fn windows_follow_the_points_own_durations() {
+        let track = synthetic::track(60.0, 25.0, 3, 0.02, 1).track;
+        let (space, _) = PathletSpace::fit(&track, 5, 0.99, None, None, None).unwrap();
+        let (p, d) = (space.point_dim(), space.dims());
+        let [lo, hi] = space.log_step_range;
+        let (a, b) = (lo + 0.25 * (hi - lo), lo + 0.75 * (hi - lo));
+        // 10 s of points at Δτ = e^a frames, then 10 s at e^b frames
+        let mut pts = Vec::new();
+        for (t, secs) in [(a, 10.0), (b, 10.0)] {
+            let n = (secs * space.fps / t.exp()).ceil() as usize;
+            for _ in 0..n {
+                let mut x = vec![0.0; p];
+                x[d] = t * space.time_scale;
+                pts.extend(x);
+            }
+        }
+        let w = window_log_steps(&space, &pts, 10.0);
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!((w[0].0 - a).abs() < 1e-9 && w[0].1 == 0, "{w:?}");
+        // the second window starts where the first one's frames end
+        assert!((w[1].0 - b).abs() < 0.02 * (hi - lo), "{w:?}");
+        assert!((w[1].1 as f64 - 250.0).abs() <= 1.0 + a.exp(), "{w:?}");
+        // clips shorter than the window give one window
+        assert_eq!(window_log_steps(&space, &pts[..10 * p], 10.0).len(), 1);
+        assert!((sd(&[1.0, 3.0]) - 1.0).abs() < 1e-12);
+        assert!((correlation(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.5]) - 1.0).abs() < 1e-2);
+        assert!((correlation(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        assert_eq!(correlation(&[1.0, 1.0], &[0.0, 5.0]), 0.0);
+    }
 
     #[test]
     fn step_sums_are_the_squared_steps_between_successive_pathlets() {

@@ -125,6 +125,16 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     assert!(pc.mean_state_run.iter().all(|r| *r >= 1.0), "{table}");
     assert!(pc.pathlets_per_10s[1] > 0.0 && pc.mean_log_step.iter().all(|v| v.is_finite()));
     assert!(table.contains("| pace |"), "{table}");
+    // windows of the clip length: spreads are non-negative and the footage's
+    // roughness is measured on the footage windows, so its spread is relative
+    // to their own mean
+    for i in 0..2 {
+        assert!(pc.window_log_step_sd[i] >= 0.0 && pc.window_log_step_sd[i].is_finite());
+        assert!(pc.window_acceleration_sd[i] >= 0.0 && pc.window_acceleration_sd[i] < 2.0);
+        assert!(pc.window_pace_roughness_correlation[i].abs() <= 1.0 + 1e-9);
+    }
+    assert!(pc.window_log_step_sd[0] > 0.0, "{table}");
+    assert!(table.contains("| windows of the clip length |"), "{table}");
     // eq. 6 and eq. 10 one step ahead on the footage: near calibrated on this
     // track (1.07; a predictive variance without the mixture's spread of
     // means gives 2.9)

@@ -287,7 +287,7 @@ fn train_generate_figures() {
     // 12 rows, and two for the extra cap
     assert_eq!(v["rows"].as_array().unwrap().len(), 14);
     assert_eq!(v["rows"][3]["step"], "pca_cap20");
-    assert_eq!(v["version"], 3);
+    assert_eq!(v["version"], 4);
     assert_eq!(v["draws"], 2);
     assert!(
         v["calibration"]["one_step_variance_ratio"]
@@ -296,6 +296,20 @@ fn train_generate_figures() {
             > 0.0
     );
     assert_eq!(v["pace"]["mean_log_step"].as_array().unwrap().len(), 2);
+    for key in [
+        "window_log_step_sd",
+        "window_acceleration_sd",
+        "window_pace_roughness_correlation",
+    ] {
+        let pair: Vec<f64> = v["pace"][key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(pair.len(), 2, "{key}");
+        assert!(pair.iter().all(|x| x.is_finite()), "{key}: {pair:?}");
+    }
     assert_eq!(v["rows"][0]["step"], "footage");
     assert_eq!(v["heldout_frames"], 300);
     // a cap of 0 is refused in one line
