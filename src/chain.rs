@@ -48,7 +48,11 @@
 //! log time step `ln Δτ` of the points, in frames (the footage's points with
 //! their Viterbi states, the generated points with the states that drew
 //! them), and the same mean with one side's state occupancy and the other
-//! side's per-state means.
+//! side's per-state means. Over windows of the clip length (the footage's
+//! consecutive windows, the generated clips) it also gives the spread of each
+//! window's mean `ln Δτ` and of its rms frame acceleration, and their
+//! correlation: whether one clip's roughness differs from another's as the
+//! footage's windows do, and how closely it follows the clip's pace.
 
 use crate::error::{Error, Result};
 use crate::models::jphmm::Jphmm;
