@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::jphmm;
+use common::{jphmm, ok};
 use jphmm::pathlet::synthetic;
 use jphmm::track::Track;
 use std::path::Path;
@@ -339,7 +339,7 @@ fn train_generate_figures() {
     // on the track's white noise, and generates; a weight out of range is
     // refused in one line
     let mw = dir.path().join("models-weighted");
-    let out = jphmm(&[
+    let vw: serde_json::Value = serde_json::from_str(&ok(&[
         "train",
         "--track",
         s(&tp),
@@ -354,13 +354,8 @@ fn train_generate_figures() {
         "--pathlet-variance-weight",
         "1",
         "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let vw: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    ]))
+    .unwrap();
     let dims = |v: &serde_json::Value| v["pathlet_space"]["dim"].as_u64().unwrap();
     let plain: serde_json::Value =
         serde_json::from_slice(&std::fs::read(md.join("summary.json")).unwrap()).unwrap();
@@ -375,7 +370,7 @@ fn train_generate_figures() {
     assert_eq!(model["space"]["version"], 2);
     assert_eq!(model["space"]["weighting"]["weight"], 1.0);
     let gen = dir.path().join("weighted.track");
-    let out = jphmm(&[
+    ok(&[
         "generate",
         "--models",
         s(&mw),
@@ -388,11 +383,6 @@ fn train_generate_figures() {
         "--out",
         s(&gen),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let g = Track::read(&gen).unwrap();
     assert_eq!((g.frames(), g.dims()), (100, 4));
     assert!(g.data.iter().all(|x| x.is_finite()));

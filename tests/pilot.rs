@@ -467,12 +467,15 @@ fn cli_pilot_realism_and_analyse() {
     // differ by as much as their mean log-odds do, the evidence is the most
     // negative of them, and i.i.d. frames move far faster than the footage.
     assert_eq!(v["version"], 3);
-    let names: Vec<&str> = v["feature_names"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_str().unwrap())
-        .collect();
+    let strs = |key: &str| -> Vec<&str> {
+        v[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_str().unwrap())
+            .collect()
+    };
+    let names = strs("feature_names");
     let vec_of = |r: &serde_json::Value, key: &str| -> Vec<f64> {
         r[key]
             .as_array()
@@ -501,12 +504,7 @@ fn cli_pilot_realism_and_analyse() {
     // The dynamics observer's statistics: their shares sum to the score, each
     // −½ mean(z²) is at most −½ (mean z)² (Jensen), and i.i.d. frames put far
     // too many accelerations in the tail.
-    let stats: Vec<&str> = v["dynamics_statistics"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_str().unwrap())
-        .collect();
+    let stats = strs("dynamics_statistics");
     assert_eq!(stats.len(), 7);
     for r in rows {
         let z = vec_of(r, "dynamics_z");
