@@ -19,6 +19,7 @@
 //! | `residual_independent` | + the residual added back as independent noise |
 //! | `residual_var` | + the residual drawn from the autoregression (fitted on the training part) |
 //! | `residual_frame` | the `pca` row's points at the footage's frame rate, + the frame residual drawn per frame (fitted on the training part) |
+//! | `residual_paced` | + the `paced` residual: the points' residual as a process in frame time, and the resampling's frame residual by point spacing (fitted on the training part) |
 //! | `hmm_gaussians` | each pathlet replaced by a draw from its Viterbi state's Gaussian (JPHMM, second block), + the model's residual |
 //! | `conditional` | each pathlet replaced by eq. 10's draw given the footage's previous pathlet and the Viterbi state, + the model's residual |
 //! | `generated` | free JPHMM generation (clips of the pool's length) |
@@ -29,7 +30,10 @@
 //! `jump_ratio` (the fraction of steps whose speed ‖v_t‖ exceeds `H`'s 99th
 //! percentile, divided by 0.01, as in `jphmm realism`), `velocity_ks` (KS
 //! distance of the speeds to `H`'s), `velocity_rms_ratio`, and the speed
-//! quantiles q10, q50, q90, q99 divided by `H`'s. The rows that draw (the
+//! quantiles q10, q50, q90, q99 divided by `H`'s, and the *roughness sd*
+//! (`window_acceleration_sd`: the spread over windows of the clip length of
+//! each window's rms frame acceleration, over the footage windows' mean;
+//! for `generated`, one window per clip). The rows that draw (the
 //! residual rows, `hmm_gaussians`, `conditional`) pool
 //! [`ChainOptions::draws`] draws over the footage: one draw gives a jump
 //! ratio from about a hundred steps above the 99th percentile, which moves by
@@ -56,7 +60,7 @@
 
 use crate::error::{Error, Result};
 use crate::models::jphmm::Jphmm;
-use crate::models::residual::{Residual, ResidualVar};
+use crate::models::residual::{PacedResidual, Residual, ResidualVar};
 use crate::pathlet::PathletSpace;
 use crate::pilot::features::{ks_distance, norms, quantile, Clip, Space};
 use crate::track::Track;
@@ -82,6 +86,12 @@ pub struct ChainRow {
     pub velocity_rms_ratio: f64,
     /// Speed quantiles ([`SPEED_QUANTILES`]) divided by the footage's.
     pub speed_quantile_ratios: Vec<f64>,
+    /// Standard deviation over windows of the clip length (each track's
+    /// consecutive whole windows; a track shorter than one window is one) of
+    /// each window's rms frame acceleration in the perceptual space, divided
+    /// by the footage windows' mean: how much roughness differs from one
+    /// clip to the next (the footage row is the footage's own spread).
+    pub window_acceleration_sd: f64,
 }
 
 /// How fast the footage and free generation go through pathlets (see the
@@ -271,8 +281,9 @@ impl StepSums {
 /// The table.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ChainTable {
-    /// Format version (4; version 3 had no window spreads in `pace`, version
-    /// 2 no `draws`, version 1 no `pace`).
+    /// Format version (5; version 4 had no `window_acceleration_sd` in the
+    /// rows, version 3 no window spreads in `pace`, version 2 no `draws`,
+    /// version 1 no `pace`).
     pub version: u32,
     /// Draws pooled in each row that draws ([`ChainOptions::draws`]).
     pub draws: usize,
@@ -328,6 +339,10 @@ struct Reference {
     speeds: Vec<f64>,
     q: Vec<f64>,
     rms: f64,
+    /// Frames per window of [`ChainRow::window_acceleration_sd`].
+    window: usize,
+    /// The footage windows' mean rms acceleration.
+    roughness: f64,
 }
 
 fn rms(v: &[f64]) -> f64 {
@@ -335,7 +350,7 @@ fn rms(v: &[f64]) -> f64 {
 }
 
 impl Reference {
-    fn new(held: &Track) -> Result<Reference> {
+    fn new(held: &Track, window: usize) -> Result<Reference> {
         let clip = Clip::from_track(held);
         let space = Space::fit(&clip)?;
         let speeds = norms(&space.project(&clip)?.diff());
@@ -343,12 +358,30 @@ impl Reference {
             .iter()
             .map(|&p| quantile(&speeds, p))
             .collect();
-        Ok(Reference {
+        let mut r = Reference {
             rms: rms(&speeds),
             space,
             speeds,
             q,
-        })
+            window: window.max(3),
+            roughness: 1.0,
+        };
+        let w = r.window_roughness(std::slice::from_ref(held))?;
+        r.roughness = (w.iter().sum::<f64>() / w.len().max(1) as f64).max(1e-300);
+        Ok(r)
+    }
+
+    /// rms frame acceleration of each whole window of each track.
+    fn window_roughness(&self, tracks: &[Track]) -> Result<Vec<f64>> {
+        let mut out = Vec::new();
+        for t in tracks {
+            let n = (t.frames() / self.window).max(1);
+            for k in 0..n {
+                let end = ((k + 1) * self.window).min(t.frames());
+                out.push(self.acceleration_rms(&t.slice(k * self.window, end))?);
+            }
+        }
+        Ok(out)
     }
 
     /// rms frame acceleration of a track in the footage's perceptual space.
@@ -368,7 +401,9 @@ impl Reference {
         let q99 = self.q[SPEED_QUANTILES.len() - 1];
         let jump =
             speeds.iter().filter(|&&s| s > q99).count() as f64 / speeds.len().max(1) as f64 / 0.01;
+        let windows = self.window_roughness(tracks)?;
         Ok(ChainRow {
+            window_acceleration_sd: sd(&windows) / self.roughness,
             step: step.to_string(),
             frames,
             jump_ratio: jump,
@@ -407,10 +442,15 @@ impl Decoder {
             None | Some(Residual::Frame(_)) => {}
             Some(Residual::Independent) => space.add_residual(&mut pts, rng),
             Some(Residual::Var(v)) => v.sampler(rng).add_to_points(&mut pts, rng),
+            Some(Residual::Paced(v)) => {
+                v.add_to_points(space, &mut pts, 0, &mut Default::default(), rng)
+            }
         }
         let mut t = space.points_to_track(&pts, self.fps, Some(self.frames))?;
-        if let Some(Residual::Frame(v)) = residual {
-            v.sampler(rng).add_to_frames(&mut t.data, rng);
+        match residual {
+            Some(Residual::Frame(v)) => v.sampler(rng).add_to_frames(&mut t.data, rng),
+            Some(Residual::Paced(v)) => v.add_to_frames(space, &pts, self.fps, &mut t.data, rng),
+            _ => {}
         }
         Ok(t)
     }
@@ -430,15 +470,18 @@ impl Decoder {
 }
 
 /// The representation rows of the chain (`footage`, `resample`, `pca`,
-/// `residual_independent`) for a pathlet space alone: `held` through the
-/// space's resampling, its PCA, and its PCA with the independent residual
-/// (pooled over `draws` draws from `seed`), each measured against `held`
-/// as in [`chain_table`]. `space` should have been fitted on footage other
+/// `residual_independent`, and with `train` also `residual_paced`) for a
+/// pathlet space alone: `held` through the space's resampling, its PCA, and
+/// its PCA with the independent residual (and with the paced residual fitted
+/// on `train`, the footage the space was fitted on), pooled over `draws`
+/// draws from `seed`, each measured against `held` as in [`chain_table`],
+/// with windows of [`ChainOptions::default`]'s clip length. `space` should have been fitted on footage other
 /// than `held`. No model is needed: this is what the representation keeps of
 /// the footage's fast steps before any HMM draws.
 pub fn representation_rows(
     space: &PathletSpace,
     held: &Track,
+    train: Option<&Track>,
     draws: usize,
     seed: u64,
 ) -> Result<Vec<ChainRow>> {
@@ -457,7 +500,8 @@ pub fn representation_rows(
         )));
     }
     let (fps, frames) = (held.fps, held.frames());
-    let reference = Reference::new(held)?;
+    let window = (ChainOptions::default().clip_seconds * fps).round() as usize;
+    let reference = Reference::new(held, window)?;
     let mut dec = Decoder {
         fps,
         frames,
@@ -466,7 +510,7 @@ pub fn representation_rows(
     };
     let pts = space.points(held)?;
     let seqs = space.pathlets(&pts, false, 1);
-    Ok(vec![
+    let mut rows = vec![
         reference.row("footage", std::slice::from_ref(held))?,
         reference.row(
             "resample",
@@ -477,7 +521,22 @@ pub fn representation_rows(
             "residual_independent",
             &dec.pooled(space, &seqs.data, &Residual::Independent)?,
         )?,
-    ])
+    ];
+    if let Some(train) = train {
+        if train.dims() != space.dims() {
+            return Err(Error::invalid(format!(
+                "the training footage has {} behaviour dimensions but the pathlet space {}",
+                train.dims(),
+                space.dims()
+            )));
+        }
+        let paced = PacedResidual::fit(space, &space.points(train)?, train)?;
+        rows.push(reference.row(
+            "residual_paced",
+            &dec.pooled(space, &seqs.data, &Residual::Paced(paced))?,
+        )?);
+    }
+    Ok(rows)
 }
 
 /// Computes the chain table of a JPHMM on the track it was trained on
@@ -513,7 +572,7 @@ pub fn chain_table(
     let train = track.slice(0, info.train_frames);
     let held = track.slice(info.train_frames, info.track_frames);
     let (fps, frames) = (held.fps, held.frames());
-    let reference = Reference::new(&held)?;
+    let reference = Reference::new(&held, (opts.clip_seconds * fps).round() as usize)?;
     let mut dec = Decoder {
         fps,
         frames,
@@ -598,6 +657,14 @@ pub fn chain_table(
     push(
         "residual_frame",
         &dec.pooled(space, &seqs.data, &Residual::Frame(frame))?,
+    )?;
+    let paced = match model.residual() {
+        Residual::Paced(v) => v.clone(),
+        _ => PacedResidual::fit(space, &train_pts, &train)?,
+    };
+    push(
+        "residual_paced",
+        &dec.pooled(space, &seqs.data, &Residual::Paced(paced))?,
     )?;
 
     // the model's HMM on the footage's long pathlets
@@ -728,7 +795,7 @@ pub fn chain_table(
     progress("calibration");
 
     Ok(ChainTable {
-        version: 4,
+        version: 5,
         draws: opts.draws.max(1),
         heldout_frames: frames,
         heldout_speed_quantiles: reference.q.clone(),
@@ -743,11 +810,11 @@ impl ChainTable {
     /// The table as Markdown.
     pub fn to_markdown(&self) -> String {
         let mut s = String::from(
-            "| step | jump ratio | velocity KS | rms speed | q10 | q50 | q90 | q99 |\n|---|---|---|---|---|---|---|---|\n",
+            "| step | jump ratio | velocity KS | rms speed | q10 | q50 | q90 | q99 | roughness sd |\n|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
             s.push_str(&format!(
-                "| {} | {:.2} | {:.3} | {:.2} | {} |\n",
+                "| {} | {:.2} | {:.3} | {:.2} | {} | {:.3} |\n",
                 r.step,
                 r.jump_ratio,
                 r.velocity_ks,
@@ -756,7 +823,8 @@ impl ChainTable {
                     .iter()
                     .map(|v| format!("{v:.2}"))
                     .collect::<Vec<_>>()
-                    .join(" | ")
+                    .join(" | "),
+                r.window_acceleration_sd
             ));
         }
         s.push_str(&format!(

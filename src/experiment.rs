@@ -268,7 +268,7 @@ pub struct ModelOptions {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smoothing_period: Option<f64>,
     /// How the pathlet models add back the reconstruction residual
-    /// (`"independent"` or `"var"`); absent =
+    /// (`"independent"`, `"var"`, `"frame"` or `"paced"`); absent =
     /// [`crate::models::TrainOptions::DEFAULT_RESIDUAL`]. See
     /// [`crate::models::TrainOptions::residual`].
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -43,6 +43,7 @@ fn the_chain_table_measures_each_step_against_the_footage() {
             "residual_independent",
             "residual_var",
             "residual_frame",
+            "residual_paced",
             "hmm_gaussians",
             "conditional",
             "generated"
@@ -80,9 +81,23 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     assert_eq!(t.heldout_frames, trained.training.holdout_frames);
     // the rows that draw pool `draws` draws over the footage; the others measure it once
     // (the residual spares the time column, so each draw lasts as long as the `pca` row)
-    for s in ["residual_independent", "residual_var", "residual_frame"] {
+    for s in [
+        "residual_independent",
+        "residual_var",
+        "residual_frame",
+        "residual_paced",
+    ] {
         assert_eq!(row(s).frames, 3 * row("pca").frames, "{s}");
     }
+    // the paced residual puts speed back too; the roughness spread of every
+    // row is measured, the footage's own windows included
+    assert!(row("residual_paced").velocity_ks < 0.8 * pca, "{table}");
+    assert!(t
+        .rows
+        .iter()
+        .all(|r| r.window_acceleration_sd.is_finite() && r.window_acceleration_sd >= 0.0));
+    assert!(row("footage").window_acceleration_sd > 0.0, "{table}");
+    assert!(table.contains("roughness sd"), "{table}");
     assert_eq!(
         row("pca_cap30_independent").frames,
         3 * row("pca_cap30").frames
@@ -170,7 +185,7 @@ fn the_representation_rows_need_only_a_pathlet_space() {
     let (train, info) = split_holdout(&track, opts.holdout).unwrap();
     let held = track.slice(info.train_frames, info.track_frames);
     let (space, _) = fit_space(&train, &opts).unwrap();
-    let rows = representation_rows(&space, &held, 3, 1).unwrap();
+    let rows = representation_rows(&space, &held, None, 3, 1).unwrap();
     let steps: Vec<&str> = rows.iter().map(|r| r.step.as_str()).collect();
     assert_eq!(
         steps,
@@ -181,11 +196,21 @@ fn the_representation_rows_need_only_a_pathlet_space() {
     assert_eq!(rows[3].frames, 3 * rows[2].frames);
     assert!(rows[3].velocity_ks < rows[2].velocity_ks, "{rows:?}");
     // the same seed gives the same rows
-    assert_eq!(representation_rows(&space, &held, 3, 1).unwrap(), rows);
+    assert_eq!(
+        representation_rows(&space, &held, None, 3, 1).unwrap(),
+        rows
+    );
+    // with the training footage, the paced residual's row follows
+    let with = representation_rows(&space, &held, Some(&train), 3, 1).unwrap();
+    assert_eq!(with[..4], rows[..]);
+    assert_eq!(with[4].step, "residual_paced");
+    assert_eq!(with[4].frames, rows[3].frames);
     // footage of other dimensions, or too short to measure, is refused
     let other = synthetic::track(20.0, 25.0, 4, 0.02, 5).track;
-    let e = representation_rows(&space, &other, 3, 1).unwrap_err();
+    let e = representation_rows(&space, &other, None, 3, 1).unwrap_err();
     assert!(e.to_string().contains("4 behaviour dimensions"), "{e}");
-    let e = representation_rows(&space, &held.slice(0, 20), 3, 1).unwrap_err();
+    let e = representation_rows(&space, &held, Some(&other), 3, 1).unwrap_err();
+    assert!(e.to_string().contains("training footage has 4"), "{e}");
+    let e = representation_rows(&space, &held.slice(0, 20), None, 3, 1).unwrap_err();
     assert!(e.to_string().contains("too few"), "{e}");
 }

@@ -1082,6 +1082,88 @@ fn the_frame_residual_is_fitted_on_the_frames_stored_and_drawn_per_frame() {
     assert!(e.contains("jphmm.json") && e.contains("speed_scale"), "{e}");
 }
 
+#[test]
+fn the_paced_residual_is_fitted_stored_and_drawn_in_frame_time() {
+    use jphmm::models::residual::{Residual, ResidualKind, CORRELATION_FRAMES_RANGE, SPEED_BINS};
+    let (dir, p, j) = saved_with_residual(ResidualKind::Paced);
+    let Residual::Paced(v) = j.residual() else {
+        panic!("a paced model draws the paced residual")
+    };
+    assert_eq!(j.summary()["residual"], "paced");
+    let [lo, hi] = CORRELATION_FRAMES_RANGE;
+    assert!(
+        v.correlation_frames > lo && v.correlation_frames < hi,
+        "{v:?}"
+    );
+    assert_eq!(v.spacing_scale.scale.len(), SPEED_BINS);
+    assert!(v.frames.speed_scale.is_none());
+    let ph = PathletHmm::load(&dir.path().join("pathlet_hmm.json")).unwrap();
+    assert_eq!(ph.residual(), j.residual());
+    // a clip is its points' PCHIP (the points hold the points' part) plus the
+    // frames' part, as large as the resampling's own residual on the
+    // training frames (total variance within 30 %)
+    let space = j.space();
+    let d = space.dims();
+    let train = track().slice(0, j.training().train_frames);
+    let back = space
+        .points_to_track(
+            &space.points(&train).unwrap(),
+            train.fps,
+            Some(train.frames()),
+        )
+        .unwrap();
+    let lost: Vec<f64> = train.data[..back.data.len()]
+        .iter()
+        .zip(&back.data)
+        .map(|(a, b)| a - b)
+        .collect();
+    let g = j.generate(200.0, 5).unwrap();
+    let pts = j.generate_pathlets(200.0, 5).unwrap().points;
+    let smooth = space
+        .points_to_track(&pts, g.fps, Some(g.frames()))
+        .unwrap();
+    let draw: Vec<f64> = g
+        .data
+        .iter()
+        .zip(&smooth.data)
+        .map(|(a, b)| a - b)
+        .collect();
+    let total_var = |x: &[f64]| -> f64 {
+        let n = (x.len() / d) as f64;
+        (0..d)
+            .map(|c| {
+                let m = x.chunks(d).map(|r| r[c]).sum::<f64>() / n;
+                x.chunks(d).map(|r| (r[c] - m).powi(2)).sum::<f64>() / n
+            })
+            .sum()
+    };
+    let (got, want) = (total_var(&draw), total_var(&lost));
+    assert!(
+        want > 0.0 && (got / want - 1.0).abs() < 0.3,
+        "drawn {got} vs training {want}"
+    );
+    assert_eq!(j.generate(4.0, 9).unwrap(), j.generate(4.0, 9).unwrap());
+    // a hostile correlation time, or a file without the model, is refused
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    let mut bad = good.clone();
+    bad["residual_paced"]["correlation_frames"] = (-1.0).into();
+    std::fs::write(&p, serde_json::to_string(&bad).unwrap()).unwrap();
+    let e = Jphmm::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("jphmm.json") && e.contains("correlation_frames"),
+        "{e}"
+    );
+    let mut bad = good.clone();
+    bad.as_object_mut().unwrap().remove("residual_paced");
+    std::fs::write(&p, serde_json::to_string(&bad).unwrap()).unwrap();
+    let e = Jphmm::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("jphmm.json") && e.contains("residual_paced"),
+        "{e}"
+    );
+}
+
 fn write_var_without_its_model(p: &std::path::Path, v1: &serde_json::Value) {
     let mut v = v1.clone();
     v["version"] = 2.into();

@@ -60,7 +60,7 @@ fn the_weighted_representation_keeps_the_footages_jump_ratio_at_paper_scale() {
     let mut measure = |w: Option<f64>| {
         opts.pathlet_variance_weight = w;
         let (space, _) = fit_space(&train, &opts).unwrap();
-        let rows = representation_rows(&space, &held, 20, 1).unwrap();
+        let rows = representation_rows(&space, &held, w.map(|_| &train), 20, 1).unwrap();
         for r in &rows {
             eprintln!(
                 "w {w:?}, {} dimensions: {:<22} jump ratio {:.3}, velocity KS {:.3}",
@@ -94,4 +94,25 @@ fn the_weighted_representation_keeps_the_footages_jump_ratio_at_paper_scale() {
         "raw {raw_jump:.3} vs weighted {jump:.3}"
     );
     assert!(row(&weighted, "resample").jump_ratio > row(&raw, "resample").jump_ratio);
+
+    // roughness: the independent residual follows the pace (dense points get
+    // independent noise, sparse ones lose the tracker's error between them);
+    // the paced residual keeps the footage's spread from clip to clip
+    let spread = |s: &str| row(&weighted, s).window_acceleration_sd;
+    let (foot, ind, paced) = (
+        spread("footage"),
+        spread("residual_independent"),
+        spread("residual_paced"),
+    );
+    eprintln!("roughness sd: footage {foot:.3}, independent {ind:.3}, paced {paced:.3}");
+    assert!(
+        ind > foot + 0.04,
+        "independent {ind:.3} vs footage {foot:.3}"
+    );
+    assert!(
+        (paced - foot).abs() < 0.025,
+        "paced {paced:.3} vs footage {foot:.3}"
+    );
+    let ks = row(&weighted, "residual_paced").velocity_ks;
+    assert!(ks <= 0.06, "paced representation's velocity KS {ks:.3}");
 }

@@ -75,7 +75,7 @@ pub struct TrainArgs {
     /// Make the JPHMM states the training data does not support unreachable (not in the paper; see docs/models.md, "unsupported states").
     #[arg(long, alias = "jphmm-prune-unsupported-states")]
     pub jphmm_prune_unsupported: bool,
-    /// How the pathlet models add back the reconstruction residual: independent (probabilistic PCA), var (an autoregression fitted to the training points' residual) or frame (one fitted to the training frames' residual, drawn per output frame); see docs/models.md.
+    /// How the pathlet models add back the reconstruction residual: independent (probabilistic PCA), var (an autoregression fitted to the training points' residual), frame (one fitted to the training frames' residual, drawn per output frame) or paced (the points' residual as a process in frame time plus what the resampling leaves out between points, sized by their spacing); see docs/models.md.
     #[arg(long, default_value_t = TrainOptions::DEFAULT_RESIDUAL)]
     pub residual: models::residual::ResidualKind,
     /// Print the summary as one JSON object.

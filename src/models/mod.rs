@@ -815,9 +815,23 @@ pub(crate) fn finish_track(
     residual: Option<&residual::Residual>,
 ) -> Result<Track> {
     let mut t = space.points_to_track(points, crate::pathlet::OUTPUT_FPS, Some(frames))?;
-    if let Some(residual::Residual::Frame(v)) = residual {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ RESIDUAL_STREAM);
-        v.sampler(&mut rng).add_to_frames(&mut t.data, &mut rng);
+    match residual {
+        Some(residual::Residual::Frame(v)) => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ RESIDUAL_STREAM);
+            v.sampler(&mut rng).add_to_frames(&mut t.data, &mut rng);
+        }
+        Some(residual::Residual::Paced(v)) => {
+            // the points' part drew from RESIDUAL_STREAM in `generate_points`
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ FRAME_STREAM);
+            v.add_to_frames(
+                space,
+                points,
+                crate::pathlet::OUTPUT_FPS,
+                &mut t.data,
+                &mut rng,
+            );
+        }
+        _ => {}
     }
     if t.frames() < frames {
         return Err(Error::invalid(format!(
@@ -831,6 +845,15 @@ pub(crate) fn finish_track(
 
 /// Seed offset of the residual-noise stream of [`generate_points`].
 const RESIDUAL_STREAM: u64 = 0x7265_7369_6475_616c;
+/// Seed offset of the `paced` residual's frame stream in [`finish_track`].
+const FRAME_STREAM: u64 = 0x6672_616d_6573_7472;
+
+/// The running residual draw of [`generate_points`].
+enum PointNoise<'a> {
+    Independent,
+    Var(residual::VarSampler<'a>),
+    Paced(&'a residual::PacedResidual, residual::PacedState),
+}
 
 /// Draws points from `step` (which appends one or more points to the buffer)
 /// until they last at least `seconds` plus one frame; guards against a model
@@ -851,11 +874,14 @@ pub(crate) fn generate_points(
         None | Some((residual::Residual::Frame(_), _)) => None,
         Some((r, s)) => {
             let mut rng = ChaCha8Rng::seed_from_u64(s ^ RESIDUAL_STREAM);
-            let var = match r {
-                residual::Residual::Var(v) => Some(v.sampler(&mut rng)),
-                _ => None,
+            let draw = match r {
+                residual::Residual::Var(v) => PointNoise::Var(v.sampler(&mut rng)),
+                residual::Residual::Paced(v) => {
+                    PointNoise::Paced(v, residual::PacedState::default())
+                }
+                _ => PointNoise::Independent,
             };
-            Some((rng, var))
+            Some((rng, draw))
         }
     };
     let p = space.point_dim();
@@ -868,10 +894,13 @@ pub(crate) fn generate_points(
     loop {
         let before = pts.len();
         step(&mut pts)?;
-        if let Some((rng, var)) = noise.as_mut() {
-            match var {
-                None => space.add_residual(&mut pts[before..], rng),
-                Some(v) => v.add_to_points(&mut pts[before..], rng),
+        if let Some((rng, draw)) = noise.as_mut() {
+            match draw {
+                PointNoise::Independent => space.add_residual(&mut pts[before..], rng),
+                PointNoise::Var(v) => v.add_to_points(&mut pts[before..], rng),
+                PointNoise::Paced(v, state) => {
+                    v.add_to_points(space, &mut pts, before / p, state, rng)
+                }
             }
         }
         // duration of all points but the last (the last has no successor)

@@ -5,10 +5,11 @@
 //! minus its own pathlet reconstruction, behaviour columns only: the time
 //! column stays a function of the pathlets) is what the dropped modes carry.
 //! Every model that draws whole pathlets (`jphmm`, `pathlet_hmm`,
-//! `smoothed_pathlet_hmm`) adds a draw of it back, in one of three ways
+//! `smoothed_pathlet_hmm`) adds a draw of it back, in one of four ways
 //! ([`ResidualKind`], experiment key `[models] residual`, command line
 //! `--residual`): the first two to the points it decodes, the third to the
-//! frames they become (for the smoothed pathlet HMM, after its smoothing):
+//! frames they become (for the smoothed pathlet HMM, after its smoothing),
+//! the fourth to both:
 //!
 //! * `independent` — probabilistic PCA (Tipping & Bishop 1999): every
 //!   behaviour value of a decoded pathlet gets independent Gaussian noise
@@ -28,6 +29,19 @@
 //!   frame it is added to ([`SpeedScale`]). What the points' residual cannot
 //!   hold — a tracker's frame-to-frame error, which the PCHIP between points
 //!   smooths away — is drawn where it occurred, on the frames.
+//! * `paced` — the residual of a process that lives on the frames, seen
+//!   through points spaced by the motion ([`PacedResidual`]). The points'
+//!   part is the independent residual's draw made a process in frame time
+//!   (an Ornstein–Uhlenbeck process sampled at the points' times, so points
+//!   a fraction of a frame apart get nearly the same residual, as the
+//!   footage's do), and the frames' part is what the arc-length resampling
+//!   leaves out between points: the training track minus the PCHIP through
+//!   its own points, drawn per output frame with its size set by the spacing
+//!   of the points around the frame (large between sparse points, where the
+//!   face is still, near zero between dense ones). With the independent
+//!   residual, a clip's roughness follows its pace: dense points each get
+//!   independent noise, sparse points lose the tracker's error between
+//!   them.
 //!
 //! # The VAR model
 //! With `y_t = r_t − μ` (the residual less its mean, `μ` per column),
@@ -78,14 +92,18 @@ pub enum ResidualKind {
     /// track minus its pathlet reconstruction at the track's frame rate
     /// ([`frame_residual`]), drawn once per output frame after the PCHIP.
     Frame,
+    /// The points' residual as a process in frame time, plus the
+    /// resampling's frame residual by the points' spacing ([`PacedResidual`]).
+    Paced,
 }
 
 impl ResidualKind {
-    /// All three, in option order.
-    pub const ALL: [ResidualKind; 3] = [
+    /// All four, in option order.
+    pub const ALL: [ResidualKind; 4] = [
         ResidualKind::Independent,
         ResidualKind::Var,
         ResidualKind::Frame,
+        ResidualKind::Paced,
     ];
     /// The spelling in files and on the command line.
     pub const fn as_str(self) -> &'static str {
@@ -93,16 +111,17 @@ impl ResidualKind {
             ResidualKind::Independent => "independent",
             ResidualKind::Var => "var",
             ResidualKind::Frame => "frame",
+            ResidualKind::Paced => "paced",
         }
     }
-    /// Parses `independent`, `var` or `frame`.
+    /// Parses `independent`, `var`, `frame` or `paced`.
     pub fn parse(s: &str) -> Result<ResidualKind> {
         ResidualKind::ALL
             .into_iter()
             .find(|k| k.as_str() == s.trim())
             .ok_or_else(|| {
                 Error::invalid(format!(
-                    "unknown residual {s:?}: expected independent, var or frame"
+                    "unknown residual {s:?}: expected independent, var, frame or paced"
                 ))
             })
     }
@@ -595,6 +614,248 @@ pub fn frame_residual(
     Ok((res, rec.data))
 }
 
+/// Bounds of the correlation time searched by [`PacedResidual::fit`], frames.
+pub const CORRELATION_FRAMES_RANGE: [f64; 2] = [0.02, 100.0];
+
+/// The `paced` residual (see the module docs): the points' residual as a
+/// process in frame time, and the frame residual of the resampling itself
+/// sized by the points' spacing. Stored in model files as `residual_paced`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct PacedResidual {
+    /// Correlation time `τ_c` of the points' residual, input frames: two
+    /// successive points `Δτ` frames apart have correlation `exp(−Δτ/τ_c)`.
+    pub correlation_frames: f64,
+    /// The autoregression of the resampling's frame residual divided by its
+    /// spacing scale (its `speed_scale` is absent).
+    pub frames: ResidualVar,
+    /// Standard-deviation multipliers of the resampling's frame residual by
+    /// the `ln Δτ` of the point interval each frame falls in (the same
+    /// binning as a [`SpeedScale`], keyed by spacing instead of speed).
+    pub spacing_scale: SpeedScale,
+}
+
+/// The conditional Gaussian log-likelihood of unit-variance residuals under
+/// the frame-time correlation `τ` (see [`PacedResidual::fit`]). Each pair
+/// of successive points gives `(Δτ, Σ_j u_ij u_i+1,j, Σ_j u_ij², Σ_j u_i+1,j², columns)`.
+fn paced_loglik(pairs: &[(f64, f64, f64, f64, f64)], tau: f64) -> f64 {
+    pairs
+        .iter()
+        .map(|&(dt, xy, xx, yy, k)| {
+            let rho = (-dt / tau).exp();
+            let v = (1.0 - rho * rho).max(1e-9);
+            -0.5 * ((yy - 2.0 * rho * xy + rho * rho * xx) / v + k * v.ln())
+        })
+        .sum()
+}
+
+impl PacedResidual {
+    /// Fits both parts on a space's training points (`M × (D+1)`) and the
+    /// training track they were resampled from.
+    ///
+    /// **The points' part.** `u_{i,j} = r_{i,j} / σ_{(i mod l),j}` is the
+    /// reconstruction residual ([`reconstruction_residual`]) over the
+    /// independent residual's own standard deviation at that pathlet
+    /// coordinate (`space.residual_sd`), so `u` has unit variance. Modelled
+    /// as an Ornstein–Uhlenbeck process sampled at the points' times,
+    /// `u_{i+1} | u_i ~ N(ρ_i u_i, 1 − ρ_i²)` with `ρ_i = exp(−Δτ_i/τ_c)`
+    /// (`Δτ_i` the step from point `i` to `i + 1`, frames), `τ_c` maximises
+    /// the conditional log-likelihood summed over every successive pair and
+    /// column: a grid over `ln τ_c` in [`CORRELATION_FRAMES_RANGE`], refined
+    /// by golden-section search around the best grid point.
+    ///
+    /// **The frames' part.** The training track minus its own points
+    /// brought back to its frames by the PCHIP (no PCA: what the arc-length
+    /// resampling alone leaves out, a tracker's error between sparse
+    /// points). Its per-column rms in each decile bin of the frames' point
+    /// spacing gives the scale (as [`SpeedScale::fit`]), and the rescaled
+    /// residual gets the order-[`VAR_ORDER`] autoregression.
+    pub fn fit(space: &PathletSpace, points: &[f64], track: &Track) -> Result<PacedResidual> {
+        let (p, d, l) = (space.point_dim(), space.dims(), space.length);
+        let res = reconstruction_residual(space, points);
+        let n = res.len() / d.max(1);
+        if space.residual_sd.len() != l * p || n < 2 {
+            return Err(Error::invalid(
+                "residual: too few points to fit the paced residual",
+            ));
+        }
+        let step = |i: usize| {
+            (points[i * p + d] / space.time_scale)
+                .clamp(space.log_step_range[0], space.log_step_range[1])
+                .exp()
+        };
+        let mut pairs = Vec::with_capacity(n);
+        for i in 0..n - 1 {
+            let (a, b) = (i % l, (i + 1) % l);
+            let (mut xy, mut xx, mut yy, mut k) = (0.0, 0.0, 0.0, 0.0);
+            for j in 0..d {
+                let (sa, sb) = (space.residual_sd[a * p + j], space.residual_sd[b * p + j]);
+                if sa > 0.0 && sb > 0.0 {
+                    let (x, y) = (res[i * d + j] / sa, res[(i + 1) * d + j] / sb);
+                    xy += x * y;
+                    xx += x * x;
+                    yy += y * y;
+                    k += 1.0;
+                }
+            }
+            if k > 0.0 {
+                pairs.push((step(i), xy, xx, yy, k));
+            }
+        }
+        if pairs.is_empty() {
+            return Err(Error::invalid(
+                "residual: the independent residual is zero, nothing to pace",
+            ));
+        }
+        let correlation_frames = max_log_tau(&pairs);
+
+        let rs = space.points_to_track(points, track.fps, Some(track.frames()))?;
+        let nf = rs.frames().min(track.frames());
+        if nf < 10 * SPEED_BINS {
+            return Err(Error::invalid(format!(
+                "residual: {nf} frames are too few to fit the paced residual (at least {})",
+                10 * SPEED_BINS
+            )));
+        }
+        let mut fr: Vec<f64> = track.data[..nf * d]
+            .iter()
+            .zip(&rs.data[..nf * d])
+            .map(|(a, b)| a - b)
+            .collect();
+        let keys = space.frame_log_steps(points, track.fps, nf);
+        let spacing_scale = SpeedScale::fit(&fr, d, &keys);
+        for (t, row) in fr.chunks_mut(d).enumerate() {
+            for (v, s) in row
+                .iter_mut()
+                .zip(&spacing_scale.scale[spacing_scale.bin(keys[t])])
+            {
+                *v /= s;
+            }
+        }
+        Ok(PacedResidual {
+            correlation_frames,
+            frames: ResidualVar::fit(&fr, d, VAR_ORDER)?,
+            spacing_scale,
+        })
+    }
+
+    /// Checks a deserialised model against the space's behaviour columns.
+    pub fn validate(&self, dims: usize) -> Result<()> {
+        let [lo, hi] = CORRELATION_FRAMES_RANGE;
+        if !(self.correlation_frames >= lo && self.correlation_frames <= hi) {
+            return Err(Error::invalid(format!(
+                "residual_paced: correlation_frames must be in [{lo}, {hi}], got {}",
+                self.correlation_frames
+            )));
+        }
+        if self.frames.speed_scale.is_some() {
+            return Err(Error::invalid(
+                "residual_paced: frames must not have a speed_scale",
+            ));
+        }
+        let mut v = self.frames.clone();
+        v.speed_scale = Some(self.spacing_scale.clone());
+        v.validate(dims)
+            .map_err(|e| Error::invalid(format!("residual_paced: {e}")))
+    }
+
+    /// Adds the points' part to the points of `points[first..]` (whole
+    /// pathlets, rows of `D + 1`, the first at a pathlet boundary), carrying
+    /// the process on from the previous call through `state`.
+    pub fn add_to_points<R: rand::Rng>(
+        &self,
+        space: &PathletSpace,
+        points: &mut [f64],
+        first: usize,
+        state: &mut PacedState,
+        rng: &mut R,
+    ) {
+        let (p, d, l) = (space.point_dim(), space.dims(), space.length);
+        if space.residual_sd.len() != l * p {
+            return;
+        }
+        state.u.resize(d, 0.0);
+        let n = points.len() / p;
+        for i in first..n {
+            let rho = if i == 0 || !state.started {
+                0.0
+            } else {
+                let lt = (points[(i - 1) * p + d] / space.time_scale)
+                    .clamp(space.log_step_range[0], space.log_step_range[1]);
+                (-lt.exp() / self.correlation_frames).exp()
+            };
+            let c = (1.0 - rho * rho).sqrt();
+            let pos = (i - first) % l;
+            for j in 0..d {
+                let sd = space.residual_sd[pos * p + j];
+                if sd > 0.0 {
+                    let z: f64 = rand_distr::StandardNormal.sample(rng);
+                    state.u[j] = rho * state.u[j] + c * z;
+                    points[i * p + j] += sd * state.u[j];
+                }
+            }
+            state.started = true;
+        }
+    }
+
+    /// Adds the frames' part to a track's frames (`data`, rows of `D`) made
+    /// from `points` at `out_fps`: frame `t` gets a draw of the
+    /// autoregression times the scale of its point spacing.
+    pub fn add_to_frames<R: rand::Rng>(
+        &self,
+        space: &PathletSpace,
+        points: &[f64],
+        out_fps: f64,
+        data: &mut [f64],
+        rng: &mut R,
+    ) {
+        let d = self.frames.dims;
+        let keys = space.frame_log_steps(points, out_fps, data.len() / d.max(1));
+        let mut s = self.frames.sampler(rng);
+        let mut r = vec![0.0; d];
+        for (x, &k) in data.chunks_mut(d).zip(&keys) {
+            s.next_into(&mut r, rng);
+            let sc = &self.spacing_scale.scale[self.spacing_scale.bin(k)];
+            for ((a, b), c) in x.iter_mut().zip(&r).zip(sc) {
+                *a += b * c;
+            }
+        }
+    }
+}
+
+/// The running state of the points' part of a [`PacedResidual`] draw.
+#[derive(Debug, Clone, Default)]
+pub struct PacedState {
+    /// The last point's unit-variance residual per column.
+    u: Vec<f64>,
+    /// Whether a point has been drawn.
+    started: bool,
+}
+
+/// The `τ_c` maximising [`paced_loglik`]: a grid of 121 values over
+/// `ln τ_c`, then golden-section search between the best one's neighbours.
+fn max_log_tau(pairs: &[(f64, f64, f64, f64, f64)]) -> f64 {
+    let [lo, hi] = CORRELATION_FRAMES_RANGE.map(f64::ln);
+    let grid = 120;
+    let at = |k: usize| lo + (hi - lo) * k as f64 / grid as f64;
+    let f = |x: f64| paced_loglik(pairs, x.exp());
+    let best = (0..=grid)
+        .max_by(|&a, &b| f(at(a)).total_cmp(&f(at(b))))
+        .unwrap_or(0);
+    let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(grid)));
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..60 {
+        let (c, e) = (b - g * (b - a), a + g * (b - a));
+        if f(c) >= f(e) {
+            b = e;
+        } else {
+            a = c;
+        }
+    }
+    ((a + b) / 2.0)
+        .exp()
+        .clamp(CORRELATION_FRAMES_RANGE[0], CORRELATION_FRAMES_RANGE[1])
+}
+
 /// The residual a model adds back, as stored in its file (`residual` and
 /// `residual_var` fields; files without them are `independent`).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -606,6 +867,8 @@ pub enum Residual {
     Var(ResidualVar),
     /// [`ResidualKind::Frame`] with its fitted model.
     Frame(ResidualVar),
+    /// [`ResidualKind::Paced`] with its fitted model.
+    Paced(PacedResidual),
 }
 
 impl Residual {
@@ -615,6 +878,7 @@ impl Residual {
             Residual::Independent => ResidualKind::Independent,
             Residual::Var(_) => ResidualKind::Var,
             Residual::Frame(_) => ResidualKind::Frame,
+            Residual::Paced(_) => ResidualKind::Paced,
         }
     }
     /// Fits the residual of `kind` on a space's training points and the
@@ -629,6 +893,7 @@ impl Residual {
             ResidualKind::Independent => Residual::Independent,
             ResidualKind::Var => Residual::Var(ResidualVar::fit_space(space, points)?),
             ResidualKind::Frame => Residual::Frame(ResidualVar::fit_frames(space, points, track)?),
+            ResidualKind::Paced => Residual::Paced(PacedResidual::fit(space, points, track)?),
         })
     }
 }
@@ -636,12 +901,16 @@ impl Residual {
 /// The serialised form of [`Residual`], flattened into model bodies.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct ResidualFields {
-    /// `independent` or `var` (absent in older files: `independent`).
+    /// `independent`, `var`, `frame` or `paced` (absent in older files:
+    /// `independent`).
     #[serde(default)]
     pub residual: ResidualKind,
-    /// The fitted autoregression when `residual` is `var`.
+    /// The fitted autoregression when `residual` is `var` or `frame`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub residual_var: Option<ResidualVar>,
+    /// The fitted model when `residual` is `paced`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual_paced: Option<PacedResidual>,
 }
 
 impl ResidualFields {
@@ -652,28 +921,48 @@ impl ResidualFields {
             Residual::Var(v) => ResidualFields {
                 residual: ResidualKind::Var,
                 residual_var: Some(v.clone()),
+                ..ResidualFields::default()
             },
             Residual::Frame(v) => ResidualFields {
                 residual: ResidualKind::Frame,
                 residual_var: Some(v.clone()),
+                ..ResidualFields::default()
+            },
+            Residual::Paced(v) => ResidualFields {
+                residual: ResidualKind::Paced,
+                residual_paced: Some(v.clone()),
+                ..ResidualFields::default()
             },
         }
     }
     /// Back to a residual, checked against the space's behaviour columns.
     pub fn to_residual(&self, dims: usize) -> Result<Residual> {
-        match (self.residual, &self.residual_var) {
-            (ResidualKind::Independent, _) => Ok(Residual::Independent),
-            (ResidualKind::Var, Some(v)) => {
+        let missing = |field: &str| {
+            Err(Error::invalid(format!(
+                "residual is \"{}\" but the file has no {field}",
+                self.residual
+            )))
+        };
+        match self.residual {
+            ResidualKind::Independent => Ok(Residual::Independent),
+            ResidualKind::Var | ResidualKind::Frame => {
+                let Some(v) = &self.residual_var else {
+                    return missing("residual_var");
+                };
                 v.validate(dims)?;
-                Ok(Residual::Var(v.clone()))
+                Ok(if self.residual == ResidualKind::Var {
+                    Residual::Var(v.clone())
+                } else {
+                    Residual::Frame(v.clone())
+                })
             }
-            (ResidualKind::Frame, Some(v)) => {
+            ResidualKind::Paced => {
+                let Some(v) = &self.residual_paced else {
+                    return missing("residual_paced");
+                };
                 v.validate(dims)?;
-                Ok(Residual::Frame(v.clone()))
+                Ok(Residual::Paced(v.clone()))
             }
-            (kind, None) => Err(Error::invalid(format!(
-                "residual is \"{kind}\" but the file has no residual_var"
-            ))),
         }
     }
 }
@@ -716,5 +1005,118 @@ mod tests {
         };
         assert_eq!(draw(1), draw(1));
         assert_ne!(draw(1), draw(2));
+    }
+
+    /// An Ornstein–Uhlenbeck process with `τ_c` frames, sampled at random
+    /// spacings `Δτ`: `(Δτ_i, u_i, u_i+1)` sums of `d` columns.
+    fn ou_pairs(tau: f64, n: usize, d: usize, seed: u64) -> Vec<(f64, f64, f64, f64, f64)> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut u: Vec<f64> = (0..d)
+            .map(|_| rand_distr::StandardNormal.sample(&mut rng))
+            .collect();
+        (0..n)
+            .map(|_| {
+                let z: f64 = rand_distr::StandardNormal.sample(&mut rng);
+                let dt = (0.7 * z).exp();
+                let rho = (-dt / tau).exp();
+                let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
+                for x in u.iter_mut() {
+                    let e: f64 = rand_distr::StandardNormal.sample(&mut rng);
+                    let y = rho * *x + (1.0 - rho * rho).sqrt() * e;
+                    xy += *x * y;
+                    xx += *x * *x;
+                    yy += y * y;
+                    *x = y;
+                }
+                (dt, xy, xx, yy, d as f64)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_paced_correlation_time_is_recovered_from_a_known_process() {
+        for tau in [0.3, 1.6, 6.0] {
+            let got = max_log_tau(&ou_pairs(tau, 4000, 6, 11));
+            assert!((got / tau - 1.0).abs() < 0.08, "τ {tau}: got {got}");
+        }
+        // white noise: the shortest correlation time searched
+        let white: Vec<_> = ou_pairs(1e-6, 2000, 4, 3);
+        assert!(max_log_tau(&white) < 0.1);
+    }
+
+    #[test]
+    fn the_paced_points_residual_has_the_residual_sd_and_the_frame_time_correlation() {
+        use crate::pathlet::synthetic;
+        let t = synthetic::track(200.0, 25.0, 4, 0.05, 2).track;
+        let (space, _) = PathletSpace::fit(&t, 10, 0.9, Some(3), Some(0.2), None).unwrap();
+        let (p, d, l) = (space.point_dim(), space.dims(), space.length);
+        let frames = ResidualVar::fit(
+            &(0..400 * d)
+                .map(|k| ((k * 7919) % 13) as f64)
+                .collect::<Vec<_>>(),
+            d,
+            2,
+        )
+        .unwrap();
+        let paced = PacedResidual {
+            correlation_frames: 2.0,
+            frames,
+            spacing_scale: SpeedScale::fit(&[], d, &[]),
+        };
+        // points one frame apart (ln Δτ = 0 is inside the track's range)
+        assert!(space.log_step_range[0] < 0.0 && space.log_step_range[1] > 0.0);
+        let n = 20_000 * l;
+        let mut pts = vec![0.0; n * p];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut state = PacedState::default();
+        // two calls carry the process on
+        paced.add_to_points(&space, &mut pts[..n / 2 * p], 0, &mut state, &mut rng);
+        paced.add_to_points(&space, &mut pts, n / 2, &mut state, &mut rng);
+        let rho = (-1.0f64 / 2.0).exp();
+        for pos in [0, l - 1] {
+            for j in 0..d {
+                let sd = space.residual_sd[pos * p + j];
+                let at = |i: usize| pts[i * p + j];
+                let idx: Vec<usize> = (pos..n - 1).step_by(l).collect();
+                let var = idx.iter().map(|&i| at(i).powi(2)).sum::<f64>() / idx.len() as f64;
+                assert!(
+                    (var.sqrt() / sd - 1.0).abs() < 0.05,
+                    "sd {} vs {sd}",
+                    var.sqrt()
+                );
+                let c = idx.iter().map(|&i| at(i) * at(i + 1)).sum::<f64>()
+                    / (idx.len() as f64 * sd * space.residual_sd[((pos + 1) % l) * p + j]);
+                assert!((c - rho).abs() < 0.05, "lag-1 correlation {c} vs {rho}");
+            }
+        }
+        // the time column is left alone
+        assert!(pts.chunks(p).all(|x| x[d] == 0.0));
+    }
+
+    #[test]
+    fn frames_take_the_spacing_of_the_interval_they_fall_in() {
+        use crate::pathlet::synthetic;
+        let t = synthetic::track(60.0, 25.0, 3, 0.05, 2).track;
+        let (space, _) = PathletSpace::fit(&t, 10, 0.9, Some(3), Some(0.2), None).unwrap();
+        let (p, d, a) = (space.point_dim(), space.dims(), space.time_scale);
+        // steps of 2 frames, then 0.4 frames (both inside the track's range)
+        let lts = [2f64.ln(), 0.4f64.ln()];
+        assert!(lts
+            .iter()
+            .all(|x| (space.log_step_range[0]..=space.log_step_range[1]).contains(x)));
+        let mut pts = vec![0.0; 8 * p];
+        for i in 0..8 {
+            pts[i * p + d] = a * lts[usize::from(i >= 3)];
+        }
+        let f = space.frame_log_steps(&pts, space.fps, 10);
+        let near = |k: usize, want: f64| assert!((f[k] - want).abs() < 1e-12, "frame {k}: {f:?}");
+        // points at frames 0, 2, 4, 6, 6.4, 6.8, 7.2, 7.6 (frames between them)
+        for k in [1, 3, 5] {
+            near(k, lts[0]);
+        }
+        near(7, lts[1]);
+        // past the last point: the last interval's
+        near(8, lts[1]);
+        near(9, lts[1]);
     }
 }

@@ -383,6 +383,35 @@ impl PathletSpace {
         ))
     }
 
+    /// The spacing of the points around each frame of the track that
+    /// [`Self::points_to_track`] makes of them: for output frame `k` (time
+    /// `k / out_fps`), the `ln Δτ` (input frames, clamped as there) of the
+    /// interval between the two points it falls between; `frames` values
+    /// (frames past the last point take the last interval's).
+    pub fn frame_log_steps(&self, points: &[f64], out_fps: f64, frames: usize) -> Vec<f64> {
+        let p = self.point_dim();
+        let d = self.dims();
+        let lt: Vec<f64> = points
+            .chunks_exact(p)
+            .map(|x| (x[d] / self.time_scale).clamp(self.log_step_range[0], self.log_step_range[1]))
+            .collect();
+        if lt.is_empty() {
+            return vec![0.0; frames];
+        }
+        let last = lt.len().saturating_sub(2);
+        let (mut i, mut start) = (0usize, 0.0f64);
+        (0..frames)
+            .map(|k| {
+                let t = k as f64 / out_fps;
+                while i < last && start + lt[i].exp() / self.fps <= t {
+                    start += lt[i].exp() / self.fps;
+                    i += 1;
+                }
+                lt[i]
+            })
+            .collect()
+    }
+
     /// Total duration in seconds of a point sequence.
     pub fn points_seconds(&self, points: &[f64]) -> f64 {
         let p = self.point_dim();
