@@ -44,27 +44,37 @@ fn every_experiment_file_loads() {
 }
 
 #[test]
-fn generic_tracker_is_bmvc2003_with_the_generic_noise_and_the_frame_residual() {
+fn generic_tracker_is_bmvc2003_with_the_generic_noise_raw_coordinates_and_the_frame_residual() {
     let strip = |mut v: Value| {
         let t = v.as_table_mut().unwrap();
         t.remove("name");
         t.remove("description");
         t["source"].as_table_mut().unwrap().remove("tracker_noise");
-        t["models"].as_table_mut().unwrap().remove("residual");
+        let m = t["models"].as_table_mut().unwrap();
+        m.remove("residual");
+        m.remove("pathlet_variance_weight");
         v
     };
     let g = read("generic_tracker.toml");
     assert_eq!(g["source"]["tracker_noise"].as_str(), Some("generic"));
     // the residual that holds a generic tracker's independent error
     assert_eq!(g["models"]["residual"].as_str(), Some("frame"));
+    // in the paper's raw coordinates, where the default actor's experiment weights them
+    assert_eq!(g["models"]["pathlet_variance_weight"].as_float(), None);
+    assert_eq!(g["models"]["pathlet_variance_weight"].as_integer(), Some(0));
     let b = read("bmvc2003.toml");
-    assert_eq!(b["models"]["residual"].as_str(), Some("independent"));
+    assert_eq!(b["models"]["residual"].as_str(), Some("paced"));
+    assert_eq!(
+        b["models"]["pathlet_variance_weight"].as_float(),
+        Some(0.75)
+    );
     assert_eq!(strip(g), strip(b));
     let e = Experiment::load(&experiments_dir().join("generic_tracker.toml")).unwrap();
     assert_eq!(
         e.models.train_options().residual,
         jphmm::models::residual::ResidualKind::Frame
     );
+    assert_eq!(e.models.train_options().pathlet_variance_weight, None);
 }
 
 #[test]

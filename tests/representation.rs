@@ -4,7 +4,9 @@
 //! (`models.pathlet_variance_weight`, docs/models.md, *Variance weighting*)
 //! the footage's jump ratio survives the resampling, the PCA and the
 //! independent residual within the generated behaviour's targets (0.8–1.25);
-//! in the paper's raw coordinates it does not.
+//! in the paper's raw coordinates it does not. The paced residual keeps the
+//! footage's spread of roughness from one 10 s window to the next, which the
+//! independent one does not (docs/models.md, *The paced residual*).
 //!
 //! The footage is built as `jphmm demo` builds it (actor, AAM, projection),
 //! which takes about a minute and a half; smaller tracks do not reproduce the
@@ -53,8 +55,9 @@ fn the_weighted_representation_keeps_the_footages_jump_ratio_at_paper_scale() {
     let (train, info) = split_holdout(&track, opts.holdout).unwrap();
     let held = track.slice(info.train_frames, info.track_frames);
     assert_eq!(
-        opts.pathlet_variance_weight, None,
-        "the paper's coordinates are the default"
+        opts.pathlet_variance_weight,
+        Some(0.75),
+        "the experiment weights pathlet space"
     );
 
     let mut measure = |w: Option<f64>| {
@@ -63,11 +66,12 @@ fn the_weighted_representation_keeps_the_footages_jump_ratio_at_paper_scale() {
         let rows = representation_rows(&space, &held, w.map(|_| &train), 20, 1).unwrap();
         for r in &rows {
             eprintln!(
-                "w {w:?}, {} dimensions: {:<22} jump ratio {:.3}, velocity KS {:.3}",
+                "w {w:?}, {} dimensions: {:<22} jump ratio {:.3}, velocity KS {:.3}, roughness sd {:.3}",
                 space.dim(),
                 r.step,
                 r.jump_ratio,
-                r.velocity_ks
+                r.velocity_ks,
+                r.window_acceleration_sd
             );
         }
         (space.dim(), rows)
