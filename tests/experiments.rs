@@ -44,7 +44,7 @@ fn every_experiment_file_loads() {
 }
 
 #[test]
-fn generic_tracker_is_bmvc2003_with_the_generic_noise_raw_coordinates_and_the_frame_residual() {
+fn generic_tracker_is_bmvc2003_with_the_generic_noise_and_its_own_pathlet_settings() {
     let strip = |mut v: Value| {
         let t = v.as_table_mut().unwrap();
         t.remove("name");
@@ -53,6 +53,7 @@ fn generic_tracker_is_bmvc2003_with_the_generic_noise_raw_coordinates_and_the_fr
         let m = t["models"].as_table_mut().unwrap();
         m.remove("residual");
         m.remove("pathlet_variance_weight");
+        m.remove("pathlet_time_share");
         v
     };
     let g = read("generic_tracker.toml");
@@ -68,6 +69,9 @@ fn generic_tracker_is_bmvc2003_with_the_generic_noise_raw_coordinates_and_the_fr
         b["models"]["pathlet_variance_weight"].as_float(),
         Some(0.75)
     );
+    // the time share each was measured with
+    assert_eq!(b["models"]["pathlet_time_share"].as_float(), Some(0.3));
+    assert_eq!(g["models"]["pathlet_time_share"].as_float(), Some(0.2));
     assert_eq!(strip(g), strip(b));
     let e = Experiment::load(&experiments_dir().join("generic_tracker.toml")).unwrap();
     assert_eq!(

@@ -284,10 +284,17 @@ fn train_generate_figures() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    // 12 rows, and two for the extra cap
-    assert_eq!(v["rows"].as_array().unwrap().len(), 14);
+    // 13 rows, and two for the extra cap; each with its roughness spread
+    assert_eq!(v["rows"].as_array().unwrap().len(), 15);
     assert_eq!(v["rows"][3]["step"], "pca_cap20");
-    assert_eq!(v["version"], 4);
+    assert_eq!(v["version"], 5);
+    assert!(v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["window_acceleration_sd"]
+            .as_f64()
+            .is_some_and(|x| x >= 0.0)));
     assert_eq!(v["draws"], 2);
     assert!(
         v["calibration"]["one_step_variance_ratio"]
