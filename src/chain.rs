@@ -67,6 +67,7 @@ use crate::track::Track;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use std::path::Path;
 
 /// Speed quantiles reported, as fractions.
 pub const SPEED_QUANTILES: [f64; 4] = [0.1, 0.5, 0.9, 0.99];
@@ -121,6 +122,11 @@ pub struct Pace {
     /// Correlation over windows of the mean `ln Δτ` with the rms
     /// acceleration: how much a window's roughness follows its pace.
     pub window_pace_roughness_correlation: [f64; 2],
+    /// Every footage window as `[mean ln Δτ, rms acceleration / the footage
+    /// windows' mean]`, the points of [`plot_windows`].
+    pub windows_footage: Vec<[f64; 2]>,
+    /// Every generated clip, as [`Self::windows_footage`].
+    pub windows_generated: Vec<[f64; 2]>,
 }
 
 /// Mean `ln Δτ` of the points of each window of `seconds` (by the points'
@@ -148,6 +154,14 @@ fn window_log_steps(space: &PathletSpace, points: &[f64], seconds: f64) -> Vec<(
         out.push((sum / n as f64, 0));
     }
     out
+}
+
+/// `[pace, roughness / mean]` per window.
+fn pairs(pace: &[f64], rough: &[f64], mean: f64) -> Vec<[f64; 2]> {
+    pace.iter()
+        .zip(rough)
+        .map(|(&p, &r)| [p, r / mean.max(1e-300)])
+        .collect()
 }
 
 fn sd(v: &[f64]) -> f64 {
@@ -282,9 +296,11 @@ impl StepSums {
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ChainTable {
     /// Format version (5; version 4 had no `window_acceleration_sd` in the
-    /// rows, version 3 no window spreads in `pace`, version 2 no `draws`,
-    /// version 1 no `pace`).
+    /// rows, no `window_frames` and no `pace.windows_*`, version 3 no window
+    /// spreads in `pace`, version 2 no `draws`, version 1 no `pace`).
     pub version: u32,
+    /// Frames per window of the roughness spreads (the clip length).
+    pub window_frames: usize,
     /// Draws pooled in each row that draws ([`ChainOptions::draws`]).
     pub draws: usize,
     /// Held-out frames.
@@ -755,6 +771,8 @@ pub fn chain_table(
             correlation(&foot_pace, &foot_rough),
             correlation(&gen_windows, &gen_rough),
         ],
+        windows_footage: pairs(&foot_pace, &foot_rough, rough_mean),
+        windows_generated: pairs(&gen_windows, &gen_rough, rough_mean),
     };
     progress("pace");
 
@@ -796,6 +814,7 @@ pub fn chain_table(
 
     Ok(ChainTable {
         version: 5,
+        window_frames: win_frames,
         draws: opts.draws.max(1),
         heldout_frames: frames,
         heldout_speed_quantiles: reference.q.clone(),
@@ -804,6 +823,92 @@ pub fn chain_table(
         pace,
         calibration,
     })
+}
+
+/// Plots the pace table's windows (roughness against pace: each window's
+/// rms frame acceleration over the footage windows' mean, against its mean
+/// `ln Δτ`), footage and generated clips, as a PNG written atomically.
+pub fn plot_windows(table: &ChainTable, path: &Path) -> Result<()> {
+    use plotters::prelude::*;
+    crate::figures::ensure_font();
+    let pc = &table.pace;
+    let all = || pc.windows_footage.iter().chain(&pc.windows_generated);
+    if all().any(|w| !w.iter().all(|v| v.is_finite())) || pc.windows_footage.is_empty() {
+        return Err(Error::parse(
+            path,
+            "the chain table has no finite windows to plot",
+        ));
+    }
+    let range = |k: usize| {
+        let (lo, hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), w| {
+            (a.min(w[k]), b.max(w[k]))
+        });
+        let pad = 0.05 * (hi - lo).max(1e-3);
+        (lo - pad)..(hi + pad)
+    };
+    let draw = |e: &dyn std::fmt::Display| Error::parse(path, format!("cannot draw the plot: {e}"));
+    let (w, h) = (900u32, 600u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "Roughness against pace, windows of {} frames",
+                    table.window_frames
+                ),
+                ("sans-serif", 24),
+            )
+            .margin(16)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d(range(0), range(1))
+            .map_err(|e| draw(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("mean ln Δτ of the window's points (frames)")
+            .y_desc("rms frame acceleration / footage mean")
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| draw(&e))?;
+        let series = [
+            (
+                "held-out footage",
+                &pc.windows_footage,
+                RGBColor(40, 90, 200),
+            ),
+            (
+                "generated clips",
+                &pc.windows_generated,
+                RGBColor(220, 110, 30),
+            ),
+        ];
+        for (label, pts, col) in series {
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|p| Circle::new((p[0], p[1]), 4, col.mix(0.8).filled())),
+                )
+                .map_err(|e| draw(&e))?
+                .label(format!(
+                    "{label} ({}; sd {:.3})",
+                    pts.len(),
+                    sd(&pts.iter().map(|p| p[1]).collect::<Vec<_>>())
+                ))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| draw(&e))?;
+        root.present().map_err(|e| draw(&e))?;
+    }
+    let img = image::RgbImage::from_raw(w, h, buf).expect("w·h·3 buffer");
+    crate::aam::bootstrap::write_png(path, &img)
 }
 
 impl ChainTable {

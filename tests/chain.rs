@@ -150,6 +150,25 @@ fn the_chain_table_measures_each_step_against_the_footage() {
     }
     assert!(pc.window_log_step_sd[0] > 0.0, "{table}");
     assert!(table.contains("| windows of the clip length |"), "{table}");
+    // every window is kept for the plot: one per generated clip
+    assert_eq!(pc.windows_generated.len(), 4);
+    assert!(!pc.windows_footage.is_empty());
+    assert_eq!(t.window_frames, 250);
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("windows.png");
+    jphmm::chain::plot_windows(&t, &png).unwrap();
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (900, 600));
+    // a table without windows is refused, naming the file
+    let mut empty = t.clone();
+    empty.pace.windows_footage.clear();
+    let e = jphmm::chain::plot_windows(&empty, &png)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("windows.png") && e.contains("no finite windows"),
+        "{e}"
+    );
     // eq. 6 and eq. 10 one step ahead on the footage: near calibrated on this
     // track (1.07; a predictive variance without the mixture's spread of
     // means gives 2.9)

@@ -274,9 +274,20 @@ fn train_generate_figures() {
         jphmm(&args)
     };
     // the chain table of the trained JPHMM on its own track
+    let plot = dir.path().join("windows.png");
     let out = chain(
         &tp,
-        &["--clips", "2", "--draws", "2", "--caps", "20", "--json"],
+        &[
+            "--clips",
+            "2",
+            "--draws",
+            "2",
+            "--caps",
+            "20",
+            "--json",
+            "--plot",
+            s(&plot),
+        ],
     );
     assert!(
         out.status.success(),
@@ -303,6 +314,9 @@ fn train_generate_figures() {
             > 0.0
     );
     assert_eq!(v["pace"]["mean_log_step"].as_array().unwrap().len(), 2);
+    // the windows behind the plot, and the plot
+    assert_eq!(v["pace"]["windows_generated"].as_array().unwrap().len(), 2);
+    assert!(image::open(&plot).is_ok(), "{}", plot.display());
     for key in [
         "window_log_step_sd",
         "window_acceleration_sd",

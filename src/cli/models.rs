@@ -264,6 +264,9 @@ pub struct ChainArgs {
     /// Print the table as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Also plot the pace table's windows (roughness against pace) to this PNG.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 /// Runs `jphmm chain`.
@@ -277,9 +280,13 @@ pub fn chain(args: ChainArgs) -> anyhow::Result<()> {
         draws: args.draws,
         caps: args.caps.clone(),
     };
-    let pb = super::progress(13 + 2 * args.caps.len() as u64, "chain");
+    let pb = super::progress(15 + 2 * args.caps.len() as u64, "chain");
     let table = crate::chain::chain_table(&model, &track, &opts, &|_| pb.inc(1))?;
     pb.finish_and_clear();
+    if let Some(p) = &args.plot {
+        crate::chain::plot_windows(&table, p)?;
+        eprintln!("plot: {}", p.display());
+    }
     if args.json {
         super::print_json(&serde_json::to_value(&table)?);
     } else {
