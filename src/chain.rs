@@ -898,17 +898,11 @@ pub fn plot_windows(table: &ChainTable, path: &Path) -> Result<()> {
                 ))
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| draw(&e))?;
+        crate::plot::draw_legend(&mut chart).map_err(|e| draw(&e))?;
         root.present().map_err(|e| draw(&e))?;
     }
     let img = image::RgbImage::from_raw(w, h, buf).expect("w·h·3 buffer");
-    crate::aam::bootstrap::write_png(path, &img)
+    crate::plot::write_png(path, &img)
 }
 
 impl ChainTable {

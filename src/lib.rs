@@ -65,7 +65,7 @@
 //!
 //! [`bench`] holds the speed benchmarks behind `jphmm bench`; [`cli`] holds
 //! the command-line front end; [`error`], [`gif`], [`io`],
-//! [`linalg`], [`progress`] and [`stats`] are shared helpers.
+//! [`linalg`], [`plot`], [`progress`] and [`stats`] are shared helpers.
 
 #![warn(missing_docs)]
 
@@ -73,6 +73,7 @@ pub mod error;
 pub mod gif;
 pub mod io;
 pub mod linalg;
+pub mod plot;
 pub mod progress;
 pub mod stats;
 

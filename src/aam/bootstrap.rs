@@ -442,13 +442,7 @@ pub fn plot(r: &Report, path: &Path) -> Result<()> {
                 ))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
+        crate::plot::draw_legend(&mut chart).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     let img = image::RgbImage::from_raw(w, h, buf).expect("w·h·3 buffer");
@@ -461,10 +455,4 @@ pub fn read_oracle(path: &Path) -> Result<BTreeMap<usize, Landmarks>> {
     crate::video::file::read_landmarks(path)
 }
 
-/// Writes a PNG atomically.
-pub fn write_png(path: &Path, img: &image::RgbImage) -> Result<()> {
-    let mut buf = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut buf), image::ImageFormat::Png)
-        .map_err(|e| Error::parse(path, format!("cannot encode PNG: {e}")))?;
-    crate::io::write_bytes_atomic(path, &buf)
-}
+pub use crate::plot::write_png;

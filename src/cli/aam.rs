@@ -582,13 +582,7 @@ fn render(a: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Writes a PNG atomically.
-pub fn write_png(path: &Path, img: &image::RgbImage) -> crate::Result<()> {
-    let mut buf = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut buf), image::ImageFormat::Png)
-        .map_err(|e| crate::Error::parse(path, format!("cannot encode PNG: {e}")))?;
-    crate::io::write_bytes_atomic(path, &buf)
-}
+pub use crate::plot::write_png;
 
 /// Writes an animated GIF atomically (looping; the frame delays of [`crate::gif`]).
 pub fn write_gif(path: &Path, frames: &[image::RgbImage], fps: f64) -> crate::Result<()> {
