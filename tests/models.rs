@@ -1016,6 +1016,34 @@ fn the_residual_model_is_stored_and_version_1_files_read_as_independent() {
         .contains("version 3"));
 }
 
+/// What a JPHMM adds per frame after the PCHIP: a 200 s clip minus the
+/// PCHIP of the points that made it (rows of `D`).
+fn frame_draw(j: &Jphmm) -> Vec<f64> {
+    let g = j.generate(200.0, 5).unwrap();
+    let pts = j.generate_pathlets(200.0, 5).unwrap().points;
+    let smooth = j
+        .space()
+        .points_to_track(&pts, g.fps, Some(g.frames()))
+        .unwrap();
+    assert_eq!(smooth.frames(), g.frames());
+    g.data
+        .iter()
+        .zip(&smooth.data)
+        .map(|(a, b)| a - b)
+        .collect()
+}
+
+/// Total variance (summed over columns) of rows of `d` columns.
+fn total_var(x: &[f64], d: usize) -> f64 {
+    let n = (x.len() / d) as f64;
+    (0..d)
+        .map(|c| {
+            let m = x.chunks(d).map(|r| r[c]).sum::<f64>() / n;
+            x.chunks(d).map(|r| (r[c] - m).powi(2)).sum::<f64>() / n
+        })
+        .sum()
+}
+
 #[test]
 fn the_frame_residual_is_fitted_on_the_frames_stored_and_drawn_per_frame() {
     use jphmm::models::residual::{frame_residual, Residual, ResidualKind, SPEED_BINS};
@@ -1047,28 +1075,8 @@ fn the_frame_residual_is_fitted_on_the_frames_stored_and_drawn_per_frame() {
     // a generated clip is its points' PCHIP plus one draw per frame, as large
     // as the training frames' residual (total variance within 30 %)
     let d = space.dims();
-    let g = j.generate(200.0, 5).unwrap();
-    let pts = j.generate_pathlets(200.0, 5).unwrap().points;
-    let smooth = space
-        .points_to_track(&pts, g.fps, Some(g.frames()))
-        .unwrap();
-    assert_eq!(smooth.frames(), g.frames());
-    let draw: Vec<f64> = g
-        .data
-        .iter()
-        .zip(&smooth.data)
-        .map(|(a, b)| a - b)
-        .collect();
-    let total_var = |x: &[f64]| -> f64 {
-        let n = (x.len() / d) as f64;
-        (0..d)
-            .map(|c| {
-                let m = x.chunks(d).map(|r| r[c]).sum::<f64>() / n;
-                x.chunks(d).map(|r| (r[c] - m).powi(2)).sum::<f64>() / n
-            })
-            .sum()
-    };
-    let (got, want) = (total_var(&draw), total_var(&res));
+    let draw = frame_draw(&j);
+    let (got, want) = (total_var(&draw, d), total_var(&res, d));
     assert!(
         (got / want - 1.0).abs() < 0.3,
         "drawn {got} vs training {want}"
@@ -1117,27 +1125,8 @@ fn the_paced_residual_is_fitted_stored_and_drawn_in_frame_time() {
         .zip(&back.data)
         .map(|(a, b)| a - b)
         .collect();
-    let g = j.generate(200.0, 5).unwrap();
-    let pts = j.generate_pathlets(200.0, 5).unwrap().points;
-    let smooth = space
-        .points_to_track(&pts, g.fps, Some(g.frames()))
-        .unwrap();
-    let draw: Vec<f64> = g
-        .data
-        .iter()
-        .zip(&smooth.data)
-        .map(|(a, b)| a - b)
-        .collect();
-    let total_var = |x: &[f64]| -> f64 {
-        let n = (x.len() / d) as f64;
-        (0..d)
-            .map(|c| {
-                let m = x.chunks(d).map(|r| r[c]).sum::<f64>() / n;
-                x.chunks(d).map(|r| (r[c] - m).powi(2)).sum::<f64>() / n
-            })
-            .sum()
-    };
-    let (got, want) = (total_var(&draw), total_var(&lost));
+    let draw = frame_draw(&j);
+    let (got, want) = (total_var(&draw, d), total_var(&lost, d));
     assert!(
         want > 0.0 && (got / want - 1.0).abs() < 0.3,
         "drawn {got} vs training {want}"
