@@ -133,13 +133,12 @@ pub struct Pace {
 /// own durations; an incomplete last window is dropped unless it is the
 /// only one).
 fn window_log_steps(space: &PathletSpace, points: &[f64], seconds: f64) -> Vec<(f64, usize)> {
-    let (p, d) = (space.point_dim(), space.dims());
-    let [lo, hi] = space.log_step_range;
+    let p = space.point_dim();
     let (mut out, mut sum, mut n, mut dur) = (Vec::new(), 0.0, 0usize, 0.0);
     let mut frame = 0.0;
     let mut start = 0usize;
     for x in points.chunks_exact(p) {
-        let t = (x[d] / space.time_scale).clamp(lo, hi);
+        let t = space.log_step(x);
         sum += t;
         n += 1;
         dur += t.exp() / space.fps;
@@ -223,8 +222,7 @@ impl PaceSums {
     }
     /// Adds the pathlets of `points` (`l` points each) with their states.
     fn add(&mut self, space: &PathletSpace, points: &[f64], states: &[usize]) {
-        let (p, d, l) = (space.point_dim(), space.dims(), space.length);
-        let [lo, hi] = space.log_step_range;
+        let (p, l) = (space.point_dim(), space.length);
         for (n, &q) in states.iter().enumerate() {
             if (n + 1) * l * p > points.len() {
                 break;
@@ -234,7 +232,7 @@ impl PaceSums {
             }
             self.pathlets += 1;
             for x in points[n * l * p..(n + 1) * l * p].chunks(p) {
-                let t = (x[d] / space.time_scale).clamp(lo, hi);
+                let t = space.log_step(x);
                 self.per_state[q].0 += t;
                 self.per_state[q].1 += 1;
                 self.seconds += t.exp() / space.fps;

@@ -885,7 +885,6 @@ pub(crate) fn generate_points(
         }
     };
     let p = space.point_dim();
-    let d = space.dims();
     let need = seconds + 2.0 / crate::pathlet::OUTPUT_FPS;
     let mut pts = Vec::new();
     let mut dur = 0.0;
@@ -907,10 +906,7 @@ pub(crate) fn generate_points(
         let n = pts.len() / p;
         while counted + 1 < n {
             let x = &pts[counted * p..(counted + 1) * p];
-            dur += (x[d] / space.time_scale)
-                .clamp(space.log_step_range[0], space.log_step_range[1])
-                .exp()
-                / space.fps;
+            dur += space.log_step(x).exp() / space.fps;
             counted += 1;
         }
         if dur >= need {

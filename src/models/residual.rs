@@ -678,11 +678,7 @@ impl PacedResidual {
                 "residual: too few points to fit the paced residual",
             ));
         }
-        let step = |i: usize| {
-            (points[i * p + d] / space.time_scale)
-                .clamp(space.log_step_range[0], space.log_step_range[1])
-                .exp()
-        };
+        let step = |i: usize| space.log_step(&points[i * p..(i + 1) * p]).exp();
         let mut pairs = Vec::with_capacity(n);
         for i in 0..n - 1 {
             let (a, b) = (i % l, (i + 1) % l);
@@ -779,8 +775,7 @@ impl PacedResidual {
             let rho = if i == 0 || !state.started {
                 0.0
             } else {
-                let lt = (points[(i - 1) * p + d] / space.time_scale)
-                    .clamp(space.log_step_range[0], space.log_step_range[1]);
+                let lt = space.log_step(&points[(i - 1) * p..i * p]);
                 (-lt.exp() / self.correlation_frames).exp()
             };
             let c = (1.0 - rho * rho).sqrt();

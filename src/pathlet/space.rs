@@ -361,7 +361,7 @@ impl PathletSpace {
                 }
                 None => c.extend_from_slice(&x[..d]),
             }
-            let lt = (x[d] / self.time_scale).clamp(self.log_step_range[0], self.log_step_range[1]);
+            let lt = self.log_step(x);
             tsec += lt.exp() / self.fps;
         }
         let last = times[m - 1];
@@ -383,6 +383,13 @@ impl PathletSpace {
         ))
     }
 
+    /// The log time step `ln Δτ` (input frames) from a point (`D + 1`
+    /// values) to the next: its time column over [`Self::time_scale`],
+    /// clamped to [`Self::log_step_range`], as generation reads it.
+    pub fn log_step(&self, point: &[f64]) -> f64 {
+        (point[self.dims()] / self.time_scale).clamp(self.log_step_range[0], self.log_step_range[1])
+    }
+
     /// The spacing of the points around each frame of the track that
     /// [`Self::points_to_track`] makes of them: for output frame `k` (time
     /// `k / out_fps`), the `ln Δτ` (input frames, clamped as there) of the
@@ -390,11 +397,7 @@ impl PathletSpace {
     /// (frames past the last point take the last interval's).
     pub fn frame_log_steps(&self, points: &[f64], out_fps: f64, frames: usize) -> Vec<f64> {
         let p = self.point_dim();
-        let d = self.dims();
-        let lt: Vec<f64> = points
-            .chunks_exact(p)
-            .map(|x| (x[d] / self.time_scale).clamp(self.log_step_range[0], self.log_step_range[1]))
-            .collect();
+        let lt: Vec<f64> = points.chunks_exact(p).map(|x| self.log_step(x)).collect();
         if lt.is_empty() {
             return vec![0.0; frames];
         }
@@ -415,15 +418,9 @@ impl PathletSpace {
     /// Total duration in seconds of a point sequence.
     pub fn points_seconds(&self, points: &[f64]) -> f64 {
         let p = self.point_dim();
-        let d = self.dims();
         points
             .chunks(p)
-            .map(|x| {
-                (x[d] / self.time_scale)
-                    .clamp(self.log_step_range[0], self.log_step_range[1])
-                    .exp()
-                    / self.fps
-            })
+            .map(|x| self.log_step(x).exp() / self.fps)
             .sum()
     }
 
