@@ -8,6 +8,8 @@ use jphmm::video::VideoSource;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+
 /// A 10-frame actor directory (68 landmarks per frame).
 fn actor(dir: &Path) -> (PathBuf, ActorVideo) {
     let v = ActorVideo::new(ActorParams {
@@ -48,6 +50,19 @@ fn refused(args: &[&str], parts: &[&str]) {
         assert!(err.contains(p), "{args:?}: {p:?} not in {err}");
     }
     assert!(!err.contains("panicked"), "{err}");
+}
+
+/// Every check passes for `args`; only the window cannot open without a display.
+#[track_caller]
+fn opens(args: &[&str], frames: usize) -> String {
+    let (ok, err) = annotate(args);
+    assert!(!ok, "{args:?} opened a window");
+    assert!(
+        err.contains(&format!("marking up {frames} frames"))
+            && err.contains("cannot open the annotate window"),
+        "{args:?}: {err}"
+    );
+    err
 }
 
 fn s(p: &Path) -> &str {
@@ -148,21 +163,35 @@ fn frames_that_do_not_exist_are_refused() {
         ],
         &["--frames", "\"x\""],
     );
-    // A frame with no starting points, and no AAM to start from.
+    // A frame with no starting points and no AAM starts from the built-in
+    // 68-point template: every check passes, only the window cannot open.
     let start = d.path().join("fit");
     write_pts(&pts_path(&start, 2), &vec![[5.0, 5.0]; 68]).unwrap();
+    let (ok, err) = annotate(&[
+        "--video",
+        s(&act),
+        "--frames",
+        "2,4",
+        "--start",
+        s(&start),
+        "--out",
+        s(&out),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("marking up 2 frames") && err.contains("cannot open the annotate window"),
+        "{err}"
+    );
+    // With starting points of another layout, the template cannot serve.
+    let frames = d.path().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for f in [2, 4] {
+        RgbImage::new(96, 96).save(png_path(&frames, f)).unwrap();
+    }
+    write_pts(&pts_path(&frames, 2), &[[5.0, 5.0]; 5]).unwrap();
     refused(
-        &[
-            "--video",
-            s(&act),
-            "--frames",
-            "2,4",
-            "--start",
-            s(&start),
-            "--out",
-            s(&out),
-        ],
-        &["frame 4: no starting points", s(&start), "--aam"],
+        &["--video", s(&frames), "--frames", "2,4", "--out", s(&out)],
+        &["frame 4: no starting points", "68 points, not 5", "--aam"],
     );
     // Points far outside the frame.
     write_pts(&pts_path(&start, 2), &vec![[500.0, 5.0]; 68]).unwrap();
@@ -305,5 +334,63 @@ fn aam_mean_shape_start_and_an_aam_of_another_layout() {
             s(&out),
         ],
         &["000001.pts", "frame 1: 5 points", "the AAM", "68"],
+    );
+}
+
+/// A raw video file with no landmarks opens at every frame (each starts from
+/// the built-in template); sparse landmarks beside it keep its length; an
+/// image is not a video.
+#[test]
+fn raw_and_sparsely_marked_video_files_and_images() {
+    let d = tempfile::tempdir().unwrap();
+    let v = common::video::actor(0.4, 96);
+    let talk = common::video::lossless_video(d.path(), &v);
+    let out = d.path().join("marked");
+    opens(
+        &["--video", s(&talk), "--frames", "0,5,9", "--out", s(&out)],
+        3,
+    );
+    refused(
+        &["--video", s(&talk), "--frames", "10", "--out", s(&out)],
+        &[
+            "talk.mkv",
+            "frame 10 does not exist",
+            "the video has 10 frames",
+        ],
+    );
+    // Landmarks beside it for frames 0 and 9 only: still 10 frames, and
+    // those landmarks are the starting points of their frames.
+    let mut csv = String::from("frame");
+    for k in 0..68 {
+        csv += &format!(",x{k},y{k}");
+    }
+    for f in [0, 9] {
+        csv += &format!("\n{f}");
+        for p in v.landmarks(f).unwrap() {
+            csv += &format!(",{},{}", p[0], p[1]);
+        }
+    }
+    std::fs::write(d.path().join("talk.landmarks.csv"), csv + "\n").unwrap();
+    let err = opens(
+        &["--video", s(&talk), "--frames", "0,4,9", "--out", s(&out)],
+        3,
+    );
+    assert!(!err.contains("does not exist"), "{err}");
+    refused(
+        &["--video", s(&talk), "--frames", "12", "--out", s(&out)],
+        &["frame 12 does not exist", "the video has 10 frames"],
+    );
+    // An image given as the video.
+    let png = d.path().join("still.png");
+    v.image(0).unwrap().save(&png).unwrap();
+    refused(
+        &["--video", s(&png), "--frames", "0", "--out", s(&out)],
+        &["still.png", "is an image, not a video"],
+    );
+    let copy = d.path().join("still.mp4");
+    std::fs::copy(&png, &copy).unwrap();
+    refused(
+        &["--video", s(&copy), "--frames", "0", "--out", s(&out)],
+        &["still.mp4", "is an image, not a video"],
     );
 }

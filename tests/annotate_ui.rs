@@ -8,10 +8,12 @@ use egui_kittest::Harness;
 use jphmm::actor::{ActorParams, ActorVideo};
 use jphmm::annotate::state::FrameStatus;
 use jphmm::annotate::ui::AnnotateApp;
-use jphmm::annotate::{prepare, read_start, Request, VideoFrames};
+use jphmm::annotate::{prepare, read_start, Request, SourceFrames, VideoFrames};
 use jphmm::video::annotations::{pts_path, read_pts, write_pts};
 use jphmm::video::VideoSource;
 use std::path::Path;
+
+mod common;
 
 fn harness(app: AnnotateApp) -> Harness<'static, AnnotateApp> {
     Harness::builder()
@@ -242,4 +244,182 @@ fn reopening_starts_from_the_saved_file() {
     assert_eq!(e.current().frame, 4);
     assert_eq!(e.current().status(), FrameStatus::Saved);
     assert_eq!(e.current().points()[0], [10.0, 20.0]);
+}
+
+/// Mean of the eye points (iBUG 37–42 and 43–48) of a 68-point shape.
+fn eye_centres(p: &[[f64; 2]]) -> [[f64; 2]; 2] {
+    jphmm::annotate::state::eye_centres(p).unwrap()
+}
+
+/// From a raw video with no landmarks at all: each frame opens with the
+/// built-in template and asks for the eye centres; two clicks place it, a
+/// point is dragged, Ctrl+Shift+S saves every edited frame, and the saved
+/// `.pts` start `jphmm aam bootstrap` on the same video.
+#[test]
+fn mark_up_a_raw_video_from_nothing_then_bootstrap() {
+    let d = tempfile::tempdir().unwrap();
+    let actor = common::video::actor(0.4, 128);
+    let talk = common::video::lossless_video(d.path(), &actor);
+    let raw = jphmm::video::file::VideoFile::open(&talk, None).unwrap();
+    let out = d.path().join("talk.marked");
+    let images = SourceFrames {
+        frames: &raw,
+        path: talk.clone(),
+        n_points: None,
+    };
+    let editor = prepare(
+        Request {
+            frames: vec![1, 5, 8],
+            images: &images,
+            start: None,
+            aam: None,
+            out: out.clone(),
+        },
+        &|| {},
+    )
+    .unwrap();
+    let mut h = harness(AnnotateApp::new(editor));
+    h.run_steps(3);
+    assert!(shows(&h, "built-in 68-point template"));
+    assert!(
+        h.state().status().contains("right eye"),
+        "{}",
+        h.state().status()
+    );
+    assert!(shows(&h, "save every edited frame"));
+
+    for (k, frame) in [1usize, 5, 8].into_iter().enumerate() {
+        assert_eq!(h.state().editor().current().frame, frame);
+        assert!(h.state().editor().current().placing().is_some());
+        // Click the actor's true eye centres.
+        let truth = actor.landmarks(frame).unwrap();
+        let eyes = eye_centres(&truth);
+        for e in eyes {
+            let at = h.state().to_screen(e).unwrap();
+            h.hover_at(at);
+            h.step();
+            h.drag_at(at);
+            h.step();
+            h.drop_at(at);
+            h.run_steps(2);
+        }
+        let e = h.state().editor();
+        assert!(e.current().placing().is_none(), "placed after two clicks");
+        let placed = eye_centres(e.current().points());
+        let scale = h.state().view().unwrap().scale;
+        for (p, t) in placed.iter().zip(&eyes) {
+            // Clicks land on screen pixels: within a pixel of the target.
+            assert!(
+                (p[0] - t[0]).hypot(p[1] - t[1]) < 1.5 / scale,
+                "{p:?} vs {t:?}"
+            );
+        }
+        // The placed template is a face: its other points lie near the actor's.
+        let iod = (eyes[1][0] - eyes[0][0]).hypot(eyes[1][1] - eyes[0][1]);
+        let mut err: Vec<f64> = e
+            .current()
+            .points()
+            .iter()
+            .zip(&truth)
+            .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]) / iod)
+            .collect();
+        err.sort_by(f64::total_cmp);
+        assert!(
+            err[34] < 0.25,
+            "median point error {:.2} of the eye distance",
+            err[34]
+        );
+        assert_eq!(e.current().status(), FrameStatus::Edited);
+        // Ctrl+Z undoes the placement; Ctrl+Y brings it back.
+        h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+        h.run_steps(1);
+        assert_eq!(
+            h.state().editor().current().status(),
+            FrameStatus::Untouched
+        );
+        h.key_press_modifiers(Modifiers::COMMAND, Key::Y);
+        h.run_steps(1);
+        if k == 0 {
+            // Drag the chin point 20 screen pixels down.
+            let before = h.state().editor().current().points()[8];
+            let from = h.state().screen_pos(8).unwrap();
+            drag(&mut h, from, from + Vec2::new(0.0, 20.0));
+            let now = h.state().editor().current().points()[8];
+            assert!((now[0] - before[0]).abs() < 1e-3);
+            assert!(
+                (now[1] - before[1] - 20.0 / scale).abs() < 1e-3,
+                "{now:?} {before:?}"
+            );
+        }
+        if k < 2 {
+            h.key_press(Key::N);
+            h.run_steps(2);
+            assert!(
+                h.state().status().contains("right eye"),
+                "{}",
+                h.state().status()
+            );
+        }
+    }
+    assert_eq!(h.state().editor().unsaved(), vec![1, 5, 8]);
+    // Closing is refused once; the warning names the key that saves them all.
+    h.input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.step();
+    assert!(
+        h.state().status().contains("Ctrl+Shift+S"),
+        "{}",
+        h.state().status()
+    );
+    h.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, Key::S);
+    h.run_steps(2);
+    assert!(
+        h.state().editor().unsaved().is_empty(),
+        "{}",
+        h.state().status()
+    );
+    for f in [1, 5, 8] {
+        let back = read_pts(&pts_path(&out, f)).unwrap();
+        assert_eq!(back.len(), 68);
+    }
+    // T places the shape again on the current frame; Esc cancels.
+    h.key_press(Key::T);
+    h.run_steps(1);
+    assert!(h.state().editor().current().placing().is_some());
+    h.key_press(Key::Escape);
+    h.run_steps(1);
+    assert!(h.state().editor().current().placing().is_none());
+
+    // The marked-up frames start the bootstrap on the raw video.
+    let boot = d.path().join("boot");
+    let o = common::jphmm(&[
+        "aam",
+        "bootstrap",
+        "--video",
+        talk.to_str().unwrap(),
+        "--annotations",
+        out.to_str().unwrap(),
+        "--out",
+        boot.to_str().unwrap(),
+        "--worst",
+        "2",
+        "--spacing",
+        "2",
+        "--max-rounds",
+        "3",
+        "--accept",
+        "1e-9",
+    ]);
+    let text = common::ok_output(&o);
+    assert!(text.contains("round 0: 3 annotated frames"), "{text}");
+    assert!(boot.join("track.track").exists());
+    // Without an oracle it asks for mark-up: the annotate command, then the bootstrap again.
+    assert!(text.contains("mark up the worst frames"), "{text}");
+    assert!(text.contains("jphmm annotate --video"), "{text}");
+    assert!(text.contains("then run this bootstrap again"), "{text}");
+    assert!(text.contains("aam bootstrap --video"), "{text}");
 }

@@ -130,6 +130,19 @@ fn jaw_rotate(p: V3, a: f64) -> V3 {
     [p[0], HY + dy * ca - dz * sa, HZ + dy * sa + dz * ca]
 }
 
+/// The neutral frontal face as a 68-point iBUG template in 2D: the actor's
+/// neutral landmarks (every expression signal 0, no pose) projected
+/// orthographically, in head units with `y` pointing down as in an image.
+/// The mark-up tool places it on a frame by the two eye centres.
+pub fn template_68() -> [P2; N_POINTS] {
+    let p = landmarks_3d(&[0.0; N_SIGNALS]);
+    let mut out = [[0.0; 2]; N_POINTS];
+    for (o, q) in out.iter_mut().zip(p.iter()) {
+        *o = [q[0], -q[1]];
+    }
+    out
+}
+
 /// The 68 landmarks in head coordinates for the expression in `s` (pose not applied).
 pub fn landmarks_3d(s: &[f64; N_SIGNALS]) -> [V3; N_POINTS] {
     let jaw = s[sig::JAW].clamp(-0.05, 1.2);

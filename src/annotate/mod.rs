@@ -19,7 +19,10 @@
 //!    fitting writes them, see [`crate::video::annotations`]) or a landmark
 //!    CSV (`frame,x0,y0,…`, 0-based, listing any subset of frames in any
 //!    order; or an OpenFace CSV, one row per frame) — see [`read_start`];
-//! 3. the AAM's mean shape at its mean pose ([`mean_shape`]).
+//! 3. the AAM's mean shape at its mean pose ([`mean_shape`]);
+//! 4. with no AAM, the built-in 68-point iBUG template ([`template`]), which
+//!    the window asks to be placed by two clicks on the eye centres, so that
+//!    a raw video with no landmarks at all can be marked up from nothing.
 //!
 //! Output: one 1-based iBUG `.pts` per saved frame, `NNNNNN.pts` (0-based
 //! frame number), in the output directory.
@@ -30,7 +33,7 @@ pub mod ui;
 use crate::aam::Aam;
 use crate::error::{Error, Result};
 use crate::video::annotations;
-use crate::video::file::{parse_sparse_csv_rows, FrameOrder};
+use crate::video::file::{parse_sparse_csv_rows, FrameOrder, FrameSource};
 use crate::video::sequence::{parse_landmark_csv, OUTSIDE_MARGIN};
 use crate::video::{Landmarks, VideoSource};
 use image::RgbImage;
@@ -86,6 +89,47 @@ impl FrameImages for VideoFrames<'_> {
     fn image(&self, frame: usize) -> Result<RgbImage> {
         self.check(frame)?;
         self.video.image(frame)
+    }
+}
+
+/// The frames of a [`FrameSource`] (a video file decoded by ffmpeg, with or
+/// without landmarks) as frame images: every frame of the video, whatever
+/// landmarks sit beside it.
+pub struct SourceFrames<'a> {
+    /// The frames.
+    pub frames: &'a dyn FrameSource,
+    /// The path they were opened from (for error messages).
+    pub path: PathBuf,
+    /// The point count of landmarks that come with the video, if any.
+    pub n_points: Option<usize>,
+}
+
+impl FrameImages for SourceFrames<'_> {
+    fn describe(&self) -> String {
+        self.path.display().to_string()
+    }
+    fn size(&self) -> (u32, u32) {
+        self.frames.size()
+    }
+    fn n_points(&self) -> Option<usize> {
+        self.n_points
+    }
+    fn check(&self, frame: usize) -> Result<()> {
+        let n = self.frames.len();
+        if frame >= n {
+            return Err(Error::parse(
+                &self.path,
+                format!(
+                    "frame {frame} does not exist: the video has {n} frames (0 to {})",
+                    n.saturating_sub(1)
+                ),
+            ));
+        }
+        Ok(())
+    }
+    fn image(&self, frame: usize) -> Result<RgbImage> {
+        self.check(frame)?;
+        self.frames.image(frame)
     }
 }
 
@@ -262,6 +306,26 @@ pub fn mean_shape(aam: &Aam, size: (u32, u32)) -> Landmarks {
     pts
 }
 
+/// Share of the frame's smaller side between the eye centres of the placed [`template`].
+pub const TEMPLATE_EYE_DISTANCE: f64 = 0.18;
+/// Height of the placed [`template`]'s eye line, as a share of the frame's height.
+pub const TEMPLATE_EYE_LINE: f64 = 0.4;
+
+/// The built-in 68-point iBUG template ([`crate::actor::head::template_68`],
+/// the synthetic actor's neutral frontal face) placed upright in a frame of
+/// `size`: centred, its eye line at [`TEMPLATE_EYE_LINE`] of the height and
+/// its eye centres [`TEMPLATE_EYE_DISTANCE`] of the smaller side apart. The
+/// window then asks for the subject's eye centres and moves it there
+/// ([`state::place_by_eyes`]).
+pub fn template(size: (u32, u32)) -> Landmarks {
+    let t: Landmarks = crate::actor::head::template_68().to_vec();
+    let (w, h) = (size.0 as f64, size.1 as f64);
+    let half = 0.5 * TEMPLATE_EYE_DISTANCE * w.min(h);
+    let y = TEMPLATE_EYE_LINE * h - 0.5;
+    let cx = 0.5 * w - 0.5;
+    state::place_by_eyes(&t, [[cx - half, y], [cx + half, y]]).expect("the template has two eyes")
+}
+
 /// Everything a mark-up session starts from.
 pub struct Request<'a> {
     /// The frames to mark up (0-based), in the order they are visited.
@@ -316,13 +380,17 @@ pub fn prepare(req: Request<'_>, progress: &dyn Fn()) -> Result<Editor> {
             (p.clone(), Origin::Start(file.clone()), file.clone(), *line)
         } else if let Some((aam, path)) = &req.aam {
             (mean_shape(aam, size), Origin::MeanShape, path.clone(), None)
+        } else if expected.as_ref().map_or(true, |(n, _)| *n == 68) {
+            let file = PathBuf::from("the built-in 68-point template");
+            (template(size), Origin::Template, file, None)
         } else {
             let msg = format!(
-                "frame {f}: no starting points{}; give --aam AAMDIR to start from the model's mean shape",
+                "frame {f}: no starting points{}, and the built-in template has 68 points, not {}; give --aam AAMDIR to start from the model's mean shape",
                 match &req.start {
                     Some(s) => format!(" in {}", s.path.display()),
                     None => " (no --start given)".to_string(),
-                }
+                },
+                expected.as_ref().map_or(0, |(n, _)| *n),
             );
             return Err(match &req.start {
                 Some(s) => Error::parse(&s.path, msg),

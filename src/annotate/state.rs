@@ -23,6 +23,76 @@ pub const ZOOM_RANGE: (f64, f64) = (0.05, 64.0);
 /// Most undo steps kept per frame.
 pub const MAX_UNDO: usize = 500;
 
+/// The eyes in the iBUG 68-point layout: the subject's right eye (on the
+/// image's left, points 37–42 in 1-based numbering) and left eye (43–48).
+pub const IBUG_EYES: [std::ops::Range<usize>; 2] = [36..42, 42..48];
+
+/// The eye centres of a 68-point iBUG shape (the mean of each eye's six
+/// points), image-left eye first; `None` for another point count.
+pub fn eye_centres(points: &[Point]) -> Option<[Point; 2]> {
+    (points.len() == 68).then(|| {
+        IBUG_EYES.map(|r| {
+            let n = r.len() as f64;
+            let (x, y) = points[r]
+                .iter()
+                .fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
+            [x / n, y / n]
+        })
+    })
+}
+
+/// `points` moved by the similarity transform (rotation, uniform scale,
+/// translation) that takes their own eye centres to `eyes`: with the
+/// centres `a₁, a₂` and the targets `b₁, b₂` as complex numbers, every
+/// point `z` goes to `b₁ + (b₂ − b₁)/(a₂ − a₁) · (z − a₁)`. `None` unless
+/// the shape has 68 points with distinct eye centres and the targets are
+/// distinct.
+pub fn place_by_eyes(points: &[Point], eyes: [Point; 2]) -> Option<Landmarks> {
+    let [a1, a2] = eye_centres(points)?;
+    let (ax, ay) = (a2[0] - a1[0], a2[1] - a1[1]);
+    let (bx, by) = (eyes[1][0] - eyes[0][0], eyes[1][1] - eyes[0][1]);
+    let den = ax * ax + ay * ay;
+    if !(den > 1e-12 && bx.hypot(by) > 1e-6) {
+        return None;
+    }
+    // s = b / a for complex a, b.
+    let (sr, si) = ((bx * ax + by * ay) / den, (by * ax - bx * ay) / den);
+    Some(
+        points
+            .iter()
+            .map(|p| {
+                let (dx, dy) = (p[0] - a1[0], p[1] - a1[1]);
+                [
+                    eyes[0][0] + sr * dx - si * dy,
+                    eyes[0][1] + si * dx + sr * dy,
+                ]
+            })
+            .collect(),
+    )
+}
+
+/// The next step of placing a shape by its eye centres.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlaceStep {
+    /// Waiting for the centre of the subject's right eye (on the image's left).
+    RightEye,
+    /// Waiting for the centre of the subject's left eye (on the image's right).
+    LeftEye,
+}
+
+impl PlaceStep {
+    /// What the window asks for.
+    pub fn prompt(self) -> &'static str {
+        match self {
+            PlaceStep::RightEye => {
+                "click the centre of the subject's right eye (on the image's left); Esc cancels"
+            }
+            PlaceStep::LeftEye => {
+                "now click the centre of the subject's left eye (on the image's right)"
+            }
+        }
+    }
+}
 /// The image → screen transform: `screen = offset + scale · (p + ½)`, so the
 /// image pixel `i` covers `[offset + scale·i, offset + scale·(i+1))` on
 /// screen and its centre is at image coordinate `i`. `offset` is relative to
@@ -113,6 +183,9 @@ pub enum Origin {
     Start(PathBuf),
     /// The AAM's mean shape placed in the frame.
     MeanShape,
+    /// The built-in 68-point template (see [`super::template`]), to be placed
+    /// by clicking the two eye centres.
+    Template,
 }
 
 impl Origin {
@@ -122,6 +195,7 @@ impl Origin {
             Origin::Saved(p) => format!("saved {}", p.display()),
             Origin::Start(p) => format!("started from {}", p.display()),
             Origin::MeanShape => "started from the AAM's mean shape".to_string(),
+            Origin::Template => "started from the built-in 68-point template".to_string(),
         }
     }
 }
@@ -153,9 +227,22 @@ pub struct FrameEdit {
     saved: Option<Landmarks>,
     undo: Vec<Landmarks>,
     redo: Vec<Landmarks>,
+    /// Eye centres clicked so far while placing the shape, if placing.
+    placing: Option<Vec<Point>>,
 }
 
 impl FrameEdit {
+    /// While the shape is being placed by its eyes: the step awaited.
+    pub fn placing(&self) -> Option<PlaceStep> {
+        self.placing.as_ref().map(|c| match c.len() {
+            0 => PlaceStep::RightEye,
+            _ => PlaceStep::LeftEye,
+        })
+    }
+    /// The eye centres clicked so far while placing.
+    pub fn placing_clicks(&self) -> &[Point] {
+        self.placing.as_deref().unwrap_or(&[])
+    }
     /// The current points.
     pub fn points(&self) -> &[Point] {
         &self.points
@@ -247,6 +334,9 @@ impl Editor {
                 )));
             }
             let saved = matches!(f.origin, Origin::Saved(_)).then(|| f.points.clone());
+            // A template frame opens asking for the eye centres.
+            let placing =
+                (f.origin == Origin::Template && eye_centres(&f.points).is_some()).then(Vec::new);
             edits.push(FrameEdit {
                 frame: f.frame,
                 image: f.image,
@@ -256,6 +346,7 @@ impl Editor {
                 saved,
                 undo: Vec::new(),
                 redo: Vec::new(),
+                placing,
             });
         }
         Ok(Editor {
@@ -500,6 +591,69 @@ impl Editor {
             let before = std::mem::replace(&mut f.points, f.initial.clone());
             f.push_undo(before);
         }
+    }
+
+    /// Starts placing the current frame's shape by two clicks on the eye
+    /// centres ([`Editor::place_click`]); false (and nothing changes) unless
+    /// the frame has the 68 iBUG points.
+    pub fn start_placing(&mut self) -> bool {
+        self.end_drag();
+        let f = &mut self.frames[self.current];
+        if eye_centres(&f.points).is_none() {
+            return false;
+        }
+        f.placing = Some(Vec::new());
+        self.selection.clear();
+        true
+    }
+    /// Stops placing the current frame's shape; the points stay as they are.
+    pub fn cancel_placing(&mut self) {
+        self.frames[self.current].placing = None;
+    }
+    /// A click at `p` while placing: the first gives the right eye's centre,
+    /// the second the left eye's, and then the whole shape moves (one undo
+    /// step) by the similarity that takes its eye centres there
+    /// ([`place_by_eyes`]). Returns the step still awaited, `None` once placed
+    /// (or when not placing). Two clicks on one spot start again.
+    pub fn place_click(&mut self, p: Point) -> Option<PlaceStep> {
+        let f = &mut self.frames[self.current];
+        let clicks = f.placing.as_mut()?;
+        clicks.push(p);
+        if clicks.len() < 2 {
+            return f.placing();
+        }
+        let eyes = [clicks[0], clicks[1]];
+        match place_by_eyes(&f.points, eyes) {
+            Some(moved) => {
+                f.placing = None;
+                let before = std::mem::replace(&mut f.points, moved);
+                f.push_undo(before);
+                None
+            }
+            None => {
+                clicks.clear();
+                f.placing()
+            }
+        }
+    }
+
+    /// Saves every frame with unsaved changes ([`FrameStatus::unsaved`]),
+    /// as [`Editor::save`] does, and returns the files written. Stops at the
+    /// first frame that cannot be saved (its points outside the image),
+    /// returning that error; the frames before it stay saved.
+    pub fn save_all(&mut self) -> Result<Vec<PathBuf>> {
+        let here = self.current;
+        let mut written = Vec::new();
+        for k in 0..self.frames.len() {
+            if self.frames[k].status().unsaved() {
+                self.end_drag();
+                self.current = k;
+                let r = self.save();
+                self.current = here;
+                written.push(r?);
+            }
+        }
+        Ok(written)
     }
 
     /// Writes the current frame's points to `out/NNNNNN.pts` (1-based iBUG,

@@ -5,14 +5,14 @@
 //! (with saved / unsaved marks) on the left, the keyboard shortcuts
 //! ([`SHORTCUTS`]) on the right, buttons above and a status line below.
 
-use super::state::{Drag, Editor, FrameStatus, View};
+use super::state::{Drag, Editor, FrameStatus, PlaceStep, View};
 use egui::{
     Align2, Color32, ColorImage, FontId, Key, KeyboardShortcut, Modifiers, PointerButton, Pos2,
     Rect, RichText, Sense, Stroke, TextureHandle, TextureOptions, Vec2,
 };
 
 /// The keyboard shortcuts and mouse actions, as listed in the window.
-pub const SHORTCUTS: [(&str, &str); 17] = [
+pub const SHORTCUTS: [(&str, &str); 19] = [
     ("Drag a point", "move it"),
     ("Drag a selected point", "move the selection"),
     ("Shift+click", "add / remove from selection"),
@@ -25,6 +25,8 @@ pub const SHORTCUTS: [(&str, &str); 17] = [
     ("Ctrl+Z", "undo"),
     ("Ctrl+Y, Ctrl+Shift+Z", "redo"),
     ("S or Ctrl+S", "save this frame"),
+    ("Ctrl+Shift+S", "save every edited frame"),
+    ("T", "place the shape: click the two eye centres"),
     ("Enter", "save, go to next frame"),
     ("N or Page Down", "next frame"),
     ("P or Page Up", "previous frame"),
@@ -59,7 +61,7 @@ impl AnnotateApp {
     /// An app showing `editor`'s first frame, fitted to the window.
     pub fn new(editor: Editor) -> AnnotateApp {
         let n = editor.frames().len();
-        AnnotateApp {
+        let mut app = AnnotateApp {
             editor,
             view: None,
             auto_fit: true,
@@ -72,6 +74,45 @@ impl AnnotateApp {
             canvas: None,
             close_warned: false,
             saved_log: Vec::new(),
+        };
+        app.prompt_placing();
+        app
+    }
+
+    /// When the current frame's shape awaits placing, says which eye to click.
+    fn prompt_placing(&mut self) {
+        if let Some(step) = self.editor.current().placing() {
+            let f = self.editor.current().frame;
+            self.say(format!("frame {f}: {}", step.prompt()), false);
+        }
+    }
+
+    fn save_all(&mut self) -> bool {
+        match self.editor.save_all() {
+            Ok(files) => {
+                let msg = match files.len() {
+                    0 => "no frame has unsaved changes".to_string(),
+                    n => format!("saved {n} frames in {}", self.editor.out_dir().display()),
+                };
+                self.say(msg, false);
+                self.saved_log.extend(files);
+                true
+            }
+            Err(e) => {
+                self.say(e.to_string(), true);
+                false
+            }
+        }
+    }
+
+    /// A click on the image while placing the shape by its eyes.
+    fn place_click(&mut self, p: [f64; 2]) {
+        match self.editor.place_click(p) {
+            Some(step) => self.say(step.prompt(), false),
+            None => self.say(
+                "placed: drag points to correct them; T places it again, S saves",
+                false,
+            ),
         }
     }
 
@@ -131,6 +172,7 @@ impl AnnotateApp {
             let f = self.editor.current();
             let msg = format!("frame {}: {}", f.frame, f.origin.describe());
             self.say(msg, false);
+            self.prompt_placing();
         }
     }
 
@@ -175,8 +217,22 @@ impl AnnotateApp {
         if pressed(ui, cmd, Key::A) {
             self.editor.select_all();
         }
+        // Ctrl+Shift+S before Ctrl+S and S, which would also match it.
+        if pressed(ui, cmd_shift, Key::S) {
+            self.save_all();
+        }
         if pressed(ui, cmd, Key::S) || pressed(ui, Modifiers::NONE, Key::S) {
             self.save();
+        }
+        if pressed(ui, Modifiers::NONE, Key::T) {
+            if self.editor.start_placing() {
+                self.prompt_placing();
+            } else {
+                self.say(
+                    "placing by the eyes needs the 68 iBUG points; drag the points instead",
+                    true,
+                );
+            }
         }
         if pressed(ui, Modifiers::NONE, Key::Enter) && self.save() {
             let next = self.editor.current_index() + 1;
@@ -185,6 +241,10 @@ impl AnnotateApp {
             }
         }
         if pressed(ui, Modifiers::NONE, Key::Escape) {
+            if self.editor.current().placing().is_some() {
+                self.editor.cancel_placing();
+                self.say("placing cancelled (T starts it again)", false);
+            }
             self.editor.clear_selection();
         }
         if pressed(ui, Modifiers::NONE, Key::N) || pressed(ui, Modifiers::NONE, Key::PageDown) {
@@ -233,7 +293,7 @@ impl AnnotateApp {
                 self.close_warned = true;
                 self.say(
                     format!(
-                        "frames {unsaved:?} have unsaved changes: save them (S), or close again to discard them"
+                        "frames {unsaved:?} have unsaved changes: Ctrl+Shift+S saves them all, or close again to discard them"
                     ),
                     true,
                 );
@@ -269,6 +329,12 @@ impl AnnotateApp {
             ui.separator();
             if ui.button("Save").clicked() {
                 self.save();
+            }
+            if ui.button("Save all").clicked() {
+                self.save_all();
+            }
+            if ui.button("Place by eyes").clicked() && self.editor.start_placing() {
+                self.prompt_placing();
             }
             if ui.add_enabled(undo, egui::Button::new("Undo")).clicked() {
                 self.editor.undo();
@@ -399,7 +465,20 @@ impl AnnotateApp {
         let to_image = |p: Pos2| view.to_image(rel(p));
         let radius = HIT_PX / view.scale;
         let shift = ui.input(|i| i.modifiers.shift);
-        if resp.drag_started_by(PointerButton::Primary) {
+        let placing = self.editor.current().placing();
+        if placing.is_some() {
+            // Placing the shape: a click (or the press of a drag) names an eye centre.
+            if resp.clicked_by(PointerButton::Primary)
+                || resp.drag_started_by(PointerButton::Primary)
+            {
+                let at = ui
+                    .input(|i| i.pointer.press_origin())
+                    .or(resp.interact_pointer_pos());
+                if let Some(p) = at {
+                    self.place_click(to_image(p));
+                }
+            }
+        } else if resp.drag_started_by(PointerButton::Primary) {
             let origin = ui
                 .input(|i| i.pointer.press_origin())
                 .or(resp.interact_pointer_pos());
@@ -407,7 +486,7 @@ impl AnnotateApp {
                 self.editor.press(to_image(o), radius, shift);
             }
         }
-        if resp.dragged_by(PointerButton::Primary) {
+        if placing.is_none() && resp.dragged_by(PointerButton::Primary) {
             if let Some(p) = resp.interact_pointer_pos() {
                 self.editor.drag_to(to_image(p));
             }
@@ -415,7 +494,7 @@ impl AnnotateApp {
         if resp.drag_stopped_by(PointerButton::Primary) {
             self.editor.release();
         }
-        if resp.clicked_by(PointerButton::Primary) {
+        if placing.is_none() && resp.clicked_by(PointerButton::Primary) {
             if let Some(p) = resp.interact_pointer_pos() {
                 self.editor.click(to_image(p), radius, shift);
             }
@@ -444,10 +523,40 @@ impl AnnotateApp {
             .hover_pos()
             .and_then(|p| self.editor.hit(to_image(p), radius));
         let font = FontId::proportional(11.0);
+        // While placing, the shape is dimmed and the eye centres clicked are crosses.
+        let placing = self.editor.current().placing();
+        for c in self.editor.current().placing_clicks() {
+            let s = sp(*c);
+            for d in [Vec2::new(7.0, 0.0), Vec2::new(0.0, 7.0)] {
+                painter.line_segment([s - d, s + d], Stroke::new(2.0, SELECTED));
+            }
+        }
+        if let Some(step) = placing {
+            painter.text(
+                rect.center_top() + Vec2::new(0.0, 12.0),
+                Align2::CENTER_TOP,
+                match step {
+                    PlaceStep::RightEye => {
+                        "Click the centre of the subject's right eye (image left)"
+                    }
+                    PlaceStep::LeftEye => {
+                        "Click the centre of the subject's left eye (image right)"
+                    }
+                },
+                FontId::proportional(18.0),
+                SELECTED,
+            );
+        }
         for (k, p) in self.editor.current().points().iter().enumerate() {
             let s = sp(*p);
             let selected = self.editor.selection().contains(&k);
-            let fill = if selected { SELECTED } else { POINT };
+            let fill = if placing.is_some() {
+                POINT.gamma_multiply(0.45)
+            } else if selected {
+                SELECTED
+            } else {
+                POINT
+            };
             let r = if hovered == Some(k) {
                 POINT_PX + 2.0
             } else {

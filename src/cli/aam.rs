@@ -272,6 +272,17 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
         },
         &|_| {},
     )?;
+    // The bootstrap command again, as given (the program's own path, absolute paths).
+    let rerun = {
+        let mut args: Vec<String> = std::env::args().collect();
+        if let Ok(exe) = std::env::current_exe() {
+            args[0] = exe.display().to_string();
+        }
+        args.iter()
+            .map(|a| crate::session::shell_quote(a))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     let next = match &report.outcome {
         Outcome::NeedsMarkup(dir) => {
             let last = report.rounds.last().expect("a round");
@@ -289,7 +300,7 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     if json {
         super::print_json(&serde_json::json!({
             "rounds": report.rounds, "outcome": format!("{:?}", report.outcome),
-            "next": next, "out": a.out.display().to_string(),
+            "next": next, "then": next.as_ref().map(|_| &rerun), "out": a.out.display().to_string(),
         }));
     } else {
         match &report.outcome {
@@ -300,7 +311,10 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
             Outcome::NeedsMarkup(_) => {}
         }
         if let Some(cmd) = &next {
-            println!("mark up the worst frames, then rerun this command:\n  {cmd}");
+            println!(
+                "mark up the worst frames:\n  {cmd}\nthen run this bootstrap again, which continues from them:\n  {}",
+                rerun
+            );
         }
         println!(
             "model {}/aam, track {}/track.track, rounds {}/rounds.csv",

@@ -4,7 +4,10 @@
 use crate::aam::Aam;
 use crate::annotate::state::FrameStatus;
 use crate::annotate::ui::AnnotateApp;
-use crate::annotate::{prepare, read_start, FrameDir, FrameImages, Request, VideoFrames};
+use crate::annotate::{
+    prepare, read_start, FrameDir, FrameImages, Request, SourceFrames, VideoFrames,
+};
+use crate::video::file::{self, FrameSource};
 use anyhow::Context;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -12,7 +15,8 @@ use std::sync::{Arc, Mutex};
 /// Arguments of `jphmm annotate`.
 #[derive(Debug, clap::Args)]
 pub struct AnnotateArgs {
-    /// The video: an actor directory, an image sequence, or a directory of
+    /// The video: a video file (.mp4, .webm, …, with or without landmarks
+    /// beside it), an actor directory, an image sequence, or a directory of
     /// frame images named by frame number (`000120.png`, with their `.pts`
     /// beside them, as fitting writes the frames to mark up).
     #[arg(long)]
@@ -22,8 +26,10 @@ pub struct AnnotateArgs {
     #[arg(long)]
     pub frames: Option<String>,
     /// Starting points: a directory of `.pts` named by frame number, or a
-    /// landmark CSV (`frame,x0,y0,…`, 0-based). Default for a frame-image
-    /// directory: the `.pts` beside its images.
+    /// landmark CSV (`frame,x0,y0,…`, 0-based). Default: the `.pts` beside a
+    /// frame-image directory's images, or the landmarks beside a video file.
+    /// Frames without any start from `--aam`'s mean shape or, without it, the
+    /// built-in 68-point template, placed by clicking the eye centres.
     #[arg(long)]
     pub start: Option<PathBuf>,
     /// An AAM whose mean shape starts the frames that have no other points.
@@ -84,27 +90,49 @@ pub fn run(args: AnnotateArgs) -> anyhow::Result<()> {
         }
     }
     let frame_dir = FrameDir::open(&args.video)?;
-    let video = match &frame_dir {
-        Some(_) => None,
-        None => {
+    // A video file: every frame, whether landmarks sit beside it for all, some or none.
+    let (raw, beside) = match &frame_dir {
+        None if file::is_video_file(&args.video) => {
+            let v = file::VideoFile::open(&args.video, args.fps)?;
+            let beside = file::landmarks_beside(&args.video)?;
+            if let Some((p, m)) = &beside {
+                file::check_landmarks(p, m, v.len(), v.size())?;
+            }
+            (Some(v), beside)
+        }
+        _ => (None, None),
+    };
+    let video = match (&frame_dir, &raw) {
+        (None, None) => {
             // The frame rate only matters for playing a video, never for marking it up.
             let fps = args.fps.or(Some(25.0));
             Some(super::open_video(&args.video, fps, None)?)
         }
+        _ => None,
     };
     let video_frames = video.as_deref().map(|v| VideoFrames {
         video: v,
         path: args.video.clone(),
     });
-    let images: &dyn FrameImages = match (&frame_dir, &video_frames) {
-        (Some(d), _) => d,
-        (None, Some(v)) => v,
-        (None, None) => unreachable!("one of the two is opened above"),
+    let source_frames = raw.as_ref().map(|v| SourceFrames {
+        frames: v,
+        path: args.video.clone(),
+        n_points: beside
+            .as_ref()
+            .and_then(|(_, m)| m.values().next().map(|l| l.len())),
+    });
+    let images: &dyn FrameImages = match (&frame_dir, &source_frames, &video_frames) {
+        (Some(d), _, _) => d,
+        (None, Some(s), _) => s,
+        (None, None, Some(v)) => v,
+        (None, None, None) => unreachable!("one of the three is opened above"),
     };
-    let start_path = args
-        .start
-        .clone()
-        .or_else(|| frame_dir.as_ref().map(|d| d.dir().to_path_buf()));
+    let start_path = args.start.clone().or_else(|| {
+        frame_dir
+            .as_ref()
+            .map(|d| d.dir().to_path_buf())
+            .or_else(|| beside.as_ref().map(|(p, _)| p.clone()))
+    });
     let start = match &start_path {
         // A frame directory without any .pts simply has no starting points.
         Some(p) if args.start.is_none() => read_start(p).ok(),
@@ -114,7 +142,9 @@ pub fn run(args: AnnotateArgs) -> anyhow::Result<()> {
     let frames = match (&args.frames, &frame_dir, &start) {
         (Some(s), _, _) => parse_frames(s).map_err(anyhow::Error::msg)?,
         (None, Some(d), _) => d.frames(),
-        (None, None, Some(s)) if start_path.as_ref().is_some_and(|p| p.is_dir()) => {
+        (None, None, Some(s))
+            if args.start.is_some() && start_path.as_ref().is_some_and(|p| p.is_dir()) =>
+        {
             s.frames.keys().copied().collect()
         }
         _ => anyhow::bail!("give --frames (e.g. --frames 120,348): which frames to mark up"),

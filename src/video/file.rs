@@ -273,9 +273,23 @@ impl VideoFile {
                 std::io::Error::new(std::io::ErrorKind::NotFound, "no such video file"),
             ));
         }
+        let not_video = || {
+            Error::parse(
+                path,
+                "is an image, not a video: give a video file (.mp4, .webm, …), or the directory of an image sequence",
+            )
+        };
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        if super::sequence::IMAGE_EXTENSIONS.contains(&ext.as_str()) {
+            return Err(not_video());
+        }
         let stream = ffprobe_video(
             path,
-            "stream=width,height,avg_frame_rate,r_frame_rate",
+            "stream=width,height,avg_frame_rate,r_frame_rate:format=format_name",
             "default=noprint_wrappers=1",
         )?;
         let text = String::from_utf8_lossy(&stream);
@@ -285,6 +299,10 @@ impl VideoFile {
                     .map(|v| v.trim().to_string())
             })
         };
+        // ffmpeg reads a single image as a one-frame video (image2, png_pipe, …).
+        if field("format_name").is_some_and(|f| f == "image2" || f.ends_with("_pipe")) {
+            return Err(not_video());
+        }
         let (w, h) = match (
             field("width").and_then(|v| v.parse::<u32>().ok()),
             field("height").and_then(|v| v.parse::<u32>().ok()),
