@@ -75,6 +75,7 @@ fn paper_sessions(dir: &Path) {
                 frames_shown: 250,
                 frames_dropped: 0,
                 playback_ms: Some(10_000.0),
+                focus_lost: None,
             }
         };
         for p in 0..3 {

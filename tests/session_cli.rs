@@ -132,3 +132,85 @@ fn a_missing_experiment_file_is_named_once() {
     // The OS error once, not repeated by the error chain.
     assert_eq!(err.matches("os error 2").count(), 1, "{err}");
 }
+
+/// `jphmm session ARGS` run in the work area's directory with relative
+/// paths, without a display: whether it succeeded, and its stderr.
+fn session_here(a: &Area, extra: &[&str]) -> (bool, String) {
+    let out = common::bin()
+        .current_dir(a.tmp.path())
+        .args(["session", "--experiment", "exp.toml"])
+        .args(["--stimuli", "stimuli", "--results", "./results"])
+        .args(extra)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    (out.status.success(), common::stderr(&out))
+}
+
+#[test]
+fn a_subject_with_an_interrupted_session_is_told_how_to_continue_it() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s1", 3);
+    let before = snapshot(&a.results);
+    let (ok, err) = session_here(&a, &["--subject", "s1"]);
+    assert!(!ok);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("already has an interrupted session (3 of 6 trials recorded in"),
+        "{err}"
+    );
+    // The exact command: this program, absolute paths, runnable from anywhere.
+    let root = a.tmp.path().canonicalize().unwrap();
+    let want = format!(
+        "continue it with: {} session --experiment {} --subject s1 --resume --results {} --stimuli {}",
+        env!("CARGO_BIN_EXE_jphmm"),
+        root.join("exp.toml").display(),
+        root.join("results").display(),
+        root.join("stimuli").display()
+    );
+    assert!(err.contains(&want), "{want}\nnot in\n{err}");
+    assert!(err.contains(&csv.file_name().unwrap().to_string_lossy().to_string()));
+    assert_eq!(snapshot(&a.results), before);
+    // Asked for explicitly, a second session gets past that check (and stops
+    // at the test pool's missing AAM, before any window).
+    let (ok, err) = session_here(&a, &["--subject", "s1", "--new-session"]);
+    assert!(
+        !ok && err.contains("AAM") && !err.contains("already has"),
+        "{err}"
+    );
+    let (ok, err) = session_here(&a, &["--subject", "s1", "--new-session", "--resume"]);
+    assert!(!ok && err.contains("cannot be used with"), "{err}");
+    assert_eq!(snapshot(&a.results), before);
+}
+
+#[test]
+fn a_failed_resume_changes_no_file() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s1", 3);
+    let mut f = std::fs::OpenOptions::new().append(true).open(&csv).unwrap();
+    std::io::Write::write_all(&mut f, b"tiny,s1,20").unwrap();
+    drop(f);
+    let before = snapshot(&a.results);
+    // The torn last line is acceptable, but the run stops before any window
+    // (the test pool has no AAM): nothing may have been touched.
+    let (ok, err) = session_here(&a, &["--subject", "s1", "--resume"]);
+    assert!(!ok && err.contains("AAM"), "{err}");
+    assert_eq!(snapshot(&a.results), before);
+    // A header cut short is refused, naming the file.
+    let bytes = std::fs::read(&csv).unwrap();
+    std::fs::write(&csv, &bytes[..30]).unwrap();
+    let before = snapshot(&a.results);
+    let (ok, err) = session_here(&a, &["--subject", "s1", "--resume"]);
+    assert!(!ok, "{err}");
+    assert!(
+        err.starts_with("error: ")
+            && err.contains(&format!(
+                "{}:1: the header is cut short",
+                csv.file_name().unwrap().to_string_lossy()
+            ))
+            && err.trim_end().lines().count() == 1,
+        "{err}"
+    );
+    assert_eq!(snapshot(&a.results), before);
+}

@@ -7,7 +7,7 @@ mod common;
 use common::session::*;
 use jphmm::experiment::Experiment;
 use jphmm::results::{read_session_csv, Block, SessionMeta, Side};
-use jphmm::session::logic::{Phase, Session, Setup, HOLD_TO_CONTINUE_SECONDS};
+use jphmm::session::logic::{Phase, ResumeHint, Session, Setup, Start, HOLD_TO_CONTINUE_SECONDS};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -300,4 +300,272 @@ fn a_tampered_track_fails_the_trial_not_silently() {
         panic!("{:?}", s.phase())
     };
     assert!(m.contains("does not match the hash"), "{m}");
+}
+
+fn hint() -> ResumeHint {
+    ResumeHint(Arc::new(|s: &str| {
+        format!("/abs/jphmm session --subject {s} --resume")
+    }))
+}
+
+fn open(a: &Area, subject: &str, start: Start) -> jphmm::Result<Setup> {
+    Setup::open(
+        a.load(),
+        &a.stimuli,
+        &a.results,
+        subject,
+        start,
+        Some(hint()),
+    )
+}
+
+#[test]
+fn a_subject_with_a_session_is_not_started_again_silently() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s01", 4);
+    let before = snapshot(&a.results);
+    // A new session is refused, naming the interrupted one and the command that continues it.
+    let e = open(&a, "s01", Start::New).unwrap_err().to_string();
+    assert!(
+        e.contains("subject \"s01\" already has an interrupted session (4 of 6 trials recorded in")
+            && e.contains(&csv.display().to_string())
+            && e.contains("continue it with: /abs/jphmm session --subject s01 --resume")
+            && e.contains("--new-session")
+            && !e.contains('\n'),
+        "{e}"
+    );
+    // Another subject whose id merely starts with this one is not concerned.
+    assert!(open(&a, "s0", Start::New).is_ok());
+    // Asked for explicitly: allowed, and the start screen names the earlier session.
+    let setup = open(&a, "s01", Start::Another).unwrap();
+    assert_eq!(setup.prior.len(), 1);
+    let s = Session::new(setup, Arc::new(FakeRenderer), false);
+    let (refused, text) = s.prior_notice("s01").unwrap();
+    assert!(
+        !refused && text.contains("second, separate session"),
+        "{text}"
+    );
+    assert_eq!(
+        snapshot(&a.results),
+        before,
+        "nothing changed by the checks"
+    );
+
+    // Started for a fresh subject, but the id typed on the start screen has a
+    // session: the start screen says so and Start is refused.
+    let mut s = Session::new(
+        open(&a, "s02", Start::New).unwrap(),
+        Arc::new(FakeRenderer),
+        false,
+    );
+    assert!(s.prior_notice("s02").is_none());
+    let (refused, text) = s.prior_notice("s01").unwrap();
+    assert!(
+        refused && text.contains("/abs/jphmm session --subject s01 --resume"),
+        "{text}"
+    );
+    let e = s
+        .begin(0.0, 2_000_000_000_000, "s01", BTreeMap::new(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("already has an interrupted session"), "{e}");
+    assert_eq!(*s.phase(), Phase::Start);
+    assert_eq!(
+        snapshot(&a.results),
+        before,
+        "no second session was created"
+    );
+
+    // Completed: a second session needs --new-session; there is nothing to continue.
+    let setup = open(&a, "s01", Start::Resume).unwrap();
+    let mut s = Session::new(setup, Arc::new(FakeRenderer), false);
+    let mut now = 0.0;
+    drive(&mut s, &mut now, pattern, None);
+    let e = open(&a, "s01", Start::New).unwrap_err().to_string();
+    assert!(
+        e.contains("already has a completed session (6 trials in")
+            && e.contains("--new-session")
+            && !e.contains("--resume"),
+        "{e}"
+    );
+}
+
+/// A resumed session's CSV with a damaged header is refused with one line
+/// naming the file, and is left as it was.
+#[test]
+fn resume_refuses_a_damaged_header() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s01", 2);
+    let good = std::fs::read(&csv).unwrap();
+    let header_end = good.iter().position(|&b| b == b'\n').unwrap();
+    let wrong = String::from_utf8(good.clone())
+        .unwrap()
+        .replacen("left_stimulus", "left_stim", 1);
+    let cases: [(&[u8], &str); 4] = [
+        (&good[..40], ":1: the header is cut short"),
+        (&good[..header_end], ":1: the header is cut short"),
+        (b"", ": file is empty"),
+        (wrong.as_bytes(), ":1: missing column \"left_stimulus\""),
+    ];
+    for (bytes, want) in cases {
+        std::fs::write(&csv, bytes).unwrap();
+        let before = snapshot(&a.results);
+        let e = open(&a, "s01", Start::Resume).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("{}{want}", csv.display())) && !e.contains('\n'),
+            "{want}: {e}"
+        );
+        assert_eq!(snapshot(&a.results), before, "{want}: a file changed");
+    }
+}
+
+/// Preparing a resume changes no file; a torn last line is dropped only when
+/// the session begins in the open window.
+#[test]
+fn preparing_a_resume_changes_no_file() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s01", 2);
+    let mut f = std::fs::OpenOptions::new().append(true).open(&csv).unwrap();
+    std::io::Write::write_all(&mut f, b"tiny,s01,2023").unwrap();
+    drop(f);
+    let before = snapshot(&a.results);
+    // As when the window then fails to open: checked, built, dropped.
+    let setup = open(&a, "s01", Start::Resume).unwrap();
+    assert_eq!(setup.resume.as_ref().unwrap().done, 2);
+    let s = Session::new(setup, Arc::new(FakeRenderer), false);
+    assert_eq!(s.next_trial(), 2);
+    drop(s);
+    assert_eq!(snapshot(&a.results), before, "a file changed before Start");
+    // Begun: the torn line goes, and the log says so.
+    let mut s = Session::new(
+        open(&a, "s01", Start::Resume).unwrap(),
+        Arc::new(FakeRenderer),
+        false,
+    );
+    s.begin(0.0, 2_000_000_000_000, "s01", BTreeMap::new(), None)
+        .unwrap();
+    assert!(
+        s.log()
+            .iter()
+            .any(|l| l.contains("dropped a torn last line")),
+        "{:?}",
+        s.log()
+    );
+    assert_eq!(read_session_csv(&csv).unwrap().len(), 2);
+    assert!(std::fs::read(&csv).unwrap().ends_with(b"\n"));
+}
+
+/// A session of the previous schema version (no `focus_lost` column) is
+/// read and continued in its own format.
+#[test]
+fn a_version_1_session_is_continued_in_its_format() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s01", 2);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    // Version 1 had 18 columns: drop the last field of every line.
+    let v1: String = text
+        .lines()
+        .map(|l| format!("{}\n", &l[..l.rfind(',').unwrap()]))
+        .collect();
+    std::fs::write(&csv, &v1).unwrap();
+    let json = csv.with_extension("json");
+    let mut meta = SessionMeta::read(&json).unwrap();
+    meta.version = 1;
+    meta.write(&json).unwrap();
+    let mut s = Session::new(
+        open(&a, "s01", Start::Resume).unwrap(),
+        Arc::new(FakeRenderer),
+        false,
+    );
+    let mut now = 0.0;
+    drive(&mut s, &mut now, pattern, None);
+    assert_eq!(*s.phase(), Phase::End);
+    let all = std::fs::read_to_string(&csv).unwrap();
+    assert!(all.starts_with(&v1));
+    for l in all.lines() {
+        assert_eq!(l.matches(',').count(), 17, "18 fields: {l}");
+    }
+    let rows = read_session_csv(&csv).unwrap();
+    assert_eq!(rows.len(), 6);
+    assert!(rows.iter().all(|r| r.focus_lost.is_none()));
+    assert_eq!(SessionMeta::read(&json).unwrap().version, 1);
+}
+
+/// Ticks `s` until its phase satisfies `f`.
+fn tick_until(s: &mut Session, now: &mut f64, f: impl Fn(&Phase) -> bool) {
+    for _ in 0..10_000 {
+        if f(s.phase()) {
+            return;
+        }
+        *now += DT;
+        s.tick(*now);
+    }
+    panic!("{:?}", s.phase());
+}
+
+/// Paused: nothing plays, times out or is recorded; a trial interrupted in
+/// playback or in its response window runs again; a break's countdown stops.
+#[test]
+fn a_pause_voids_the_trial_in_progress_and_stops_the_clock() {
+    let a = tiny_area();
+    let setup = Setup::new(a.load(), &a.stimuli, &a.results, "s01", false).unwrap();
+    let mut s = Session::new(setup, Arc::new(FakeRenderer), false);
+    let mut now = 0.0;
+    s.begin(now, 1_700_000_000_000, "s01", BTreeMap::new(), None)
+        .unwrap();
+    assert!(s.pause(now) && !s.pause(now), "paused once");
+    s.unpause(now);
+    assert_eq!(*s.phase(), Phase::Instructions);
+    s.start_trials(now);
+    tick_until(&mut s, &mut now, |p| matches!(p, Phase::Playback { .. }));
+    assert!(s.pause(now));
+    for _ in 0..1000 {
+        now += DT;
+        s.tick(now);
+        assert!(!s.respond(Side::Left, now));
+    }
+    assert!(matches!(s.phase(), Phase::Paused { .. }));
+    assert_eq!(s.next_trial(), 0);
+    s.unpause(now);
+    assert!(
+        matches!(s.phase(), Phase::Neutral { index: 0, until } if (*until - now - 0.1).abs() < 1e-9),
+        "{:?}",
+        s.phase()
+    );
+    // Interrupted in the response window: voided too.
+    tick_until(&mut s, &mut now, |p| matches!(p, Phase::Response { .. }));
+    s.pause(now);
+    now += 30.0;
+    s.tick(now);
+    s.unpause(now);
+    assert_eq!(s.next_trial(), 0, "no row for a voided trial");
+    tick_until(&mut s, &mut now, |p| matches!(p, Phase::Response { .. }));
+    assert!(s.respond(Side::Right, now));
+    let csv = s.paths().unwrap().0.to_path_buf();
+    let rows = read_session_csv(&csv).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert_eq!((rows[0].trial, rows[0].response), (1, Some(Side::Right)));
+    let log = s.log().join("\n");
+    assert!(
+        log.contains("trial 1: interrupted during its playback"),
+        "{log}"
+    );
+    assert!(
+        log.contains("trial 1: interrupted during its response window"),
+        "{log}"
+    );
+    // The break's countdown (5 s) stops for a pause.
+    let Phase::Break { until, .. } = *s.phase() else {
+        panic!("{:?}", s.phase())
+    };
+    now += 1.0;
+    s.pause(now);
+    now += 60.0;
+    s.tick(now);
+    s.unpause(now);
+    let Phase::Break { until: later, .. } = *s.phase() else {
+        panic!("{:?}", s.phase())
+    };
+    assert!((later - until - 60.0).abs() < 1e-9);
+    assert!(!s.break_over(now));
 }

@@ -8,7 +8,7 @@ use common::session::*;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use jphmm::results::{read_session_csv, Block, SessionMeta, Side};
-use jphmm::session::logic::{Phase, Session, Setup};
+use jphmm::session::logic::{Phase, ResumeHint, Session, Setup, Start};
 use jphmm::session::ui::SessionApp;
 use std::sync::Arc;
 
@@ -332,9 +332,11 @@ fn focus_is_requested_and_its_absence_reported() {
     h.step();
     h.key_press(egui::Key::ArrowRight);
     h.run_steps(2);
+    h.input_mut().focused = true;
+    h.run_steps(27);
     let log = h.state().session().log().join("\n");
     assert!(
-        log.contains("did not have keyboard focus during the response window of trial 1"),
+        log.contains("trial 1: the window lacked keyboard focus during its response window"),
         "{log}"
     );
     assert!(
@@ -405,4 +407,197 @@ fn the_window_repaints_only_while_something_moves() {
     h.run_steps(3);
     assert_eq!(delay(&h), zero);
     h.key_up(egui::Key::Space);
+}
+
+/// Steps until `f` holds for the phase.
+fn until_phase(h: &mut Harness<'_, SessionApp>, f: impl Fn(&Phase) -> bool) {
+    for _ in 0..500 {
+        if f(&phase(h)) {
+            return;
+        }
+        h.step();
+    }
+    panic!("phase {:?}", phase(h));
+}
+
+/// Start, Begin, and on to the first trial's playback.
+fn to_first_playback(h: &mut Harness<'_, SessionApp>) {
+    h.run_steps(3);
+    h.get_by_label("Start session").click();
+    h.run_steps(2);
+    h.get_by_label("Begin").click();
+    until_phase(h, |p| matches!(p, Phase::Playback { .. }));
+}
+
+#[test]
+fn the_close_question_pauses_the_session() {
+    let (a, mut h) = started("s13");
+    to_first_playback(&mut h);
+    request_close(&mut h);
+    h.step();
+    assert_shows(&h, "Close the session?");
+    assert_shows(&h, "The session is paused");
+    // 4 s behind the question: long enough for several trials to have played
+    // and timed out (0.1 s neutral, 0.2 s playback, 1 s to respond).
+    h.run_steps(100);
+    h.key_press(egui::Key::ArrowLeft);
+    h.run_steps(2);
+    assert!(matches!(phase(&h), Phase::Paused { .. }), "{:?}", phase(&h));
+    assert_eq!(h.state().session().next_trial(), 0);
+    assert!(read_session_csv(&only_csv(&a.results, "tiny"))
+        .unwrap()
+        .is_empty());
+    h.get_by_label("Keep the session running").click();
+    h.run_steps(2);
+    assert!(!h.state().is_confirming_close());
+    // The interrupted trial runs again from its start, then is answered.
+    assert!(
+        matches!(
+            phase(&h),
+            Phase::Neutral { index: 0, .. } | Phase::Playback { index: 0, .. }
+        ),
+        "{:?}",
+        phase(&h)
+    );
+    until_response(&mut h);
+    // Asked again in the response window: that trial is voided too.
+    request_close(&mut h);
+    h.run_steps(60);
+    assert_eq!(h.state().session().next_trial(), 0);
+    h.get_by_label("Keep the session running").click();
+    until_response(&mut h);
+    h.get_by_label("Left").click();
+    h.run_steps(2);
+    let rows = read_session_csv(&only_csv(&a.results, "tiny")).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert_eq!((rows[0].trial, rows[0].response), (1, Some(Side::Left)));
+    let rt = rows[0].rt_ms.unwrap();
+    assert!(
+        rt < 500.0,
+        "rt {rt} counts from the re-run's response window"
+    );
+    let log = h.state().session().log().join("\n");
+    assert!(
+        log.contains("trial 1: interrupted during its playback"),
+        "{log}"
+    );
+    assert!(
+        log.contains("trial 1: interrupted during its response window"),
+        "{log}"
+    );
+    // In the break: its countdown stops while asked.
+    assert!(matches!(phase(&h), Phase::Break { .. }), "{:?}", phase(&h));
+    request_close(&mut h);
+    h.run_steps(200); // 8 s: more than the 5 s break
+    h.get_by_label("Keep the session running").click();
+    h.run_steps(2);
+    assert!(matches!(phase(&h), Phase::Break { .. }));
+    assert!(h.query_by_label("Continue").is_none(), "countdown not over");
+}
+
+#[test]
+fn trials_without_focus_are_flagged_and_logged() {
+    let (a, mut h) = started("s14");
+    to_first_playback(&mut h);
+    // Trial 1: focus gone for a frame of playback; answered after it returned.
+    h.input_mut().focused = false;
+    h.step();
+    h.input_mut().focused = true;
+    until_response(&mut h);
+    h.key_press(egui::Key::ArrowLeft);
+    h.run_steps(2);
+    // Past the break.
+    h.key_down(egui::Key::Space);
+    h.run_steps(53);
+    h.key_up(egui::Key::Space);
+    // Trial 2: focus lost and back between two frames of the response window
+    // (seen only as events); the key went elsewhere: a timeout.
+    until_response(&mut h);
+    h.event(egui::Event::WindowFocused(false));
+    h.event(egui::Event::WindowFocused(true));
+    h.step();
+    h.run_steps(27);
+    // Trial 3: focused throughout.
+    until_response(&mut h);
+    h.key_press(egui::Key::ArrowRight);
+    h.run_steps(2);
+    let rows = read_session_csv(&only_csv(&a.results, "tiny")).unwrap();
+    let flags: Vec<_> = rows.iter().map(|r| r.focus_lost).collect();
+    assert_eq!(flags, [Some(true), Some(true), Some(false)]);
+    assert_eq!(rows[1].response, None);
+    let log = h.state().session().log().join("\n");
+    assert!(
+        log.contains("trial 1: the window lacked keyboard focus during its playback (a response was recorded)"),
+        "{log}"
+    );
+    assert!(
+        log.contains("trial 2: the window lacked keyboard focus during its response window (recorded as a timeout"),
+        "{log}"
+    );
+    assert!(!log.contains("trial 3:"), "{log}");
+}
+
+#[test]
+fn the_start_screen_names_an_earlier_session_and_refuses_a_second() {
+    let a = tiny_area();
+    let csv = interrupted_session(&a, "s151", 2);
+    let before = snapshot(&a.results);
+    let hint = ResumeHint(Arc::new(|s: &str| {
+        format!("/abs/jphmm session --subject {s} --resume")
+    }));
+    let setup = Setup::open(
+        a.load(),
+        &a.stimuli,
+        &a.results,
+        "s15",
+        Start::New,
+        Some(hint),
+    )
+    .unwrap();
+    let mut h = harness(SessionApp::new(Session::new(
+        setup,
+        Arc::new(FakeRenderer),
+        false,
+    )));
+    h.run_steps(3);
+    assert!(!shows(&h, "already has"));
+    // The experimenter types the id of the subject with the interrupted session.
+    let id = h.get_by_role_and_label(egui::accesskit::Role::TextInput, "Subject ID");
+    id.focus();
+    id.type_text("1");
+    h.run_steps(2);
+    assert_shows(
+        &h,
+        "subject \"s151\" already has an interrupted session (2 of 6 trials",
+    );
+    assert_shows(&h, &csv.display().to_string());
+    assert_shows(
+        &h,
+        "continue it with: /abs/jphmm session --subject s151 --resume",
+    );
+    h.get_by_label("Start session").click();
+    h.run_steps(2);
+    assert_eq!(phase(&h), Phase::Start);
+    assert_eq!(snapshot(&a.results), before, "no second session");
+
+    // With --new-session the start screen says what it is doing, and starts.
+    let setup = Setup::open(
+        a.load(),
+        &a.stimuli,
+        &a.results,
+        "s151",
+        Start::Another,
+        None,
+    )
+    .unwrap();
+    let mut h = harness(SessionApp::new(Session::new(
+        setup,
+        Arc::new(FakeRenderer),
+        false,
+    )));
+    h.run_steps(3);
+    assert_shows(&h, "second, separate session");
+    h.get_by_label("Start session").click();
+    h.run_steps(2);
+    assert_eq!(phase(&h), Phase::Instructions);
 }

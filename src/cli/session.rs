@@ -3,7 +3,7 @@
 
 use crate::aam::Aam;
 use crate::experiment::Experiment;
-use crate::session::logic::{Phase, Session, Setup};
+use crate::session::logic::{Phase, ResumeHint, Session, Setup, Start};
 use crate::session::player::FrameRenderer;
 use crate::session::shell_quote;
 use crate::session::ui::SessionApp;
@@ -17,7 +17,7 @@ const DEFAULT_RESULTS: &str = "results";
 const DEFAULT_STIMULI: &str = "stimuli";
 
 /// Arguments of `jphmm session`.
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct SessionArgs {
     /// The experiment file, e.g. `experiments/bmvc2003.toml`.
     #[arg(long)]
@@ -26,8 +26,12 @@ pub struct SessionArgs {
     #[arg(long)]
     pub subject: String,
     /// Continue the subject's interrupted session at its next trial.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "new_session")]
     pub resume: bool,
+    /// Start a new session for a subject who already has a session of this
+    /// experiment (interrupted or completed); without it that is refused.
+    #[arg(long)]
+    pub new_session: bool,
     /// Open the window fullscreen.
     #[arg(long)]
     pub fullscreen: bool,
@@ -41,26 +45,53 @@ pub struct SessionArgs {
 
 impl SessionArgs {
     /// The command that continues `subject`'s interrupted session with the
-    /// same options: every flag given that differs from its default.
+    /// same options, runnable from any directory: this program's own path
+    /// (`std::env::current_exe`, else `jphmm`) and absolute paths.
     pub fn resume_command(&self, subject: &str) -> String {
+        let program = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("jphmm"));
+        let cwd = std::env::current_dir().unwrap_or_default();
+        self.resume_command_from(&program, &cwd, subject)
+    }
+
+    /// [`SessionArgs::resume_command`] for the program at `program`, with
+    /// relative paths taken from `cwd`: `--experiment`, `--results` and
+    /// `--stimuli` always, as absolute paths, and `--fullscreen` if given;
+    /// every word shell-quoted.
+    pub fn resume_command_from(&self, program: &Path, cwd: &Path, subject: &str) -> String {
+        let abs = |p: &Path| shell_quote(&absolute(cwd, p).display().to_string());
         let mut c = format!(
-            "jphmm session --experiment {} --subject {} --resume",
-            shell_quote(&self.experiment.display().to_string()),
+            "{} session --experiment {} --subject {} --resume",
+            shell_quote(&program.display().to_string()),
+            abs(&self.experiment),
             shell_quote(subject)
         );
         if self.fullscreen {
             c += " --fullscreen";
         }
-        for (flag, value, default) in [
-            ("--results", &self.results, DEFAULT_RESULTS),
-            ("--stimuli", &self.stimuli, DEFAULT_STIMULI),
-        ] {
-            if value.as_path() != Path::new(default) {
-                c += &format!(" {flag} {}", shell_quote(&value.display().to_string()));
-            }
-        }
+        c += &format!(
+            " --results {} --stimuli {}",
+            abs(&self.results),
+            abs(&self.stimuli)
+        );
         c
     }
+}
+
+/// `p` made absolute against `cwd`, with `.` and `..` components resolved
+/// lexically (no file needs to exist, symbolic links are kept).
+fn absolute(cwd: &Path, p: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in cwd.join(p).components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// Loads the AAM the checked pool of `setup` was made with, and checks that it
@@ -83,12 +114,22 @@ pub(crate) fn pool_aam(setup: &Setup) -> anyhow::Result<Aam> {
 /// the session to resume), then opens the session window.
 pub fn run(args: SessionArgs) -> anyhow::Result<()> {
     let experiment = Experiment::load(&args.experiment)?;
-    let setup = Setup::new(
+    let start = match (args.resume, args.new_session) {
+        (true, _) => Start::Resume,
+        (false, true) => Start::Another,
+        (false, false) => Start::New,
+    };
+    let hint_args = args.clone();
+    let hint = ResumeHint(Arc::new(move |subject: &str| {
+        hint_args.resume_command(subject)
+    }));
+    let setup = Setup::open(
         experiment,
         &args.stimuli,
         &args.results,
         &args.subject,
-        args.resume,
+        start,
+        Some(hint),
     )?;
     let aam = pool_aam(&setup)?;
     let renderer: Arc<dyn FrameRenderer> = Arc::new(aam);
@@ -282,50 +323,77 @@ mod tests {
         words
     }
 
-    /// The printed command parses back to the same session options.
+    const PROGRAM: &str = "/opt/jphmm 1.0/bin/jphmm";
+    const CWD: &str = "/home/lab/study";
+
+    /// The printed command parses back to the same session options, with
+    /// every path made absolute against [`CWD`].
     fn round_trips(a: &SessionArgs, subject: &str) -> SessionArgs {
-        let cmd = a.resume_command(subject);
+        let cmd = a.resume_command_from(Path::new(PROGRAM), Path::new(CWD), subject);
         let words = shell_words(&cmd);
-        assert_eq!(&words[..2], ["jphmm", "session"], "{cmd}");
+        assert_eq!(&words[..2], [PROGRAM, "session"], "{cmd}");
         let mut v = vec!["jphmm".to_string()];
         v.extend(words[2..].iter().cloned());
         let back = Cli::parse_from(v).args;
-        assert_eq!(back.experiment, a.experiment, "{cmd}");
+        let cwd = Path::new(CWD);
+        assert_eq!(back.experiment, absolute(cwd, &a.experiment), "{cmd}");
         assert_eq!(back.subject, subject, "{cmd}");
         assert!(back.resume, "{cmd}");
         assert_eq!(
             (back.fullscreen, &back.results, &back.stimuli),
-            (a.fullscreen, &a.results, &a.stimuli),
+            (
+                a.fullscreen,
+                &absolute(cwd, &a.results),
+                &absolute(cwd, &a.stimuli)
+            ),
             "{cmd}"
         );
+        for p in [&back.experiment, &back.results, &back.stimuli] {
+            assert!(p.is_absolute(), "{cmd}");
+        }
         back
     }
 
     #[test]
-    fn resume_hint_carries_every_non_default_flag() {
+    fn resume_hint_is_absolute_and_carries_every_flag() {
         let a = args(&[]);
         assert_eq!(
-            a.resume_command("S01"),
-            "jphmm session --experiment experiments/quick.toml --subject S01 --resume"
+            a.resume_command_from(Path::new(PROGRAM), Path::new(CWD), "S01"),
+            "'/opt/jphmm 1.0/bin/jphmm' session --experiment /home/lab/study/experiments/quick.toml \
+             --subject S01 --resume --results /home/lab/study/results --stimuli /home/lab/study/stimuli"
         );
         round_trips(&a, "S01");
         let a = args(&[
             "--results",
             "/data/my results",
             "--stimuli",
-            "/data/pools",
+            "../pools",
             "--fullscreen",
         ]);
-        let cmd = a.resume_command("Subject 7");
+        let cmd = a.resume_command_from(Path::new(PROGRAM), Path::new(CWD), "Subject 7");
         assert!(
             cmd.contains("--results '/data/my results'")
-                && cmd.contains("--stimuli /data/pools")
+                && cmd.contains("--stimuli /home/lab/pools")
                 && cmd.contains("--fullscreen")
                 && cmd.contains("--subject 'Subject 7'"),
             "{cmd}"
         );
         round_trips(&a, "Subject 7");
-        round_trips(&args(&["--results", "it's here"]), "o'brien");
+        round_trips(&args(&["--results", "./it's here"]), "o'brien");
+        // The real command names this very program and the working directory.
+        let cmd = args(&[]).resume_command("S01");
+        let exe = std::env::current_exe().unwrap();
+        let cwd = std::env::current_dir().unwrap();
+        assert!(
+            cmd.starts_with(&shell_quote(&exe.display().to_string())),
+            "{cmd}"
+        );
+        assert!(
+            cmd.contains(&shell_quote(
+                &cwd.join("experiments/quick.toml").display().to_string()
+            )),
+            "{cmd}"
+        );
     }
 
     fn summary() -> SessionSummary {
@@ -349,8 +417,13 @@ mod tests {
             msg.starts_with("session interrupted after 4 of 9 trials: /r/quick/"),
             "{msg}"
         );
+        let exe = shell_quote(&std::env::current_exe().unwrap().display().to_string());
         assert!(
-            msg.ends_with("--subject S01 --resume --results /r"),
+            msg.contains(&format!("continue it with: {exe} session --experiment /")),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("--subject S01 --resume --results /r --stimuli /"),
             "{msg}"
         );
         assert!(err.unwrap().contains("4 of 9 trials are recorded"));
@@ -362,7 +435,7 @@ mod tests {
         let (msg, err) = closing_report(&s, &a);
         assert!(!msg.contains("nothing was recorded"), "{msg}");
         assert!(msg.contains("4 recorded trial(s) of 9 are kept"), "{msg}");
-        assert!(msg.contains("--resume --results /r"), "{msg}");
+        assert!(msg.contains("--resume --results /r --stimuli /"), "{msg}");
         assert!(err.is_some());
         // A failure says so, with the hint.
         let s = SessionSummary {

@@ -2,7 +2,7 @@
 //! ([`session_id`]), the files' paths ([`session_paths`]) and the check that
 //! a subject id is safe in a file name ([`validate_subject_id`]).
 
-use super::RESULTS_VERSION;
+use super::{OLDEST_RESULTS_VERSION, RESULTS_VERSION};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -43,7 +43,8 @@ pub struct OnlineInfo {
 /// A session's metadata: the JSON sidecar next to its CSV.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SessionMeta {
-    /// Schema version, [`RESULTS_VERSION`].
+    /// Schema version, [`RESULTS_VERSION`] for new sessions; a resumed session
+    /// keeps its file's version (and its CSV's columns).
     pub version: u32,
     /// Experiment name.
     pub experiment: String,
@@ -132,10 +133,10 @@ impl SessionMeta {
     /// Reads a sidecar, checking its version and ids.
     pub fn read(path: &Path) -> Result<SessionMeta> {
         let m: SessionMeta = crate::io::read_json(path)?;
-        if m.version != RESULTS_VERSION {
+        if !(OLDEST_RESULTS_VERSION..=RESULTS_VERSION).contains(&m.version) {
             return Err(Error::parse(
                 path,
-                format!("results schema version {} is not supported (this jphmm reads version {RESULTS_VERSION})", m.version),
+                format!("results schema version {} is not supported (this jphmm reads versions {OLDEST_RESULTS_VERSION} to {RESULTS_VERSION})", m.version),
             ));
         }
         validate_subject_id(&m.subject).map_err(|e| Error::parse(path, e.to_string()))?;

@@ -10,7 +10,8 @@
 //!   column order of [`COLUMNS`], with a header line. Rows are appended and
 //!   fsynced the moment a trial ends ([`ResultsWriter`]), so a crash loses at
 //!   most the trial in progress; a torn last line left by a crash is detected
-//!   and dropped on `--resume` ([`ResultsWriter::open_append`]).
+//!   and dropped on `--resume` ([`ResultsWriter::open_append`], or checked
+//!   first and changed later with [`ExistingCsv`]); a damaged header is refused.
 //! * `results/<experiment>/<subject>_<session>.json` — the session's metadata
 //!   ([`SessionMeta`]), written atomically.
 //!
@@ -36,9 +37,13 @@
 //! | `onset_unix_ms` | wall-clock time of the stimulus onset, ms since the Unix epoch |
 //! | `frames_shown`, `frames_dropped` | playback frame counts (shown + dropped = the stimulus frames) |
 //! | `playback_ms` | measured playback duration in ms (optional column: older files stop at `frames_dropped`) |
+//! | `focus_lost` | `1` if the window lacked keyboard focus at some moment of the playback or response window, `0` if not, empty when not measured (version 2; optional column) |
 //!
-//! Extra columns after the seventeen are tolerated by the reader (and
-//! ignored), so later versions may add columns at the end. Model names are
+//! The first seventeen columns are required; the optional ones may be absent
+//! from the end of older files, and rows appended to an older file
+//! ([`ResultsWriter::open_append`]) keep its columns. Extra columns after
+//! those of [`COLUMNS`] are tolerated by the reader (and ignored), so later
+//! versions may add columns at the end. Model names are
 //! [`crate::models::ModelName`]s, in their snake_case file form.
 //!
 //! # Modules
@@ -58,10 +63,14 @@ pub use meta::{
 };
 pub use read::{read_session_csv, read_session_rows, ParsedRow};
 pub use record::{Block, Side, TrialRecord, COLUMNS, COMPARISONS, REQUIRED_COLUMNS};
-pub use write::ResultsWriter;
+pub use write::{ExistingCsv, ResultsWriter};
 
-/// Version of the results schema, recorded in every [`SessionMeta`].
-pub const RESULTS_VERSION: u32 = 1;
+/// Version of the results schema, recorded in every [`SessionMeta`]:
+/// version 2 added the `focus_lost` column.
+pub const RESULTS_VERSION: u32 = 2;
+
+/// The oldest schema version still read (and continued by `--resume`).
+pub const OLDEST_RESULTS_VERSION: u32 = 1;
 
 /// A valid row for the unit tests of the submodules.
 #[cfg(test)]
@@ -94,5 +103,6 @@ pub(crate) fn test_row(trial: u32, jside: Side, resp: Option<Side>) -> TrialReco
         frames_shown: 250,
         frames_dropped: 1,
         playback_ms: Some(2040.5),
+        focus_lost: Some(trial % 2 == 0),
     }
 }

@@ -9,8 +9,9 @@ use std::str::FromStr;
 pub const REQUIRED_COLUMNS: usize = 17;
 
 /// The CSV columns, in order. The first [`REQUIRED_COLUMNS`] are required;
-/// `playback_ms` (the measured playback duration) may be absent in older files.
-pub const COLUMNS: [&str; 18] = [
+/// the trailing optional ones may be absent in older files: `playback_ms`
+/// (the measured playback duration) and `focus_lost` (schema version 2).
+pub const COLUMNS: [&str; 19] = [
     "experiment",
     "subject",
     "session",
@@ -29,6 +30,7 @@ pub const COLUMNS: [&str; 18] = [
     "frames_shown",
     "frames_dropped",
     "playback_ms",
+    "focus_lost",
 ];
 
 /// The four models the JPHMM is compared against, in the row order of the
@@ -160,6 +162,11 @@ pub struct TrialRecord {
     /// Measured playback duration in ms (first frame's onset to the end of the last);
     /// `None` in files that predate the column or when not measured.
     pub playback_ms: Option<f64>,
+    /// Whether the window lacked keyboard focus at some moment of the trial's
+    /// playback or response window (a key press may have gone elsewhere);
+    /// `None` when not measured (online and simulated sessions, files that
+    /// predate the column).
+    pub focus_lost: Option<bool>,
 }
 
 fn check_id(what: &str, s: &str) -> std::result::Result<(), String> {
@@ -272,7 +279,7 @@ impl TrialRecord {
     }
 
     /// The row's fields as CSV strings, in [`COLUMNS`] order.
-    pub fn to_fields(&self) -> [String; 18] {
+    pub fn to_fields(&self) -> [String; 19] {
         [
             self.experiment.clone(),
             self.subject.clone(),
@@ -294,10 +301,12 @@ impl TrialRecord {
             self.frames_shown.to_string(),
             self.frames_dropped.to_string(),
             self.playback_ms.map_or(String::new(), |t| format!("{t}")),
+            self.focus_lost
+                .map_or(String::new(), |c| (c as u8).to_string()),
         ]
     }
 
-    /// Parses a row from its fields (at least 17, in [`COLUMNS`] order) and
+    /// Parses a row from its fields (at least [`REQUIRED_COLUMNS`], in [`COLUMNS`] order) and
     /// validates it ([`TrialRecord::validate`]). Errors say which column is wrong.
     pub fn from_fields<'a>(
         fields: impl IntoIterator<Item = &'a str>,
@@ -316,6 +325,12 @@ impl TrialRecord {
                 Ok(t) if t.is_finite() && t >= 0.0 => Some(t),
                 _ => return Err(format!("playback_ms {s:?} is not a finite number ≥ 0")),
             },
+        };
+        let focus_lost = match f.get(18).map(|s| s.trim()) {
+            None | Some("") => None,
+            Some("1") => Some(true),
+            Some("0") => Some(false),
+            Some(s) => return Err(format!("focus_lost {s:?} is not 1, 0 or empty")),
         };
         fn num<T: FromStr>(col: &str, s: &str) -> std::result::Result<T, String> {
             s.parse::<T>()
@@ -372,6 +387,7 @@ impl TrialRecord {
             frames_shown: num("frames_shown", f[15])?,
             frames_dropped: num("frames_dropped", f[16])?,
             playback_ms,
+            focus_lost,
         };
         r.validate()?;
         Ok(r)

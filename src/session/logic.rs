@@ -27,13 +27,22 @@
 //!   early only by holding a key for [`HOLD_TO_CONTINUE_SECONDS`] (a deliberate
 //!   action, not a stray click); at the end of the countdown the subject
 //!   continues when ready.
+//! * **Paused** — while the experimenter is asked whether to close the
+//!   session ([`Session::pause`]): nothing plays or times out. A trial
+//!   interrupted in its playback or response window is voided (no row) and
+//!   runs again from its neutral interval ([`Session::unpause`]); a break's
+//!   countdown stops for the pause.
 //! * **End** — the sidecar is marked completed.
 //!
 //! Each trial's row goes to the results CSV through
 //! [`crate::results::ResultsWriter`] the moment the trial ends (flushed and
-//! fsynced), so a crash loses at most the trial in progress; `--resume`
-//! ([`Setup::new`] with `resume`) continues with the next trial of the same
-//! schedule.
+//! fsynced), so a crash loses at most the trial in progress. A trial during
+//! whose playback or response window the window lacked keyboard focus
+//! ([`Session::window_focus`]) is flagged in its row (`focus_lost`) and named
+//! in the log. `--resume` ([`Setup::open`] with [`Start::Resume`]) continues
+//! with the next trial of the same schedule; a new session for a subject who
+//! already has one is refused ([`Start::New`]) unless asked for
+//! ([`Start::Another`]).
 
 use super::player::{FrameRenderer, Preloader, PreparedTrial};
 use super::schedule::{session_seed, Outcome, PlannedTrial, Schedule};
@@ -41,8 +50,8 @@ use super::Pool;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::results::{
-    session_id, session_paths, validate_subject_id, Block, ResultsWriter, SessionMeta, SessionMode,
-    Side, RESULTS_VERSION,
+    read_session_rows, session_id, session_paths, validate_subject_id, Block, ExistingCsv,
+    ResultsWriter, SessionMeta, SessionMode, Side, RESULTS_VERSION,
 };
 use image::RgbImage;
 use std::collections::BTreeMap;
@@ -61,7 +70,10 @@ pub const REFRESH_INTERVALS: usize = 120;
 /// in the clock's floating-point sums).
 const FRAME_TOLERANCE: f64 = 1e-3;
 
-/// A session interrupted earlier, to be continued.
+/// A session interrupted earlier, to be continued. Nothing of it has been
+/// changed yet: its CSV is only checked ([`ExistingCsv`]); a torn last line is
+/// dropped and the sidecar rewritten when the session begins in the open
+/// window ([`Session::begin`]).
 #[derive(Debug)]
 pub struct ResumePoint {
     /// The results CSV being continued.
@@ -72,10 +84,158 @@ pub struct ResumePoint {
     pub meta: SessionMeta,
     /// The schedule rebuilt from the recorded seed.
     pub schedule: Schedule,
-    /// The CSV, opened for appending.
-    pub writer: ResultsWriter,
+    /// The CSV, checked and not yet opened for appending.
+    pub existing: ExistingCsv,
     /// Rows already recorded (the next trial is this index).
     pub done: usize,
+}
+
+/// How a session starts with respect to the subject's earlier sessions of
+/// the same experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// A new session; refused if the subject already has a session of this
+    /// experiment (interrupted or completed): the refusal says how to
+    /// continue it.
+    New,
+    /// A new session even though the subject has earlier ones
+    /// (`--new-session`); the start screen says what they are.
+    Another,
+    /// Continue the subject's most recent, interrupted session (`--resume`).
+    Resume,
+}
+
+/// Builds the exact command line that continues a subject's interrupted
+/// session (`jphmm session … --resume`), for messages.
+#[derive(Clone)]
+pub struct ResumeHint(pub Arc<dyn Fn(&str) -> String + Send + Sync>);
+
+impl std::fmt::Debug for ResumeHint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ResumeHint(..)")
+    }
+}
+
+/// A session the subject already has of an experiment.
+#[derive(Debug, Clone)]
+pub struct PriorSession {
+    /// Its results CSV.
+    pub csv: PathBuf,
+    /// Its sidecar.
+    pub json: PathBuf,
+    /// The sidecar's contents.
+    pub meta: SessionMeta,
+    /// Rows in its CSV (`None` when the CSV cannot be read).
+    pub recorded: Option<usize>,
+}
+
+impl PriorSession {
+    /// E.g. `an interrupted session (4 of 9 trials recorded in …/S01_….csv)`.
+    pub fn describe(&self) -> String {
+        let rows = self
+            .recorded
+            .map_or("an unreadable number of".to_string(), |n| n.to_string());
+        if self.meta.completed {
+            format!(
+                "a completed session ({rows} trials in {})",
+                self.csv.display()
+            )
+        } else {
+            format!(
+                "an interrupted session ({rows} of {} trials recorded in {})",
+                self.meta.trials_planned,
+                self.csv.display()
+            )
+        }
+    }
+}
+
+/// The sessions `subject` already has of `experiment` under `results_root`,
+/// oldest first (by start time): every sidecar named
+/// `<subject>_<session id>.json` that records this subject and experiment.
+/// A sidecar that cannot be read is an error naming it.
+pub fn prior_sessions(
+    experiment: &Experiment,
+    results_root: &Path,
+    subject: &str,
+) -> Result<Vec<PriorSession>> {
+    validate_subject_id(subject)?;
+    let dir = experiment.results_dir(results_root);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(Vec::new()); // no results directory yet: no sessions
+    };
+    let mut out = Vec::new();
+    for entry in entries {
+        let p = entry.map_err(|e| Error::io(&dir, e))?.path();
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        // Exactly `<subject>_<16-character session id>.json`: not another
+        // subject whose id merely starts with this one.
+        let Some(id) = name
+            .strip_prefix(subject)
+            .and_then(|r| r.strip_prefix('_'))
+            .and_then(|r| r.strip_suffix(".json"))
+        else {
+            continue;
+        };
+        if !is_session_id(id) {
+            continue;
+        }
+        let meta = SessionMeta::read(&p)?;
+        if meta.subject != subject || meta.experiment != experiment.name {
+            continue;
+        }
+        let (csv, json) = session_paths(results_root, &experiment.name, subject, &meta.session);
+        let recorded = read_session_rows(&csv).ok().map(|r| r.len());
+        out.push(PriorSession {
+            csv,
+            json,
+            meta,
+            recorded,
+        });
+    }
+    out.sort_by_key(|p| p.meta.started_unix_ms);
+    Ok(out)
+}
+
+/// Whether `s` has the form of a [`session_id`]: `YYYYMMDDTHHMMSSZ`.
+fn is_session_id(s: &str) -> bool {
+    let b = s.as_bytes();
+    b.len() == 16
+        && b.iter().enumerate().all(|(i, &c)| match i {
+            8 => c == b'T',
+            15 => c == b'Z',
+            _ => c.is_ascii_digit(),
+        })
+}
+
+/// Why a new session for `subject` is refused: the most recent of its
+/// earlier sessions, and how to continue it or start another one.
+fn refusal(
+    subject: &str,
+    experiment: &str,
+    prior: &[PriorSession],
+    hint: Option<&ResumeHint>,
+) -> String {
+    let last = prior.last().expect("called with earlier sessions");
+    let earlier = match prior.len() {
+        1 => String::new(),
+        n => format!(" (the most recent of {n})"),
+    };
+    let head = format!(
+        "subject {subject:?} already has {}{earlier} of experiment {experiment}",
+        last.describe()
+    );
+    if last.meta.completed {
+        format!(
+            "{head}; a second session for the same subject must be asked for with --new-session"
+        )
+    } else {
+        let cmd = hint.map_or_else(
+            || "the same command with --resume".to_string(),
+            |h| (h.0)(subject),
+        );
+        format!("{head}; continue it with: {cmd}   (or start a second session with --new-session)")
+    }
 }
 
 /// Everything a session needs, checked before any window opens or any trial
@@ -90,23 +250,53 @@ pub struct Setup {
     pub results_root: PathBuf,
     /// The subject id given on the command line.
     pub subject: String,
+    /// How the session starts.
+    pub start: Start,
+    /// The subject's earlier sessions of this experiment, oldest first.
+    pub prior: Vec<PriorSession>,
     /// The interrupted session being resumed, if any.
     pub resume: Option<ResumePoint>,
+    /// How to print the command that continues a session, for messages.
+    pub hint: Option<ResumeHint>,
 }
 
 impl Setup {
-    /// Checks the subject id (safe as a file name), opens and checks the pool
-    /// ([`Pool::open`]), and checks that the results directory is writable.
-    /// With `resume`, finds the subject's most recent session of this
-    /// experiment, refuses it if it is completed or was run with a different
-    /// experiment file or pool, rebuilds its schedule from the recorded seed and
-    /// checks that the recorded rows are exactly its first trials.
+    /// [`Setup::open`] with [`Start::Resume`] when `resume`, else with
+    /// [`Start::Another`]: the input checks only, whatever sessions the
+    /// subject already has (`jphmm serve` checks its inputs this way). The
+    /// `jphmm session` command uses [`Start::New`], which refuses a subject
+    /// who has one.
     pub fn new(
         experiment: Experiment,
         stimuli_root: &Path,
         results_root: &Path,
         subject: &str,
         resume: bool,
+    ) -> Result<Setup> {
+        let start = if resume {
+            Start::Resume
+        } else {
+            Start::Another
+        };
+        Setup::open(experiment, stimuli_root, results_root, subject, start, None)
+    }
+
+    /// Checks the subject id (safe as a file name), opens and checks the pool
+    /// ([`Pool::open`]), and checks that the results directory is writable.
+    /// With [`Start::New`], refuses a subject who already has a session of
+    /// this experiment, saying how to continue it (with `hint`'s command).
+    /// With [`Start::Resume`], finds the subject's most recent session of
+    /// this experiment, refuses it if it is completed or was run with a
+    /// different experiment file or pool, rebuilds its schedule from the
+    /// recorded seed and checks that its CSV (header and rows) is intact and
+    /// its rows are exactly its first trials. No data file is changed.
+    pub fn open(
+        experiment: Experiment,
+        stimuli_root: &Path,
+        results_root: &Path,
+        subject: &str,
+        start: Start,
+        hint: Option<ResumeHint>,
     ) -> Result<Setup> {
         validate_subject_id(subject)?;
         let pool = Arc::new(Pool::open(&experiment, stimuli_root)?);
@@ -125,14 +315,17 @@ impl Setup {
                 dir.display()
             ))
         })?;
-        let resume = if resume {
-            Some(find_resume(
-                &experiment,
-                &pool,
-                &dir,
-                results_root,
+        let prior = prior_sessions(&experiment, results_root, subject)?;
+        if start == Start::New && !prior.is_empty() {
+            return Err(Error::invalid(refusal(
                 subject,
-            )?)
+                &experiment.name,
+                &prior,
+                hint.as_ref(),
+            )));
+        }
+        let resume = if start == Start::Resume {
+            Some(find_resume(&experiment, &pool, &dir, &prior, subject)?)
         } else {
             None
         };
@@ -141,7 +334,10 @@ impl Setup {
             pool,
             results_root: results_root.to_path_buf(),
             subject: subject.to_string(),
+            start,
+            prior,
             resume,
+            hint,
         })
     }
 }
@@ -150,32 +346,16 @@ fn find_resume(
     exp: &Experiment,
     pool: &Pool,
     dir: &Path,
-    results_root: &Path,
+    prior: &[PriorSession],
     subject: &str,
 ) -> Result<ResumePoint> {
-    let mut best: Option<SessionMeta> = None;
-    let prefix = format!("{subject}_");
-    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let p = entry.map_err(|e| Error::io(dir, e))?.path();
-        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        if !(name.starts_with(&prefix) && name.ends_with(".json")) {
-            continue;
-        }
-        let m = SessionMeta::read(&p)?;
-        let newer = best
-            .as_ref()
-            .map_or(true, |b| m.started_unix_ms > b.started_unix_ms);
-        if m.subject == subject && m.experiment == exp.name && newer {
-            best = Some(m);
-        }
-    }
-    let meta = best.ok_or_else(|| {
+    let last = prior.last().ok_or_else(|| {
         Error::invalid(format!(
             "no session of subject {subject:?} to resume in {}; start one without --resume",
             dir.display()
         ))
     })?;
-    let (csv, json) = session_paths(results_root, &exp.name, subject, &meta.session);
+    let (csv, json, meta) = (last.csv.clone(), last.json.clone(), last.meta.clone());
     if meta.completed {
         return Err(Error::parse(&json, "this session is already completed; resuming it is refused (start a new session without --resume)"));
     }
@@ -186,7 +366,8 @@ fn find_resume(
         return Err(Error::parse(&json, "session was run with a different stimulus pool (manifest hash differs); it cannot be resumed"));
     }
     let schedule = Schedule::new(exp, &pool.manifest, meta.schedule_seed)?;
-    let (writer, rows) = ResultsWriter::open_append(&csv)?;
+    let existing = ExistingCsv::check(&csv)?;
+    let rows = existing.records();
     if rows.len() >= schedule.len() {
         return Err(Error::parse(
             &csv,
@@ -198,13 +379,14 @@ fn find_resume(
             return Err(Error::at_line(&csv, i + 2, "row does not match the session's schedule (rebuilt from its seed); refusing to continue this file"));
         }
     }
+    let done = rows.len();
     Ok(ResumePoint {
         csv,
         json,
         meta,
         schedule,
-        writer,
-        done: rows.len(),
+        existing,
+        done,
     })
 }
 
@@ -255,6 +437,15 @@ pub enum Phase {
         until: f64,
         /// Index of the trial that follows.
         next: usize,
+    },
+    /// Paused since `since` while the experimenter is asked whether to close
+    /// the session ([`Session::pause`]); `then` is the phase it continues
+    /// with. Nothing plays, times out or is recorded while paused.
+    Paused {
+        /// When the pause began.
+        since: f64,
+        /// The phase that continues after the pause.
+        then: Box<Phase>,
     },
     /// All trials done; the data file is complete and closed.
     End,
@@ -316,6 +507,9 @@ pub struct Session {
     pool: Arc<Pool>,
     results_root: PathBuf,
     subject: String,
+    start: Start,
+    prior: Vec<PriorSession>,
+    hint: Option<ResumeHint>,
     resume: Option<ResumePoint>,
     active: Option<Active>,
     preloader: Preloader,
@@ -329,7 +523,30 @@ pub struct Session {
     t0: f64,
     last_playback_seconds: Option<f64>,
     resumed: bool,
+    /// Parts of the current trial (playback, response window) during which
+    /// the window lacked keyboard focus.
+    unfocused: Unfocused,
     log: Vec<String>,
+}
+
+/// Which parts of a trial the window spent (partly) without keyboard focus.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Unfocused {
+    playback: bool,
+    response: bool,
+}
+
+impl Unfocused {
+    fn any(self) -> bool {
+        self.playback || self.response
+    }
+    fn describe(self) -> &'static str {
+        match (self.playback, self.response) {
+            (true, true) => "its playback and response window",
+            (true, false) => "its playback",
+            _ => "its response window",
+        }
+    }
 }
 
 impl Session {
@@ -342,26 +559,24 @@ impl Session {
             pool,
             results_root,
             subject,
+            start,
+            prior,
             resume,
+            hint,
         } = setup;
         let frames = experiment.stimulus_frames();
         let preloader = Preloader::new(renderer, pool.clone(), frames, background);
         let next = resume.as_ref().map_or(0, |r| r.done);
-        let mut log = Vec::new();
-        if let Some(r) = &resume {
-            if let Some(t) = r.writer.dropped_torn_line() {
-                log.push(format!(
-                    "dropped a torn last line of {} (that trial is re-run): {t:?}",
-                    r.csv.display()
-                ));
-            }
-        }
+        let log = Vec::new();
         let resumed = resume.is_some();
         Session {
             experiment,
             pool,
             results_root,
             subject,
+            start,
+            prior,
+            hint,
             resume,
             active: None,
             preloader,
@@ -375,8 +590,120 @@ impl Session {
             t0: 0.0,
             last_playback_seconds: None,
             resumed,
+            unfocused: Unfocused::default(),
             log,
         }
+    }
+
+    /// What the start screen says about the earlier sessions of `subject`
+    /// (the id typed there), and whether starting is refused: with
+    /// [`Start::New`] a subject with an earlier session is refused (the
+    /// message says how to continue it); with [`Start::Another`] the
+    /// earlier sessions are named. `None` when the subject has none (or
+    /// when resuming). An unreadable sidecar is a refusal naming it.
+    pub fn prior_notice(&self, subject: &str) -> Option<(bool, String)> {
+        if self.resumed || validate_subject_id(subject).is_err() {
+            return None;
+        }
+        let prior = if subject == self.subject {
+            self.prior.clone()
+        } else {
+            match prior_sessions(&self.experiment, &self.results_root, subject) {
+                Ok(p) => p,
+                Err(e) => return Some((true, e.to_string())),
+            }
+        };
+        if prior.is_empty() {
+            return None;
+        }
+        Some(match self.start {
+            Start::New | Start::Resume => (
+                true,
+                refusal(subject, &self.experiment.name, &prior, self.hint.as_ref()),
+            ),
+            Start::Another => (
+                false,
+                format!(
+                    "subject {subject:?} already has {} of this experiment{}; \
+                     Start session begins a second, separate session (--new-session)",
+                    prior.last().expect("not empty").describe(),
+                    match prior.len() {
+                        1 => String::new(),
+                        n => format!(" (the most recent of {n})"),
+                    }
+                ),
+            ),
+        })
+    }
+
+    /// The window's keyboard focus over the frame being drawn: `false` if it
+    /// lacked focus at any moment since the previous call. Lacking it during
+    /// a trial's playback or response window flags the trial's row
+    /// (`focus_lost`) and names the trial in the log when it ends.
+    pub fn window_focus(&mut self, focused: bool) {
+        if focused {
+            return;
+        }
+        match self.phase {
+            Phase::Playback { .. } => self.unfocused.playback = true,
+            Phase::Response { .. } => self.unfocused.response = true,
+            _ => {}
+        }
+    }
+
+    /// Pauses a running session at `now` (the experimenter is asked whether
+    /// to close it). A trial in its playback or response window is voided —
+    /// nothing is recorded for it — and runs again from its neutral interval
+    /// after the pause; a neutral interval starts over; a break's countdown
+    /// stops. Returns whether the session was paused (not before Start, after
+    /// the end, or when already paused).
+    pub fn pause(&mut self, now: f64) -> bool {
+        if !self.is_running() || matches!(self.phase, Phase::Paused { .. }) {
+            return false;
+        }
+        self.hold_since = None;
+        let then = match self.phase.clone() {
+            Phase::Playback { index, .. } | Phase::Response { index, .. } => {
+                let part = if matches!(self.phase, Phase::Playback { .. }) {
+                    "playback"
+                } else {
+                    "response window"
+                };
+                self.log.push(format!(
+                    "trial {}: interrupted during its {part} by the \"Close the session?\" question; \
+                     voided (nothing recorded), it runs again from its start",
+                    index + 1
+                ));
+                self.frame = None;
+                Phase::Neutral { index, until: now }
+            }
+            p => p,
+        };
+        self.phase = Phase::Paused {
+            since: now,
+            then: Box::new(then),
+        };
+        true
+    }
+
+    /// Ends a pause at `now`: a voided or interrupted trial gets a fresh
+    /// neutral interval, a break's countdown is extended by the pause.
+    pub fn unpause(&mut self, now: f64) {
+        let Phase::Paused { since, then } = self.phase.clone() else {
+            return;
+        };
+        self.phase = match *then {
+            Phase::Neutral { index, .. } => Phase::Neutral {
+                index,
+                until: now + self.experiment.neutral_seconds,
+            },
+            Phase::Break { kind, until, next } => Phase::Break {
+                kind,
+                until: until + (now - since),
+                next,
+            },
+            p => p,
+        };
     }
 
     /// The experiment.
@@ -529,6 +856,7 @@ impl Session {
                 }
                 if now >= until && self.prepared.as_ref().is_some_and(|p| p.index == index) {
                     self.shown = vec![false; self.experiment.stimulus_frames()];
+                    self.unfocused = Unfocused::default();
                     self.phase = Phase::Playback { index, t0: now };
                     self.t0 = now;
                     self.present(now, index, now);
@@ -545,7 +873,7 @@ impl Session {
                     self.preloader.request(self.next, &t);
                 }
             }
-            Phase::Instructions | Phase::End | Phase::Failed(_) => {}
+            Phase::Instructions | Phase::Paused { .. } | Phase::End | Phase::Failed(_) => {}
         }
     }
 
@@ -598,9 +926,17 @@ impl Session {
         if let Some(w) = self.refresh_warning() {
             self.log.push(w);
         }
-        let active = match self.resume.take() {
+        let active = match &self.resume {
             Some(r) => {
-                let mut meta = r.meta;
+                // The first change to the interrupted session's files, in the open window.
+                let writer = r.existing.open()?;
+                if let Some(t) = writer.dropped_torn_line() {
+                    self.log.push(format!(
+                        "dropped a torn last line of {} (that trial is re-run): {t:?}",
+                        r.csv.display()
+                    ));
+                }
+                let mut meta = r.meta.clone();
                 meta.fields.extend(fields);
                 if display.is_some() {
                     meta.display_width = display.map(|d| d.0);
@@ -615,9 +951,10 @@ impl Session {
                     r.done + 1,
                     r.schedule.len()
                 ));
+                let r = self.resume.take().expect("matched above");
                 Active {
                     schedule: r.schedule,
-                    writer: r.writer,
+                    writer,
                     meta,
                     csv: r.csv,
                     json: r.json,
@@ -627,6 +964,19 @@ impl Session {
             }
             None => {
                 validate_subject_id(subject)?;
+                if self.start != Start::Another {
+                    // Checked again at Start: the id may have been edited, or a
+                    // session begun elsewhere since the window opened.
+                    let prior = prior_sessions(&self.experiment, &self.results_root, subject)?;
+                    if !prior.is_empty() {
+                        return Err(Error::invalid(refusal(
+                            subject,
+                            &self.experiment.name,
+                            &prior,
+                            self.hint.as_ref(),
+                        )));
+                    }
+                }
                 let session = session_id(unix_ms);
                 let seed = session_seed(self.experiment.pool.seed, subject, unix_ms);
                 let schedule = Schedule::new(&self.experiment, &self.pool.manifest, seed)?;
@@ -770,12 +1120,24 @@ impl Session {
             frames_dropped: dropped,
             playback_ms: self.last_playback_seconds.map(|s| s * 1000.0),
         };
-        let rec = trial.record(
+        let mut rec = trial.record(
             &active.meta.experiment,
             &active.meta.subject,
             &active.meta.session,
             &outcome,
         );
+        rec.focus_lost = Some(self.unfocused.any());
+        if self.unfocused.any() {
+            let what = match response {
+                None => "recorded as a timeout: a key press may have gone to another window",
+                Some(_) => "a response was recorded",
+            };
+            self.log.push(format!(
+                "trial {}: the window lacked keyboard focus during {} ({what})",
+                trial.trial,
+                self.unfocused.describe()
+            ));
+        }
         if let Err(e) = active.writer.append(&rec) {
             return self.fail(format!("cannot record trial {}: {e}", trial.trial));
         }

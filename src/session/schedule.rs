@@ -78,7 +78,8 @@ pub struct Outcome {
 
 impl PlannedTrial {
     /// The results row of this trial: `chose_jphmm` is `response == jphmm_side`
-    /// (empty on timeout).
+    /// (empty on timeout); `focus_lost` is left empty (not measured) for the
+    /// caller that measures it to set.
     pub fn record(
         &self,
         experiment: &str,
@@ -105,6 +106,8 @@ impl PlannedTrial {
             frames_shown: o.frames_shown,
             frames_dropped: o.frames_dropped,
             playback_ms: o.playback_ms,
+            // Measured only by the desktop window, which sets it.
+            focus_lost: None,
         }
     }
 

@@ -59,6 +59,9 @@ pub struct SessionApp {
     close_confirmed: bool,
     /// Keyboard focus requests sent so far.
     focus_requests: usize,
+    /// The start screen's notice about the typed subject's earlier sessions
+    /// (refused?, text), computed for the subject id it is keyed on.
+    prior_notice: Option<(String, Option<(bool, String)>)>,
 }
 
 impl SessionApp {
@@ -80,6 +83,7 @@ impl SessionApp {
             confirm_close: false,
             close_confirmed: false,
             focus_requests: 0,
+            prior_notice: None,
         }
     }
 
@@ -104,9 +108,21 @@ impl SessionApp {
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let now = ui.input(|i| i.time);
         let ctx = ui.ctx().clone();
+        // Focus over the frame interval just ended belongs to the phase before
+        // the tick; a loss and return between two frames shows only as events.
+        let (focused, blurred) = ctx.input(|i| {
+            (
+                i.focused,
+                i.events
+                    .iter()
+                    .any(|e| matches!(e, egui::Event::WindowFocused(false))),
+            )
+        });
+        self.session.window_focus(focused && !blurred);
         self.session.tick(now);
+        self.session.window_focus(focused);
         self.handle_focus(&ctx);
-        self.handle_close_request(&ctx);
+        self.handle_close_request(&ctx, now);
         let (left, right, space) = ui.input(|i| {
             (
                 i.key_pressed(Key::ArrowLeft),
@@ -132,18 +148,20 @@ impl SessionApp {
             Phase::Playback { .. } => self.playback(ui),
             Phase::Response { .. } => self.response(ui, now),
             Phase::Break { kind, .. } => self.break_screen(ui, kind, now),
+            // Behind the "Close the session?" question: nothing plays.
+            Phase::Paused { .. } => fixation(ui),
             Phase::End => self.end_screen(ui),
             Phase::Failed(msg) => self.failed(ui, &msg),
         });
         if self.confirm_close {
-            self.close_dialog(&ctx);
+            self.close_dialog(&ctx, now);
         }
         self.schedule_repaint(&ctx, now);
     }
 
     /// Asks for keyboard focus when the window opens and as each trial
-    /// starts; notes keys that arrive, and response windows and breaks spent,
-    /// without it.
+    /// starts; notes keys that arrive, and breaks spent, without it (trials
+    /// without it are noted by the session, [`Session::window_focus`]).
     fn handle_focus(&mut self, ctx: &egui::Context) {
         let (focused, key_event) = ctx.input(|i| {
             (
@@ -173,16 +191,14 @@ impl SessionApp {
                 phase_name(self.session.phase())
             ));
         }
-        let (what, index) = match *self.session.phase() {
-            Phase::Response { index, .. } => ("the response window of trial", index),
-            Phase::Break { next, .. } => ("the break before trial", next),
-            _ => return,
+        let Phase::Break { next, .. } = *self.session.phase() else {
+            return;
         };
-        if self.unfocused_logged != Some(index) {
-            self.unfocused_logged = Some(index);
+        if self.unfocused_logged != Some(next) {
+            self.unfocused_logged = Some(next);
             self.session.note(format!(
-                "the window did not have keyboard focus during {what} {}: the arrow keys and Space could not reach it",
-                index + 1
+                "the window did not have keyboard focus during the break before trial {}: Space could not reach it",
+                next + 1
             ));
         }
     }
@@ -192,19 +208,21 @@ impl SessionApp {
         ctx.send_viewport_cmd(ViewportCommand::Focus);
     }
 
-    /// Closing while the session runs: cancel the close and ask first.
-    fn handle_close_request(&mut self, ctx: &egui::Context) {
+    /// Closing while the session runs: cancel the close, pause the session
+    /// ([`Session::pause`]) and ask first.
+    fn handle_close_request(&mut self, ctx: &egui::Context, now: f64) {
         let requested = ctx.input(|i| i.viewport().close_requested());
         if requested && self.session.is_running() && !self.close_confirmed {
             ctx.send_viewport_cmd(ViewportCommand::CancelClose);
             self.confirm_close = true;
+            self.session.pause(now);
         }
         if !self.session.is_running() {
             self.confirm_close = false;
         }
     }
 
-    fn close_dialog(&mut self, ctx: &egui::Context) {
+    fn close_dialog(&mut self, ctx: &egui::Context, now: f64) {
         let done = self.session.next_trial();
         let total = self.session.total_trials();
         let mut keep = false;
@@ -212,9 +230,10 @@ impl SessionApp {
         let r = egui::Modal::new(egui::Id::unique("confirm-close")).show(ctx, |ui| {
             ui.heading("Close the session?");
             ui.label(format!(
-                "{done} of {total} trials are recorded. The trial in progress is lost; \
-                 the session can be continued later with --resume."
+                "The session is paused. {done} of {total} trials are recorded; a trial that \
+                 was interrupted is not, and runs again from its start."
             ));
+            ui.label("A closed session can be continued later with --resume.");
             ui.add_space(8.0);
             ui.horizontal(|ui| {
                 keep = ui.button("Keep the session running").clicked();
@@ -224,6 +243,7 @@ impl SessionApp {
         // Escape or a click beside the question keeps the session running.
         if keep || r.should_close() {
             self.confirm_close = false;
+            self.session.unpause(now);
         } else if close {
             self.confirm_close = false;
             self.close_confirmed = true;
@@ -331,12 +351,30 @@ impl SessionApp {
                 self.session.total_trials()
             ));
         }
+        let typed = self.subject.trim().to_string();
+        if self.prior_notice.as_ref().map(|(s, _)| s) != Some(&typed) {
+            let notice = self.session.prior_notice(&typed);
+            self.prior_notice = Some((typed, notice));
+        }
+        let mut refused = false;
+        if let Some((_, Some((refuse, text)))) = &self.prior_notice {
+            refused = *refuse;
+            let colour = if refused {
+                Color32::from_rgb(220, 60, 40)
+            } else {
+                Color32::from_rgb(230, 160, 40)
+            };
+            ui.add(egui::Label::new(RichText::new(text).color(colour)).wrap());
+        }
         if let Some(err) = &self.error {
             ui.colored_label(Color32::from_rgb(220, 60, 40), err);
         }
         ui.add_space(12.0);
         if ui
-            .button(RichText::new("Start session").size(20.0))
+            .add_enabled(
+                !refused,
+                egui::Button::new(RichText::new("Start session").size(20.0)),
+            )
             .clicked()
         {
             let mut fields = BTreeMap::new();
@@ -517,6 +555,7 @@ fn phase_name(p: &Phase) -> &'static str {
         Phase::Playback { .. } => "playback",
         Phase::Response { .. } => "response window",
         Phase::Break { .. } => "break",
+        Phase::Paused { .. } => "close question",
         Phase::End => "end screen",
         Phase::Failed(_) => "failure screen",
     }

@@ -221,3 +221,28 @@ pub fn pattern(i: usize) -> Option<(Side, f64)> {
         _ => None,
     }
 }
+
+/// Runs a session of `subject` (answering with [`pattern`]) and stops it
+/// after `after` recorded trials, as a crash would; returns its CSV.
+pub fn interrupted_session(a: &Area, subject: &str, after: usize) -> PathBuf {
+    use jphmm::session::logic::Setup;
+    let setup = Setup::new(a.load(), &a.stimuli, &a.results, subject, false).unwrap();
+    let mut s = Session::new(setup, std::sync::Arc::new(FakeRenderer), false);
+    let mut now = 0.0;
+    drive(&mut s, &mut now, pattern, Some(after));
+    s.paths().unwrap().0.to_path_buf()
+}
+
+/// Every file under `dir` with its bytes, to check that nothing changed.
+pub fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(snapshot(&p));
+        } else {
+            out.insert(p.clone(), std::fs::read(&p).unwrap());
+        }
+    }
+    out
+}
