@@ -6,6 +6,11 @@
 //! checked row by row. The canvas pixels of a playback frame are compared
 //! with the desktop render of the same frame, and a screenshot of playback is
 //! saved (as `docs/online_playback.png` when `JPHMM_UPDATE_DOCS` is set).
+//! The stimulus ids the page fetched never recur although stimuli do, and
+//! the page's inspectable state names none. Opening the link again after
+//! completion shows the completion code before consent; a second window on
+//! the same link takes the session over and the first says so and stops
+//! (screenshots of both messages go to `$JPHMM_SHOTS/` when it is set).
 //!
 //! Needs `chromium` and `chromedriver` (installed by `./scripts/test`).
 
@@ -257,7 +262,9 @@ fn headless_chromium_runs_the_quick_experiment() {
     let mut begins = 0;
     let mut begin_at: Option<Instant> = None;
     let mut first_playback: Option<f64> = None;
-    let mut frame_grab: Option<(u64, u64, String, String, Vec<u8>)> = None;
+    let mut frame_grab: Option<(u64, u64, Vec<u8>)> = None;
+    // The stimulus ids each page (document) fetched.
+    let mut fetched: Vec<Vec<String>> = Vec::new();
     let t0 = Instant::now();
     loop {
         assert!(
@@ -289,15 +296,13 @@ fn headless_chromium_runs_the_quick_experiment() {
             }
             "playback" if trial == 2 && frame_grab.is_none() => {
                 let g = d.js("const s = window.jphmmState; if (s.phase !== 'playback' || s.frame === null || s.frame < 10) return null; \
-                              return {frame: s.frame, trial: s.trial, left: s.left, right: s.right, png: document.getElementById('canvas').toDataURL('image/png')};");
+                              return {frame: s.frame, trial: s.trial, png: document.getElementById('canvas').toDataURL('image/png')};");
                 if !g.is_null() {
                     let png = g["png"].as_str().unwrap();
                     let bytes = b64(png.split_once(',').unwrap().1);
                     frame_grab = Some((
                         g["trial"].as_u64().unwrap(),
                         g["frame"].as_u64().unwrap(),
-                        g["left"].as_str().unwrap().to_string(),
-                        g["right"].as_str().unwrap().to_string(),
                         bytes,
                     ));
                     let shot = d.screenshot();
@@ -334,9 +339,13 @@ fn headless_chromium_runs_the_quick_experiment() {
             "neutral" if trial == 7 && !reloaded => {
                 // Mid-block reload (block 2 is trials 6–9): the page must resume.
                 reloaded = true;
+                fetched.push(stimulus_fetches(&d));
                 d.call("POST", "/refresh", Some(json!({})));
             }
-            "done" => break,
+            "done" => {
+                fetched.push(stimulus_fetches(&d));
+                break;
+            }
             "error" | "check_failed" | "already_completed" => panic!("page stopped: {s}"),
             _ => {}
         }
@@ -346,15 +355,44 @@ fn headless_chromium_runs_the_quick_experiment() {
     let code = d.js("return document.getElementById('completion-code').textContent;");
     assert_eq!(code, "QUICK-DONE");
 
+    // The page's state names no stimulus.
+    let st = d.state();
+    assert!(
+        st.get("left").is_none() && st.get("right").is_none(),
+        "{st}"
+    );
+    let rows = read_session_csv(&only(&a.results_dir(), "csv")).unwrap();
+    // Ids never recur within a page, although the quick schedule repeats stimuli.
+    let mut shown: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in &rows {
+        *shown.entry(&r.left_stimulus).or_default() += 1;
+        *shown.entry(&r.right_stimulus).or_default() += 1;
+    }
+    assert!(shown.values().any(|&c| c > 1), "{shown:?}");
+    assert_eq!(fetched.len(), 2);
+    for ids in &fetched {
+        let distinct: std::collections::BTreeSet<&String> = ids.iter().collect();
+        assert!(ids.len() >= 4, "{ids:?}");
+        assert_eq!(
+            distinct.len(),
+            ids.len(),
+            "an id was fetched twice: {ids:?}"
+        );
+        assert!(ids.len() <= 2 * 9 && ids.iter().all(|i| !i.contains("jphmm")));
+    }
+
     // The canvas frame equals the desktop render of the same frame (within JPEG error).
     let pool = Pool::open(&e, &a.stimuli).unwrap();
-    let (gt, k, left, right, png) = frame_grab.expect("a playback frame was captured");
+    let (gt, k, png) = frame_grab.expect("a playback frame was captured");
     assert_eq!(gt, 2);
     let canvas = image::load_from_memory(&png).unwrap().to_rgb8();
     assert_eq!(canvas.dimensions(), (2 * 128 + 32, 128));
-    for (public, x0) in [(&left, 0u32), (&right, 128 + 32)] {
-        let id = jphmm::serve::stimulus::manifest_id(&pool, public).expect("a blinded pool id");
-        let want = &jphmm::session::player::load_clip(&a.aam, &pool, &id, 50)
+    let row2 = &rows[1];
+    for (id, x0) in [
+        (&row2.left_stimulus, 0u32),
+        (&row2.right_stimulus, 128 + 32),
+    ] {
+        let want = &jphmm::session::player::load_clip(&a.aam, &pool, id, 50)
             .unwrap()
             .frames[k as usize];
         let got = image::imageops::crop_imm(&canvas, x0, 0, 128, 128).to_image();
@@ -368,7 +406,6 @@ fn headless_chromium_runs_the_quick_experiment() {
     // The CSV, row by row.
     let dir = a.results_dir();
     let meta = SessionMeta::read(&only(&dir, "json")).unwrap();
-    let rows = read_session_csv(&only(&dir, "csv")).unwrap();
     assert_eq!(rows.len(), 9);
     assert!(meta.completed);
     let t_end_unix = std::time::SystemTime::now()
@@ -414,16 +451,16 @@ fn headless_chromium_runs_the_quick_experiment() {
     assert!(o.window_width >= 2 * 128 && o.window_height >= 128);
     assert_eq!(o.study_id.as_deref(), Some("STUDY9"));
     assert_eq!(o.prolific_session_id.as_deref(), Some("SESS9"));
-    // Opening the link again: already completed.
+    // Opening the link again: already completed, with the code, before
+    // consent, browser check or fullscreen.
     d.goto(&format!("http://{}/?PROLIFIC_PID=B01", server.addr));
     let t1 = Instant::now();
     loop {
         let s = d.state();
         match s["phase"].as_str().unwrap_or("") {
-            "consent" => d.click("#agree"),
-            "fullscreen" => d.click("#fullscreen"),
             "already_completed" => break,
-            _ => {}
+            "loading" | "message" => {}
+            p => panic!("phase {p} before 'already completed': {s}"),
         }
         assert!(
             t1.elapsed() < Duration::from_secs(30),
@@ -431,4 +468,130 @@ fn headless_chromium_runs_the_quick_experiment() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
+    let code = d.js("return document.getElementById('completion-code').textContent;");
+    assert_eq!(code, "QUICK-DONE");
+    shot(&d, "already_completed.png");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        2,
+        "no new session was started"
+    );
+
+    second_window(&d, &server, &dir);
+}
+
+/// The ids of the stimuli the current page fetched, in order.
+fn stimulus_fetches(d: &Driver) -> Vec<String> {
+    let v = d.js("return performance.getEntriesByType('resource').map(e => e.name).filter(n => n.includes('/api/stimulus/'));");
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|u| u.as_str().unwrap().rsplit('/').next().unwrap().to_string())
+        .collect()
+}
+
+/// Saves a screenshot to `$JPHMM_SHOTS/name` when that is set.
+fn shot(d: &Driver, name: &str) {
+    let png = d.screenshot();
+    assert!(image::load_from_memory(&png).is_ok());
+    if let Some(dir) = std::env::var_os("JPHMM_SHOTS") {
+        let p = std::path::Path::new(&dir).join(name);
+        jphmm::io::write_bytes_atomic(&p, &png).unwrap();
+    }
+}
+
+/// Waits until the current window's page reaches `phase`, clicking through
+/// consent and fullscreen.
+fn reach(d: &Driver, phase: &str) -> Value {
+    let t0 = Instant::now();
+    loop {
+        let s = d.state();
+        let p = s["phase"].as_str().unwrap_or("").to_string();
+        if p == phase {
+            return s;
+        }
+        match p.as_str() {
+            "consent" => d.click("#agree"),
+            "fullscreen" => d.click("#fullscreen"),
+            "error" | "check_failed" | "already_completed" | "superseded" => {
+                panic!("page stopped before {phase}: {s}")
+            }
+            _ => {}
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no {phase}: {s}");
+        std::thread::sleep(Duration::from_millis(40));
+    }
+}
+
+/// Window A starts a session; window B opens the same link and takes it over;
+/// A, on its next request, says so and stops; B's answer is the one written.
+fn second_window(d: &Driver, server: &jphmm::serve::bench::ServerProcess, dir: &std::path::Path) {
+    let url = format!("http://{}/?PROLIFIC_PID=B02", server.addr);
+    d.goto(&url);
+    reach(d, "instructions");
+    let a = d.call("GET", "/window", None);
+    let b = d.call("POST", "/window/new", Some(json!({"type": "window"})));
+    let b = b["handle"].as_str().unwrap().to_string();
+    d.call("POST", "/window", Some(json!({ "handle": b })));
+    d.goto(&url);
+    reach(d, "instructions");
+    // Back to A: its first trial's answer is refused, and it says why.
+    d.call("POST", "/window", Some(json!({ "handle": a })));
+    d.click("#begin");
+    let t0 = Instant::now();
+    let mut clicked = false;
+    loop {
+        let s = d.state();
+        match s["phase"].as_str().unwrap_or("") {
+            "response" if !clicked => {
+                clicked = true;
+                d.click("#choose-left");
+            }
+            "superseded" => break,
+            "error" => panic!("{s}"),
+            _ => {}
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "A was not stopped: {s}"
+        );
+        std::thread::sleep(Duration::from_millis(40));
+    }
+    let title = d.js("return document.getElementById('message-title').textContent;");
+    assert!(
+        title
+            .as_str()
+            .unwrap()
+            .contains("continued in another window"),
+        "{title}"
+    );
+    shot(d, "superseded.png");
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(d.state()["phase"], "superseded", "A stays stopped");
+    // B runs its first trial undisturbed.
+    d.call("POST", "/window", Some(json!({ "handle": b })));
+    d.click("#begin");
+    reach(d, "response");
+    d.key("\u{E014}"); // ArrowRight
+    let csv = || {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| {
+                p.file_name().unwrap().to_string_lossy().starts_with("B02_")
+                    && p.extension().is_some_and(|x| x == "csv")
+            })
+            .unwrap()
+    };
+    let t0 = Instant::now();
+    while read_session_csv(&csv()).unwrap().is_empty() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "B's answer was not saved"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let rows = read_session_csv(&csv()).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0].response, Some(Side::Right), "B's answer, not A's");
 }

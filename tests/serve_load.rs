@@ -25,6 +25,11 @@ fn participants_survive_a_server_kill() {
         fetch_stimuli: true,
     };
     let r = run(&opts).unwrap();
+    println!(
+        "{} participants, {} restart(s): {} of {} rows, {} lost, {} duplicated; trial save p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms",
+        r.participants, r.restarts, r.rows_written, r.rows_expected, r.rows_lost,
+        r.rows_duplicated, r.save_p50_ms, r.save_p99_ms, r.save_max_ms
+    );
     assert_eq!(r.restarts, 1, "{r:?}");
     assert_eq!(r.completed, 8, "{r:?}");
     assert_eq!(r.rows_written, 8 * 9, "{r:?}");

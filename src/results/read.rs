@@ -116,6 +116,7 @@ pub(super) fn parse_rows(path: &Path, bytes: &[u8]) -> Result<Vec<ParsedRow>> {
                 }
                 _ => {}
             }
+            check_onset(&r)?;
             if !trials.insert(r.trial) {
                 return Err(format!("duplicated trial {} (an earlier row has the same trial number)", r.trial));
             }
@@ -142,6 +143,55 @@ pub(super) fn parse_rows(path: &Path, bytes: &[u8]) -> Result<Vec<ParsedRow>> {
     Ok(out)
 }
 
+/// Earliest plausible `onset_unix_ms`: 2000-01-01 UTC.
+const ONSET_MIN_MS: u64 = 946_684_800_000;
+/// Latest plausible `onset_unix_ms`: 2100-01-01 UTC.
+const ONSET_MAX_MS: u64 = 4_102_444_800_000;
+/// How long before its session's start (the session id's time) an onset may
+/// lie, for a browser's clock that is off: one day.
+const ONSET_SKEW_MS: u64 = 86_400_000;
+
+/// Start of a session id `YYYYMMDDTHHMMSSZ`, ms since the Unix epoch.
+fn session_start_ms(id: &str) -> Option<u64> {
+    let b = id.as_bytes();
+    if b.len() != 16 || b[8] != b'T' || b[15] != b'Z' {
+        return None;
+    }
+    let n = |r: std::ops::Range<usize>| id.get(r)?.parse::<i64>().ok();
+    let (y, m, d) = (n(0..4)?, n(4..6)?, n(6..8)?);
+    let (hh, mm, ss) = (n(9..11)?, n(11..13)?, n(13..15)?);
+    if !(1..=12).contains(&m) || !(1..=31).contains(&d) {
+        return None;
+    }
+    // Days from the civil date (H. Hinnant's algorithm).
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    u64::try_from(((days * 24 + hh) * 60 + mm) * 60 + ss)
+        .ok()
+        .map(|s| s * 1000)
+}
+
+/// A row's `onset_unix_ms` must be a wall-clock time of this century, not
+/// more than a day before its session started.
+fn check_onset(r: &TrialRecord) -> std::result::Result<(), String> {
+    let t = r.onset_unix_ms;
+    let earliest = session_start_ms(&r.session).map_or(ONSET_MIN_MS, |s| {
+        s.saturating_sub(ONSET_SKEW_MS).max(ONSET_MIN_MS)
+    });
+    if t < earliest || t >= ONSET_MAX_MS {
+        return Err(format!(
+            "onset_unix_ms {t} is not a plausible stimulus onset (ms since 1970 between {earliest}, \
+             a day before the session started, and {ONSET_MAX_MS})"
+        ));
+    }
+    Ok(())
+}
+
 /// Reads a session CSV strictly: the header must list [`COLUMNS`] in order and
 /// every row must be valid ([`read_session_rows`]); the first problem is an
 /// error naming `file:line`.
@@ -150,4 +200,17 @@ pub fn read_session_csv(path: &Path) -> Result<Vec<TrialRecord>> {
         .into_iter()
         .map(|r| r.record)
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn session_start_inverts_the_session_id() {
+        for ms in [0u64, 951_782_400_000, 1_797_160_080_000, 4_102_444_799_000] {
+            let id = super::super::session_id(ms);
+            assert_eq!(super::session_start_ms(&id), Some(ms / 1000 * 1000), "{id}");
+        }
+        assert_eq!(super::session_start_ms("s1"), None);
+        assert_eq!(super::session_start_ms("20261313T000000Z"), None);
+    }
 }

@@ -9,7 +9,7 @@
 //! of the schedule exactly once, and every trial a participant saw
 //! acknowledged must be there ("0 lost, 0 duplicated").
 
-use super::client::{encode, request, Reply};
+use super::client::{encode, request_with, Reply};
 use crate::error::{Error, Result};
 use crate::results::read_session_csv;
 use std::io::{BufRead, BufReader};
@@ -99,6 +99,18 @@ impl ServerProcess {
         results: &Path,
         bind: &str,
     ) -> Result<ServerProcess> {
+        Self::spawn_with(exe, experiment, stimuli, results, bind, &[])
+    }
+
+    /// [`Self::spawn`] with extra arguments (e.g. `--public-url`).
+    pub fn spawn_with(
+        exe: &Path,
+        experiment: &Path,
+        stimuli: &Path,
+        results: &Path,
+        bind: &str,
+        extra: &[&str],
+    ) -> Result<ServerProcess> {
         let mut child = Command::new(exe)
             .arg("serve")
             .arg("--experiment")
@@ -109,6 +121,7 @@ impl ServerProcess {
             .arg(results)
             .arg("--bind")
             .arg(bind)
+            .args(extra)
             .env("JPHMM_NO_PROGRESS", "1")
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -188,13 +201,14 @@ fn send(
     s: &Shared,
     method: &str,
     target: &str,
+    headers: &[(&str, &str)],
     body: Option<&[u8]>,
 ) -> std::result::Result<(Reply, f64), String> {
     let t_start = Instant::now();
     let mut backoff = Duration::from_millis(20);
     loop {
         let t0 = Instant::now();
-        match request(addr_of(s), method, target, body, TIMEOUT) {
+        match request_with(addr_of(s), method, target, headers, body, TIMEOUT) {
             Ok(r) if r.status < 500 => return Ok((r, t0.elapsed().as_secs_f64() * 1000.0)),
             Ok(_) | Err(_) => {
                 s.retries.fetch_add(1, Ordering::Relaxed);
@@ -219,7 +233,7 @@ fn start(s: &Shared, subject: &str) -> std::result::Result<Option<serde_json::Va
         "fullscreen": true,
     })
     .to_string();
-    let (r, _) = send(s, "POST", "/api/start", Some(body.as_bytes()))?;
+    let (r, _) = send(s, "POST", "/api/start", &[], Some(body.as_bytes()))?;
     if r.status == 409 && r.json()["code"] == "completed" {
         return Ok(None);
     }
@@ -242,12 +256,19 @@ fn participant(
 ) -> std::result::Result<(), String> {
     let t_begin = Instant::now();
     let mut st = start(s, subject)?.ok_or_else(|| format!("{subject} is already completed"))?;
-    let trials = st["trials"].as_array().cloned().unwrap_or_default();
+    let total = st["total"].as_u64().unwrap_or(0) as usize;
     if fetch {
         let mut bytes = 0;
+        let secret = st["secret"].as_str().unwrap_or("").to_string();
         for side in ["left", "right"] {
-            let id = trials.first().and_then(|t| t[side].as_str()).unwrap_or("");
-            let (r, _) = send(s, "GET", &format!("/api/stimulus/{}", encode(id)), None)?;
+            let id = st["trials"][0][side].as_str().unwrap_or("");
+            let (r, _) = send(
+                s,
+                "GET",
+                &format!("/api/stimulus/{}", encode(id)),
+                &[(super::routes::SECRET_HEADER, &secret)],
+                None,
+            )?;
             if r.status != 200 {
                 return Err(format!("stimulus {id}: {}", r.status));
             }
@@ -264,7 +285,7 @@ fn participant(
     }
     let mut acked = st["next"].as_u64().unwrap_or(0) as usize;
     let mut i = acked;
-    while i < trials.len() {
+    while i < total {
         std::thread::sleep(think);
         let trial = i + 1;
         let respond = trial % 5 != 0;
@@ -273,13 +294,13 @@ fn participant(
             "trial": trial,
             "response": if respond { serde_json::json!(if trial % 2 == 0 { "left" } else { "right" }) } else { serde_json::Value::Null },
             "rt_ms": if respond { serde_json::json!(400.0 + trial as f64) } else { serde_json::Value::Null },
-            "onset_unix_ms": 1_800_000_000_000u64 + trial as u64,
+            "onset_unix_ms": now_unix_ms(),
             "frames_shown": frames,
             "frames_dropped": 0,
             "playback_ms": 10.0,
         })
         .to_string();
-        let (r, ms) = send(s, "POST", "/api/trial", Some(body.as_bytes()))?;
+        let (r, ms) = send(s, "POST", "/api/trial", &[], Some(body.as_bytes()))?;
         match r.status {
             200 => {
                 s.latencies
@@ -296,7 +317,7 @@ fn participant(
                 match start(s, subject)? {
                     Some(v) => st = v,
                     // The last trial was written but its answer was lost.
-                    None if trial == trials.len() => break,
+                    None if trial == total => break,
                     None => {
                         return Err(format!(
                             "{subject}: completed after {acked} acknowledged trials"
@@ -318,6 +339,12 @@ fn participant(
         }
     }
     Ok(())
+}
+
+fn now_unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {

@@ -11,6 +11,8 @@
 //!
 //! * [`state`] — sessions, secrets, idempotent trial recording, progress and
 //!   the results zip, free of HTTP;
+//! * [`blind`] — the per-session, per-trial, per-side stimulus ids the page
+//!   sees;
 //! * [`stimulus`] — the AAM-rendered frames of a stimulus, JPEG-encoded and
 //!   cached;
 //! * [`routes`] — the axum router; the page itself (plain HTML, CSS and JS
@@ -21,6 +23,7 @@
 //!   killed with SIGKILL and restarted mid-run (`jphmm bench serve`).
 
 pub mod bench;
+pub mod blind;
 pub mod client;
 pub mod routes;
 pub mod state;
@@ -70,14 +73,19 @@ impl Links {
 
 /// Serves `app` on `bind` until Ctrl-C (or SIGTERM); `warmed` is called with
 /// 1 after each stimulus is in the cache, before the socket is bound, and
-/// `ready` with the links once it is.
+/// `ready` with the links once it is. First finishes or removes what a kill
+/// left of session starts ([`App::recover`]).
 pub fn run(
-    app: App,
+    mut app: App,
     bind: SocketAddr,
     public_url: Option<&str>,
     warmed: Progress,
     ready: impl FnOnce(&Links),
 ) -> Result<()> {
+    app.public_origin = public_url.map(state::origin_of);
+    for note in app.recover()? {
+        eprintln!("note: {note}");
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

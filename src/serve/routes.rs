@@ -3,22 +3,31 @@
 //! rejections (unknown route, wrong method, oversized body), which
 //! [`json_errors`] rewrites.
 //!
+//! Before any handler, [`guard`] answers 413 to a `Content-Length` over
+//! [`MAX_BODY`] (without reading the body) and refuses a `POST` that is not
+//! `Content-Type: application/json` (415) or not from the server's own page
+//! (403): an `Origin` other than the server's (its `Host`, or the origin of
+//! `--public-url`), or `Sec-Fetch-Site` other than `same-origin`/`none`.
+//!
 //! | route | |
 //! |---|---|
 //! | `GET /` | the participant page |
 //! | `GET /app.js`, `GET /style.css` | its script and style |
+//! | `GET /favicon.ico` | 204 (the page has no icon) |
 //! | `GET /api/experiment` | what the page needs of the experiment |
+//! | `POST /api/status` | whether a participant has completed ([`super::state::StatusRequest`]) |
 //! | `POST /api/start` | start or continue a session ([`super::state::StartRequest`]) |
 //! | `POST /api/trial` | record a trial ([`super::state::TrialRequest`]) |
-//! | `GET /api/stimulus/{id}` | a stimulus's frames ([`super::stimulus`]), by its blinded public id |
+//! | `GET /api/stimulus/{id}` | a revealed trial's stimulus ([`super::stimulus`]), by its blinded id, with the session's secret in [`SECRET_HEADER`] |
 //! | `GET /experimenter?token=T` | the experimenter page |
 //! | `GET /api/progress?token=T` | progress per participant |
 //! | `GET /api/results.zip?token=T` | the experiment's results |
 
-use super::state::{ApiError, App, StartRequest, TrialRequest};
+use super::state::{ApiError, App, StartRequest, StatusRequest, TrialRequest};
 use axum::body::{Body, Bytes};
-use axum::extract::{DefaultBodyLimit, Path, Query, State};
-use axum::http::{header, HeaderValue, StatusCode};
+use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
+use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode};
+use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::Router;
@@ -27,6 +36,9 @@ use std::sync::Arc;
 
 /// Largest request body accepted, bytes.
 pub const MAX_BODY: usize = 16 * 1024;
+
+/// The request header carrying the session's secret on a stimulus fetch.
+pub const SECRET_HEADER: &str = "x-jphmm-secret";
 
 const INDEX_HTML: &str = include_str!("assets/index.html");
 const APP_JS: &str = include_str!("assets/app.js");
@@ -47,7 +59,9 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/", get(index))
         .route("/app.js", get(app_js))
         .route("/style.css", get(style_css))
+        .route("/favicon.ico", get(favicon))
         .route("/api/experiment", get(experiment))
+        .route("/api/status", post(status))
         .route("/api/start", post(start))
         .route("/api/trial", post(trial))
         .route("/api/stimulus/{id}", get(stimulus))
@@ -55,9 +69,83 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/api/progress", get(progress))
         .route("/api/results.zip", get(results_zip))
         .fallback(not_found)
-        .layer(axum::middleware::map_response(json_errors))
         .layer(DefaultBodyLimit::max(MAX_BODY))
+        .layer(axum::middleware::from_fn_with_state(app.clone(), guard))
+        .layer(axum::middleware::map_response(json_errors))
         .with_state(app)
+}
+
+/// The checks made before any handler (module docs).
+async fn guard(State(app): State<Arc<App>>, req: Request, next: Next) -> Response {
+    let len = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<u64>().ok());
+    if let Some(len) = len.filter(|&n| n > MAX_BODY as u64) {
+        let mut r = ApiError::new(
+            413,
+            "too_large",
+            format!("the request body of {len} bytes is over the limit of {MAX_BODY} bytes"),
+        )
+        .into_response();
+        // The body is not read: the connection cannot be reused.
+        r.headers_mut()
+            .insert(header::CONNECTION, HeaderValue::from_static("close"));
+        return r;
+    }
+    if req.method() == Method::POST {
+        if let Err(e) = check_post(&app, req.headers()) {
+            return e.into_response();
+        }
+    }
+    next.run(req).await
+}
+
+/// A POST must be JSON from the server's own page (module docs).
+fn check_post(app: &App, h: &HeaderMap) -> Result<(), ApiError> {
+    let text = |name: header::HeaderName| h.get(name).map(|v| v.to_str().unwrap_or("\u{fffd}"));
+    let cross = || {
+        ApiError::new(
+            403,
+            "cross_origin",
+            "requests must come from the experiment's own page",
+        )
+    };
+    if let Some(site) = h.get("sec-fetch-site") {
+        let site = site.to_str().unwrap_or("").to_ascii_lowercase();
+        if site != "same-origin" && site != "none" {
+            return Err(cross());
+        }
+    }
+    if let Some(origin) = text(header::ORIGIN) {
+        let origin = origin.trim().to_ascii_lowercase();
+        let host = text(header::HOST).unwrap_or("").trim().to_ascii_lowercase();
+        let own = !host.is_empty()
+            && (origin == format!("http://{host}") || origin == format!("https://{host}"));
+        let public = app.public_origin.as_deref() == Some(origin.as_str());
+        if !(own || public) {
+            return Err(cross());
+        }
+    }
+    let ctype = text(header::CONTENT_TYPE).unwrap_or("");
+    let mime = ctype.split(';').next().unwrap_or("").trim();
+    if !mime.eq_ignore_ascii_case("application/json") {
+        return Err(ApiError::new(
+            415,
+            "unsupported_media_type",
+            "requests must be JSON (Content-Type: application/json)",
+        ));
+    }
+    Ok(())
+}
+
+async fn favicon() -> Response {
+    (
+        StatusCode::NO_CONTENT,
+        [(header::CACHE_CONTROL, "public, max-age=86400")],
+    )
+        .into_response()
 }
 
 /// Rewrites any error response without a JSON body (the framework's own
@@ -162,24 +250,40 @@ async fn blocking<T: Send + 'static>(
         .unwrap_or_else(|_| Err(ApiError::new(500, "server_error", "request handler failed")))
 }
 
-async fn start(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, ApiError> {
-    let req: StartRequest = parse(&body)?;
-    let completion = app.experiment.online.clone().unwrap_or_default();
-    match blocking(move || app.start(&req)).await {
+/// An answer, with a `completed` refusal carrying the completion code: a
+/// participant who completed may see it again (e.g. when the answer to their
+/// last trial was lost, or when they open the link again).
+fn answer<T: serde::Serialize>(app: &App, r: Result<T, ApiError>) -> Result<Response, ApiError> {
+    match r {
         Ok(r) => Ok(axum::Json(r).into_response()),
-        // A participant who completed may see the completion code again
-        // (e.g. when the answer to their last trial was lost).
-        Err(e) if e.code == "completed" => Ok((
-            StatusCode::CONFLICT,
-            axum::Json(serde_json::json!({
-                "error": e.message, "code": e.code,
-                "completion_code": completion.completion_code,
-                "completion_url": completion.completion_url,
-            })),
-        )
-            .into_response()),
+        Err(e) if e.code == "completed" => {
+            let completion = app.experiment.online.clone().unwrap_or_default();
+            Ok((
+                StatusCode::CONFLICT,
+                axum::Json(serde_json::json!({
+                    "error": e.message, "code": e.code,
+                    "completion_code": completion.completion_code,
+                    "completion_url": completion.completion_url,
+                })),
+            )
+                .into_response())
+        }
         Err(e) => Err(e),
     }
+}
+
+async fn status(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, ApiError> {
+    let req: StatusRequest = parse(&body)?;
+    let a = app.clone();
+    let r = blocking(move || a.status(&req.subject)).await;
+    answer(&app, r)
+}
+
+async fn start(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, ApiError> {
+    let req: StartRequest = parse(&body)?;
+    let a = app.clone();
+    let r = blocking(move || a.start(&req)).await;
+    answer(&app, r)
 }
 
 async fn trial(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, ApiError> {
@@ -197,19 +301,27 @@ async fn trial(State(app): State<Arc<App>>, body: Bytes) -> Result<Response, Api
 async fn stimulus(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
+    headers: HeaderMap,
 ) -> Result<Response, ApiError> {
-    let Some(manifest_id) = app.stimuli.resolve(&id) else {
-        return Err(ApiError::new(
-            404,
-            "not_found",
-            format!("no stimulus {id:?} in the pool"),
-        ));
-    };
-    let bytes = app
-        .stimuli
-        .get(manifest_id)
-        .await
-        .map_err(|e| ApiError::new(500, "server_error", e))?;
+    let secret = headers
+        .get(SECRET_HEADER)
+        .and_then(|v| v.to_str().ok())
+        .ok_or_else(|| {
+            ApiError::new(
+                403,
+                "bad_secret",
+                format!("a stimulus is fetched with the session's secret ({SECRET_HEADER})"),
+            )
+        })?;
+    let manifest_id = app.stimulus_of(secret, &id)?;
+    let bytes = app.stimuli.get(&manifest_id).await.map_err(|e| {
+        eprintln!("error: stimulus {manifest_id}: {e}");
+        ApiError::new(
+            500,
+            "server_error",
+            "the server could not render this stimulus (the details are in its log)",
+        )
+    })?;
     Ok((
         [
             (
@@ -218,7 +330,7 @@ async fn stimulus(
             ),
             (
                 header::CACHE_CONTROL,
-                // Ids stay the same when a pool is rebuilt: never reuse a stored copy.
+                // Each id is one trial's: nothing to reuse.
                 HeaderValue::from_static("no-store"),
             ),
         ],

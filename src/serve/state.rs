@@ -3,7 +3,8 @@
 //! files — starting (or resuming) a session and recording a trial.
 //!
 //! Every operation returns either a value or an [`ApiError`] (an HTTP status
-//! and a message); nothing here panics on client input.
+//! and a message); nothing here panics on client input, and no answer names a
+//! server path (a 500's details go to the server's log).
 //!
 //! * A session is started by [`App::start`] with the participant's id. A new
 //!   participant gets a new session exactly as `jphmm session` makes one (the
@@ -11,16 +12,25 @@
 //!   with `mode = online`. A participant whose latest session is unfinished
 //!   continues it: its schedule is rebuilt from the recorded seed and its rows
 //!   are checked against it, as `jphmm session --resume` does. A participant
-//!   with a completed session is refused.
-//! * Each start issues a fresh random per-session secret (and forgets the
-//!   previous one of that session), so only the most recently started page can
-//!   write, and a page can write only to the session its secret names.
+//!   with a completed session is refused (409 with the completion code).
+//! * A new session's files are first written under [`NEW_PREFIX`] names; the
+//!   sidecar's rename is the commit, the CSV's follows. [`App::recover`] (run
+//!   before the server listens) finishes a committed creation and removes an
+//!   uncommitted one, so a kill leaves either nothing or a complete start.
+//! * Each start issues a fresh random per-session secret. Only the latest
+//!   start's page may write: a page holding an earlier secret of the session
+//!   is told `superseded` ("continued in another window", 409) on its next
+//!   request, and stops.
+//! * The page learns the schedule one trial at a time: each answer carries the
+//!   current trial and the next (for preloading), their stimuli under
+//!   blinded ids ([`super::blind`]) unique to the session, trial and side.
 //! * [`App::record`] appends trial `n` only when the file holds exactly
 //!   `n − 1` rows; a trial already written is acknowledged again and nothing is
-//!   written; a trial ahead of the file is refused. The row is appended and
-//!   fsynced by [`ResultsWriter`] before the call returns, so an acknowledged
-//!   trial is on disk.
+//!   written (also after completion); a trial ahead of the file is refused.
+//!   The row is appended and fsynced by [`ResultsWriter`] before the call
+//!   returns, so an acknowledged trial is on disk.
 
+use super::blind;
 use super::stimulus::StimulusCache;
 use crate::experiment::Experiment;
 use crate::results::{
@@ -32,8 +42,8 @@ use crate::session::schedule::{session_seed, Outcome, Schedule};
 use crate::session::Pool;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap};
-use std::path::PathBuf;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// A refused request: the HTTP status and what is wrong.
@@ -59,8 +69,15 @@ impl ApiError {
     fn bad(message: impl Into<String>) -> ApiError {
         ApiError::new(400, "bad_request", message)
     }
-    fn internal(message: impl Into<String>) -> ApiError {
-        ApiError::new(500, "server_error", message)
+    /// A 500: `detail` (which may name server paths) goes to the server's
+    /// log, the answer says only that the server failed.
+    fn internal(detail: impl std::fmt::Display) -> ApiError {
+        eprintln!("error: {detail}");
+        ApiError::new(
+            500,
+            "server_error",
+            "the server could not handle this request (the details are in its log)",
+        )
     }
 }
 
@@ -71,6 +88,27 @@ pub type ApiResult<T> = std::result::Result<T, ApiError>;
 const MAX_FIELD: usize = 100;
 /// Longest accepted user agent.
 const MAX_USER_AGENT: usize = 1000;
+/// Longest file name, bytes (the limit of every common file system).
+pub const NAME_MAX: usize = 255;
+/// Prefix of a new session's files until the session is committed.
+pub const NEW_PREFIX: &str = ".new-";
+/// How far a browser's clock may be off the server's, ms: a trial's
+/// `onset_unix_ms` must lie between the session's start and the server's
+/// present, widened by this much on both sides.
+pub const CLOCK_SKEW_MS: u64 = 24 * 3600 * 1000;
+/// Earlier secrets of a session still recognised as superseded.
+const MAX_OLD_SECRETS: usize = 64;
+/// Length of a session id (`YYYYMMDDTHHMMSSZ`).
+const SESSION_ID_LEN: usize = 16;
+/// A leftover `.tmp-` file (an atomic write killed midway) older than this is
+/// removed when the server starts, s.
+const STALE_TMP_SECONDS: u64 = 600;
+
+/// The longest participant id, in bytes of UTF-8, whose files (including the
+/// temporary name of a new session's sidecar, `.new-<id>_<session>.json`)
+/// fit in [`NAME_MAX`].
+pub const MAX_SUBJECT_BYTES: usize =
+    NAME_MAX - NEW_PREFIX.len() - 1 - SESSION_ID_LEN - ".json".len();
 
 /// What a page sends to start or continue a session.
 #[derive(Debug, Clone, Deserialize)]
@@ -107,6 +145,22 @@ pub struct StartRequest {
     pub fullscreen: bool,
 }
 
+/// What a page sends to learn, before consent, whether its participant has
+/// already completed the experiment.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatusRequest {
+    /// The participant id.
+    pub subject: String,
+}
+
+/// The answer to a status request (a completed participant gets a 409).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct StatusResponse {
+    /// `new` (no session yet) or `unfinished` (a session to continue).
+    pub state: String,
+}
+
 /// One planned trial as the page sees it.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct PageTrial {
@@ -116,9 +170,9 @@ pub struct PageTrial {
     pub block: String,
     /// 1-based index within the block.
     pub trial_in_block: u32,
-    /// Left stimulus id.
+    /// Blinded id of the left stimulus (unique to session, trial and side).
     pub left: String,
-    /// Right stimulus id.
+    /// Blinded id of the right stimulus.
     pub right: String,
     /// Seconds of the break that follows this trial (0: none).
     pub break_after: f64,
@@ -137,7 +191,9 @@ pub struct StartResponse {
     pub next: usize,
     /// Whether this continues an earlier session.
     pub resumed: bool,
-    /// The whole schedule, in order.
+    /// Trials in the session.
+    pub total: usize,
+    /// The trial to run next and the one after it (fewer at the end).
     pub trials: Vec<PageTrial>,
 }
 
@@ -177,6 +233,8 @@ pub struct TrialResponse {
     pub duplicate: bool,
     /// Whether the session is complete.
     pub completed: bool,
+    /// The trial to run next and the one after it (fewer at the end).
+    pub trials: Vec<PageTrial>,
 }
 
 /// One session's row in the experimenter's progress table.
@@ -208,8 +266,34 @@ struct Live {
     json: PathBuf,
     done: usize,
     secret: String,
+    /// Earlier secrets (oldest first), recognised as superseded.
+    old_secrets: VecDeque<String>,
     /// Starts so far (a session reopened from disk counts as started).
     starts: u32,
+    /// The session's blinding key (never sent).
+    key: [u8; 32],
+    /// Blinded ids revealed to the page → manifest ids.
+    revealed: HashMap<String, String>,
+}
+
+impl Live {
+    fn new(subject: String, schedule: Schedule, writer: ResultsWriter, meta: SessionMeta) -> Live {
+        let mut key = [0u8; 32];
+        rand::rngs::OsRng.fill_bytes(&mut key);
+        Live {
+            subject,
+            schedule,
+            writer,
+            meta,
+            json: PathBuf::new(),
+            done: 0,
+            secret: String::new(),
+            old_secrets: VecDeque::new(),
+            starts: 0,
+            key,
+            revealed: HashMap::new(),
+        }
+    }
 }
 
 /// The server's state (shared by every request).
@@ -224,6 +308,9 @@ pub struct App {
     pub token: String,
     /// Encoded stimuli.
     pub stimuli: StimulusCache,
+    /// The origin of `--public-url` (`https://host[:port]`), accepted as a
+    /// request's `Origin` besides the server's own.
+    pub public_origin: Option<String>,
     /// Live sessions by participant id.
     live: Mutex<HashMap<String, Arc<Mutex<Live>>>>,
     /// Secrets → participant id.
@@ -260,6 +347,61 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// The origin (`scheme://host[:port]`, lower case) of a URL.
+pub fn origin_of(url: &str) -> String {
+    let (scheme, rest) = url.split_once("://").unwrap_or(("http", url));
+    let host = rest.split(['/', '?', '#']).next().unwrap_or("");
+    format!(
+        "{}://{}",
+        scheme.to_ascii_lowercase(),
+        host.to_ascii_lowercase()
+    )
+}
+
+/// Checks a participant id as the desktop does, and that its files' names fit
+/// in [`NAME_MAX`] bytes.
+fn check_subject(subject: &str) -> ApiResult<()> {
+    validate_subject_id(subject).map_err(|e| ApiError::bad(e.to_string()))?;
+    if subject.len() > MAX_SUBJECT_BYTES {
+        return Err(ApiError::bad(format!(
+            "the participant id is {} bytes long (UTF-8); at most {MAX_SUBJECT_BYTES} bytes fit in a results file name",
+            subject.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to a new file `path` (never an existing one) and syncs it.
+fn write_new(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)?;
+    f.write_all(bytes)?;
+    f.sync_all()
+}
+
+fn sync_dir(dir: &Path) {
+    #[cfg(unix)]
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    #[cfg(not(unix))]
+    let _ = dir;
+}
+
+/// The temporary name of a new session's file `name` in `dir`.
+fn new_name(dir: &Path, name: &str) -> PathBuf {
+    dir.join(format!("{NEW_PREFIX}{name}"))
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
 fn check_field(what: &str, v: &Option<String>) -> ApiResult<()> {
     if let Some(s) = v {
         if s.chars().count() > MAX_FIELD || s.chars().any(char::is_control) {
@@ -290,6 +432,7 @@ impl App {
             results_root,
             token,
             stimuli,
+            public_origin: None,
             live: Mutex::default(),
             secrets: Mutex::default(),
             start_lock: Mutex::default(),
@@ -306,32 +449,51 @@ impl App {
         constant_time_eq(token, &self.token)
     }
 
-    fn page_trials(&self, schedule: &Schedule) -> Vec<PageTrial> {
-        schedule
-            .trials
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let last = i + 1 == schedule.len();
-                let (break_after, after_practice) = if schedule.ends_block(i) && !last {
-                    match t.block {
-                        Block::Practice => (self.experiment.break_seconds, true),
-                        Block::Number(_) => (self.experiment.rest_seconds, false),
-                    }
-                } else {
-                    (0.0, false)
-                };
-                PageTrial {
-                    trial: t.trial,
-                    block: t.block.to_string(),
-                    trial_in_block: t.trial_in_block,
-                    left: self.stimuli.public_id(&t.left_stimulus),
-                    right: self.stimuli.public_id(&t.right_stimulus),
-                    break_after,
-                    after_practice,
-                }
-            })
-            .collect()
+    /// A message for a client: `msg` with the results directory's path
+    /// removed (files are named by their names only).
+    fn scrub(&self, msg: String) -> String {
+        let mut m = msg;
+        for p in [self.results_dir(), self.results_root.clone()] {
+            let s = p.display().to_string();
+            if !s.is_empty() {
+                m = m.replace(&format!("{s}/"), "").replace(&s, "");
+            }
+        }
+        m
+    }
+
+    /// The page's view of trial `i` (0-based) of a live session, revealing
+    /// its two blinded ids.
+    fn page_trial(&self, l: &mut Live, i: usize) -> PageTrial {
+        let t = l.schedule.trials[i].clone();
+        let last = i + 1 == l.schedule.len();
+        let (break_after, after_practice) = if l.schedule.ends_block(i) && !last {
+            match t.block {
+                Block::Practice => (self.experiment.break_seconds, true),
+                Block::Number(_) => (self.experiment.rest_seconds, false),
+            }
+        } else {
+            (0.0, false)
+        };
+        let left = blind::stimulus_id(&l.key, &l.meta.session, t.trial, "left");
+        let right = blind::stimulus_id(&l.key, &l.meta.session, t.trial, "right");
+        l.revealed.insert(left.clone(), t.left_stimulus.clone());
+        l.revealed.insert(right.clone(), t.right_stimulus.clone());
+        PageTrial {
+            trial: t.trial,
+            block: t.block.to_string(),
+            trial_in_block: t.trial_in_block,
+            left,
+            right,
+            break_after,
+            after_practice,
+        }
+    }
+
+    /// The trials a page may know now: the next to run and the one after.
+    fn window(&self, l: &mut Live) -> Vec<PageTrial> {
+        let end = (l.done + 2).min(l.schedule.len());
+        (l.done..end).map(|i| self.page_trial(l, i)).collect()
     }
 
     /// Every sidecar of `subject` for this experiment.
@@ -347,7 +509,7 @@ impl App {
             if !(name.starts_with(&prefix) && name.ends_with(".json")) {
                 continue;
             }
-            let m = SessionMeta::read(&p).map_err(|e| ApiError::internal(e.to_string()))?;
+            let m = SessionMeta::read(&p).map_err(ApiError::internal)?;
             if m.subject == subject && m.experiment == self.experiment.name {
                 out.push((p, m));
             }
@@ -356,11 +518,40 @@ impl App {
         Ok(out)
     }
 
+    fn completed_error(subject: &str) -> ApiError {
+        ApiError::new(
+            409,
+            "completed",
+            format!("participant {subject:?} has already completed this experiment"),
+        )
+    }
+
+    /// Whether `subject` is new, has a session to continue, or has completed
+    /// (409, `completed`); changes nothing.
+    pub fn status(&self, subject: &str) -> ApiResult<StatusResponse> {
+        check_subject(subject)?;
+        let live = lock(&self.live).get(subject).cloned();
+        let (any, completed) = match live {
+            Some(l) => (true, lock(&l).meta.completed),
+            None => {
+                let s = self.sidecars_of(subject)?;
+                (!s.is_empty(), s.iter().any(|(_, m)| m.completed))
+            }
+        };
+        if completed {
+            return Err(Self::completed_error(subject));
+        }
+        let state = if any { "unfinished" } else { "new" };
+        Ok(StatusResponse {
+            state: state.into(),
+        })
+    }
+
     /// Starts the participant's session, or continues their unfinished one
     /// (module docs). Refuses a participant who has completed a session (409,
     /// `completed`).
     pub fn start(&self, req: &StartRequest) -> ApiResult<StartResponse> {
-        validate_subject_id(&req.subject).map_err(|e| ApiError::bad(e.to_string()))?;
+        check_subject(&req.subject)?;
         check_field("study_id", &req.study_id)?;
         check_field("session_id", &req.session_id)?;
         if req.user_agent.chars().count() > MAX_USER_AGENT {
@@ -386,11 +577,7 @@ impl App {
         };
         let mut l = lock(&live);
         if l.meta.completed {
-            return Err(ApiError::new(
-                409,
-                "completed",
-                format!("participant {subject:?} has already completed this experiment"),
-            ));
+            return Err(Self::completed_error(&subject));
         }
         let resumed = l.starts > 0;
         l.starts += 1;
@@ -416,22 +603,31 @@ impl App {
             l.meta.display_width = req.screen_width;
             l.meta.display_height = req.screen_height;
         }
-        l.meta
-            .write(&l.json)
-            .map_err(|e| ApiError::internal(e.to_string()))?;
+        l.meta.write(&l.json).map_err(ApiError::internal)?;
         let secret = random_hex(32);
         {
+            // The earlier secret stays known, so its page can be told that
+            // the session continued in another window.
             let mut s = lock(&self.secrets);
-            s.remove(&l.secret);
+            let old = std::mem::replace(&mut l.secret, secret.clone());
+            if !old.is_empty() {
+                l.old_secrets.push_back(old);
+            }
+            while l.old_secrets.len() > MAX_OLD_SECRETS {
+                if let Some(gone) = l.old_secrets.pop_front() {
+                    s.remove(&gone);
+                }
+            }
             s.insert(secret.clone(), subject.clone());
         }
-        l.secret = secret.clone();
+        let trials = self.window(&mut l);
         Ok(StartResponse {
             secret,
             session: l.meta.session.clone(),
             next: l.done,
             resumed,
-            trials: self.page_trials(&l.schedule),
+            total: l.schedule.len(),
+            trials,
         })
     }
 
@@ -439,39 +635,44 @@ impl App {
     fn open_or_create(&self, req: &StartRequest) -> ApiResult<Live> {
         let subject = &req.subject;
         let sidecars = self.sidecars_of(subject)?;
-        if let Some((p, _)) = sidecars.iter().find(|(_, m)| m.completed) {
-            return Err(ApiError::new(
-                409,
-                "completed",
-                format!(
-                    "participant {subject:?} has already completed this experiment ({})",
-                    p.file_name().and_then(|n| n.to_str()).unwrap_or("")
-                ),
-            ));
+        if sidecars.iter().any(|(_, m)| m.completed) {
+            return Err(Self::completed_error(subject));
         }
         if let Some((json, meta)) = sidecars.into_iter().last() {
             return self.reopen(json, meta);
         }
+        self.create(subject)
+    }
+
+    /// Creates a new session's files so that a kill at any moment leaves
+    /// either nothing the server does not clean up, or a complete start:
+    /// header and sidecar are written under [`NEW_PREFIX`] names, then the
+    /// sidecar is renamed (the commit: a session exists when its sidecar
+    /// does), then the CSV. [`App::recover`] finishes or removes what a kill
+    /// interrupted.
+    fn create(&self, subject: &str) -> ApiResult<Live> {
+        let dir = self.results_dir();
         let mut unix_ms = now_unix_ms();
         // One session per participant per second (the id's resolution).
         let (session, csv, json) = loop {
             let session = session_id(unix_ms);
             let (csv, json) =
                 session_paths(&self.results_root, &self.experiment.name, subject, &session);
-            if !json.exists() && !csv.exists() {
+            let free = [&csv, &json]
+                .iter()
+                .all(|p| !p.exists() && !new_name(&dir, &file_name(p)).exists());
+            if free {
                 break (session, csv, json);
             }
             unix_ms += 1000;
         };
         let seed = session_seed(self.experiment.pool.seed, subject, unix_ms);
         let schedule = Schedule::new(&self.experiment, &self.pool.manifest, seed)
-            .map_err(|e| ApiError::internal(e.to_string()))?;
-        let writer =
-            ResultsWriter::create_new(&csv).map_err(|e| ApiError::internal(e.to_string()))?;
+            .map_err(ApiError::internal)?;
         let meta = SessionMeta {
             version: RESULTS_VERSION,
             experiment: self.experiment.name.clone(),
-            subject: subject.clone(),
+            subject: subject.to_string(),
             session,
             fields: BTreeMap::new(),
             experiment_hash: self.experiment.hash.clone(),
@@ -490,33 +691,64 @@ impl App {
             mode: SessionMode::Online,
             online: None,
         };
-        meta.write(&json)
-            .map_err(|e| ApiError::internal(e.to_string()))?;
-        Ok(Live {
-            subject: subject.clone(),
-            schedule,
-            writer,
-            meta,
-            json,
-            done: 0,
-            secret: String::new(),
-            starts: 0,
-        })
+        let tmp_csv = new_name(&dir, &file_name(&csv));
+        let tmp_json = new_name(&dir, &file_name(&json));
+        let staged = (|| -> crate::Result<()> {
+            drop(ResultsWriter::create_new(&tmp_csv)?);
+            let text = serde_json::to_string_pretty(&meta)
+                .map_err(|e| crate::Error::parse(&json, format!("cannot serialise: {e}")))?;
+            write_new(&tmp_json, text.as_bytes()).map_err(|e| crate::Error::io(&tmp_json, e))?;
+            Ok(())
+        })();
+        if let Err(e) = staged {
+            let _ = std::fs::remove_file(&tmp_csv);
+            let _ = std::fs::remove_file(&tmp_json);
+            return Err(ApiError::internal(e));
+        }
+        std::fs::rename(&tmp_json, &json).map_err(|e| {
+            let _ = std::fs::remove_file(&tmp_csv);
+            let _ = std::fs::remove_file(&tmp_json);
+            ApiError::internal(format!("cannot create {}: {e}", json.display()))
+        })?;
+        // Committed: from here on the session exists, and a missing CSV is
+        // taken from its temporary name.
+        let writer = self.open_csv(&csv).map_err(ApiError::internal)?;
+        let mut live = Live::new(subject.to_string(), schedule, writer, meta);
+        live.json = json;
+        Ok(live)
+    }
+
+    /// Opens a committed session's CSV, first moving it from its temporary
+    /// name if its creation was interrupted after the commit.
+    fn open_csv(&self, csv: &Path) -> crate::Result<ResultsWriter> {
+        let dir = self.results_dir();
+        let tmp = new_name(&dir, &file_name(csv));
+        if !csv.exists() && tmp.exists() {
+            std::fs::rename(&tmp, csv).map_err(|e| crate::Error::io(csv, e))?;
+            sync_dir(&dir);
+        }
+        let (writer, rows) = ResultsWriter::open_append(csv)?;
+        if !rows.is_empty() {
+            return Err(crate::Error::invalid(format!(
+                "{}: a new session's file already holds rows",
+                csv.display()
+            )));
+        }
+        Ok(writer)
     }
 
     /// Continues an unfinished session from its files (as `--resume` does).
     fn reopen(&self, json: PathBuf, meta: SessionMeta) -> ApiResult<Live> {
-        let conflict = |m: String| ApiError::new(409, "cannot_resume", m);
+        let conflict = |m: String| ApiError::new(409, "cannot_resume", self.scrub(m));
+        let name = file_name(&json);
         if meta.experiment_hash != self.experiment.hash {
             return Err(conflict(format!(
-                "{}: the session was run with a different version of the experiment file; it cannot be continued",
-                json.display()
+                "{name}: the session was run with a different version of the experiment file; it cannot be continued"
             )));
         }
         if meta.pool_manifest_hash != self.pool.manifest_hash {
             return Err(conflict(format!(
-                "{}: the session was run with a different stimulus pool; it cannot be continued",
-                json.display()
+                "{name}: the session was run with a different stimulus pool; it cannot be continued"
             )));
         }
         let (csv, _) = session_paths(
@@ -526,7 +758,13 @@ impl App {
             &meta.session,
         );
         let schedule = Schedule::new(&self.experiment, &self.pool.manifest, meta.schedule_seed)
-            .map_err(|e| ApiError::internal(e.to_string()))?;
+            .map_err(ApiError::internal)?;
+        let tmp = new_name(&self.results_dir(), &file_name(&csv));
+        if !csv.exists() && tmp.exists() {
+            std::fs::rename(&tmp, &csv)
+                .map_err(|e| ApiError::internal(format!("cannot create {}: {e}", csv.display())))?;
+            sync_dir(&self.results_dir());
+        }
         let (writer, rows) =
             ResultsWriter::open_append(&csv).map_err(|e| conflict(e.to_string()))?;
         for (i, r) in rows.iter().enumerate() {
@@ -536,7 +774,7 @@ impl App {
             if !ok {
                 return Err(conflict(format!(
                     "{}:{}: row does not match the session's schedule; refusing to continue this file",
-                    csv.display(),
+                    file_name(&csv),
                     i + 2
                 )));
             }
@@ -546,25 +784,71 @@ impl App {
         if done >= schedule.len() && !meta.completed {
             // Every row was written but the sidecar update was lost.
             meta.completed = true;
-            meta.write(&json)
-                .map_err(|e| ApiError::internal(e.to_string()))?;
+            meta.write(&json).map_err(ApiError::internal)?;
         }
-        Ok(Live {
-            subject: meta.subject.clone(),
-            schedule,
-            writer,
-            meta,
-            json,
-            done,
-            secret: String::new(),
-            starts: 1,
-        })
+        let mut live = Live::new(meta.subject.clone(), schedule, writer, meta);
+        live.json = json;
+        live.done = done;
+        live.starts = 1;
+        Ok(live)
     }
 
-    /// Records one trial (module docs): 403 for an unknown secret, 409 for a
-    /// trial ahead of the file, 400 for an impossible row.
-    pub fn record(&self, req: &TrialRequest) -> ApiResult<TrialResponse> {
-        let subject = lock(&self.secrets).get(&req.secret).cloned();
+    /// Finishes or removes what a kill left of session creations and atomic
+    /// writes in the results directory (run before the server listens): a
+    /// [`NEW_PREFIX`] CSV whose sidecar was committed is moved into place;
+    /// any other [`NEW_PREFIX`] file (never committed) is removed, and so is
+    /// a `.tmp-` file of an atomic write older than 10 minutes. Returns one
+    /// line per file handled.
+    pub fn recover(&self) -> crate::Result<Vec<String>> {
+        let dir = self.results_dir();
+        let rd = match std::fs::read_dir(&dir) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(crate::Error::io(&dir, e)),
+        };
+        let mut names: Vec<String> = rd
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        let mut notes = Vec::new();
+        for name in names {
+            let p = dir.join(&name);
+            if let Some(fin) = name.strip_prefix(NEW_PREFIX) {
+                let target = dir.join(fin);
+                let committed = fin
+                    .strip_suffix(".csv")
+                    .is_some_and(|base| dir.join(format!("{base}.json")).is_file());
+                if committed && !target.exists() {
+                    std::fs::rename(&p, &target).map_err(|e| crate::Error::io(&target, e))?;
+                    notes.push(format!("completed the interrupted creation of {fin}"));
+                } else {
+                    std::fs::remove_file(&p).map_err(|e| crate::Error::io(&p, e))?;
+                    notes.push(format!(
+                        "removed {name}, left by an interrupted session start"
+                    ));
+                }
+            } else if name.starts_with(".tmp-") {
+                let old = std::fs::metadata(&p)
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .is_some_and(|age| age.as_secs() > STALE_TMP_SECONDS);
+                if old && p.is_file() {
+                    std::fs::remove_file(&p).map_err(|e| crate::Error::io(&p, e))?;
+                    notes.push(format!("removed {name}, left by an interrupted write"));
+                }
+            }
+        }
+        sync_dir(&dir);
+        Ok(notes)
+    }
+
+    /// The live session a page's `secret` belongs to: 403 for an unknown
+    /// secret (e.g. after a server restart), 409 `superseded` for an earlier
+    /// secret of a session that a later start took over.
+    fn session_of(&self, secret: &str) -> ApiResult<Arc<Mutex<Live>>> {
+        let subject = lock(&self.secrets).get(secret).cloned();
         let live = subject.and_then(|s| lock(&self.live).get(&s).cloned());
         let Some(live) = live else {
             return Err(ApiError::new(
@@ -573,14 +857,33 @@ impl App {
                 "unknown or expired session secret: start the session again",
             ));
         };
-        let mut l = lock(&live);
-        if !constant_time_eq(&req.secret, &l.secret) {
+        if !constant_time_eq(secret, &lock(&live).secret) {
             return Err(ApiError::new(
-                403,
-                "bad_secret",
-                "this session was continued in another window",
+                409,
+                "superseded",
+                "this session continued in another window",
             ));
         }
+        Ok(live)
+    }
+
+    /// The manifest id behind blinded id `id`, revealed to the page holding
+    /// `secret`; 404 for any other id.
+    pub fn stimulus_of(&self, secret: &str, id: &str) -> ApiResult<String> {
+        let live = self.session_of(secret)?;
+        let l = lock(&live);
+        l.revealed
+            .get(id)
+            .cloned()
+            .ok_or_else(|| ApiError::new(404, "not_found", "no such stimulus in this session"))
+    }
+
+    /// Records one trial (module docs): 403 for an unknown secret, 409 for a
+    /// superseded secret or a trial ahead of the file, 400 for an impossible
+    /// row.
+    pub fn record(&self, req: &TrialRequest) -> ApiResult<TrialResponse> {
+        let live = self.session_of(&req.secret)?;
+        let mut l = lock(&live);
         let n = req.trial as usize;
         if n == 0 || n > l.schedule.len() {
             return Err(ApiError::bad(format!(
@@ -590,10 +893,12 @@ impl App {
             )));
         }
         if n <= l.done {
+            let trials = self.window(&mut l);
             return Ok(TrialResponse {
                 next: l.done,
                 duplicate: true,
                 completed: l.meta.completed,
+                trials,
             });
         }
         if n > l.done + 1 {
@@ -606,7 +911,7 @@ impl App {
                 ),
             ));
         }
-        let outcome = self.outcome(req)?;
+        let outcome = self.outcome(req, l.meta.started_unix_ms)?;
         let planned = l.schedule.trials[n - 1].clone();
         let rec = planned.record(
             &l.meta.experiment,
@@ -632,22 +937,20 @@ impl App {
             meta_changed = true;
         }
         if meta_changed {
-            l.meta
-                .write(&l.json)
-                .map_err(|e| ApiError::internal(e.to_string()))?;
+            l.meta.write(&l.json).map_err(ApiError::internal)?;
         }
-        if l.meta.completed {
-            let secret = std::mem::take(&mut l.secret);
-            lock(&self.secrets).remove(&secret);
-        }
+        // The secret stays valid after completion, so a retry of the last
+        // trial (its answer lost) is acknowledged as a duplicate.
+        let trials = self.window(&mut l);
         Ok(TrialResponse {
             next: l.done,
             duplicate: false,
             completed: l.meta.completed,
+            trials,
         })
     }
 
-    fn outcome(&self, req: &TrialRequest) -> ApiResult<Outcome> {
+    fn outcome(&self, req: &TrialRequest, started_unix_ms: u64) -> ApiResult<Outcome> {
         let frames = self.experiment.stimulus_frames() as u64;
         if u64::from(req.frames_shown) + u64::from(req.frames_dropped) != frames {
             return Err(ApiError::bad(format!(
@@ -659,16 +962,15 @@ impl App {
             None => None,
             Some(s) => Some(s.parse::<Side>().map_err(ApiError::bad)?),
         };
-        let limit = self.experiment.response_seconds * 1000.0 + 100.0;
+        let window = self.experiment.response_seconds * 1000.0;
         let rt_ms = match (response, req.rt_ms) {
             (None, None) => None,
             (None, Some(_)) => return Err(ApiError::bad("rt_ms given for a timeout")),
             (Some(_), None) => return Err(ApiError::bad("rt_ms missing for a response")),
-            (Some(_), Some(t)) if t.is_finite() && (0.0..=limit).contains(&t) => Some(t),
+            (Some(_), Some(t)) if t.is_finite() && (0.0..=window).contains(&t) => Some(t),
             (Some(_), Some(t)) => {
                 return Err(ApiError::bad(format!(
-                    "rt_ms {t} is outside the response window (0–{} ms)",
-                    self.experiment.response_seconds * 1000.0
+                    "rt_ms {t} is outside the response window (0–{window} ms)"
                 )))
             }
         };
@@ -677,8 +979,14 @@ impl App {
                 return Err(ApiError::bad(format!("playback_ms {p} is not a duration")));
             }
         }
-        if req.onset_unix_ms == 0 {
-            return Err(ApiError::bad("onset_unix_ms is 0"));
+        let earliest = started_unix_ms.saturating_sub(CLOCK_SKEW_MS);
+        let latest = now_unix_ms().saturating_add(CLOCK_SKEW_MS);
+        if !(earliest..=latest).contains(&req.onset_unix_ms) {
+            return Err(ApiError::bad(format!(
+                "onset_unix_ms {} is not a time during this session (from {earliest} to {latest}, \
+                 the session's start to now with 24 h for the browser's clock)",
+                req.onset_unix_ms
+            )));
         }
         Ok(Outcome {
             response,
@@ -699,7 +1007,11 @@ impl App {
         let mut out = Vec::new();
         for entry in rd.flatten() {
             let p = entry.path();
-            if p.extension().and_then(|x| x.to_str()) != Some("json") {
+            let hidden = p
+                .file_name()
+                .and_then(|n| n.to_str())
+                .map_or(true, |n| n.starts_with('.'));
+            if hidden || p.extension().and_then(|x| x.to_str()) != Some("json") {
                 continue;
             }
             let Ok(m) = SessionMeta::read(&p) else {

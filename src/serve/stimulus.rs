@@ -13,16 +13,14 @@
 //! `jpeg_k` is frame `k` (baseline JPEG, quality [`JPEG_QUALITY`]). A page
 //! slices the buffer and decodes every frame with `createImageBitmap`.
 //!
-//! # Blinded ids
+//! The browser never sees a manifest id (`jphmm-003` names the model) nor any
+//! name of a stimulus that stays the same between trials: the page fetches a
+//! trial's stimuli by ids blinded per session, trial and side
+//! ([`super::blind`]), which the server resolves ([`super::state::App::stimulus_of`]).
 //!
-//! The browser never sees a manifest id (`jphmm-003` names the model). Each
-//! stimulus is served under [`public_id`]: the first 20 hex digits of
-//! SHA-256 over the pool's manifest hash and the manifest id. It is the same
-//! after a server restart (so a resumed page's preloads still resolve), and
-//! differs between pools.
-//!
-//! Encoded stimuli are also written to the pool directory ([`disk_path`]), so
-//! a restarted server reads them instead of rendering the pool again.
+//! Encoded stimuli are also written to the pool directory ([`disk_path`],
+//! named by [`cache_id`], which never leaves the server), so a restarted
+//! server reads them instead of rendering the pool again.
 //!
 //! Encoded stimuli are cached in memory up to a byte budget (oldest first
 //! out); concurrent requests for a stimulus being rendered wait for that one
@@ -47,29 +45,21 @@ pub const MAGIC: &[u8; 4] = b"JPF1";
 
 type Slot = Arc<tokio::sync::OnceCell<Result<Bytes, String>>>;
 
-/// The id under which the browser fetches manifest stimulus `id` of a pool
-/// whose manifest hash is `manifest_hash` (see the module docs).
-pub fn public_id(manifest_hash: &str, id: &str) -> String {
+/// The name of manifest stimulus `id`'s disk cache file in a pool whose
+/// manifest hash is `manifest_hash`: `s` + 20 hex digits of SHA-256 over both
+/// (so a rebuilt pool never reads another pool's frames). Never sent to a page.
+pub fn cache_id(manifest_hash: &str, id: &str) -> String {
     let h = crate::io::sha256_hex(format!("jphmm-stimulus\0{manifest_hash}\0{id}").as_bytes());
     format!("s{}", &h[..20])
 }
 
-/// The manifest id of the stimulus served as `public` from `pool`.
-pub fn manifest_id(pool: &Pool, public: &str) -> Option<String> {
-    pool.manifest
-        .stimuli
-        .iter()
-        .find(|s| public_id(&pool.manifest_hash, &s.id) == public)
-        .map(|s| s.id.clone())
-}
-
 /// Where the packed frames of manifest stimulus `id` (first `frames` frames)
-/// are kept on disk: `<pool>/web/<public id>-<frames>f-q<quality>.jpf`. The
+/// are kept on disk: `<pool>/web/<cache id>-<frames>f-q<quality>.jpf`. The
 /// directory goes with the pool when `jphmm pools` rebuilds it.
 pub fn disk_path(pool: &Pool, id: &str, frames: usize) -> std::path::PathBuf {
     pool.dir.join("web").join(format!(
         "{}-{frames}f-q{JPEG_QUALITY}.jpf",
-        public_id(&pool.manifest_hash, id)
+        cache_id(&pool.manifest_hash, id)
     ))
 }
 
@@ -77,8 +67,6 @@ pub fn disk_path(pool: &Pool, id: &str, frames: usize) -> std::path::PathBuf {
 pub struct StimulusCache {
     renderer: Arc<dyn FrameRenderer>,
     pool: Arc<Pool>,
-    /// Public id → manifest id.
-    public: HashMap<String, String>,
     frames: usize,
     budget: usize,
     render_pool: Option<Arc<rayon::ThreadPool>>,
@@ -168,16 +156,9 @@ impl StimulusCache {
             .build()
             .ok()
             .map(Arc::new);
-        let public = pool
-            .manifest
-            .stimuli
-            .iter()
-            .map(|e| (public_id(&pool.manifest_hash, &e.id), e.id.clone()))
-            .collect();
         StimulusCache {
             renderer,
             pool,
-            public,
             frames,
             budget,
             render_pool,
@@ -188,16 +169,6 @@ impl StimulusCache {
     /// The rendered frame size.
     pub fn frame_size(&self) -> (u32, u32) {
         self.renderer.size()
-    }
-
-    /// The public id of manifest stimulus `id`.
-    pub fn public_id(&self, id: &str) -> String {
-        public_id(&self.pool.manifest_hash, id)
-    }
-
-    /// The manifest id behind public id `public`, if it is one of the pool's.
-    pub fn resolve(&self, public: &str) -> Option<&str> {
-        self.public.get(public).map(String::as_str)
     }
 
     /// The packed frames of manifest stimulus `id` (which must be in the

@@ -7,7 +7,7 @@ use jphmm::aam::{Aam, BuildOptions};
 use jphmm::actor::{ActorParams, ActorVideo};
 use jphmm::experiment::Experiment;
 use jphmm::serve::bench::ServerProcess;
-use jphmm::serve::client::{request, Reply};
+use jphmm::serve::client::{request, request_with, Reply};
 use jphmm::stimuli::manifest::{Manifest, MANIFEST_VERSION, MODEL_NAMES};
 use jphmm::track::Track;
 use std::path::{Path, PathBuf};
@@ -30,12 +30,17 @@ impl Area {
         self.serve_on("127.0.0.1:0")
     }
     pub fn serve_on(&self, bind: &str) -> ServerProcess {
-        ServerProcess::spawn(
+        self.serve_with(bind, &[])
+    }
+    /// A server with extra `jphmm serve` arguments.
+    pub fn serve_with(&self, bind: &str, extra: &[&str]) -> ServerProcess {
+        ServerProcess::spawn_with(
             Path::new(env!("CARGO_BIN_EXE_jphmm")),
             &self.experiment,
             &self.stimuli,
             &self.results,
             bind,
+            extra,
         )
         .expect("jphmm serve starts")
     }
@@ -170,6 +175,45 @@ pub fn post_raw(s: &ServerProcess, target: &str, body: &[u8]) -> Reply {
     request(s.addr, "POST", target, Some(body), T).unwrap()
 }
 
+/// A POST with extra headers (e.g. `Origin`, `Content-Type`).
+pub fn post_with(
+    s: &ServerProcess,
+    target: &str,
+    headers: &[(&str, &str)],
+    body: &serde_json::Value,
+) -> Reply {
+    request_with(
+        s.addr,
+        "POST",
+        target,
+        headers,
+        Some(body.to_string().as_bytes()),
+        T,
+    )
+    .unwrap()
+}
+
+/// The stimulus a page holding `secret` fetches as `id`.
+pub fn stimulus(s: &ServerProcess, secret: &str, id: &str) -> Reply {
+    request_with(
+        s.addr,
+        "GET",
+        &format!("/api/stimulus/{id}"),
+        &[(jphmm::serve::routes::SECRET_HEADER, secret)],
+        None,
+        T,
+    )
+    .unwrap()
+}
+
+/// Now, ms since the Unix epoch.
+pub fn now_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_millis() as u64
+}
+
 /// Asserts a 4xx answer with a JSON `error`.
 pub fn assert_refused(r: &Reply, what: &str) {
     assert!(
@@ -201,7 +245,7 @@ pub fn trial_body(secret: &str, n: u32, frames: u32) -> serde_json::Value {
         "secret": secret, "trial": n,
         "response": if respond { serde_json::json!("left") } else { serde_json::Value::Null },
         "rt_ms": if respond { serde_json::json!(512.5) } else { serde_json::Value::Null },
-        "onset_unix_ms": 1_800_000_000_000u64 + u64::from(n) * 5000,
+        "onset_unix_ms": now_ms() + u64::from(n),
         "frames_shown": frames - 1, "frames_dropped": 1, "playback_ms": 2001.5,
         "hidden": n == 2,
     })

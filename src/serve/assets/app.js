@@ -11,7 +11,11 @@
 //   only when both are decoded;
 // * rt_ms is measured with event timestamps (performance.now's clock) from the
 //   response window's onset; onset_unix_ms is performance.timeOrigin + t0.
-// Unsent trials are kept in localStorage and retried with backoff.
+// The server reveals the schedule a trial at a time (each answer names the
+// next trial and the one after, their stimuli under ids blinded per trial and
+// side). Unsent trials are kept in localStorage and retried with backoff.
+// Only one window runs a session: a page whose session was continued in
+// another window says so and stops.
 "use strict";
 
 (function () {
@@ -23,13 +27,15 @@
   const FRAME_TOLERANCE = 1e-3;
   const GAP = 32;
 
-  // What tests and the experimenter can inspect.
+  // What tests and the experimenter can inspect (no stimulus ids).
   const state = { phase: "loading", trial: null, frame: null, next: null, error: null, refreshHz: null };
   window.jphmmState = state;
 
   let exp = null;       // /api/experiment
-  let session = null;   // /api/start
+  let session = null;   // /api/start: secret, session, total
   let completion = null;
+  let halted = false;   // the page has stopped for good (error, another window)
+  const known = new Map(); // trial number -> the trial as revealed by the server
   const queueKey = () => "jphmm:" + exp.name + ":" + subject + ":queue";
 
   // ---------- screens ----------
@@ -54,10 +60,50 @@
     const first = b.querySelector("button");
     if (first) first.focus();
   }
+  class Halted extends Error {}
+  function halt(phase, title, text) {
+    if (halted) return;
+    halted = true;
+    state.phase = phase;
+    $("net").classList.add("hidden");
+    if (document.fullscreenElement) document.exitFullscreen().catch(() => {});
+    show(title, text, []);
+  }
   function fail(msg) {
-    state.phase = "error";
     state.error = msg;
-    show("Sorry, the experiment cannot continue", msg, []);
+    halt("error", "Sorry, the experiment cannot continue", msg);
+  }
+  function superseded() {
+    halt("superseded", "This session continued in another window",
+      "The experiment was opened again in another window or tab, which now runs it. " +
+      "Please close this window and continue in the other one.");
+  }
+  function codeBox(lead, c) {
+    const box = document.createElement("div");
+    box.appendChild(document.createTextNode(lead));
+    if (c && c.completion_code) {
+      box.appendChild(document.createElement("br"));
+      box.appendChild(document.createTextNode("Your completion code:"));
+      const code = document.createElement("div");
+      code.className = "code";
+      code.id = "completion-code";
+      code.textContent = c.completion_code;
+      box.appendChild(code);
+    }
+    if (c && c.completion_url) {
+      const a = document.createElement("a");
+      a.href = c.completion_url;
+      a.id = "completion-link";
+      a.textContent = "Return to the study site";
+      box.appendChild(document.createElement("br"));
+      box.appendChild(a);
+    }
+    return box;
+  }
+  function alreadyCompleted(c) {
+    try { localStorage.removeItem(queueKey()); } catch (_) { /* ignore */ }
+    halt("already_completed", "Already completed",
+      codeBox("You have already completed this experiment. Thank you!", c));
   }
   const clickOnce = (title, text, label, id) =>
     new Promise((resolve) => show(title, text, [[label, resolve, id]]));
@@ -75,23 +121,59 @@
     return { status: r.status, body: j };
   }
   const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+  const errorText = (r) => (r.body && r.body.error) || ("HTTP " + r.status);
+
+  // ---------- the revealed schedule ----------
+  function learn(trials) {
+    for (const t of trials || []) {
+      const fresh = !known.has(t.trial) || known.get(t.trial).left !== t.left;
+      known.set(t.trial, t);
+      if (fresh && state.trial !== null && t.trial > state.trial) preload(t.trial);
+    }
+  }
+  // Trial n as revealed by the server: waits for the acknowledgement that
+  // reveals it (the page runs at most one trial ahead of the server).
+  async function trialInfo(n) {
+    let waited = 0;
+    while (!known.has(n)) {
+      if (halted) throw new Halted();
+      if (queue().length === 0 && !sending && waited > 1000) {
+        // Nothing left to send, yet the trial is unknown: ask again.
+        if (!(await startSession(true))) throw new Halted();
+        waited = 0;
+      }
+      flush();
+      await sleep(100);
+      waited += 100;
+    }
+    return known.get(n);
+  }
 
   // ---------- stimuli ----------
-  const loaded = new Map(); // id -> Promise<ImageBitmap[]>
+  const loaded = new Map(); // blinded id -> Promise<ImageBitmap[]>
+  function stale(msg) { const e = new Error(msg); e.stale = true; return e; }
   function load(id) {
     if (!loaded.has(id)) {
       const p = (async () => {
         let delay = 500;
         for (;;) {
+          if (halted) throw new Halted();
+          let r = null;
           try {
-            const r = await fetch("/api/stimulus/" + encodeURIComponent(id));
-            if (r.status === 200) {
-              const buf = await r.arrayBuffer();
-              return await decode(buf);
-            }
-            if (r.status < 500) throw new Error("stimulus " + id + ": HTTP " + r.status);
-          } catch (e) {
-            if (String(e.message).startsWith("stimulus ")) throw e;
+            r = await fetch("/api/stimulus/" + encodeURIComponent(id),
+              { headers: { "X-Jphmm-Secret": session.secret }, cache: "no-store" });
+          } catch (_) { r = null; }
+          if (r && r.status === 200) {
+            const buf = await r.arrayBuffer();
+            return await decode(buf);
+          }
+          if (r && r.status < 500) {
+            let j = null;
+            try { j = await r.json(); } catch (_) { j = null; }
+            if (r.status === 409 && j && j.code === "superseded") { superseded(); throw new Halted(); }
+            // Unknown id or secret: the server restarted; start again for fresh ids.
+            if (r.status === 403 || r.status === 404) throw stale("stimulus: HTTP " + r.status);
+            throw new Error("A video could not be loaded (" + ((j && j.error) || ("HTTP " + r.status)) + ").");
           }
           await sleep(delay);
           delay = Math.min(delay * 2, 10000);
@@ -116,7 +198,12 @@
     }
     return Promise.all(jobs);
   }
-  function release(keep) {
+  // Frees every loaded stimulus except those of trials after `n`.
+  function release(n) {
+    const keep = [];
+    for (const [k, t] of known) {
+      if (k > n) keep.push(t.left, t.right); else known.delete(k);
+    }
     for (const [id, p] of loaded) {
       if (!keep.includes(id)) {
         loaded.delete(id);
@@ -124,9 +211,22 @@
       }
     }
   }
-  function preload(i) {
-    const t = session.trials[i];
+  function preload(n) {
+    const t = known.get(n);
     if (t) { load(t.left).catch(() => {}); load(t.right).catch(() => {}); }
+  }
+  // Both stimuli of trial n, decoded; after a server restart the ids are
+  // fetched again with a new start.
+  async function framesOf(n) {
+    for (let attempt = 0; ; attempt++) {
+      const t = await trialInfo(n);
+      try {
+        return await Promise.all([load(t.left), load(t.right)]);
+      } catch (e) {
+        if (!(e && e.stale) || attempt >= 3) throw e;
+        if (!(await startSession(true))) throw new Halted();
+      }
+    }
   }
 
   // ---------- the send queue ----------
@@ -146,12 +246,12 @@
   }
   let flushWaiters = [];
   async function flush() {
-    if (sending) return;
+    if (sending || halted) return;
     sending = true;
     try {
       for (;;) {
         const q = queue();
-        if (q.length === 0) break;
+        if (q.length === 0 || halted) break;
         let r;
         try {
           r = await api("POST", "/api/trial", Object.assign({ secret: session.secret }, q[0]));
@@ -163,11 +263,15 @@
           $("net").classList.add("hidden");
           saveQueue(queue().filter((x) => x.trial !== q[0].trial));
           state.next = r.body.next;
+          learn(r.body.trials);
           if (r.body.completed) completion = r.body;
           continue;
         }
-        if (r.status === 403 && r.body && r.body.code === "bad_secret" &&
-            !/another window/.test(r.body.error || "")) {
+        if (r.status === 409 && r.body && r.body.code === "superseded") {
+          superseded();
+          return;
+        }
+        if (r.status === 403 && r.body && r.body.code === "bad_secret") {
           // The server restarted: start again (same session), then resend.
           const s = await startSession(true);
           if (!s) return;
@@ -175,8 +279,7 @@
           continue;
         }
         if (r.status >= 400 && r.status < 500) {
-          fail("Your answer could not be saved (" + ((r.body && r.body.error) || ("HTTP " + r.status)) +
-               "). Please close this window.");
+          fail("Your answer could not be saved (" + errorText(r) + "). Please close this window.");
           return;
         }
         $("net").classList.remove("hidden");
@@ -192,7 +295,7 @@
   async function drained() {
     while (queue().length > 0) {
       await new Promise((r) => { flushWaiters.push(r); flush(); });
-      if (state.phase === "error") return;
+      if (halted) return;
       if (queue().length > 0) await sleep(200);
     }
   }
@@ -242,9 +345,26 @@
   }
 
   // ---------- session ----------
+  // Before consent: has this participant already completed? (Other answers
+  // are learnt again at the start.)
+  async function completedBefore() {
+    let r;
+    try { r = await api("POST", "/api/status", { subject }); } catch (_) { return false; }
+    if (r.status === 409 && r.body && r.body.code === "completed") {
+      if (queue().length > 0) return false; // our last answer's acknowledgement was lost
+      alreadyCompleted(r.body);
+      return true;
+    }
+    if (r.status >= 400 && r.status < 500) {
+      fail(errorText(r));
+      return true;
+    }
+    return false;
+  }
   async function startSession(quiet) {
     let delay = 500;
     for (;;) {
+      if (halted) return null;
       let r;
       try {
         r = await api("POST", "/api/start", {
@@ -261,9 +381,9 @@
         });
       } catch (_) { r = { status: 0, body: null }; }
       if (r.status === 200) {
-        if (session && !quiet) release([]);
         session = r.body;
         state.next = session.next;
+        learn(session.trials);
         return session;
       }
       if (r.status === 409 && r.body && r.body.code === "completed") {
@@ -273,13 +393,11 @@
           saveQueue([]);
           return { completed: true };
         }
-        saveQueue([]);
-        state.phase = "already_completed";
-        show("Already completed", "You have already completed this experiment. Thank you!", []);
+        alreadyCompleted(r.body);
         return null;
       }
       if (r.status >= 400 && r.status < 500) {
-        fail((r.body && r.body.error) || ("HTTP " + r.status));
+        fail(errorText(r));
         return null;
       }
       await sleep(delay);
@@ -326,32 +444,26 @@
   }
 
   // ---------- one trial ----------
-  async function runTrial(i) {
-    const t = session.trials[i];
-    state.trial = t.trial;
-    state.left = t.left;
-    state.right = t.right;
+  async function runTrial(n) {
+    state.trial = n;
     state.phase = "neutral";
     showTrialScreen();
     $("targets").classList.add("hidden");
     fixation();
     status("", 0);
     const neutralEnd = performance.now() + exp.neutral_seconds * 1000;
-    let left, right;
-    try {
-      [left, right] = await Promise.all([load(t.left), load(t.right)]);
-    } catch (e) {
-      fail(String(e.message || e));
-      throw e;
-    }
-    preload(i + 1);
+    const info = await trialInfo(n);
+    const [left, right] = await framesOf(n);
+    if (halted) throw new Halted();
+    preload(n + 1);
     const wait = neutralEnd - performance.now();
     if (wait > 0) await sleep(wait);
+    if (halted) throw new Halted();
 
     // Playback: frame k from t0 + k/fps, both stimuli in one callback.
     state.phase = "playback";
-    const n = exp.frames;
-    const shown = new Uint8Array(n);
+    const n_frames = exp.frames;
+    const shown = new Uint8Array(n_frames);
     let hidden = document.hidden;
     const onVis = () => { if (document.hidden) hidden = true; };
     document.addEventListener("visibilitychange", onVis);
@@ -360,7 +472,7 @@
       function f(ts) {
         if (t0 === null) { t0 = ts; clear(); }
         const k = Math.max(0, Math.floor((ts - t0) * exp.fps / 1000 + FRAME_TOLERANCE));
-        if (k < n) {
+        if (k < n_frames) {
           if (!shown[k]) {
             ctx.drawImage(left[k], 0, 0);
             ctx.drawImage(right[k], exp.frame_width + GAP, 0);
@@ -376,6 +488,7 @@
       requestAnimationFrame(f);
     });
     document.removeEventListener("visibilitychange", onVis);
+    if (halted) throw new Halted();
     state.frame = null;
     clear();
     const framesShown = shown.reduce((a, b) => a + b, 0);
@@ -391,7 +504,10 @@
         if (done) return;
         done = true;
         cleanup();
-        resolve(side ? { side, rt: Math.max(0, ts - onset) } : null);
+        const rt = side ? Math.max(0, ts - onset) : null;
+        // An answer after the window closed (an event queued behind the
+        // timer) is a timeout, as the server accepts rt_ms only within it.
+        resolve(side && rt <= exp.response_seconds * 1000 ? { side, rt } : null);
       };
       const onKey = (e) => {
         if (e.key === "ArrowLeft") { e.preventDefault(); finish("left", e.timeStamp); }
@@ -420,18 +536,19 @@
     });
     $("targets").classList.add("hidden");
     status("", 0);
+    if (halted) throw new Halted();
     enqueue({
-      trial: t.trial,
+      trial: n,
       response: choice ? choice.side : null,
       rt_ms: choice ? choice.rt : null,
       onset_unix_ms: Math.round(performance.timeOrigin + t0),
       frames_shown: framesShown,
-      frames_dropped: n - framesShown,
+      frames_dropped: n_frames - framesShown,
       playback_ms: end - t0,
       hidden,
     });
-    const next = session.trials[i + 1];
-    release(next ? [next.left, next.right] : []);
+    release(n);
+    return info;
   }
 
   async function breakScreen(t) {
@@ -458,23 +575,12 @@
     state.phase = "saving";
     show("Saving your answers…", "Please keep this window open.", []);
     await drained();
-    if (state.phase === "error") return;
+    if (halted) return;
     state.phase = "done";
     try { localStorage.removeItem(queueKey()); } catch (_) { /* ignore */ }
     if (document.fullscreenElement) document.exitFullscreen().catch(() => {});
     const c = completion || {};
-    const box = document.createElement("div");
-    box.appendChild(document.createTextNode("Thank you, you have completed the experiment."));
-    if (c.completion_code) {
-      box.appendChild(document.createElement("br"));
-      box.appendChild(document.createTextNode("Your completion code:"));
-      const code = document.createElement("div");
-      code.className = "code";
-      code.id = "completion-code";
-      code.textContent = c.completion_code;
-      box.appendChild(code);
-    }
-    show("Done", box, []);
+    show("Done", codeBox("Thank you, you have completed the experiment.", c), []);
     if (c.completion_url) {
       setTimeout(() => location.assign(c.completion_url), c.completion_code ? 3000 : 500);
     }
@@ -490,6 +596,7 @@
     exp = r.body;
     document.title = "Experiment";
     setupCanvas();
+    if (await completedBefore()) return;
     if (exp.consent && exp.consent.trim()) {
       state.phase = "consent";
       await clickOnce("Consent", exp.consent, "I agree", "agree");
@@ -503,23 +610,23 @@
     if (!s) return;
     if (s.completed) { await finish(); return; }
     await drained();
-    if (state.phase === "error") return;
-    let i = Math.max(s.next, state.next || 0);
-    if (i >= s.trials.length) { await finish(); return; }
-    preload(i);
+    if (halted) return;
+    if (completion) { await finish(); return; }
+    let n = Math.max(s.next, state.next || 0) + 1;
+    if (n > session.total) { await finish(); return; }
+    preload(n);
     state.phase = "instructions";
-    const intro = s.resumed && i > 0
-      ? "Welcome back: you continue at trial " + (i + 1) + " of " + s.trials.length + ".\n\n" + exp.instructions
+    const intro = s.resumed && n > 1
+      ? "Welcome back: you continue at trial " + n + " of " + session.total + ".\n\n" + exp.instructions
       : exp.instructions;
     await clickOnce("Instructions", intro, "Begin", "begin");
-    for (; i < session.trials.length; i++) {
-      await runTrial(i);
-      if (state.phase === "error") return;
-      const t = session.trials[i];
+    for (; n <= session.total; n++) {
+      const t = await runTrial(n);
+      if (halted) return;
       if (t.break_after > 0) await breakScreen(t);
     }
     await finish();
   }
 
-  main().catch((e) => { if (state.phase !== "error") fail(String((e && e.message) || e)); });
+  main().catch((e) => { if (!halted) fail(String((e && e.message) || e)); });
 })();
