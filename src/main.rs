@@ -50,6 +50,8 @@ enum Command {
     Structure(cli::pilot::StructureArgs),
     /// Analyse session results: the paper's Table 1.
     Analyse(cli::analyse::AnalyseArgs),
+    /// Power of the paper's χ² and of the mixed model, by simulating studies.
+    Power(cli::power::PowerArgs),
     /// Speed benchmarks.
     Bench(cli::bench::BenchArgs),
 }
@@ -75,6 +77,7 @@ fn main() {
         Command::Realism(a) => cli::pilot::realism(a),
         Command::Structure(a) => cli::pilot::structure(a),
         Command::Analyse(a) => cli::analyse::run(a),
+        Command::Power(a) => cli::power::run(a),
         Command::Bench(a) => cli::bench::run(a),
     };
     if let Err(e) = r {

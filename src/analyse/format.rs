@@ -7,6 +7,7 @@
 //! to stderr. `latex` prints `tabular` environments with the notes as `%`
 //! comments.
 
+use super::mixed::{MixedComparison, MixedRow};
 use super::report::{
     ComparisonRow, ExperimentReport, SideBias, HETEROGENEITY_ALPHA, POSITION_ALPHA,
 };
@@ -103,6 +104,134 @@ fn heterogeneity_cells(r: &ComparisonRow) -> Vec<String> {
 const HETEROGENEITY_HEADERS: [&str; 6] =
     ["Comparison", "subjects", "χ²", "df", "p", "% expected < 5"];
 
+/// The mixed model's table headings (`--mixed`).
+const MIXED_HEADERS: [&str; 12] = [
+    "Comparison",
+    "model",
+    "% JPHMM",
+    "95% Wald CI",
+    "Wald p",
+    "LR χ²",
+    "LR p",
+    "SD subject",
+    "SD JPHMM stim.",
+    "SD comp. stim.",
+    "logLik",
+    "fit",
+];
+
+/// The χ² and the mixed model side by side (`--mixed`).
+const SIDE_BY_SIDE_HEADERS: [&str; 7] = [
+    "Comparison",
+    "% JPHMM (trials)",
+    "χ² (Yates)",
+    "p (χ²)",
+    "% JPHMM (mixed)",
+    "95% CI (mixed)",
+    "p (LR, mixed)",
+];
+
+fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    v.map_or("-".into(), f)
+}
+
+fn fit_word(m: &MixedRow) -> &'static str {
+    if m.model == "none" {
+        "no estimate"
+    } else if !m.converged {
+        "not converged"
+    } else if m.singular {
+        "singular"
+    } else {
+        "ok"
+    }
+}
+
+fn mixed_cells(c: &MixedComparison, side: bool) -> Vec<String> {
+    let m = &c.row;
+    let sd = |v: Option<f64>| opt(v, |x| format!("{x:.3}"));
+    let mut v = vec![
+        c.label.clone(),
+        m.model.clone(),
+        opt(m.percent, |x| format!("{x:.1}")),
+        match (m.ci_low, m.ci_high) {
+            (Some(a), Some(b)) => format!("{a:.1}–{b:.1}"),
+            _ => "-".into(),
+        },
+        opt(m.wald_p, fmt_p),
+        format!("{:.2}", m.lr_chi2),
+        fmt_p(m.lr_p),
+        sd(m.sd_subject),
+        sd(m.sd_jphmm_stimulus),
+        sd(m.sd_comparison_stimulus),
+        if m.model == "none" {
+            "-".into()
+        } else {
+            format!("{:.3}", m.loglik)
+        },
+        fit_word(m).into(),
+    ];
+    if side {
+        v.push(match (m.side_log_odds, m.side_se) {
+            (Some(b), Some(s)) => format!("{b:.3} ({s:.3})"),
+            (Some(b), None) => format!("{b:.3}"),
+            _ => "-".into(),
+        });
+    }
+    v
+}
+
+fn side_by_side_cells(r: &ComparisonRow, c: &MixedComparison) -> Vec<String> {
+    let m = &c.row;
+    vec![
+        r.label.clone(),
+        format!("{:.1}", r.percent_jphmm),
+        format!("{:.2}", r.chi2),
+        fmt_p(r.p_value),
+        opt(m.percent, |x| format!("{x:.1}")),
+        match (m.ci_low, m.ci_high) {
+            (Some(a), Some(b)) => format!("{a:.1}–{b:.1}"),
+            _ => "-".into(),
+        },
+        fmt_p(m.lr_p),
+    ]
+}
+
+/// Whether the report's mixed model has the side as a fixed effect.
+fn has_side(mixed: &[MixedComparison]) -> bool {
+    mixed.iter().any(|c| c.row.side_log_odds.is_some())
+}
+
+fn mixed_headers(side: bool) -> Vec<&'static str> {
+    let mut h = MIXED_HEADERS.to_vec();
+    if side {
+        h.push("side log-odds (SE)");
+    }
+    h
+}
+
+/// The explanation printed under the mixed model's tables.
+pub const MIXED_FOOTNOTE: &str = "Mixed model: logistic regression of \"chose the JPHMM\" with crossed random \
+intercepts for subject, JPHMM stimulus and comparison stimulus, fit by the Laplace approximation (as lme4::glmer). \
+% JPHMM = logistic(intercept), 95% Wald interval; Wald and likelihood-ratio tests against 50%. \
+SD: random-intercept standard deviations on the log-odds scale (- = not in the model). \
+fit: singular = some SD estimated as 0.";
+
+/// The mixed model's notes, one line each, prefixed by the comparison.
+fn mixed_notes(mixed: &[MixedComparison]) -> Vec<String> {
+    mixed
+        .iter()
+        .flat_map(|c| {
+            c.row
+                .notes
+                .split("; ")
+                .filter(|n| !n.is_empty())
+                .map(|n| format!("mixed model, {}: {n}", c.label))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
 fn side_text(b: &SideBias) -> String {
     let pct = if b.responses == 0 {
         0.0
@@ -173,6 +302,9 @@ pub fn notes(a: &Analysis) -> Vec<String> {
             counts_line(e, a.include_practice)
         ));
         v.extend(warnings(e));
+        if let Some(m) = &e.mixed {
+            v.extend(mixed_notes(m));
+        }
     }
     v
 }
@@ -477,6 +609,32 @@ fn human(a: &Analysis, by_subject: bool, md: bool) -> String {
         for w in warnings(e) {
             let _ = writeln!(out, "{w}");
         }
+        if let Some(mixed) = &e.mixed {
+            out.push('\n');
+            out += &head(2, "Mixed-effects model");
+            let side = has_side(mixed);
+            let rows: Vec<Vec<String>> = mixed.iter().map(|c| mixed_cells(c, side)).collect();
+            out += &table(&mixed_headers(side), &rows);
+            let _ = writeln!(out, "\n{MIXED_FOOTNOTE}\n");
+            out += &head(
+                2,
+                "Trials as independent (the paper's χ²) and the mixed model",
+            );
+            let rows: Vec<Vec<String>> = e
+                .rows
+                .iter()
+                .zip(mixed)
+                .map(|(r, c)| side_by_side_cells(r, c))
+                .collect();
+            out += &table(&SIDE_BY_SIDE_HEADERS, &rows);
+            let notes = mixed_notes(mixed);
+            if !notes.is_empty() {
+                out.push('\n');
+            }
+            for n in notes {
+                let _ = writeln!(out, "{}{n}", if md { "- " } else { "" });
+            }
+        }
         if by_subject {
             out.push('\n');
             out += &head(2, "Per subject");
@@ -531,11 +689,61 @@ pub fn csv(a: &Analysis, by_subject: bool) -> String {
     let mut w = csv::WriterBuilder::new()
         .terminator(csv::Terminator::Any(b'\n'))
         .from_writer(Vec::new());
-    for r in records(a, by_subject) {
-        w.serialize(r).expect("rows serialise to CSV");
+    let mixed = a.experiments.iter().any(|e| e.mixed.is_some());
+    if !mixed {
+        for r in records(a, by_subject) {
+            w.serialize(r).expect("rows serialise to CSV");
+        }
+    } else {
+        // With --mixed every row gets the `mixed_*` columns (empty on
+        // per-subject rows: the model is fitted to the pooled trials).
+        let rows = records(a, by_subject);
+        let (head, base) = string_records(&rows);
+        let empty = MixedRow::default();
+        let m: Vec<MixedRow> = rows
+            .iter()
+            .map(|r| {
+                if r.subject.is_some() {
+                    return empty.clone();
+                }
+                a.experiments
+                    .iter()
+                    .filter(|e| e.experiment == r.experiment)
+                    .filter_map(|e| e.mixed.as_ref())
+                    .flatten()
+                    .find(|c| c.comparison == r.comparison)
+                    .map_or(empty.clone(), |c| c.row.clone())
+            })
+            .collect();
+        let (mhead, mrows) = string_records(&m);
+        let mut h: Vec<String> = head.iter().map(str::to_string).collect();
+        h.extend(mhead.iter().map(|x| format!("mixed_{x}")));
+        w.write_record(&h).expect("CSV header");
+        for (i, b) in base.iter().enumerate() {
+            let mut rec: Vec<String> = b.iter().map(str::to_string).collect();
+            if rows[i].subject.is_some() {
+                rec.extend(mhead.iter().map(|_| String::new()));
+            } else {
+                rec.extend(mrows[i].iter().map(str::to_string));
+            }
+            w.write_record(&rec).expect("CSV row");
+        }
     }
     String::from_utf8(w.into_inner().expect("writing to a Vec cannot fail"))
         .expect("CSV of UTF-8 strings")
+}
+
+/// Serialises records to CSV and reads them back: the header and each record's fields.
+fn string_records<T: serde::Serialize>(rows: &[T]) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).expect("rows serialise to CSV");
+    }
+    let bytes = w.into_inner().expect("writing to a Vec cannot fail");
+    let mut rd = csv::Reader::from_reader(bytes.as_slice());
+    let head = rd.headers().cloned().unwrap_or_default();
+    let recs = rd.records().map(|r| r.expect("CSV just written")).collect();
+    (head, recs)
 }
 
 /// A JSON object of the `json` output: a pooled row, with its per-subject rows under `by_subject`.
@@ -547,6 +755,9 @@ pub struct JsonRow {
     /// The same comparison per subject (with `--by-subject`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub by_subject: Option<Vec<ComparisonRow>>,
+    /// The mixed-effects model of the comparison (with `--mixed`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mixed: Option<MixedRow>,
 }
 
 /// JSON: a list with one object per comparison (and experiment).
@@ -563,6 +774,11 @@ pub fn json(a: &Analysis, by_subject: bool) -> String {
                         .filter(|s| s.comparison == r.comparison)
                         .cloned()
                         .collect()
+                }),
+                mixed: e.mixed.as_ref().and_then(|m| {
+                    m.iter()
+                        .find(|c| c.comparison == r.comparison)
+                        .map(|c| c.row.clone())
                 }),
             })
         })
@@ -638,6 +854,17 @@ pub fn latex(a: &Analysis, by_subject: bool) -> String {
         let headers: Vec<String> = EXTRA_HEADERS.iter().map(|h| latex_escape(h)).collect();
         let rows: Vec<Vec<String>> = e.rows.iter().map(extra_cells).collect();
         o += &latex_tabular(&headers, &rows);
+        if let Some(mixed) = &e.mixed {
+            let _ = writeln!(o, "% Mixed-effects model, experiment {}", e.experiment);
+            let _ = writeln!(o, "% {MIXED_FOOTNOTE}");
+            let side = has_side(mixed);
+            let h: Vec<String> = mixed_headers(side)
+                .iter()
+                .map(|x| latex_escape(x))
+                .collect();
+            let rows: Vec<Vec<String>> = mixed.iter().map(|c| mixed_cells(c, side)).collect();
+            o += &latex_tabular(&h, &rows);
+        }
         if by_subject {
             let _ = writeln!(o, "% Per subject, experiment {}", e.experiment);
             let (h, rows) = by_subject_cells(e);

@@ -24,8 +24,12 @@
 //! (`--complete-only`) analyses completed sessions only.
 
 pub mod format;
+pub mod glmm;
 pub mod load;
+pub mod mixed;
+pub mod optim;
 pub mod plot;
+pub mod power;
 pub mod report;
 pub mod stats;
 
@@ -75,6 +79,8 @@ pub struct AnalyseOptions {
     pub skip_bad: bool,
     /// Analyse only sessions whose sidecar says they were completed (`--complete-only`).
     pub complete_only: bool,
+    /// Fit the mixed-effects model of each comparison too (`--mixed`).
+    pub mixed: Option<mixed::MixedOptions>,
 }
 
 /// Reads and analyses every session CSV under `dir` (see the module docs).
@@ -87,6 +93,7 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
             include_practice,
             skip_bad,
             complete_only: false,
+            mixed: None,
         },
     )
 }
@@ -97,6 +104,7 @@ pub fn analyse_dir_with(dir: &Path, opts: &AnalyseOptions) -> Result<Analysis> {
         include_practice,
         skip_bad,
         complete_only,
+        mixed,
     } = *opts;
     let mut loaded = load::load_dir(dir, skip_bad)?;
     // A directory holding both real and simulated sessions (e.g. `results/`
@@ -153,7 +161,9 @@ pub fn analyse_dir_with(dir: &Path, opts: &AnalyseOptions) -> Result<Analysis> {
     }
     let experiments = by_exp
         .iter()
-        .map(|(e, rows)| report::analyse_experiment(e, rows, &loaded.simulated, include_practice))
+        .map(|(e, rows)| {
+            report::analyse_experiment(e, rows, &loaded.simulated, include_practice, mixed)
+        })
         .collect();
     Ok(Analysis {
         dir: dir.to_path_buf(),

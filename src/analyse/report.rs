@@ -129,6 +129,8 @@ pub struct ExperimentReport {
     pub position_by_subject: Vec<SideBias>,
     /// Per-subject rows (sorted by subject, then the paper's row order).
     pub by_subject: Vec<ComparisonRow>,
+    /// With `--mixed`: the mixed-effects model of each row of `rows`, in the same order.
+    pub mixed: Option<Vec<super::mixed::MixedComparison>>,
 }
 
 fn chi(c: ChiSquare) -> (f64, f64) {
@@ -214,12 +216,15 @@ fn side_bias(subject: Option<&str>, trials: &[&TrialRecord]) -> SideBias {
 /// drops timeouts and, unless `include_practice`, practice trials; builds
 /// Table 1, the extras and the per-subject rows.
 ///
-/// `simulated` lists the (subject, session) pairs known to be simulated.
+/// `simulated` lists the (subject, session) pairs known to be simulated;
+/// with `mixed`, each comparison's mixed-effects model is fitted too
+/// ([`super::mixed`]).
 pub fn analyse_experiment(
     experiment: &str,
     rows: &[TrialRecord],
     simulated: &BTreeSet<(String, String)>,
     include_practice: bool,
+    mixed: Option<super::mixed::MixedOptions>,
 ) -> ExperimentReport {
     let mut counts = Counts {
         rows: rows.len(),
@@ -292,6 +297,26 @@ pub fn analyse_experiment(
         .iter()
         .map(|(s, t)| side_bias(Some(s), t))
         .collect();
+    let mixed = mixed.map(|opts| {
+        table
+            .iter()
+            .map(|row| {
+                let t: Vec<&TrialRecord> = kept
+                    .iter()
+                    .filter(|r| r.comparison.as_str() == row.comparison)
+                    .copied()
+                    .collect();
+                let (m, effects) =
+                    super::mixed::analyse_trials(&super::mixed::Trials::from_records(&t), &opts);
+                super::mixed::MixedComparison {
+                    comparison: row.comparison.clone(),
+                    label: row.label.clone(),
+                    row: m,
+                    effects,
+                }
+            })
+            .collect()
+    });
     ExperimentReport {
         experiment: experiment.to_string(),
         counts,
@@ -300,5 +325,6 @@ pub fn analyse_experiment(
         position: side_bias(None, &kept),
         position_by_subject,
         by_subject,
+        mixed,
     }
 }

@@ -42,16 +42,27 @@ pub struct AnalyseArgs {
     /// out interrupted sessions and sessions without a sidecar, counted).
     #[arg(long)]
     pub complete_only: bool,
+    /// Also fit, per comparison, the logistic mixed model with crossed random
+    /// intercepts for subject, JPHMM stimulus and comparison stimulus (Laplace, as lme4::glmer).
+    #[arg(long)]
+    pub mixed: bool,
+    /// With --mixed: add the side the JPHMM was shown on as a fixed effect.
+    #[arg(long, requires = "mixed")]
+    pub side: bool,
+    /// Draw the mixed model's random effects (conditional modes with 95% intervals,
+    /// per subject and per stimulus) to this PNG file (outside DIR); implies --mixed.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot_effects: Option<PathBuf>,
 }
 
 /// Refuses a plot path inside the results directory: the analysis never writes there.
-fn check_plot_path(dir: &Path, plot: &Path) -> anyhow::Result<()> {
+fn check_plot_path(dir: &Path, plot: &Path, flag: &str) -> anyhow::Result<()> {
     if !plot
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("png"))
     {
         anyhow::bail!(
-            "--plot {}: the plot is written as PNG; give a file name ending in .png",
+            "{flag} {}: the plot is written as PNG; give a file name ending in .png",
             plot.display()
         );
     }
@@ -63,7 +74,7 @@ fn check_plot_path(dir: &Path, plot: &Path) -> anyhow::Result<()> {
     if let Ok(parent) = std::fs::canonicalize(&parent) {
         if parent.starts_with(&dir) {
             anyhow::bail!(
-                "--plot {}: refusing to write inside the results directory {} (analyse never writes there)",
+                "{flag} {}: refusing to write inside the results directory {} (analyse never writes there)",
                 plot.display(),
                 dir.display()
             );
@@ -75,14 +86,20 @@ fn check_plot_path(dir: &Path, plot: &Path) -> anyhow::Result<()> {
 /// Runs `jphmm analyse`.
 pub fn run(args: AnalyseArgs) -> anyhow::Result<()> {
     if let Some(p) = &args.plot {
-        check_plot_path(&args.dir, p)?;
+        check_plot_path(&args.dir, p, "--plot")?;
     }
+    if let Some(p) = &args.plot_effects {
+        check_plot_path(&args.dir, p, "--plot-effects")?;
+    }
+    let mixed = (args.mixed || args.plot_effects.is_some())
+        .then_some(analyse::mixed::MixedOptions { side: args.side });
     let a = analyse::analyse_dir_with(
         &args.dir,
         &analyse::AnalyseOptions {
             include_practice: args.include_practice,
             skip_bad: args.skip_bad,
             complete_only: args.complete_only,
+            mixed,
         },
     )?;
     let out = match args.format {
@@ -100,6 +117,10 @@ pub fn run(args: AnalyseArgs) -> anyhow::Result<()> {
     print!("{out}");
     if let Some(p) = &args.plot {
         analyse::plot::write_png(&a, p)?;
+        eprintln!("wrote {}", p.display());
+    }
+    if let Some(p) = &args.plot_effects {
+        analyse::plot::write_effects_png(&a, p)?;
         eprintln!("wrote {}", p.display());
     }
     Ok(())

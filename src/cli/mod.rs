@@ -10,6 +10,7 @@ pub mod demo;
 pub mod hmm;
 pub mod models;
 pub mod pilot;
+pub mod power;
 pub mod serve;
 pub mod session;
 pub mod stimuli;
