@@ -478,6 +478,32 @@ fn headless_chromium_runs_the_quick_experiment() {
     );
 
     second_window(&d, &server, &dir);
+
+    // An id too long for a results file name: the page says so at once and
+    // stops (no retries, nothing written).
+    let long = "%E5%8F%82".repeat(80); // 80 × 参, 240 bytes
+    d.goto(&format!("http://{}/?PROLIFIC_PID={long}", server.addr));
+    let t2 = Instant::now();
+    let s = loop {
+        let s = d.state();
+        match s["phase"].as_str().unwrap_or("") {
+            "error" => break s,
+            "loading" | "message" => {}
+            p => panic!("phase {p} for an over-long id: {s}"),
+        }
+        assert!(
+            t2.elapsed() < Duration::from_secs(30),
+            "no error shown: {s}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = d.js("return document.getElementById('message-text').textContent;");
+    assert!(text.as_str().unwrap().contains("bytes"), "{text} {s}");
+    assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with('参')));
 }
 
 /// The ids of the stimuli the current page fetched, in order.

@@ -143,7 +143,8 @@ pub(super) fn parse_rows(path: &Path, bytes: &[u8]) -> Result<Vec<ParsedRow>> {
     Ok(out)
 }
 
-/// Earliest plausible `onset_unix_ms`: 2000-01-01 UTC.
+/// Earliest plausible `onset_unix_ms` of a row whose session id is not a
+/// time: 2000-01-01 UTC.
 const ONSET_MIN_MS: u64 = 946_684_800_000;
 /// Latest plausible `onset_unix_ms`: 2100-01-01 UTC.
 const ONSET_MAX_MS: u64 = 4_102_444_800_000;
@@ -176,17 +177,22 @@ fn session_start_ms(id: &str) -> Option<u64> {
         .map(|s| s * 1000)
 }
 
-/// A row's `onset_unix_ms` must be a wall-clock time of this century, not
-/// more than a day before its session started.
+/// A row's `onset_unix_ms` must be before 2100 and not more than a day
+/// before its session started (the session id's time; 2000 for an id that
+/// is not a time).
 fn check_onset(r: &TrialRecord) -> std::result::Result<(), String> {
     let t = r.onset_unix_ms;
-    let earliest = session_start_ms(&r.session).map_or(ONSET_MIN_MS, |s| {
-        s.saturating_sub(ONSET_SKEW_MS).max(ONSET_MIN_MS)
-    });
+    let (earliest, what) = match session_start_ms(&r.session) {
+        Some(s) => (
+            s.saturating_sub(ONSET_SKEW_MS),
+            "a day before the session started",
+        ),
+        None => (ONSET_MIN_MS, "2000-01-01"),
+    };
     if t < earliest || t >= ONSET_MAX_MS {
         return Err(format!(
-            "onset_unix_ms {t} is not a plausible stimulus onset (ms since 1970 between {earliest}, \
-             a day before the session started, and {ONSET_MAX_MS})"
+            "onset_unix_ms {t} is not a plausible stimulus onset (ms since 1970 from {earliest}, \
+             {what}, to {ONSET_MAX_MS}, 2100-01-01)"
         ));
     }
     Ok(())
