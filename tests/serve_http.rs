@@ -665,6 +665,26 @@ fn blinded_ids_do_not_predict_the_jphmm_side() {
     }
     println!("{trials} trials: frequency predictors decided {decided} (right in {right_calls})");
     assert_eq!(decided, 0, "every id occurs once: nothing to count");
+    // Control: the same cross-participant predictor on ids that stay with
+    // their stimulus (the pool's cache ids) finds the JPHMM side.
+    let mut lasting: HashMap<&str, usize> = HashMap::new();
+    for r in truth.iter().flatten() {
+        *lasting.entry(&r.left_stimulus).or_default() += 1;
+        *lasting.entry(&r.right_stimulus).or_default() += 1;
+    }
+    let (mut d, mut right) = (0, 0);
+    for r in truth.iter().flatten() {
+        let (sl, sr) = (
+            lasting[r.left_stimulus.as_str()],
+            lasting[r.right_stimulus.as_str()],
+        );
+        if sl != sr {
+            d += 1;
+            right += usize::from((sl > sr) == (r.jphmm_side == Side::Left));
+        }
+    }
+    println!("with lasting ids: decided {d} of {trials}, right in {right}");
+    assert!(d > trials / 2 && right * 10 > d * 9, "{right} of {d}");
     assert_eq!(
         global.len(),
         2 * trials,
