@@ -823,7 +823,7 @@ fn long_ids_must_fit_a_file_name_and_no_answer_names_a_server_path() {
     };
     use jphmm::serve::state::MAX_SUBJECT_BYTES;
     for id in ["参".repeat(80), "😀".repeat(63), "参".repeat(77)] {
-        for target in ["/api/status", "/api/start"] {
+        for target in ["/api/start", "/api/status"] {
             let r = post(
                 &s,
                 target,
