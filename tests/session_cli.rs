@@ -157,7 +157,9 @@ fn a_subject_with_an_interrupted_session_is_told_how_to_continue_it() {
     assert!(!ok);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(
-        err.contains("already has an interrupted session (3 of 6 trials recorded in"),
+        err.contains(
+            "already has an interrupted session of experiment tiny (3 of 6 trials recorded in"
+        ),
         "{err}"
     );
     // The exact command: this program, absolute paths, runnable from anywhere.

@@ -327,7 +327,7 @@ fn a_subject_with_a_session_is_not_started_again_silently() {
     // A new session is refused, naming the interrupted one and the command that continues it.
     let e = open(&a, "s01", Start::New).unwrap_err().to_string();
     assert!(
-        e.contains("subject \"s01\" already has an interrupted session (4 of 6 trials recorded in")
+        e.contains("subject \"s01\" already has an interrupted session of experiment tiny (4 of 6 trials recorded in")
             && e.contains(&csv.display().to_string())
             && e.contains("continue it with: /abs/jphmm session --subject s01 --resume")
             && e.contains("--new-session")
@@ -340,10 +340,10 @@ fn a_subject_with_a_session_is_not_started_again_silently() {
     let setup = open(&a, "s01", Start::Another).unwrap();
     assert_eq!(setup.prior.len(), 1);
     let s = Session::new(setup, Arc::new(FakeRenderer), false);
-    let (refused, text) = s.prior_notice("s01").unwrap();
+    let n = s.prior_notice("s01").unwrap();
     assert!(
-        !refused && text.contains("second, separate session"),
-        "{text}"
+        !n.refused && n.advice.contains("second, separate session"),
+        "{n:?}"
     );
     assert_eq!(
         snapshot(&a.results),
@@ -359,10 +359,11 @@ fn a_subject_with_a_session_is_not_started_again_silently() {
         false,
     );
     assert!(s.prior_notice("s02").is_none());
-    let (refused, text) = s.prior_notice("s01").unwrap();
-    assert!(
-        refused && text.contains("/abs/jphmm session --subject s01 --resume"),
-        "{text}"
+    let n = s.prior_notice("s01").unwrap();
+    assert!(n.refused, "{n:?}");
+    assert_eq!(
+        n.command.as_deref(),
+        Some("/abs/jphmm session --subject s01 --resume")
     );
     let e = s
         .begin(0.0, 2_000_000_000_000, "s01", BTreeMap::new(), None)
@@ -383,7 +384,7 @@ fn a_subject_with_a_session_is_not_started_again_silently() {
     drive(&mut s, &mut now, pattern, None);
     let e = open(&a, "s01", Start::New).unwrap_err().to_string();
     assert!(
-        e.contains("already has a completed session (6 trials in")
+        e.contains("already has a completed session of experiment tiny (6 trials in")
             && e.contains("--new-session")
             && !e.contains("--resume"),
         "{e}"

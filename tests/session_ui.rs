@@ -568,13 +568,11 @@ fn the_start_screen_names_an_earlier_session_and_refuses_a_second() {
     h.run_steps(2);
     assert_shows(
         &h,
-        "subject \"s151\" already has an interrupted session (2 of 6 trials",
+        "subject \"s151\" already has an interrupted session of experiment tiny (2 of 6 trials",
     );
     assert_shows(&h, &csv.display().to_string());
-    assert_shows(
-        &h,
-        "continue it with: /abs/jphmm session --subject s151 --resume",
-    );
+    assert_shows(&h, "Continue it with:");
+    assert_shows(&h, "/abs/jphmm session --subject s151 --resume");
     h.get_by_label("Start session").click();
     h.run_steps(2);
     assert_eq!(phase(&h), Phase::Start);

@@ -130,23 +130,30 @@ pub struct PriorSession {
 }
 
 impl PriorSession {
-    /// E.g. `an interrupted session (4 of 9 trials recorded in …/S01_….csv)`.
+    /// E.g. `an interrupted session of experiment quick (4 of 9 trials
+    /// recorded in …/S01_….csv)`.
     pub fn describe(&self) -> String {
         let rows = self
             .recorded
             .map_or("an unreadable number of".to_string(), |n| n.to_string());
-        if self.meta.completed {
-            format!(
-                "a completed session ({rows} trials in {})",
-                self.csv.display()
-            )
+        let what = if self.meta.completed {
+            "a completed"
+        } else {
+            "an interrupted"
+        };
+        let detail = if self.meta.completed {
+            format!("{rows} trials in {}", self.csv.display())
         } else {
             format!(
-                "an interrupted session ({rows} of {} trials recorded in {})",
+                "{rows} of {} trials recorded in {}",
                 self.meta.trials_planned,
                 self.csv.display()
             )
-        }
+        };
+        format!(
+            "{what} session of experiment {} ({detail})",
+            self.meta.experiment
+        )
     }
 }
 
@@ -208,33 +215,62 @@ fn is_session_id(s: &str) -> bool {
         })
 }
 
-/// Why a new session for `subject` is refused: the most recent of its
-/// earlier sessions, and how to continue it or start another one.
-fn refusal(
-    subject: &str,
-    experiment: &str,
-    prior: &[PriorSession],
-    hint: Option<&ResumeHint>,
-) -> String {
-    let last = prior.last().expect("called with earlier sessions");
-    let earlier = match prior.len() {
-        1 => String::new(),
-        n => format!(" (the most recent of {n})"),
-    };
-    let head = format!(
-        "subject {subject:?} already has {}{earlier} of experiment {experiment}",
-        last.describe()
-    );
-    if last.meta.completed {
-        format!(
-            "{head}; a second session for the same subject must be asked for with --new-session"
-        )
-    } else {
-        let cmd = hint.map_or_else(
-            || "the same command with --resume".to_string(),
-            |h| (h.0)(subject),
+/// What is said about a subject's earlier sessions: on the start screen
+/// ([`Session::prior_notice`]) and, as one line ([`PriorNotice::one_line`]),
+/// when the command line refuses a new session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PriorNotice {
+    /// Whether a new session is refused.
+    pub refused: bool,
+    /// The most recent earlier session, e.g. `subject "S01" already has an
+    /// interrupted session of experiment quick (2 of 9 trials recorded in …)`.
+    pub head: String,
+    /// The command that continues it (an interrupted session, when refused).
+    pub command: Option<String>,
+    /// What else may be done, e.g. `a second session for this subject needs --new-session`.
+    pub advice: String,
+}
+
+impl PriorNotice {
+    /// The notice for `subject`'s earlier sessions `prior` (not empty).
+    fn new(subject: &str, prior: &[PriorSession], start: Start, hint: Option<&ResumeHint>) -> Self {
+        let last = prior.last().expect("called with earlier sessions");
+        let earlier = match prior.len() {
+            1 => String::new(),
+            n => format!(", the most recent of {n}"),
+        };
+        let head = format!(
+            "subject {subject:?} already has {}{earlier}",
+            last.describe()
         );
-        format!("{head}; continue it with: {cmd}   (or start a second session with --new-session)")
+        if start == Start::Another {
+            return PriorNotice {
+                refused: false,
+                head,
+                command: None,
+                advice: "Start session begins a second, separate session (--new-session)".into(),
+            };
+        }
+        let command = (!last.meta.completed).then(|| {
+            hint.map_or_else(
+                || "the same command with --resume".to_string(),
+                |h| (h.0)(subject),
+            )
+        });
+        PriorNotice {
+            refused: true,
+            head,
+            command,
+            advice: "a second session for this subject needs --new-session".into(),
+        }
+    }
+
+    /// The notice as one line (the command line's error).
+    pub fn one_line(&self) -> String {
+        match &self.command {
+            Some(c) => format!("{}; continue it with: {c}   ({})", self.head, self.advice),
+            None => format!("{}; {}", self.head, self.advice),
+        }
     }
 }
 
@@ -317,12 +353,9 @@ impl Setup {
         })?;
         let prior = prior_sessions(&experiment, results_root, subject)?;
         if start == Start::New && !prior.is_empty() {
-            return Err(Error::invalid(refusal(
-                subject,
-                &experiment.name,
-                &prior,
-                hint.as_ref(),
-            )));
+            return Err(Error::invalid(
+                PriorNotice::new(subject, &prior, start, hint.as_ref()).one_line(),
+            ));
         }
         let resume = if start == Start::Resume {
             Some(find_resume(&experiment, &pool, &dir, &prior, subject)?)
@@ -596,12 +629,12 @@ impl Session {
     }
 
     /// What the start screen says about the earlier sessions of `subject`
-    /// (the id typed there), and whether starting is refused: with
-    /// [`Start::New`] a subject with an earlier session is refused (the
-    /// message says how to continue it); with [`Start::Another`] the
-    /// earlier sessions are named. `None` when the subject has none (or
-    /// when resuming). An unreadable sidecar is a refusal naming it.
-    pub fn prior_notice(&self, subject: &str) -> Option<(bool, String)> {
+    /// (the id typed there): with [`Start::New`] a subject with an earlier
+    /// session is refused (the notice says how to continue it); with
+    /// [`Start::Another`] the earlier sessions are named. `None` when the
+    /// subject has none (or when resuming). An unreadable sidecar is a
+    /// refusal naming it.
+    pub fn prior_notice(&self, subject: &str) -> Option<PriorNotice> {
         if self.resumed || validate_subject_id(subject).is_err() {
             return None;
         }
@@ -610,30 +643,18 @@ impl Session {
         } else {
             match prior_sessions(&self.experiment, &self.results_root, subject) {
                 Ok(p) => p,
-                Err(e) => return Some((true, e.to_string())),
+                Err(e) => {
+                    return Some(PriorNotice {
+                        refused: true,
+                        head: e.to_string(),
+                        command: None,
+                        advice: "the subject's earlier sessions cannot be checked".into(),
+                    })
+                }
             }
         };
-        if prior.is_empty() {
-            return None;
-        }
-        Some(match self.start {
-            Start::New | Start::Resume => (
-                true,
-                refusal(subject, &self.experiment.name, &prior, self.hint.as_ref()),
-            ),
-            Start::Another => (
-                false,
-                format!(
-                    "subject {subject:?} already has {} of this experiment{}; \
-                     Start session begins a second, separate session (--new-session)",
-                    prior.last().expect("not empty").describe(),
-                    match prior.len() {
-                        1 => String::new(),
-                        n => format!(" (the most recent of {n})"),
-                    }
-                ),
-            ),
-        })
+        (!prior.is_empty())
+            .then(|| PriorNotice::new(subject, &prior, self.start, self.hint.as_ref()))
     }
 
     /// The window's keyboard focus over the frame being drawn: `false` if it
@@ -969,12 +990,10 @@ impl Session {
                     // session begun elsewhere since the window opened.
                     let prior = prior_sessions(&self.experiment, &self.results_root, subject)?;
                     if !prior.is_empty() {
-                        return Err(Error::invalid(refusal(
-                            subject,
-                            &self.experiment.name,
-                            &prior,
-                            self.hint.as_ref(),
-                        )));
+                        return Err(Error::invalid(
+                            PriorNotice::new(subject, &prior, self.start, self.hint.as_ref())
+                                .one_line(),
+                        ));
                     }
                 }
                 let session = session_id(unix_ms);

@@ -21,7 +21,7 @@
 //!   50 ms in the response window, every second in a break, continuously
 //!   while Space is held); the other screens repaint on input only.
 
-use super::logic::{BreakKind, Phase, Session, HOLD_TO_CONTINUE_SECONDS};
+use super::logic::{BreakKind, Phase, PriorNotice, Session, HOLD_TO_CONTINUE_SECONDS};
 use crate::results::Side;
 use egui::{
     Align, Color32, ColorImage, Key, Layout, RichText, TextureHandle, TextureOptions, Vec2,
@@ -59,9 +59,9 @@ pub struct SessionApp {
     close_confirmed: bool,
     /// Keyboard focus requests sent so far.
     focus_requests: usize,
-    /// The start screen's notice about the typed subject's earlier sessions
-    /// (refused?, text), computed for the subject id it is keyed on.
-    prior_notice: Option<(String, Option<(bool, String)>)>,
+    /// The start screen's notice about the typed subject's earlier sessions,
+    /// computed for the subject id it is keyed on.
+    prior_notice: Option<(String, Option<PriorNotice>)>,
 }
 
 impl SessionApp {
@@ -357,14 +357,24 @@ impl SessionApp {
             self.prior_notice = Some((typed, notice));
         }
         let mut refused = false;
-        if let Some((_, Some((refuse, text)))) = &self.prior_notice {
-            refused = *refuse;
+        if let Some((_, Some(n))) = &self.prior_notice {
+            refused = n.refused;
             let colour = if refused {
                 Color32::from_rgb(220, 60, 40)
             } else {
                 Color32::from_rgb(230, 160, 40)
             };
-            ui.add(egui::Label::new(RichText::new(text).color(colour)).wrap());
+            ui.add_space(6.0);
+            ui.add(egui::Label::new(RichText::new(format!("{}.", n.head)).color(colour)).wrap());
+            if let Some(cmd) = &n.command {
+                ui.label(RichText::new("Continue it with:").color(colour));
+                ui.add(egui::Label::new(RichText::new(cmd).monospace()).wrap());
+            }
+            let mut advice = n.advice.clone();
+            if let Some(c) = advice.get_mut(..1) {
+                c.make_ascii_uppercase();
+            }
+            ui.label(RichText::new(format!("{advice}.")).color(colour));
         }
         if let Some(err) = &self.error {
             ui.colored_label(Color32::from_rgb(220, 60, 40), err);
