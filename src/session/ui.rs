@@ -10,11 +10,20 @@
 //!
 //! * **Keyboard focus.** The window asks for keyboard focus when it opens and
 //!   at the start of every trial (`ViewportCommand::Focus`). The start screen
-//!   says when the window does not have it; a key arriving without focus, and
-//!   a response window or break spent without it, are written to the log.
+//!   says when the window does not have it. Each frame tells the session
+//!   whether focus was lacking (`i.focused`, or a `WindowFocused(false)` event
+//!   between frames), so a trial's row is flagged and the trial logged
+//!   ([`Session::window_focus`]); a key arriving without focus, and a break
+//!   spent without it, are written to the log.
 //! * **Closing.** Closing the window while a session runs asks first (the
-//!   close is cancelled, `ViewportCommand::CancelClose`, until confirmed); the
-//!   rows recorded so far are kept either way and `--resume` continues them.
+//!   close is cancelled, `ViewportCommand::CancelClose`, until confirmed) and
+//!   pauses the session meanwhile ([`Session::pause`]: the trial in progress
+//!   is voided and re-run); the rows recorded so far are kept either way and
+//!   `--resume` continues them.
+//! * **Earlier sessions.** The start screen names the earlier sessions of the
+//!   subject id typed there ([`Session::prior_notice`]) and, unless a second
+//!   session was asked for, disables *Start session* and shows the command
+//!   that continues an interrupted one.
 //! * **Repainting.** The window repaints at every display refresh only while
 //!   something moves: the refresh-rate measurement on the start screen and
 //!   stimulus playback. Countdowns repaint when their display changes (every
