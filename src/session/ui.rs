@@ -10,18 +10,27 @@
 //!
 //! * **Keyboard focus.** The window asks for keyboard focus when it opens and
 //!   at the start of every trial (`ViewportCommand::Focus`). The start screen
-//!   says when the window does not have it; a key arriving without focus, and
-//!   a response window or break spent without it, are written to the log.
+//!   says when the window does not have it. Each frame tells the session
+//!   whether focus was lacking (`i.focused`, or a `WindowFocused(false)` event
+//!   between frames), so a trial's row is flagged and the trial logged
+//!   ([`Session::window_focus`]); a key arriving without focus, and a break
+//!   spent without it, are written to the log.
 //! * **Closing.** Closing the window while a session runs asks first (the
-//!   close is cancelled, `ViewportCommand::CancelClose`, until confirmed); the
-//!   rows recorded so far are kept either way and `--resume` continues them.
+//!   close is cancelled, `ViewportCommand::CancelClose`, until confirmed) and
+//!   pauses the session meanwhile ([`Session::pause`]: the trial in progress
+//!   is voided and re-run); the rows recorded so far are kept either way and
+//!   `--resume` continues them.
+//! * **Earlier sessions.** The start screen names the earlier sessions of the
+//!   subject id typed there ([`Session::prior_notice`]) and, unless a second
+//!   session was asked for, disables *Start session* and shows the command
+//!   that continues an interrupted one.
 //! * **Repainting.** The window repaints at every display refresh only while
 //!   something moves: the refresh-rate measurement on the start screen and
 //!   stimulus playback. Countdowns repaint when their display changes (every
 //!   50 ms in the response window, every second in a break, continuously
 //!   while Space is held); the other screens repaint on input only.
 
-use super::logic::{BreakKind, Phase, Session, HOLD_TO_CONTINUE_SECONDS};
+use super::logic::{BreakKind, Phase, PriorNotice, Session, HOLD_TO_CONTINUE_SECONDS};
 use crate::results::Side;
 use egui::{
     Align, Color32, ColorImage, Key, Layout, RichText, TextureHandle, TextureOptions, Vec2,
@@ -59,9 +68,9 @@ pub struct SessionApp {
     close_confirmed: bool,
     /// Keyboard focus requests sent so far.
     focus_requests: usize,
-    /// The start screen's notice about the typed subject's earlier sessions
-    /// (refused?, text), computed for the subject id it is keyed on.
-    prior_notice: Option<(String, Option<(bool, String)>)>,
+    /// The start screen's notice about the typed subject's earlier sessions,
+    /// computed for the subject id it is keyed on.
+    prior_notice: Option<(String, Option<PriorNotice>)>,
 }
 
 impl SessionApp {
@@ -357,14 +366,24 @@ impl SessionApp {
             self.prior_notice = Some((typed, notice));
         }
         let mut refused = false;
-        if let Some((_, Some((refuse, text)))) = &self.prior_notice {
-            refused = *refuse;
+        if let Some((_, Some(n))) = &self.prior_notice {
+            refused = n.refused;
             let colour = if refused {
                 Color32::from_rgb(220, 60, 40)
             } else {
                 Color32::from_rgb(230, 160, 40)
             };
-            ui.add(egui::Label::new(RichText::new(text).color(colour)).wrap());
+            ui.add_space(6.0);
+            ui.add(egui::Label::new(RichText::new(format!("{}.", n.head)).color(colour)).wrap());
+            if let Some(cmd) = &n.command {
+                ui.label(RichText::new("Continue it with:").color(colour));
+                ui.add(egui::Label::new(RichText::new(cmd).monospace()).wrap());
+            }
+            let mut advice = n.advice.clone();
+            if let Some(c) = advice.get_mut(..1) {
+                c.make_ascii_uppercase();
+            }
+            ui.label(RichText::new(format!("{advice}.")).color(colour));
         }
         if let Some(err) = &self.error {
             ui.colored_label(Color32::from_rgb(220, 60, 40), err);
