@@ -91,12 +91,14 @@ pub mod models;
 pub mod pathlet;
 pub mod pilot;
 pub mod results;
+#[cfg(feature = "server")]
 pub mod serve;
 pub mod session;
 pub mod stimuli;
 pub mod track;
 pub mod video;
 
+#[cfg(all(feature = "gui", feature = "server"))]
 pub mod cli;
 
 pub use error::{Error, Result};

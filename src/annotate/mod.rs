@@ -28,6 +28,7 @@
 //! frame number), in the output directory.
 
 pub mod state;
+#[cfg(feature = "gui")]
 pub mod ui;
 
 use crate::aam::Aam;

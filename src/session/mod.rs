@@ -22,6 +22,7 @@
 pub mod logic;
 pub mod player;
 pub mod schedule;
+#[cfg(feature = "gui")]
 pub mod ui;
 
 use crate::error::{Error, Result};
