@@ -7,7 +7,8 @@
 #       logit P(chose JPHMM) = B[comparison] + b_subject + b_jphmm_stim + b_comp_stim.
 #   Rscript glmm_vs_lme4.R fit DIR SIDE OUT.csv
 #       fits, per comparison, the model jphmm analyse --mixed fits (SIDE = 1 adds
-#       the side, coded +1/2 left, -1/2 right) with glmer (Laplace, nAGQ = 1) and
+#       the side, coded +1/2 left, -1/2 right) with glmer (Laplace, nAGQ = 1; with
+#       tight tolerances, and with its defaults) and
 #       its null (intercept 0), applying jphmm's rule for dropping a factor
 #       (fewer than 3 levels, or one trial in every level); writes one row per comparison.
 #   Rscript glmm_vs_lme4.R compare LME4.csv JPHMM.json LABEL
@@ -79,6 +80,34 @@ read_results <- function(dir) {
   d
 }
 
+# The Laplace deviance at (theta, beta) evaluated directly: dense Newton to
+# the conditional mode (to a zero gradient), then sum of deviance residuals
+# + |u|^2 + log det(L L'). glmer's own deviance function stops PIRLS early, so
+# its logLik can be off by ~1e-3; this shows whose optimum is higher.
+laplace_ll <- function(d, keep, theta, beta, side) {
+  Z <- do.call(cbind, lapply(c("subject", "jstim", "cstim")[keep], function(g)
+    model.matrix(~ 0 + factor(d[[g]]))))
+  lam <- unlist(mapply(function(g, t) rep(t, length(unique(d[[g]]))),
+                       c("subject", "jstim", "cstim")[keep], theta))
+  ZL <- Z %*% diag(lam, length(lam))
+  off <- beta[1] + if (side) beta[2] * d$side else 0
+  u <- rep(0, ncol(ZL))
+  for (it in 1:100) {
+    mu <- plogis(off + ZL %*% u)
+    w <- as.vector(mu * (1 - mu))
+    A <- crossprod(ZL, w * ZL) + diag(ncol(ZL))
+    step <- solve(A, crossprod(ZL, d$y - mu) - u)
+    u <- u + step
+    if (max(abs(step)) < 1e-12) break
+  }
+  mu <- plogis(off + ZL %*% u)
+  w <- as.vector(mu * (1 - mu))
+  A <- crossprod(ZL, w * ZL) + diag(ncol(ZL))
+  dev <- sum(-2 * (d$y * log(mu) + (1 - d$y) * log(1 - mu))) + sum(u^2) +
+    as.numeric(determinant(A)$modulus)
+  -dev / 2
+}
+
 usable <- function(g) {
   tab <- table(g)
   length(tab) >= 3 && max(tab) >= 2
@@ -93,11 +122,21 @@ fit_one <- function(d, side) {
   f1 <- as.formula(paste("y ~", fx1, if (any(keep)) paste("+", re) else ""))
   f0 <- as.formula(paste("y ~", fx0, if (any(keep)) paste("+", re) else ""))
   if (any(keep)) {
-    m1 <- suppressMessages(suppressWarnings(glmer(f1, data = d, family = binomial)))
-    m0 <- suppressMessages(suppressWarnings(glmer(f0, data = d, family = binomial)))
+    # The reference: glmer with PIRLS run to convergence and tight optimiser
+    # tolerances (its defaults stop ~1e-3 short in the log-likelihood; the
+    # default fit's intercept is reported beside it).
+    tight <- glmerControl(tolPwrss = 1e-12, optimizer = "bobyqa",
+                          optCtrl = list(rhoend = 1e-10, maxfun = 1e5))
+    fitq <- function(f, ...) suppressMessages(suppressWarnings(glmer(f, data = d, family = binomial, ...)))
+    m1 <- fitq(f1, control = tight)
+    m0 <- fitq(f0, control = tight)
+    md <- fitq(f1)
     vc <- as.data.frame(VarCorr(m1))
     sdof <- function(g) if (keep[g]) vc$sdcor[vc$grp == g] else NA
+    th <- sapply(c("subject", "jstim", "cstim")[keep], sdof)
     data.frame(
+      beta_default = fixef(md)[1], loglik_default = as.numeric(logLik(md)),
+      loglik_exact = laplace_ll(d, keep, th, fixef(m1), side),
       beta = fixef(m1)[1], se = sqrt(diag(vcov(m1)))[1],
       sd_subject = sdof("subject"), sd_jstim = sdof("jstim"), sd_cstim = sdof("cstim"),
       loglik = as.numeric(logLik(m1)), loglik0 = as.numeric(logLik(m0)),
@@ -107,6 +146,8 @@ fit_one <- function(d, side) {
     m1 <- glm(f1, data = d, family = binomial)
     m0 <- glm(f0, data = d, family = binomial)
     data.frame(
+      beta_default = coef(m1)[1], loglik_default = as.numeric(logLik(m1)),
+      loglik_exact = as.numeric(logLik(m1)),
       beta = coef(m1)[1], se = sqrt(diag(vcov(m1)))[1],
       sd_subject = NA, sd_jstim = NA, sd_cstim = NA,
       loglik = as.numeric(logLik(m1)), loglik0 = as.numeric(logLik(m0)), singular = FALSE
@@ -143,14 +184,23 @@ compare <- function(lme4_csv, jphmm_json, label) {
     d_sd <- max(c(0, abs(sds_j - sds_r)), na.rm = TRUE)
     same_terms <- all(is.na(sds_j) == is.na(sds_r))
     d_ll <- abs(num(m$loglik) - r$loglik[i])
+    # Signed: > 0 when jphmm found the higher (Laplace) log-likelihood.
+    s_ll <- num(m$loglik) - r$loglik[i]
+    s_ll0 <- (num(m$loglik) - num(m$lr_chi2) / 2) - r$loglik0[i]
+    # jphmm's logLik against the exact Laplace logLik at glmer's estimate,
+    # and against glmer with its default tolerances.
+    s_llx <- num(m$loglik) - r$loglik_exact[i]
+    d_beta_def <- abs(num(m$log_odds) - r$beta_default[i])
+    s_ll_def <- num(m$loglik) - r$loglik_default[i]
     lr_r <- max(0, 2 * (r$loglik[i] - r$loglik0[i]))
     d_lr <- abs(num(m$lr_chi2) - lr_r)
     ok <- same_terms && d_beta <= 1e-3 && d_sd <= 1e-2 && d_ll <= 1e-3
     if (!ok) bad <- bad + 1
     cat(sprintf(
-      "%-14s %-21s n=%4d  beta %8.4f |d| %.1e  se |d| %.1e  SD max|d| %.1e  logLik %10.4f |d| %.1e  LR chi2 |d| %.1e  singular %-5s %s\n",
-      label, r$comparison[i], r$n[i], r$beta[i], d_beta, d_se, d_sd, r$loglik[i], d_ll, d_lr,
-      r$singular[i], if (ok) "ok" else "OUT OF TOLERANCE"
+      "%-14s %-21s n=%4d  beta %8.4f |d| %.1e  se |d| %.1e  SD max|d| %.1e  logLik %10.4f d %+.1e (exact %+.1e)  null d %+.1e  LR chi2 |d| %.1e  singular %-5s  default glmer: beta |d| %.1e logLik d %+.1e  %s\n",
+      label, r$comparison[i], r$n[i], r$beta[i], d_beta, d_se, d_sd, r$loglik[i], s_ll, s_llx, s_ll0, d_lr,
+      r$singular[i], d_beta_def, s_ll_def,
+      if (ok) "ok" else "OUT OF TOLERANCE"
     ))
   }
   if (bad > 0) quit(status = 1)

@@ -4,8 +4,7 @@
 # of choosing the JPHMM), its standard error, the random-effect SDs, the
 # log-likelihood and the likelihood-ratio χ² of "no preference".
 #
-# Data sets: the quick experiment's pilot (`jphmm demo --quick`, 12 simulated
-# observers) and four simulated studies with known effects written by
+# Data sets: the quick experiment's pilot (16 simulated observers) and four simulated studies with known effects written by
 # benches/glmm_vs_lme4.R (the last with every SD 0, so glmer's fits are
 # singular), plus the first simulated study again with the side as a fixed effect.
 # Tolerances: intercept 1e-3, SDs 1e-2, log-likelihood 1e-3 (exit 1 if exceeded).
@@ -27,14 +26,17 @@ export JPHMM_NO_PROGRESS=1
 rm -rf "$WORK"
 mkdir -p "$WORK"
 
-# The quick pilot: pools, models and 12 simulated observers.
-"$JP" demo --quick --pilot-subjects 12 --stimuli "$WORK/stimuli" --results "$WORK/results" \
-  --work "$WORK/work" >/dev/null
-PILOT="$WORK/results/quick-pilot"
+# The quick pilot: pools and models (`jphmm demo --quick`), then 16 simulated
+# observers with internal noise σ = 4 nats (at the default σ = 1 they tell
+# every model but the original apart in every trial: no finite estimate).
+"$JP" demo --quick --stimuli "$WORK/stimuli" --results "$WORK/results" --work "$WORK/work" >/dev/null
+PILOT="$WORK/pilot"
+"$JP" pilot --experiment experiments/quick.toml --subjects 16 --noise 4 --seed 1 \
+  --stimuli "$WORK/stimuli" --out "$PILOT" >/dev/null
 
 # name seed subjects pool trials betas sd_subject sd_jphmm sd_comparison
 SIMS=(
-  "sim-paper 11 20 46 40 0.16,4.6,2.3,1.7 0.5 0.3 0.3"
+  "sim-paper 11 20 46 40 0.16,2.3,1.7,1.0 0.5 0.3 0.3"
   "sim-small 12 10 23 40 0.0,0.5,-0.5,1.0 1.0 0.5 0.5"
   "sim-large 14 40 92 40 0.16,0.4,0.8,-0.3 0.3 0.6 0.1"
   "sim-zero-sd 13 20 46 40 0.2,0.4,0.6,0.8 0 0 0"

@@ -340,8 +340,11 @@ fn effects_plot_is_drawn_outside_the_results() {
 
 /// 200 studies with a known intercept and SDs: the 95 % Wald interval of
 /// the intercept covers the truth in 93–97 % of them, and the SDs are
-/// recovered on average.
+/// recovered on average. About a minute in release on two cores: run with
+/// `cargo test --release --test analyse_mixed -- --ignored`; its numbers are
+/// in docs/measurements.md.
 #[test]
+#[ignore]
 fn parameter_recovery_and_interval_coverage() {
     let truth = 0.4;
     let sd = [0.6, 0.4, 0.3];

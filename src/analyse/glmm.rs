@@ -642,6 +642,12 @@ fn glm_start(pr: &Problem) -> Vec<f64> {
 /// Fits the model: glmer's two stages, the boundary check, then the
 /// standard errors and conditional modes asked for (see the module docs).
 pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
+    fit_from(pr, opts, None)
+}
+
+/// [`fit`], optionally starting the second stage from given SDs `theta0`
+/// (skipping the first stage), e.g. a null model's fit from the full model's SDs.
+pub fn fit_from(pr: &Problem, opts: &FitOptions, theta0: Option<&[f64]>) -> Fit {
     let kf = pr.factors.len();
     let p = pr.p();
     let mut beta = glm_start(pr);
@@ -650,7 +656,12 @@ pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
     let mut evals = 0;
     // Stage 1: θ alone, β at its joint mode with u.
     let mut theta = vec![1.0; kf];
-    if kf > 0 {
+    if let Some(t0) = theta0.filter(|t| t.len() == kf) {
+        theta = t0.iter().map(|t| t.abs()).collect();
+        let mut b = beta.clone();
+        dev.eval_joint(&theta, &mut b);
+        beta = b;
+    } else if kf > 0 {
         let mut b1 = beta.clone();
         let m = optim::minimise(
             &mut |t: &[f64]| {
@@ -666,9 +677,9 @@ pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
             &vec![0.0; kf],
             &vec![f64::INFINITY; kf],
             &optim::Options {
-                ftol_abs: 1e-6,
-                xtol_abs: 1e-4,
-                max_restarts: 1,
+                ftol_abs: 1e-5,
+                xtol_abs: 1e-3,
+                max_restarts: 0,
                 ..nm
             },
         );

@@ -186,7 +186,6 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
     let null_pr = pr.without_column(0);
     let k = t.y.iter().filter(|&&b| b).count();
     let alike = k == 0 || k == t.len();
-    let null = glmm::fit(&null_pr, &FitOptions::default());
     let fit = if alike {
         notes.push(format!(
             "every trial {} the JPHMM: the log-odds estimate is infinite (no interval); \
@@ -204,6 +203,9 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
         }
         Some(f)
     };
+    // The null model is fitted from scratch, both stages (started from the
+    // full model's SDs it can stop in a worse local optimum).
+    let null = glmm::fit(&null_pr, &FitOptions::default());
     let dev1 = fit.as_ref().map_or(0.0, |f| f.deviance);
     let lr_chi2 = (null.deviance - dev1).max(0.0);
     let lr_p = chi2_sf(lr_chi2, 1);

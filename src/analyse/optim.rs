@@ -26,10 +26,10 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            ftol_abs: 1e-10,
-            xtol_abs: 1e-7,
+            ftol_abs: 1e-9,
+            xtol_abs: 1e-6,
             max_evals: 5000,
-            max_restarts: 4,
+            max_restarts: 2,
         }
     }
 }
