@@ -1,7 +1,8 @@
 # The reference side of benches/glmm_vs_lme4.sh (R with lme4).
 #
-#   Rscript glmm_vs_lme4.R simulate OUTDIR SEED SUBJECTS POOL TRIALS B1,B2,B3,B4 SD_S SD_J SD_C
-#       writes session CSVs (the jphmm results schema) of a simulated study:
+#   Rscript glmm_vs_lme4.R simulate OUTDIR SEED SUBJECTS POOL TRIALS B1,B2,B3,B4 SD_S SD_J SD_C [SHIFT]
+#       writes session CSVs (the jphmm results schema) of a simulated study
+#       (SHIFT, default 0, is added to subject s01's effect: an outlier):
 #       SUBJECTS subjects of TRIALS recorded trials each, every trial's comparison
 #       uniform over the four, stimuli dealt from decks of POOL per type, and
 #       logit P(chose JPHMM) = B[comparison] + b_subject + b_jphmm_stim + b_comp_stim.
@@ -18,10 +19,11 @@ suppressMessages(library(lme4))
 args <- commandArgs(trailingOnly = TRUE)
 comparisons <- c("original", "appearance_hmm", "pathlet_hmm", "smoothed_pathlet_hmm")
 
-simulate <- function(out, seed, subjects, pool, trials, beta, sd) {
+simulate <- function(out, seed, subjects, pool, trials, beta, sd, shift = 0) {
   set.seed(seed)
   dir.create(file.path(out, "sim"), recursive = TRUE, showWarnings = FALSE)
   bs <- rnorm(subjects, 0, sd[1])
+  bs[1] <- bs[1] + shift
   bj <- rnorm(pool, 0, sd[2])
   bc <- matrix(rnorm(4 * pool, 0, sd[3]), 4)
   deal <- function(deck) {
@@ -209,7 +211,7 @@ compare <- function(lme4_csv, jphmm_json, label) {
 switch(args[1],
   simulate = simulate(args[2], as.integer(args[3]), as.integer(args[4]), as.integer(args[5]),
                       as.integer(args[6]), as.numeric(strsplit(args[7], ",")[[1]]),
-                      as.numeric(args[8:10])),
+                      as.numeric(args[8:10]), if (length(args) > 10) as.numeric(args[11]) else 0),
   fit = fit_dir(args[2], args[3] == "1", args[4]),
   compare = compare(args[2], args[3], args[4]),
   stop("unknown mode ", args[1])

@@ -698,6 +698,9 @@ pub fn csv(a: &Analysis, by_subject: bool) -> String {
         // With --mixed every row gets the `mixed_*` columns (empty on
         // per-subject rows: the model is fitted to the pooled trials).
         let rows = records(a, by_subject);
+        if rows.is_empty() {
+            return String::new();
+        }
         let (head, base) = string_records(&rows);
         let empty = MixedRow::default();
         let m: Vec<MixedRow> = rows

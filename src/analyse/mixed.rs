@@ -188,8 +188,8 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
     let alike = k == 0 || k == t.len();
     let fit = if alike {
         notes.push(format!(
-            "every trial {} the JPHMM: the log-odds estimate is infinite (no interval); \
-             the LR test compares the null model with that limit",
+            "every trial {} the JPHMM: the log-odds estimate is infinite (no interval), \
+             and the LR test compares the null model with that limit",
             if k == 0 { "rejected" } else { "chose" }
         ));
         None
@@ -216,10 +216,17 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
     if let Some(f) = &fit {
         let sing: Vec<&str> = f.singular().iter().map(|&j| FACTORS[factors[j]]).collect();
         if !sing.is_empty() {
-            notes.push(format!(
-                "singular fit: the {} SD is estimated as 0 (that random effect drops out)",
-                sing.join(" and ")
-            ));
+            notes.push(if sing.len() == 1 {
+                format!(
+                    "singular fit: the {} SD is estimated as 0 (that random effect drops out)",
+                    sing[0]
+                )
+            } else {
+                format!(
+                    "singular fit: the {} SDs are estimated as 0 (those random effects drop out)",
+                    sing.join(" and ")
+                )
+            });
         }
         if !f.converged {
             notes.push("the optimiser did not converge".into());

@@ -22,6 +22,11 @@
 //! resumed to its end) is analysed with the trials it recorded, and counted
 //! ([`Analysis::incomplete_sessions`]); [`AnalyseOptions::complete_only`]
 //! (`--complete-only`) analyses completed sessions only.
+//!
+//! With [`AnalyseOptions::mixed`] (`--mixed`) each comparison is also fitted
+//! with a logistic mixed model of "chose the JPHMM" with crossed random
+//! intercepts for subject and stimuli ([`mixed`], numerics in [`glmm`]);
+//! [`power`] simulates studies from that model (`jphmm power`).
 
 pub mod format;
 pub mod glmm;

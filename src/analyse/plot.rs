@@ -209,8 +209,13 @@ pub fn render_effects_rgb(a: &Analysis) -> Result<(u32, u32, Vec<u8>)> {
                 };
                 let Some(eff) = c.effects.iter().find(|e| e.factor == *factor) else {
                     let area = area.titled(&title, ("sans-serif", 17)).map_err(draw_err)?;
+                    let why = if c.row.model == "none" {
+                        "no fit: every response alike (see the notes)"
+                    } else {
+                        "not in the model (see the notes)"
+                    };
                     area.draw(&Text::new(
-                        "not in the model (see the notes)",
+                        why,
                         (30, 60),
                         ("sans-serif", 16)
                             .into_font()
