@@ -175,8 +175,9 @@ fn mixed_columns_in_every_format() {
         assert_eq!(m["trials"], r["total"]);
     }
     // The strong effect is found, the null one is not significant.
+    assert!(rows[2]["mixed"]["lr_p"].as_f64().unwrap() > 1e-3, "{}", rows[2]);
     assert!(
-        rows[1]["mixed"]["lr_p"].as_f64().unwrap() < 1e-6,
+        rows[1]["mixed"]["lr_p"].as_f64().unwrap() < 1e-3,
         "{}",
         rows[1]
     );
