@@ -175,7 +175,11 @@ fn mixed_columns_in_every_format() {
         assert_eq!(m["trials"], r["total"]);
     }
     // The strong effect is found, the null one is not significant.
-    assert!(rows[2]["mixed"]["lr_p"].as_f64().unwrap() > 1e-3, "{}", rows[2]);
+    assert!(
+        rows[2]["mixed"]["lr_p"].as_f64().unwrap() > 1e-3,
+        "{}",
+        rows[2]
+    );
     assert!(
         rows[1]["mixed"]["lr_p"].as_f64().unwrap() < 1e-3,
         "{}",
@@ -212,7 +216,8 @@ fn mixed_columns_in_every_format() {
     let plain = common::ok(&["analyse", d, "--format", "csv"]);
     assert!(!plain.contains("mixed_"), "{plain}");
     let plain = common::ok(&["analyse", d, "--format", "json"]);
-    assert!(!plain.contains("\"mixed\""));
+    let v: serde_json::Value = serde_json::from_str(&plain).unwrap();
+    assert!(v[0].get("mixed").is_none(), "{plain}");
 }
 
 #[test]
@@ -456,6 +461,18 @@ fn power_from_results() {
     assert_eq!(sc.len(), 3, "{json}");
     assert_eq!(sc[1]["comparison"], "appearance_hmm");
     assert!(sc[1]["log_odds"].as_f64().unwrap() > 1.0);
+    // Never written into the results read.
+    let inside = dir.path().join("p.png");
+    let (ok, _, err) = common::run(&[
+        "power",
+        "--experiment",
+        "experiments/quick.toml",
+        "--from",
+        dir.path().to_str().unwrap(),
+        "--plot",
+        inside.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("refusing"), "{err}");
     // The experiment name differs: a note says whose estimates are used.
     assert!(
         v["notes"]

@@ -222,9 +222,9 @@ impl Layout {
         let mut offset = vec![0usize; kf];
         let mut m = 0;
         let mut owner: Vec<(usize, usize)> = (0..qe).map(|j| (e, j)).collect();
-        for k in 0..kf {
+        for (k, off) in offset.iter_mut().enumerate() {
             if k != e {
-                offset[k] = m;
+                *off = m;
                 m += pr.levels[k];
                 owner.extend((0..pr.levels[k]).map(|j| (k, j)));
             }
@@ -347,6 +347,8 @@ impl Layout {
     }
 }
 
+// The loops below walk several arrays indexed by the same level.
+#[allow(clippy::needless_range_loop)]
 impl Factored {
     /// Solves (LLᵀ) x = r by block elimination.
     fn solve(&self, lay: &Layout, r: &[f64]) -> Vec<f64> {
@@ -556,7 +558,7 @@ impl<'a> Deviance<'a> {
             };
             let delta = ch.solve(&grad);
             let dec = grad.dot(&delta);
-            if !(dec > 1e-11 * (1.0 + m.deviance)) {
+            if dec.is_nan() || dec <= 1e-11 * (1.0 + m.deviance) {
                 return m.deviance;
             }
             let mut step = 1.0;

@@ -56,7 +56,7 @@ pub struct AnalyseArgs {
 }
 
 /// Refuses a plot path inside the results directory: the analysis never writes there.
-fn check_plot_path(dir: &Path, plot: &Path, flag: &str) -> anyhow::Result<()> {
+pub(crate) fn check_plot_path(dir: &Path, plot: &Path, flag: &str) -> anyhow::Result<()> {
     if !plot
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("png"))

@@ -276,6 +276,9 @@ fn text(
 
 /// Runs `jphmm power`.
 pub fn run(args: PowerArgs) -> anyhow::Result<()> {
+    if let (Some(p), Some(dir)) = (&args.plot, &args.from) {
+        super::analyse::check_plot_path(dir, p, "--plot")?;
+    }
     if let Some(p) = &args.plot {
         if !p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
             anyhow::bail!(
