@@ -512,3 +512,35 @@ fn power_bad_input() {
     ]);
     assert!(!ok && err.contains("/nonexistent.toml"), "{err}");
 }
+
+#[test]
+fn runaway_sds_give_no_wald_interval() {
+    // The small fixture: 3 subjects and a handful of trials per comparison,
+    // where the Laplace likelihood grows without bound in some SDs.
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/results/small");
+    let json = common::ok(&[
+        "analyse",
+        d.to_str().unwrap(),
+        "--mixed",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let mut runaway = 0;
+    for r in v.as_array().unwrap() {
+        let m = &r["mixed"];
+        let notes = m["notes"].as_str().unwrap();
+        let sds = ["sd_subject", "sd_jphmm_stimulus", "sd_comparison_stimulus"];
+        let at_bound = sds
+            .iter()
+            .any(|k| m[k].as_f64().is_some_and(|s| s >= 10.0 - 1e-6));
+        if at_bound {
+            runaway += 1;
+            assert!(notes.contains("ran to its bound"), "{m}");
+            assert!(m["ci_low"].is_null() && m["wald_p"].is_null(), "{m}");
+        }
+    }
+    assert!(runaway > 0, "{json}");
+    let text = common::ok(&["analyse", d.to_str().unwrap(), "--mixed"]);
+    assert!(text.contains("at a bound"), "{text}");
+}

@@ -138,6 +138,8 @@ fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
 fn fit_word(m: &MixedRow) -> &'static str {
     if m.model == "none" {
         "no estimate"
+    } else if m.notes.contains("ran to its bound") || m.notes.contains("reached its bound") {
+        "at a bound"
     } else if !m.converged {
         "not converged"
     } else if m.singular {
@@ -215,7 +217,7 @@ pub const MIXED_FOOTNOTE: &str = "Mixed model: logistic regression of \"chose th
 intercepts for subject, JPHMM stimulus and comparison stimulus, fit by the Laplace approximation (as lme4::glmer). \
 % JPHMM = logistic(intercept), 95% Wald interval; Wald and likelihood-ratio tests against 50%. \
 SD: random-intercept standard deviations on the log-odds scale (- = not in the model). \
-fit: singular = some SD estimated as 0.";
+fit: singular = some SD estimated as 0; at a bound = an SD or the intercept ran to its bound (no interval).";
 
 /// The mixed model's notes, one line each, prefixed by the comparison.
 fn mixed_notes(mixed: &[MixedComparison]) -> Vec<String> {

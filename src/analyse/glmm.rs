@@ -76,6 +76,10 @@ use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 /// Bounds on the fixed effects (log-odds): far beyond any finite data's
 /// estimate; a fit that reaches them has (quasi-)separated data.
 pub const BETA_BOUND: f64 = 25.0;
+/// Bound on the SDs (log-odds): an SD of 10 is a factor whose levels decide
+/// the response outright; a fit that reaches it has too few trials per level
+/// for the Laplace likelihood to be bounded (it grows as the SD grows).
+pub const THETA_BOUND: f64 = 10.0;
 /// An estimated SD below this makes the fit singular (lme4's `isSingular` tolerance).
 pub const SINGULAR_TOL: f64 = 1e-4;
 /// An SD closer than this to 0 is set to 0 when that does not worsen the fit (glmer's `boundary.tol`).
@@ -152,6 +156,12 @@ impl Fit {
     /// Whether a fixed effect sits on its bound (separated data: no finite estimate).
     pub fn separated(&self) -> bool {
         self.beta.iter().any(|b| b.abs() >= BETA_BOUND - 1e-6)
+    }
+    /// Indices of the factors whose SD ran to [`THETA_BOUND`] (not estimable).
+    pub fn unbounded(&self) -> Vec<usize> {
+        (0..self.theta.len())
+            .filter(|&k| self.theta[k] >= THETA_BOUND - 1e-6)
+            .collect()
     }
 }
 
@@ -677,7 +687,7 @@ pub fn fit_from(pr: &Problem, opts: &FitOptions, theta0: Option<&[f64]>) -> Fit 
             &theta,
             &vec![0.2; kf],
             &vec![0.0; kf],
-            &vec![f64::INFINITY; kf],
+            &vec![THETA_BOUND; kf],
             &optim::Options {
                 ftol_abs: 1e-5,
                 xtol_abs: 1e-3,
@@ -701,7 +711,7 @@ pub fn fit_from(pr: &Problem, opts: &FitOptions, theta0: Option<&[f64]>) -> Fit 
         .map(|i| if i < kf { 0.0 } else { -BETA_BOUND })
         .collect();
     let upper: Vec<f64> = (0..np)
-        .map(|i| if i < kf { f64::INFINITY } else { BETA_BOUND })
+        .map(|i| if i < kf { THETA_BOUND } else { BETA_BOUND })
         .collect();
     let mut m = optim::minimise(
         &mut |v: &[f64]| dev.eval(&v[..kf], &v[kf..]),

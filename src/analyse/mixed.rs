@@ -163,6 +163,11 @@ pub struct Test {
     pub wald_p: Option<f64>,
 }
 
+/// Whether a fit's Wald statistics mean anything: no parameter on its bound.
+fn reliable(f: &Fit) -> bool {
+    !f.separated() && f.unbounded().is_empty()
+}
+
 fn normal() -> Normal {
     Normal::new(0.0, 1.0).expect("standard normal")
 }
@@ -201,6 +206,18 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
                 glmm::BETA_BOUND
             ));
         }
+        let runaway: Vec<&str> = f.unbounded().iter().map(|&j| FACTORS[factors[j]]).collect();
+        if !runaway.is_empty() {
+            notes.push(
+                format!(
+                    "the {} SD ran to its bound ({}): too few trials per level to estimate it; \
+                 no Wald interval (the LR test is reported, but is unreliable)",
+                    runaway.join(" and "),
+                    glmm::THETA_BOUND
+                )
+                .replace("; ", ", "),
+            );
+        }
         Some(f)
     };
     // The null model is fitted from scratch, both stages (started from the
@@ -211,7 +228,7 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
     let lr_p = chi2_sf(lr_chi2, 1);
     let wald_p = fit.as_ref().and_then(|f| {
         let se = f.se[0]?;
-        (se > 0.0 && !f.separated()).then(|| 2.0 * normal().cdf(-(f.beta[0] / se).abs()))
+        (se > 0.0 && reliable(f)).then(|| 2.0 * normal().cdf(-(f.beta[0] / se).abs()))
     });
     if let Some(f) = &fit {
         let sing: Vec<&str> = f.singular().iter().map(|&j| FACTORS[factors[j]]).collect();
@@ -339,7 +356,7 @@ pub fn analyse_trials(t: &Trials, opts: &MixedOptions) -> (MixedRow, Vec<Effects
                     mode_sds: f.mode_sds.get(j).cloned().unwrap_or_default(),
                 });
             }
-            let finite = !f.separated();
+            let finite = reliable(f);
             let b0 = f.beta[0];
             let ci = f.se[0]
                 .filter(|_| finite)
