@@ -49,6 +49,9 @@
 //! A θₖ within 10⁻⁵ of 0 is set to 0 when that does not increase the
 //! deviance (glmer's `boundary.tol`); a fit with some θₖ < 10⁻⁴ is
 //! *singular* (lme4's `isSingular`): that variance component is estimated as 0.
+//! Unlike glmer, θ is also bounded above ([`THETA_BOUND`]): with very few
+//! trials per level the Laplace deviance can keep decreasing as an SD grows,
+//! and an estimate at that bound is reported as such rather than as a number.
 //!
 //! # Standard errors
 //!
