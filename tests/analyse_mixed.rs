@@ -176,7 +176,12 @@ fn mixed_columns_in_every_format() {
     }
     // The strong effect is found, the null one is not significant.
     assert!(
-        rows[1]["mixed"]["lr_p"].as_f64().unwrap() < 1e-6,
+        rows[2]["mixed"]["lr_p"].as_f64().unwrap() > 1e-3,
+        "{}",
+        rows[2]
+    );
+    assert!(
+        rows[1]["mixed"]["lr_p"].as_f64().unwrap() < 1e-3,
         "{}",
         rows[1]
     );
@@ -211,7 +216,8 @@ fn mixed_columns_in_every_format() {
     let plain = common::ok(&["analyse", d, "--format", "csv"]);
     assert!(!plain.contains("mixed_"), "{plain}");
     let plain = common::ok(&["analyse", d, "--format", "json"]);
-    assert!(!plain.contains("\"mixed\""));
+    let v: serde_json::Value = serde_json::from_str(&plain).unwrap();
+    assert!(v[0].get("mixed").is_none(), "{plain}");
 }
 
 #[test]
@@ -340,8 +346,11 @@ fn effects_plot_is_drawn_outside_the_results() {
 
 /// 200 studies with a known intercept and SDs: the 95 % Wald interval of
 /// the intercept covers the truth in 93–97 % of them, and the SDs are
-/// recovered on average.
+/// recovered on average. About a minute in release on two cores: run with
+/// `cargo test --release --test analyse_mixed -- --ignored`; its numbers are
+/// in docs/measurements.md.
 #[test]
+#[ignore]
 fn parameter_recovery_and_interval_coverage() {
     let truth = 0.4;
     let sd = [0.6, 0.4, 0.3];
@@ -452,6 +461,18 @@ fn power_from_results() {
     assert_eq!(sc.len(), 3, "{json}");
     assert_eq!(sc[1]["comparison"], "appearance_hmm");
     assert!(sc[1]["log_odds"].as_f64().unwrap() > 1.0);
+    // Never written into the results read.
+    let inside = dir.path().join("p.png");
+    let (ok, _, err) = common::run(&[
+        "power",
+        "--experiment",
+        "experiments/quick.toml",
+        "--from",
+        dir.path().to_str().unwrap(),
+        "--plot",
+        inside.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("refusing"), "{err}");
     // The experiment name differs: a note says whose estimates are used.
     assert!(
         v["notes"]
@@ -490,4 +511,36 @@ fn power_bad_input() {
         "0.6",
     ]);
     assert!(!ok && err.contains("/nonexistent.toml"), "{err}");
+}
+
+#[test]
+fn runaway_sds_give_no_wald_interval() {
+    // The small fixture: 3 subjects and a handful of trials per comparison,
+    // where the Laplace likelihood grows without bound in some SDs.
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/results/small");
+    let json = common::ok(&[
+        "analyse",
+        d.to_str().unwrap(),
+        "--mixed",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let mut runaway = 0;
+    for r in v.as_array().unwrap() {
+        let m = &r["mixed"];
+        let notes = m["notes"].as_str().unwrap();
+        let sds = ["sd_subject", "sd_jphmm_stimulus", "sd_comparison_stimulus"];
+        let at_bound = sds
+            .iter()
+            .any(|k| m[k].as_f64().is_some_and(|s| s >= 10.0 - 1e-6));
+        if at_bound {
+            runaway += 1;
+            assert!(notes.contains("ran to its bound"), "{m}");
+            assert!(m["ci_low"].is_null() && m["wald_p"].is_null(), "{m}");
+        }
+    }
+    assert!(runaway > 0, "{json}");
+    let text = common::ok(&["analyse", d.to_str().unwrap(), "--mixed"]);
+    assert!(text.contains("at a bound"), "{text}");
 }

@@ -49,6 +49,9 @@
 //! A θₖ within 10⁻⁵ of 0 is set to 0 when that does not increase the
 //! deviance (glmer's `boundary.tol`); a fit with some θₖ < 10⁻⁴ is
 //! *singular* (lme4's `isSingular`): that variance component is estimated as 0.
+//! Unlike glmer, θ is also bounded above ([`THETA_BOUND`]): with very few
+//! trials per level the Laplace deviance can keep decreasing as an SD grows,
+//! and an estimate at that bound is reported as such rather than as a number.
 //!
 //! # Standard errors
 //!
@@ -76,6 +79,10 @@ use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 /// Bounds on the fixed effects (log-odds): far beyond any finite data's
 /// estimate; a fit that reaches them has (quasi-)separated data.
 pub const BETA_BOUND: f64 = 25.0;
+/// Bound on the SDs (log-odds): an SD of 10 is a factor whose levels decide
+/// the response outright; a fit that reaches it has too few trials per level
+/// for the Laplace likelihood to be bounded (it grows as the SD grows).
+pub const THETA_BOUND: f64 = 10.0;
 /// An estimated SD below this makes the fit singular (lme4's `isSingular` tolerance).
 pub const SINGULAR_TOL: f64 = 1e-4;
 /// An SD closer than this to 0 is set to 0 when that does not worsen the fit (glmer's `boundary.tol`).
@@ -153,6 +160,12 @@ impl Fit {
     pub fn separated(&self) -> bool {
         self.beta.iter().any(|b| b.abs() >= BETA_BOUND - 1e-6)
     }
+    /// Indices of the factors whose SD ran to [`THETA_BOUND`] (not estimable).
+    pub fn unbounded(&self) -> Vec<usize> {
+        (0..self.theta.len())
+            .filter(|&k| self.theta[k] >= THETA_BOUND - 1e-6)
+            .collect()
+    }
 }
 
 /// What [`fit`] computes besides the estimates.
@@ -222,9 +235,9 @@ impl Layout {
         let mut offset = vec![0usize; kf];
         let mut m = 0;
         let mut owner: Vec<(usize, usize)> = (0..qe).map(|j| (e, j)).collect();
-        for k in 0..kf {
+        for (k, off) in offset.iter_mut().enumerate() {
             if k != e {
-                offset[k] = m;
+                *off = m;
                 m += pr.levels[k];
                 owner.extend((0..pr.levels[k]).map(|j| (k, j)));
             }
@@ -347,6 +360,8 @@ impl Layout {
     }
 }
 
+// The loops below walk several arrays indexed by the same level.
+#[allow(clippy::needless_range_loop)]
 impl Factored {
     /// Solves (LLᵀ) x = r by block elimination.
     fn solve(&self, lay: &Layout, r: &[f64]) -> Vec<f64> {
@@ -556,7 +571,7 @@ impl<'a> Deviance<'a> {
             };
             let delta = ch.solve(&grad);
             let dec = grad.dot(&delta);
-            if !(dec > 1e-11 * (1.0 + m.deviance)) {
+            if dec.is_nan() || dec <= 1e-11 * (1.0 + m.deviance) {
                 return m.deviance;
             }
             let mut step = 1.0;
@@ -642,6 +657,12 @@ fn glm_start(pr: &Problem) -> Vec<f64> {
 /// Fits the model: glmer's two stages, the boundary check, then the
 /// standard errors and conditional modes asked for (see the module docs).
 pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
+    fit_from(pr, opts, None)
+}
+
+/// [`fit`], optionally starting the second stage from given SDs `theta0`
+/// (skipping the first stage), e.g. a null model's fit from the full model's SDs.
+pub fn fit_from(pr: &Problem, opts: &FitOptions, theta0: Option<&[f64]>) -> Fit {
     let kf = pr.factors.len();
     let p = pr.p();
     let mut beta = glm_start(pr);
@@ -650,7 +671,12 @@ pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
     let mut evals = 0;
     // Stage 1: θ alone, β at its joint mode with u.
     let mut theta = vec![1.0; kf];
-    if kf > 0 {
+    if let Some(t0) = theta0.filter(|t| t.len() == kf) {
+        theta = t0.iter().map(|t| t.abs()).collect();
+        let mut b = beta.clone();
+        dev.eval_joint(&theta, &mut b);
+        beta = b;
+    } else if kf > 0 {
         let mut b1 = beta.clone();
         let m = optim::minimise(
             &mut |t: &[f64]| {
@@ -664,11 +690,11 @@ pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
             &theta,
             &vec![0.2; kf],
             &vec![0.0; kf],
-            &vec![f64::INFINITY; kf],
+            &vec![THETA_BOUND; kf],
             &optim::Options {
-                ftol_abs: 1e-6,
-                xtol_abs: 1e-4,
-                max_restarts: 1,
+                ftol_abs: 1e-5,
+                xtol_abs: 1e-3,
+                max_restarts: 0,
                 ..nm
             },
         );
@@ -688,7 +714,7 @@ pub fn fit(pr: &Problem, opts: &FitOptions) -> Fit {
         .map(|i| if i < kf { 0.0 } else { -BETA_BOUND })
         .collect();
     let upper: Vec<f64> = (0..np)
-        .map(|i| if i < kf { f64::INFINITY } else { BETA_BOUND })
+        .map(|i| if i < kf { THETA_BOUND } else { BETA_BOUND })
         .collect();
     let mut m = optim::minimise(
         &mut |v: &[f64]| dev.eval(&v[..kf], &v[kf..]),

@@ -163,6 +163,11 @@ pub struct Test {
     pub wald_p: Option<f64>,
 }
 
+/// Whether a fit's Wald statistics mean anything: no parameter on its bound.
+fn reliable(f: &Fit) -> bool {
+    !f.separated() && f.unbounded().is_empty()
+}
+
 fn normal() -> Normal {
     Normal::new(0.0, 1.0).expect("standard normal")
 }
@@ -186,11 +191,10 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
     let null_pr = pr.without_column(0);
     let k = t.y.iter().filter(|&&b| b).count();
     let alike = k == 0 || k == t.len();
-    let null = glmm::fit(&null_pr, &FitOptions::default());
     let fit = if alike {
         notes.push(format!(
-            "every trial {} the JPHMM: the log-odds estimate is infinite (no interval); \
-             the LR test compares the null model with that limit",
+            "every trial {} the JPHMM: the log-odds estimate is infinite (no interval), \
+             and the LR test compares the null model with that limit",
             if k == 0 { "rejected" } else { "chose" }
         ));
         None
@@ -202,22 +206,44 @@ pub fn test_half(t: &Trials, opts: &MixedOptions, fit_opts: &FitOptions) -> Test
                 glmm::BETA_BOUND
             ));
         }
+        let runaway: Vec<&str> = f.unbounded().iter().map(|&j| FACTORS[factors[j]]).collect();
+        if !runaway.is_empty() {
+            notes.push(
+                format!(
+                    "the {} SD ran to its bound ({}): too few trials per level to estimate it; \
+                 no Wald interval (the LR test is reported, but is unreliable)",
+                    runaway.join(" and "),
+                    glmm::THETA_BOUND
+                )
+                .replace("; ", ", "),
+            );
+        }
         Some(f)
     };
+    // The null model is fitted from scratch, both stages (started from the
+    // full model's SDs it can stop in a worse local optimum).
+    let null = glmm::fit(&null_pr, &FitOptions::default());
     let dev1 = fit.as_ref().map_or(0.0, |f| f.deviance);
     let lr_chi2 = (null.deviance - dev1).max(0.0);
     let lr_p = chi2_sf(lr_chi2, 1);
     let wald_p = fit.as_ref().and_then(|f| {
         let se = f.se[0]?;
-        (se > 0.0 && !f.separated()).then(|| 2.0 * normal().cdf(-(f.beta[0] / se).abs()))
+        (se > 0.0 && reliable(f)).then(|| 2.0 * normal().cdf(-(f.beta[0] / se).abs()))
     });
     if let Some(f) = &fit {
         let sing: Vec<&str> = f.singular().iter().map(|&j| FACTORS[factors[j]]).collect();
         if !sing.is_empty() {
-            notes.push(format!(
-                "singular fit: the {} SD is estimated as 0 (that random effect drops out)",
-                sing.join(" and ")
-            ));
+            notes.push(if sing.len() == 1 {
+                format!(
+                    "singular fit: the {} SD is estimated as 0 (that random effect drops out)",
+                    sing[0]
+                )
+            } else {
+                format!(
+                    "singular fit: the {} SDs are estimated as 0 (those random effects drop out)",
+                    sing.join(" and ")
+                )
+            });
         }
         if !f.converged {
             notes.push("the optimiser did not converge".into());
@@ -330,7 +356,7 @@ pub fn analyse_trials(t: &Trials, opts: &MixedOptions) -> (MixedRow, Vec<Effects
                     mode_sds: f.mode_sds.get(j).cloned().unwrap_or_default(),
                 });
             }
-            let finite = !f.separated();
+            let finite = reliable(f);
             let b0 = f.beta[0];
             let ci = f.se[0]
                 .filter(|_| finite)
