@@ -18,3 +18,18 @@ jphmm_binary() {
     JP=${CARGO_TARGET_DIR:-target}/release/jphmm
   fi
 }
+
+# dlib_setup VENV WORK: a throwaway virtualenv VENV with dlib (PyPI `dlib-bin`), numpy
+# and pillow; sets PY to its python and MODEL to dlib's 68-point shape predictor in
+# WORK, taken from the `face-recognition-models` sdist on PyPI when missing.
+dlib_setup() {
+  local venv=$1 work=$2
+  venv "$venv" "dlib, numpy, PIL" dlib-bin numpy pillow
+  PY="$venv/bin/python"
+  MODEL="$work/shape_predictor_68_face_landmarks.dat"
+  if [ ! -f "$MODEL" ]; then
+    "$venv/bin/pip" download -q --no-binary :all: --no-deps -d "$work/sdist" face-recognition-models
+    tar -xzf "$work"/sdist/face_recognition_models-*.tar.gz -C "$work/sdist" --wildcards '*/shape_predictor_68_face_landmarks.dat'
+    find "$work/sdist" -name shape_predictor_68_face_landmarks.dat -exec mv {} "$MODEL" \;
+  fi
+}

@@ -25,14 +25,7 @@ WORK=${WORK:-/tmp/dlib_bench}
 mkdir -p "$WORK"
 command -v ffmpeg >/dev/null || { echo "ffmpeg is needed: run ./scripts/test, which installs it" >&2; exit 1; }
 
-venv "$VENV" "dlib, numpy, PIL" dlib-bin numpy pillow
-PY="$VENV/bin/python"
-MODEL="$WORK/shape_predictor_68_face_landmarks.dat"
-if [ ! -f "$MODEL" ]; then
-  "$VENV/bin/pip" download -q --no-binary :all: --no-deps -d "$WORK/sdist" face-recognition-models
-  tar -xzf "$WORK"/sdist/face_recognition_models-*.tar.gz -C "$WORK/sdist" --wildcards '*/shape_predictor_68_face_landmarks.dat'
-  find "$WORK/sdist" -name shape_predictor_68_face_landmarks.dat -exec mv {} "$MODEL" \;
-fi
+dlib_setup "$VENV" "$WORK"
 jphmm_binary
 export JPHMM_NO_PROGRESS=1
 

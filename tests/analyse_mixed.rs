@@ -90,10 +90,11 @@ fn write_study(
                 response: Some(if chose { side } else { side.other() }),
                 chose_jphmm: Some(chose),
                 rt_ms: Some(700.0),
-                onset_unix_ms: 1_797_000_000_000 + u64::from(trial) * 16_000,
+                onset_unix_ms: 1_797_847_200_000 + u64::from(trial) * 16_000, // the session id's time
                 frames_shown: 250,
                 frames_dropped: 0,
                 playback_ms: Some(10_000.0),
+                focus_lost: None,
             });
         }
     }

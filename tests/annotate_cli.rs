@@ -167,20 +167,18 @@ fn frames_that_do_not_exist_are_refused() {
     // 68-point template: every check passes, only the window cannot open.
     let start = d.path().join("fit");
     write_pts(&pts_path(&start, 2), &vec![[5.0, 5.0]; 68]).unwrap();
-    let (ok, err) = annotate(&[
-        "--video",
-        s(&act),
-        "--frames",
-        "2,4",
-        "--start",
-        s(&start),
-        "--out",
-        s(&out),
-    ]);
-    assert!(!ok);
-    assert!(
-        err.contains("marking up 2 frames") && err.contains("cannot open the annotate window"),
-        "{err}"
+    opens(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "2,4",
+            "--start",
+            s(&start),
+            "--out",
+            s(&out),
+        ],
+        2,
     );
     // With starting points of another layout, the template cannot serve.
     let frames = d.path().join("frames");
@@ -302,20 +300,18 @@ fn aam_mean_shape_start_and_an_aam_of_another_layout() {
     assert!(built.status.success(), "{built:?}");
     let out = d.path().join("out");
     // Every check passes; only the window cannot open without a display.
-    let (ok, err) = annotate(&[
-        "--video",
-        s(&act),
-        "--frames",
-        "1,3",
-        "--aam",
-        s(&aam),
-        "--out",
-        s(&out),
-    ]);
-    assert!(!ok);
-    assert!(
-        err.contains("marking up 2 frames") && err.contains("cannot open the annotate window"),
-        "{err}"
+    opens(
+        &[
+            "--video",
+            s(&act),
+            "--frames",
+            "1,3",
+            "--aam",
+            s(&aam),
+            "--out",
+            s(&out),
+        ],
+        2,
     );
     // Starting points of another layout than the AAM's.
     let start = d.path().join("fit");

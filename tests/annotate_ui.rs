@@ -67,6 +67,17 @@ fn drag(h: &mut Harness<'_, AnnotateApp>, from: Pos2, to: Pos2) {
     h.run_steps(2);
 }
 
+/// Asks the window to close, as its close button would, and runs one frame.
+fn request_close(h: &mut Harness<'_, AnnotateApp>) {
+    h.input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.step();
+}
+
 fn shows(h: &Harness<'_, AnnotateApp>, text: &str) -> bool {
     h.query_all_by(|n| {
         n.value().is_some_and(|v| v.contains(text)) || n.label().is_some_and(|l| l.contains(text))
@@ -202,13 +213,7 @@ fn drag_a_point_save_and_read_it_back() {
     h.key_press(Key::ArrowRight);
     h.run_steps(2);
     assert_eq!(h.state().editor().unsaved(), vec![2]);
-    h.input_mut()
-        .viewports
-        .entry(egui::ViewportId::ROOT)
-        .or_default()
-        .events
-        .push(egui::ViewportEvent::Close);
-    h.step();
+    request_close(&mut h);
     assert!(
         h.state().status().contains("unsaved changes"),
         "{}",
@@ -363,13 +368,7 @@ fn mark_up_a_raw_video_from_nothing_then_bootstrap() {
     }
     assert_eq!(h.state().editor().unsaved(), vec![1, 5, 8]);
     // Closing is refused once; the warning names the key that saves them all.
-    h.input_mut()
-        .viewports
-        .entry(egui::ViewportId::ROOT)
-        .or_default()
-        .events
-        .push(egui::ViewportEvent::Close);
-    h.step();
+    request_close(&mut h);
     assert!(
         h.state().status().contains("Ctrl+Shift+S"),
         "{}",
