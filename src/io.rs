@@ -158,6 +158,18 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(sha256_hex(&b))
 }
 
+/// Syncs a directory so that a newly created or renamed file's entry in it is
+/// durable (Unix; elsewhere a no-op). Errors are ignored: the file itself is
+/// already synced, and not every file system can sync a directory.
+pub fn sync_dir(dir: &Path) {
+    #[cfg(unix)]
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    #[cfg(not(unix))]
+    let _ = dir;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -24,16 +24,6 @@ fn csv_line(r: &TrialRecord, columns: usize) -> Vec<u8> {
     w.into_inner().expect("flushing a Vec cannot fail")
 }
 
-/// Syncs a directory so that a newly created file's entry is durable (Unix).
-fn sync_dir(dir: &Path) {
-    #[cfg(unix)]
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
-}
-
 /// Appends rows to a session CSV, writing the header first; each append is
 /// flushed and fsynced, so a crash loses at most the row being written.
 #[derive(Debug)]
@@ -189,7 +179,7 @@ impl ResultsWriter {
         file.write_all(&header_line())
             .map_err(|e| Error::io(path, e))?;
         file.sync_all().map_err(|e| Error::io(path, e))?;
-        sync_dir(dir);
+        crate::io::sync_dir(dir);
         Ok(ResultsWriter {
             path: path.to_path_buf(),
             file,

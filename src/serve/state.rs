@@ -382,15 +382,6 @@ fn write_new(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     f.sync_all()
 }
 
-fn sync_dir(dir: &Path) {
-    #[cfg(unix)]
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
-}
-
 /// The temporary name of a new session's file `name` in `dir`.
 fn new_name(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!("{NEW_PREFIX}{name}"))
@@ -725,7 +716,7 @@ impl App {
         let tmp = new_name(&dir, &file_name(csv));
         if !csv.exists() && tmp.exists() {
             std::fs::rename(&tmp, csv).map_err(|e| crate::Error::io(csv, e))?;
-            sync_dir(&dir);
+            crate::io::sync_dir(&dir);
         }
         let (writer, rows) = ResultsWriter::open_append(csv)?;
         if !rows.is_empty() {
@@ -763,7 +754,7 @@ impl App {
         if !csv.exists() && tmp.exists() {
             std::fs::rename(&tmp, &csv)
                 .map_err(|e| ApiError::internal(format!("cannot create {}: {e}", csv.display())))?;
-            sync_dir(&self.results_dir());
+            crate::io::sync_dir(&self.results_dir());
         }
         let (writer, rows) =
             ResultsWriter::open_append(&csv).map_err(|e| conflict(e.to_string()))?;
@@ -840,7 +831,7 @@ impl App {
                 }
             }
         }
-        sync_dir(&dir);
+        crate::io::sync_dir(&dir);
         Ok(notes)
     }
 
