@@ -22,6 +22,13 @@ fn start(s: &jphmm::serve::bench::ServerProcess, subject: &str) -> serde_json::V
     r.json()
 }
 
+/// The rows of the area's one session CSV.
+fn recorded_rows(a: &Area) -> usize {
+    read_session_csv(&only(&a.results_dir(), "csv"))
+        .unwrap()
+        .len()
+}
+
 #[test]
 fn full_session_by_a_scripted_client() {
     let a = quick_area();
@@ -279,12 +286,7 @@ fn retries_are_idempotent_and_order_is_enforced() {
     assert_eq!(rows.len(), 1, "only trial 1 was written, once");
     let r = post(&s, "/api/trial", &trial_body(secret, 2, 50));
     assert_eq!(r.status, 200);
-    assert_eq!(
-        read_session_csv(&only(&a.results_dir(), "csv"))
-            .unwrap()
-            .len(),
-        2
-    );
+    assert_eq!(recorded_rows(&a), 2);
 }
 
 #[test]
@@ -451,12 +453,7 @@ fn oversized_bodies_are_refused() {
     let mut b = start_body("P06");
     b["user_agent"] = "x".repeat(1_000_000).into();
     refused("/api/start", &b, "oversized start");
-    assert_eq!(
-        read_session_csv(&only(&a.results_dir(), "csv"))
-            .unwrap()
-            .len(),
-        0
-    );
+    assert_eq!(recorded_rows(&a), 0);
 }
 
 #[test]
@@ -752,12 +749,7 @@ fn a_second_window_takes_over_and_the_first_is_told() {
     );
     let sa2 = wa2["secret"].as_str().unwrap();
     assert_eq!(post(&s, "/api/trial", &trial_body(sa2, 3, 50)).status, 200);
-    assert_eq!(
-        read_session_csv(&only(&a.results_dir(), "csv"))
-            .unwrap()
-            .len(),
-        3
-    );
+    assert_eq!(recorded_rows(&a), 3);
 }
 
 #[test]

@@ -96,7 +96,7 @@ pub const NEW_PREFIX: &str = ".new-";
 /// `onset_unix_ms` must lie between the session's start and the server's
 /// present, widened by this much on both sides.
 pub const CLOCK_SKEW_MS: u64 = 24 * 3600 * 1000;
-/// Earlier secrets of a session still recognised as superseded.
+/// Earlier secrets of a session still recognised as replaced by a newer window.
 const MAX_OLD_SECRETS: usize = 64;
 /// Length of a session id (`YYYYMMDDTHHMMSSZ`).
 const SESSION_ID_LEN: usize = 16;
@@ -266,7 +266,7 @@ struct Live {
     json: PathBuf,
     done: usize,
     secret: String,
-    /// Earlier secrets (oldest first), recognised as superseded.
+    /// Earlier secrets (oldest first), recognised as replaced by a newer window.
     old_secrets: VecDeque<String>,
     /// Starts so far (a session reopened from disk counts as started).
     starts: u32,
