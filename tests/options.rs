@@ -107,15 +107,21 @@ fn a_key_and_its_flag_give_the_same_options() {
         ("residual", "paced"),
         ("smoothing_period", "12.5"),
         ("holdout", "0.2"),
+        ("jphmm_innovations", "empirical"),
+        ("validation", "0.3"),
     ];
     let keys = TrainOptions::keys();
     assert_eq!(
-        pairs.len() + 1,
+        pairs.len() + 2,
         keys.len(),
-        "every key but jphmm_prune_unsupported (a switch) is set"
+        "every key but the switches jphmm_prune_unsupported and calibrate is set"
     );
-    let mut args = vec!["train".to_string(), "--jphmm-prune-unsupported".into()];
-    let mut models = String::from("[models]\njphmm_prune_unsupported = true\n");
+    let mut args = vec![
+        "train".to_string(),
+        "--jphmm-prune-unsupported".into(),
+        "--calibrate".into(),
+    ];
+    let mut models = String::from("[models]\njphmm_prune_unsupported = true\ncalibrate = true\n");
     for (k, v) in pairs {
         args.push(format!("--{}", k.replace('_', "-")));
         args.push(v.to_string());

@@ -63,6 +63,23 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 s.time_scale
             );
         }
+        if let Some(c) = &trained.calibration {
+            println!(
+                "calibration on {} validation frames (fitted on {}): {}; non-default settings need a score {:.3} below the defaults'",
+                c.validation_frames, c.fit_frames, c.criterion, c.margin
+            );
+            for (i, k) in c.candidates.iter().enumerate() {
+                println!(
+                    "  {} residual {:<11} innovations {:<9}  velocity KS {:.3}  acceleration KS {:.3}  score {:.3}",
+                    if i == c.chosen { "*" } else { " " },
+                    k.residual.as_str(),
+                    k.innovations.as_str(),
+                    k.velocity_ks,
+                    k.acceleration_ks,
+                    k.score
+                );
+            }
+        }
         for m in &trained.models {
             let sm = m.summary();
             let ll = sm["fit"]["log_likelihoods"]

@@ -379,6 +379,40 @@ impl ConditionalGaussian {
         sample_with(mean, &self.chol, rng)
     }
 
+    /// The whitened innovation `L⁻¹(x − mean)` of an output-block value `x`
+    /// about a conditional mean from [`Self::mean_given`] (`K₂|₁ = L Lᵀ`).
+    ///
+    /// Panics if `x` or `mean` does not have the output block's length.
+    pub(crate) fn whiten(&self, x: &[f64], mean: &[f64]) -> Vec<f64> {
+        assert!(
+            x.len() == self.dim() && mean.len() == self.dim(),
+            "ConditionalGaussian::whiten: dimension mismatch"
+        );
+        let mut r: Vec<f64> = x.iter().zip(mean).map(|(a, b)| a - b).collect();
+        forward_substitute(&self.chol, &mut r);
+        r
+    }
+
+    /// `mean + L z` for a whitened innovation `z`: the inverse of
+    /// [`Self::whiten`], and with `z ~ N(0, I)` a draw of eq. 11.
+    ///
+    /// Panics if `z` or `mean` does not have the output block's length.
+    pub(crate) fn colour(&self, mean: &[f64], z: &[f64]) -> Vec<f64> {
+        let d = self.dim();
+        assert!(
+            z.len() == d && mean.len() == d,
+            "ConditionalGaussian::colour: dimension mismatch"
+        );
+        let mut y = mean.to_vec();
+        for (j, zj) in z.iter().enumerate() {
+            let col = &self.chol.as_slice()[j * d..(j + 1) * d];
+            for (yi, lij) in y[j..].iter_mut().zip(&col[j..]) {
+                *yi += lij * zj;
+            }
+        }
+        y
+    }
+
     /// `log N(x; μ₂|₁(x₁), K₂|₁)` for `x` over the remaining coordinates.
     pub fn log_pdf_given(&self, x: &[f64], x_given: &[f64]) -> f64 {
         assert_eq!(
@@ -402,6 +436,23 @@ mod tests {
     fn example() -> Gaussian {
         let cov = DMatrix::from_row_slice(3, 3, &[4.0, 1.2, 0.5, 1.2, 3.0, -0.7, 0.5, -0.7, 2.0]);
         Gaussian::new(vec![1.0, -2.0, 0.5], cov).unwrap()
+    }
+
+    #[test]
+    fn whitening_and_colouring_are_inverse() {
+        let c = example().conditional(0..1).unwrap();
+        let mean = c.mean_given(&[0.7]);
+        let x = [1.5, -0.25];
+        let z = c.whiten(&x, &mean);
+        let back = c.colour(&mean, &z);
+        for (a, b) in back.iter().zip(&x) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        // ‖z‖² is the Mahalanobis distance under K₂|₁
+        let lp = c.log_pdf_given(&x, &[0.7]);
+        let top = c.log_pdf_given(&mean, &[0.7]);
+        let d2: f64 = z.iter().map(|v| v * v).sum();
+        assert!((2.0 * (top - lp) - d2).abs() < 1e-10);
     }
 
     #[test]

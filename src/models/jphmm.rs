@@ -69,6 +69,7 @@
 //! ([`super::residual::ResidualFields`]), `prior_strength` (κ), `transitions` (list of `{from, to, count,
 //! mean, cov}` for the aligned transitions, after shrinkage).
 
+use super::innovations::{Innovations, RadialLaw};
 use super::{
     BehaviourModel, Fit, HmmFitInfo, ModelName, Progress, TrainOptions, TrainingInfo, TrainingSet,
 };
@@ -131,6 +132,10 @@ struct Body {
     evidence: Evidence,
     #[serde(flatten)]
     residual: super::residual::ResidualFields,
+    /// Per-state radial laws of the conditional's innovations
+    /// ([`super::innovations`]); empty: the paper's Gaussian innovations.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    radial: Vec<RadialLaw>,
 }
 
 fn one() -> f64 {
@@ -258,6 +263,30 @@ pub(crate) const RESTART_D2_SIGMAS: f64 = 12.0;
 /// Count, sum and sum of outer products of a transition's pathlets.
 type Moments = (usize, DVector<f64>, DMatrix<f64>);
 
+/// Per-state radial laws of the whitened innovations
+/// `‖L_k⁻¹(λ_{n+1} − μ₂|₁(λ_n))‖` of the training long pathlets, each under the
+/// conditional of its Viterbi state `k` ([`super::innovations`]).
+fn innovation_laws(
+    hmm: &GaussianHmm,
+    long: &crate::hmm::SeqSet,
+    path: &[usize],
+    m: usize,
+) -> Result<Vec<RadialLaw>> {
+    let cond = (0..hmm.n_states())
+        .map(|k| hmm.state_gaussian(k).conditional(0..m))
+        .collect::<Result<Vec<_>>>()?;
+    let samples: Vec<(usize, f64)> = (0..long.len())
+        .map(|n| {
+            let row = long.row(n);
+            let k = path[n];
+            let mean = cond[k].mean_given(&row[..m]);
+            let z = cond[k].whiten(&row[m..], &mean);
+            (k, z.iter().map(|v| v * v).sum::<f64>().sqrt())
+        })
+        .collect();
+    super::innovations::fit_laws(hmm.n_states(), &samples)
+}
+
 fn to_matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
     let d = rows.len();
     DMatrix::from_fn(d, d, |i, j| rows[i][j])
@@ -344,6 +373,10 @@ impl Jphmm {
                 e.2.ger(1.0, &lam, &lam, 1.0);
             }
         }
+        let radial = match opts.jphmm.jphmm_innovations {
+            Innovations::Gaussian => Vec::new(),
+            Innovations::Empirical => innovation_laws(&hmm, &long, &path, m)?,
+        };
         let kappa = m as f64 + 2.0;
         let mut transitions = Vec::with_capacity(acc.len());
         for ((j, k), (c, sum, outer)) in acc {
@@ -384,6 +417,7 @@ impl Jphmm {
                 lookahead: opts.jphmm.jphmm_lookahead,
                 evidence: opts.jphmm.jphmm_evidence,
                 residual: super::residual::ResidualFields::from_residual(&residual),
+                radial,
             },
         )
     }
@@ -449,6 +483,15 @@ impl Jphmm {
                 Ok((s, top))
             })
             .collect::<Result<Vec<_>>>()?;
+        if !(body.radial.is_empty() || body.radial.len() == k) {
+            return Err(Error::invalid(format!(
+                "jphmm: {} radial laws for {k} states",
+                body.radial.len()
+            )));
+        }
+        for law in &body.radial {
+            law.check()?;
+        }
         let first = body.hmm.stationary_distribution();
         let residual = body.residual.to_residual(body.space.dims())?;
         Ok(Jphmm {
@@ -582,6 +625,46 @@ impl Jphmm {
             .collect()
     }
 
+    /// One draw of eq. 11 about the conditional mean `mean` of state `k`,
+    /// with the model's innovations ([`super::innovations`]).
+    fn draw(&self, k: usize, mean: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
+        match self.body.radial.get(k) {
+            Some(law) => self.cond[k].colour(mean, &law.sample(mean.len(), rng)),
+            None => self.cond[k].sample_around(mean, rng),
+        }
+    }
+
+    /// The same fitted HMM with another residual model and innovation law
+    /// (calibration's candidates, [`super::calibrate`]). Empirical
+    /// innovations need the radial laws of a model fitted with them.
+    pub(crate) fn with_generation(
+        &self,
+        residual: super::residual::Residual,
+        innovations: Innovations,
+    ) -> Result<Jphmm> {
+        let mut body = self.body.clone();
+        body.residual = super::residual::ResidualFields::from_residual(&residual);
+        match innovations {
+            Innovations::Gaussian => body.radial.clear(),
+            Innovations::Empirical if body.radial.is_empty() => {
+                return Err(Error::invalid(
+                    "jphmm: empirical innovations need a model fitted with them",
+                ))
+            }
+            Innovations::Empirical => {}
+        }
+        Self::assemble(self.training.clone(), body)
+    }
+
+    /// How the conditional draw's innovations are drawn.
+    pub fn innovations(&self) -> Innovations {
+        if self.body.radial.is_empty() {
+            Innovations::Gaussian
+        } else {
+            Innovations::Empirical
+        }
+    }
+
     /// Draws pathlets for at least `seconds` of behaviour: returns the
     /// pathlets (`n × m`, row-major), the state of each pathlet (the first two
     /// come from the first long pathlet and share `q_1`) and their points
@@ -623,7 +706,7 @@ impl Jphmm {
             let mean = self.cond[k].mean_given(prev);
             let mut best: Option<(f64, Vec<f64>)> = None;
             for _ in 0..MAX_DRAWS {
-                let cand = self.cond[k].sample_around(&mean, &mut rng);
+                let cand = self.draw(k, &mean, &mut rng);
                 let d2 = 2.0 * (top - sg.log_pdf(&cand));
                 if best.as_ref().map_or(true, |b| d2 < b.0) {
                     best = Some((d2, cand));
@@ -639,7 +722,7 @@ impl Jphmm {
             } else if self.body.lookahead > 1 {
                 let mut cands = vec![next];
                 for _ in 1..self.body.lookahead {
-                    cands.push(self.cond[k].sample_around(&mean, &mut rng));
+                    cands.push(self.draw(k, &mean, &mut rng));
                 }
                 let mut lw: Vec<f64> = cands
                     .iter()
@@ -713,6 +796,7 @@ impl BehaviourModel for Jphmm {
             "pruned_states": self.body.pruned_states,
             "transitions_below_dim_samples": counts.iter().filter(|&&c| c < self.body.space.dim()).count(),
             "prior_strength": self.body.prior_strength,
+            "innovations": self.innovations().as_str(),
             "fit": self.body.fit,
         })
     }

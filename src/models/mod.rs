@@ -54,9 +54,11 @@
 //! `MODELSDIR/summary.json` summarises a `jphmm train` run.
 
 pub mod appearance_hmm;
+pub mod calibrate;
 mod files;
 mod generation;
 mod hmm_fit;
+pub mod innovations;
 pub mod jphmm;
 pub mod options;
 pub mod original;
@@ -222,6 +224,8 @@ pub struct Trained {
     pub seconds_total: f64,
     /// The track file trained on, when known (recorded in `summary.json`).
     pub track_path: Option<PathBuf>,
+    /// The calibration's choice and scores, when the options asked for one.
+    pub calibration: Option<calibrate::Calibration>,
 }
 
 impl Trained {
@@ -248,6 +252,7 @@ impl Trained {
             "models": models,
             "seconds_per_model": self.seconds,
             "seconds_total": self.seconds_total,
+            "calibration": self.calibration,
         })
     }
 
@@ -271,6 +276,13 @@ impl Trained {
 pub fn train_all(track: &Track, opts: &TrainOptions, progress: Progress) -> Result<Trained> {
     opts.check()?;
     let t_all = Instant::now();
+    let (calibrated, calibration) = if opts.calibrate {
+        let (o, c) = calibrate::calibrate(track, opts, progress)?;
+        (o, Some(c))
+    } else {
+        (opts.clone(), None)
+    };
+    let opts = &calibrated;
     let data = TrainingSet::new(track, opts.holdout)?;
     let mut models = Vec::new();
     let mut seconds = BTreeMap::new();
@@ -290,6 +302,7 @@ pub fn train_all(track: &Track, opts: &TrainOptions, progress: Progress) -> Resu
         seconds,
         seconds_total: t_all.elapsed().as_secs_f64(),
         track_path: None,
+        calibration,
     })
 }
 

@@ -261,6 +261,9 @@ pub struct JphmmOptions {
     /// Make the JPHMM's unsupported states unreachable: states whose expected number of training long pathlets is below `max(covariance_prior, 1)·2m` (their covariance would be singular or mostly the prior's); `false` = the paper. A trade-off on the bmvc2003 JPHMM: long runs keep their state occupancy better, but their motion decorrelates faster (docs/models.md, "unsupported states").
     #[arg(long, alias = "jphmm-prune-unsupported-states")]
     pub jphmm_prune_unsupported: bool,
+    /// How the JPHMM's conditional draw (eqs. 10–11) draws its innovation: `gaussian` is the paper's `N(0, K₂|₁)`; `empirical` keeps the Gaussian's direction and shape and draws the whitened radius from the training pathlets' own innovations of that state, so footage that is mostly still with rare large steps is generated so (docs/models.md, *Innovations*).
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_JPHMM_INNOVATIONS)]
+    pub jphmm_innovations: super::innovations::Innovations,
 }
 
 impl Default for JphmmOptions {
@@ -270,6 +273,7 @@ impl Default for JphmmOptions {
             jphmm_evidence: TrainOptions::DEFAULT_JPHMM_EVIDENCE,
             jphmm_lookahead: TrainOptions::DEFAULT_JPHMM_LOOKAHEAD,
             jphmm_prune_unsupported: TrainOptions::DEFAULT_JPHMM_PRUNE_UNSUPPORTED,
+            jphmm_innovations: TrainOptions::DEFAULT_JPHMM_INNOVATIONS,
         }
     }
 }
@@ -321,6 +325,12 @@ pub struct TrainOptions {
     /// Fraction of the parameterised track held out at its end, in [0, 1): never trained on, kept for validation.
     #[arg(long, default_value_t = TrainOptions::DEFAULT_HOLDOUT)]
     pub holdout: f64,
+    /// Choose the JPHMM's generation settings (`residual`, `jphmm_innovations`) from the training footage itself: each candidate is fitted on the training frames less their last `validation` fraction, and the one whose generated motion is closest to those validation frames (velocity KS + acceleration KS) is trained on (docs/models.md, *Calibration*). The held-out part is never used; the choice and its scores go in `summary.json`.
+    #[arg(long)]
+    pub calibrate: bool,
+    /// Fraction of the training frames (after the hold-out), at the end of each sequence, that calibration validates on, in (0, 0.5].
+    #[arg(long, default_value_t = TrainOptions::DEFAULT_VALIDATION)]
+    pub validation: f64,
 }
 
 impl Default for TrainOptions {
@@ -334,6 +344,8 @@ impl Default for TrainOptions {
             residual: Self::DEFAULT_RESIDUAL,
             smoothing_period: None,
             holdout: Self::DEFAULT_HOLDOUT,
+            calibrate: false,
+            validation: Self::DEFAULT_VALIDATION,
         }
     }
 }
@@ -355,6 +367,7 @@ impl TrainOptions {
         o.jphmm.jphmm_evidence = jphmm::Evidence::Density;
         o.jphmm.jphmm_lookahead = 0;
         o.jphmm.jphmm_prune_unsupported = false;
+        o.jphmm.jphmm_innovations = super::innovations::Innovations::Gaussian;
         o.residual = residual::ResidualKind::Independent;
         o.holdout = 0.0;
         o
@@ -376,6 +389,8 @@ impl TrainOptions {
     pub(crate) const DEFAULT_PATHLET_MAX_DIMS: usize = crate::pathlet::DEFAULT_MAX_DIMS;
     /// Default [`PathletSpaceOptions::pathlet_variance_weight`] (0: none).
     pub(crate) const DEFAULT_PATHLET_VARIANCE_WEIGHT: f64 = crate::pathlet::DEFAULT_VARIANCE_WEIGHT;
+    /// Default [`TrainOptions::validation`].
+    pub(crate) const DEFAULT_VALIDATION: f64 = 0.2;
     /// Default [`TrainOptions::holdout`].
     pub(crate) const DEFAULT_HOLDOUT: f64 = 0.1;
     /// Default [`HmmFitOptions::iters`].
@@ -390,6 +405,9 @@ impl TrainOptions {
     pub(crate) const DEFAULT_JPHMM_EVIDENCE_WEIGHT: f64 = 1.0;
     /// Default [`HmmFitOptions::covariance_prior`] ([`DEFAULT_COVARIANCE_PRIOR`]).
     pub const DEFAULT_COVARIANCE_PRIOR: f64 = DEFAULT_COVARIANCE_PRIOR;
+    /// Default [`JphmmOptions::jphmm_innovations`] (the paper: `gaussian`).
+    pub(crate) const DEFAULT_JPHMM_INNOVATIONS: super::innovations::Innovations =
+        super::innovations::Innovations::Gaussian;
     /// Default [`JphmmOptions::jphmm_prune_unsupported`] (the paper: off).
     pub(crate) const DEFAULT_JPHMM_PRUNE_UNSUPPORTED: bool = false;
     /// Default [`JphmmOptions::jphmm_evidence`] (the paper: `density`;
@@ -433,7 +451,12 @@ impl TrainOptions {
                 }
             }
         }
-        w + shared.iter().map(|s| s.units(self)).sum::<u64>()
+        let calibration = if self.calibrate {
+            super::calibrate::CANDIDATES.len() as u64
+        } else {
+            0
+        };
+        w + shared.iter().map(|s| s.units(self)).sum::<u64>() + calibration
     }
 
     /// Checks every value; the error names the key and the flag.
@@ -455,6 +478,13 @@ impl TrainOptions {
             return Err(OptionError::new(
                 "holdout",
                 format!("the hold-out must be a fraction in [0, 1), got {h}"),
+            ));
+        }
+        let v = self.validation;
+        if !(v.is_finite() && v > 0.0 && v <= 0.5) {
+            return Err(OptionError::new(
+                "validation",
+                format!("the validation share must be a fraction in (0, 0.5], got {v}"),
             ));
         }
         Ok(())

@@ -285,31 +285,7 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-/// Two-sample Kolmogorov–Smirnov distance `sup_x |F_a(x) − F_b(x)|`;
-/// 1 when exactly one sample is empty, 0 when both are.
-pub fn ks_distance(a: &[f64], b: &[f64]) -> f64 {
-    match (a.is_empty(), b.is_empty()) {
-        (true, true) => return 0.0,
-        (true, false) | (false, true) => return 1.0,
-        _ => {}
-    }
-    let mut a = a.to_vec();
-    let mut b = b.to_vec();
-    a.sort_by(f64::total_cmp);
-    b.sort_by(f64::total_cmp);
-    let (mut i, mut j, mut d) = (0usize, 0usize, 0.0f64);
-    while i < a.len() && j < b.len() {
-        let x = a[i].min(b[j]);
-        while i < a.len() && a[i] <= x {
-            i += 1;
-        }
-        while j < b.len() && b[j] <= x {
-            j += 1;
-        }
-        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
-    }
-    d
-}
+pub use crate::stats::ks_distance;
 
 /// Spectral bands, Hz (lower edge inclusive): slow movement below 1 Hz, the
 /// speech/mouth rhythm band 1–3 Hz, and fast motion (jitter) above 3 Hz.

@@ -1,0 +1,228 @@
+//! Generation settings chosen from the training footage itself.
+//!
+//! A researcher with a new video cannot tune generation against observers,
+//! and must not tune it against the held-out footage the observers and
+//! `jphmm realism` judge with. Calibration therefore splits the *training*
+//! frames again: the last [`TrainOptions::validation`] of each sequence is
+//! set aside as validation frames `V`, and the JPHMM is fitted once on the
+//! rest (at most [`MAX_FIT_FRAMES`] frames, so that calibration stays a
+//! fraction of training at any length). Every candidate of [`CANDIDATES`]
+//! (a reconstruction residual kind × an innovation law) is that one HMM with
+//! its own residual model and innovations, so the candidates differ only in
+//! the settings being chosen. Each generates [`CLIPS`] clips of
+//! `max(10 s, |V|)`; its score is
+//!
+//! `S = KS(‖v_t‖, ‖v_t^V‖) + KS(‖a_t‖, ‖a_t^V‖)`,
+//!
+//! the Kolmogorov–Smirnov distances of the frame speeds and accelerations
+//! (every column in units of its standard deviation over the fitted frames)
+//! to those of the validation frames: how the motion is distributed, not
+//! only its size, so footage that is mostly still with rare large steps and
+//! smooth steady motion of the same rms score apart. The lowest score wins
+//! if it beats the library's defaults (the first candidate) by more than the
+//! KS distance's sampling noise, the 5 % critical value
+//! `1.36·√((n+m)/(nm))` for `n` validation and `m` generated frames;
+//! otherwise the defaults stay: a short validation split cannot tell small
+//! differences apart.
+//! The models are then trained on all the training frames with the chosen
+//! settings, and the choice and every score go in `summary.json`.
+
+use super::innovations::Innovations;
+use super::jphmm::Jphmm;
+use super::residual::{Residual, ResidualKind};
+use super::training::{split_holdout, TrainingSet};
+use super::{BehaviourModel, Fit, ModelName, Progress, TrainOptions};
+use crate::error::{Error, Result};
+use crate::stats::ks_distance;
+use crate::track::Track;
+use serde::Serialize;
+
+/// The candidates, defaults first: every residual kind with each innovation law.
+pub const CANDIDATES: [(ResidualKind, Innovations); 8] = [
+    (ResidualKind::Independent, Innovations::Gaussian),
+    (ResidualKind::Var, Innovations::Gaussian),
+    (ResidualKind::Frame, Innovations::Gaussian),
+    (ResidualKind::Paced, Innovations::Gaussian),
+    (ResidualKind::Independent, Innovations::Empirical),
+    (ResidualKind::Var, Innovations::Empirical),
+    (ResidualKind::Frame, Innovations::Empirical),
+    (ResidualKind::Paced, Innovations::Empirical),
+];
+/// Generated clips per candidate.
+pub const CLIPS: usize = 3;
+/// At most this many training frames (the first ones) are fitted in calibration.
+pub const MAX_FIT_FRAMES: usize = 15_000;
+/// The two-sample KS critical value's coefficient at the 5 % level.
+const KS_CRITICAL_5: f64 = 1.36;
+/// Shortest generated clip, seconds.
+const MIN_CLIP_SECONDS: f64 = 10.0;
+
+/// One candidate's settings and scores.
+#[derive(Debug, Clone, Serialize)]
+pub struct Candidate {
+    /// Reconstruction residual kind.
+    pub residual: ResidualKind,
+    /// Innovation law of the conditional draw.
+    pub innovations: Innovations,
+    /// KS distance of the frame speeds to the validation frames'.
+    pub velocity_ks: f64,
+    /// KS distance of the frame accelerations to the validation frames'.
+    pub acceleration_ks: f64,
+    /// `velocity_ks + acceleration_ks`; the lowest is chosen.
+    pub score: f64,
+}
+
+/// What calibration measured and chose (`summary.json`'s `calibration`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    /// The criterion, in words.
+    pub criterion: &'static str,
+    /// Share of the training frames validated on.
+    pub validation_fraction: f64,
+    /// Frames the candidates were fitted on.
+    pub fit_frames: usize,
+    /// Validation frames.
+    pub validation_frames: usize,
+    /// Every candidate, in [`CANDIDATES`] order.
+    pub candidates: Vec<Candidate>,
+    /// How far below the defaults' score a candidate must be to be chosen:
+    /// the two-sample KS distance at the 5 % level for the validation and
+    /// generated frame counts, `1.36·√((n+m)/(nm))`.
+    pub margin: f64,
+    /// Index of the chosen candidate.
+    pub chosen: usize,
+}
+
+impl Calibration {
+    /// The chosen candidate.
+    pub fn choice(&self) -> &Candidate {
+        &self.candidates[self.chosen]
+    }
+}
+
+/// Speeds and accelerations of `track` in units of `sd`.
+fn motion(track: &Track, sd: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let d = track.dims();
+    let n = track.frames();
+    let scaled = |t: usize, c: usize| track.frame(t)[c] / sd[c];
+    let norm = |f: &dyn Fn(usize) -> f64| (0..d).map(f).map(|v| v * v).sum::<f64>().sqrt();
+    let v = (1..n)
+        .map(|t| norm(&|c| scaled(t, c) - scaled(t - 1, c)))
+        .collect();
+    let a = (2..n)
+        .map(|t| norm(&|c| scaled(t, c) - 2.0 * scaled(t - 1, c) + scaled(t - 2, c)))
+        .collect();
+    (v, a)
+}
+
+/// Column standard deviations of `track` (a constant column counts as 1).
+fn column_sd(track: &Track) -> Vec<f64> {
+    let (n, d) = (track.frames() as f64, track.dims());
+    (0..d)
+        .map(|c| {
+            let mean = (0..track.frames()).map(|t| track.frame(t)[c]).sum::<f64>() / n;
+            let var = (0..track.frames())
+                .map(|t| (track.frame(t)[c] - mean).powi(2))
+                .sum::<f64>()
+                / n;
+            if var > 0.0 {
+                var.sqrt()
+            } else {
+                1.0
+            }
+        })
+        .collect()
+}
+
+/// Chooses the JPHMM's generation settings on a validation split of the
+/// training frames of `track` (see the module docs) and returns `opts` with
+/// them, and the record. One unit of progress per candidate.
+pub fn calibrate(
+    track: &Track,
+    opts: &TrainOptions,
+    progress: Progress,
+) -> Result<(TrainOptions, Calibration)> {
+    let (train, _) = split_holdout(track, opts.holdout)?;
+    let train = if train.frames() > MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4 {
+        // the first frames, and validation after them
+        let keep = MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4;
+        let d = train.dims();
+        Track {
+            data: train.data[..keep * d].to_vec(),
+            ..train
+        }
+    } else {
+        train
+    };
+    let data = TrainingSet::new(&train, opts.validation).map_err(|e| {
+        Error::invalid(format!(
+            "calibration: the training frames cannot be split for validation ({e})"
+        ))
+    })?;
+    // the validation frames: the end of the training part
+    let valid = Track {
+        data: train.data[data.info.train_frames * train.dims()..].to_vec(),
+        ..train.clone()
+    };
+    let mut fit_opts = opts.clone();
+    fit_opts.holdout = opts.validation;
+    fit_opts.only = vec![ModelName::Jphmm];
+    fit_opts.calibrate = false;
+    fit_opts.jphmm.jphmm_innovations = Innovations::Empirical;
+    fit_opts.residual = ResidualKind::Independent;
+    let quiet: Progress = &|_| {};
+    let base = Jphmm::fit(&data, &fit_opts, quiet)?;
+    let (space, points) = data.space(&fit_opts, quiet)?;
+    let sd = column_sd(&data.train);
+    let (vv, va) = motion(&valid, &sd);
+    let seconds = (valid.frames() as f64 / valid.fps).max(MIN_CLIP_SECONDS);
+    let mut candidates = Vec::with_capacity(CANDIDATES.len());
+    for &(kind, innovations) in &CANDIDATES {
+        let residual = Residual::fit(kind, space, points, &data.train)?;
+        let model = base.with_generation(residual, innovations)?;
+        let (mut gv, mut ga) = (Vec::new(), Vec::new());
+        for c in 0..CLIPS {
+            let clip = model.generate(seconds, opts.hmm.seed.wrapping_add(1000 + c as u64))?;
+            let (v, a) = motion(&clip, &sd);
+            gv.extend(v);
+            ga.extend(a);
+        }
+        let (kv, ka) = (ks_distance(&gv, &vv), ks_distance(&ga, &va));
+        candidates.push(Candidate {
+            residual: kind,
+            innovations,
+            velocity_ks: kv,
+            acceleration_ks: ka,
+            score: kv + ka,
+        });
+        progress(1);
+    }
+    let best = (0..candidates.len())
+        .min_by(|&a, &b| candidates[a].score.total_cmp(&candidates[b].score))
+        .expect("at least one candidate");
+    let (n, m) = (
+        vv.len() as f64,
+        (CLIPS * (seconds * valid.fps) as usize) as f64,
+    );
+    let margin = KS_CRITICAL_5 * ((n + m) / (n * m)).sqrt();
+    let chosen = if candidates[best].score < candidates[0].score - margin {
+        best
+    } else {
+        0
+    };
+    let mut out = opts.clone();
+    out.residual = candidates[chosen].residual;
+    out.jphmm.jphmm_innovations = candidates[chosen].innovations;
+    Ok((
+        out,
+        Calibration {
+            criterion: "velocity KS + acceleration KS against the validation frames",
+            validation_fraction: opts.validation,
+            fit_frames: data.info.train_frames,
+            validation_frames: valid.frames(),
+            candidates,
+            margin,
+            chosen,
+        },
+    ))
+}
