@@ -75,8 +75,8 @@ for S in 7 8 9; do
   R="$WORK/seed$S"
   if [ ! -f "$R/models/summary.json" ]; then
     "$JP" train --track "work/webcam/track.track" --out "$R/models" --seed "$S" \
-      --jphmm-states 8 --appearance-hmm-states 20 --pathlet-hmm-states 12 \
-      --pathlet-max-dims 60 --holdout 0.25 > /dev/null
+      --jphmm-states auto --appearance-hmm-states auto --pathlet-hmm-states auto \
+      --pathlet-max-dims 60 --holdout 0.25 --calibrate > /dev/null
   fi
   "$JP" pools --experiment "$EXP" --models "$R/models" --stimuli "$R/stimuli" --results "$R/results" --force > /dev/null
   for O in dynamics discriminator; do
@@ -95,5 +95,9 @@ r = json.load(open('$R/realism.json'))
 m = [x for x in r['rows'] if x['model'] == 'jphmm'][0]
 v = dict(zip(r['measures'], m['values']))
 print('seed $S realism, jphmm: jump ratio %.2f, velocity KS %.3f' % (v['jump_ratio'], v['velocity_ks']))
+c = json.load(open('$R/models/summary.json'))['calibration']['settings']
+k = c['candidates'][c['chosen']]
+print('seed $S states: ' + ', '.join('%s %d' % (x['key'], x['chosen']) for x in json.load(open('$R/models/summary.json'))['calibration']['states']))
+print('seed $S calibration: residual %s, innovations %s (score %.3f, defaults %.3f, margin %.3f)' % (k['residual'], k['innovations'], k['score'], c['candidates'][0]['score'], c['margin']))
 "
 done

@@ -34,16 +34,19 @@ fn small() -> TrainOptions {
 fn calibration_scores_every_candidate_and_never_reads_the_held_out_frames() {
     let track = actor_track(80.0, 5);
     let opts = small();
-    let (chosen, record) = calibrate(&track, &opts, &|_| {}).unwrap();
+    let (chosen, full) = calibrate(&track, &opts, &|_| {}).unwrap();
+    let full = full.expect("a record");
+    assert!(full.states.is_empty(), "no auto counts");
+    // 80 s, 20 % held out, 20 % of the rest validated on
+    assert_eq!(full.validation_frames + full.fit_frames, 1600);
+    assert_eq!(full.validation_frames, 320);
+    let record = full.settings.expect("settings calibrated");
     assert_eq!(record.candidates.len(), CANDIDATES.len());
     for c in &record.candidates {
         assert!(c.velocity_ks > 0.0 && c.velocity_ks <= 1.0, "{c:?}");
         assert!(c.acceleration_ks > 0.0 && c.acceleration_ks <= 1.0, "{c:?}");
         assert!((c.score - c.velocity_ks - c.acceleration_ks).abs() < 1e-12);
     }
-    // 80 s, 20 % held out, 20 % of the rest validated on
-    assert_eq!(record.validation_frames + record.fit_frames, 1600);
-    assert_eq!(record.validation_frames, 320);
     assert!(
         record.margin > 0.0 && record.margin < 0.2,
         "{}",
@@ -63,7 +66,12 @@ fn calibration_scores_every_candidate_and_never_reads_the_held_out_frames() {
     for (i, v) in other.data[from..].iter_mut().enumerate() {
         *v = ((i * 7919) % 101) as f64 * 3.0;
     }
-    let (_, again) = calibrate(&other, &opts, &|_| {}).unwrap();
+    let again = calibrate(&other, &opts, &|_| {})
+        .unwrap()
+        .1
+        .unwrap()
+        .settings
+        .unwrap();
     assert_eq!(again.chosen, record.chosen);
     for (a, b) in again.candidates.iter().zip(&record.candidates) {
         assert_eq!(a.score, b.score);
@@ -73,7 +81,12 @@ fn calibration_scores_every_candidate_and_never_reads_the_held_out_frames() {
     for x in v.data[1280 * d..from].iter_mut() {
         *x *= 3.0;
     }
-    let (_, moved) = calibrate(&v, &opts, &|_| {}).unwrap();
+    let moved = calibrate(&v, &opts, &|_| {})
+        .unwrap()
+        .1
+        .unwrap()
+        .settings
+        .unwrap();
     assert_ne!(moved.candidates[0].score, record.candidates[0].score);
 }
 
@@ -84,8 +97,9 @@ fn trained_models_use_the_choice_and_the_summary_records_it() {
     opts.only = vec![ModelName::Jphmm];
     let trained = train_all(&track, &opts, &|_| {}).unwrap();
     let rec = trained.calibration.as_ref().expect("calibrated");
+    let rec = rec.settings.as_ref().expect("settings");
     let summary = trained.summary();
-    let cal = &summary["calibration"];
+    let cal = &summary["calibration"]["settings"];
     assert_eq!(
         cal["candidates"].as_array().unwrap().len(),
         CANDIDATES.len()
@@ -173,4 +187,93 @@ fn empirical_innovations_are_stored_generated_and_reloaded() {
         "0.9",
     ])
     .fails_with("--validation");
+}
+
+#[test]
+fn auto_state_counts_are_chosen_by_validation_likelihood() {
+    let track = actor_track(80.0, 5);
+    let mut opts = small();
+    opts.calibrate = false;
+    opts.states.jphmm_states = jphmm::models::options::AUTO_STATES;
+    opts.states.pathlet_hmm_states = jphmm::models::options::AUTO_STATES;
+    let trained = train_all(&track, &opts, &|_| {}).unwrap();
+    let cal = trained.calibration.as_ref().expect("a record");
+    assert!(cal.settings.is_none());
+    let keys: Vec<&str> = cal.states.iter().map(|c| c.key).collect();
+    assert_eq!(keys, ["jphmm_states", "pathlet_hmm_states"]);
+    let summary = trained.summary();
+    for c in &cal.states {
+        assert!(c.candidates.len() >= 2, "{c:?}");
+        let best = c
+            .candidates
+            .iter()
+            .max_by(|a, b| {
+                a.validation_log_likelihood
+                    .total_cmp(&b.validation_log_likelihood)
+            })
+            .unwrap();
+        assert_eq!(best.states, c.chosen);
+        assert!(c
+            .candidates
+            .iter()
+            .all(|k| k.validation_log_likelihood.is_finite()));
+        let name = if c.key == "jphmm_states" {
+            "jphmm"
+        } else {
+            "pathlet_hmm"
+        };
+        assert_eq!(summary["models"][name]["states"], c.chosen, "{summary}");
+    }
+    assert_eq!(
+        summary["models"]["smoothed_pathlet_hmm"]["states"],
+        summary["models"]["pathlet_hmm"]["states"]
+    );
+    assert_eq!(summary["models"]["appearance_hmm"]["states"], 3, "not auto");
+
+    // `auto` on the command line and in a file; 0 is refused
+    let dir = common::tmp();
+    let tp = dir.path().join("actor.track");
+    track.write(&tp).unwrap();
+    let md = dir.path().join("m");
+    let v = jphmm([
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md),
+        "--only",
+        "jphmm",
+        "--jphmm-states",
+        "auto",
+        "--pathlet-max-dims",
+        "8",
+        "--iters",
+        "5",
+        "--json",
+    ])
+    .ok()
+    .json();
+    let st = &v["calibration"]["states"][0];
+    assert_eq!(st["key"], "jphmm_states");
+    assert_eq!(v["models"]["jphmm"]["states"], st["chosen"]);
+    jphmm([
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md),
+        "--jphmm-states",
+        "0",
+    ])
+    .fails_with("at least 1, or auto");
+    jphmm([
+        "train",
+        "--track",
+        s(&tp),
+        "--out",
+        s(&md),
+        "--jphmm-states",
+        "many",
+    ])
+    .fails_with("auto");
 }

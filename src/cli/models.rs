@@ -65,19 +65,38 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         }
         if let Some(c) = &trained.calibration {
             println!(
-                "calibration on {} validation frames (fitted on {}): {}; non-default settings need a score {:.3} below the defaults'",
-                c.validation_frames, c.fit_frames, c.criterion, c.margin
+                "calibration: fitted on {} training frames, validated on the {} after them",
+                c.fit_frames, c.validation_frames
             );
-            for (i, k) in c.candidates.iter().enumerate() {
+            for st in &c.states {
+                let tried: Vec<String> = st
+                    .candidates
+                    .iter()
+                    .map(|k| format!("{} {:.3}", k.states, k.validation_log_likelihood))
+                    .collect();
                 println!(
-                    "  {} residual {:<11} innovations {:<9}  velocity KS {:.3}  acceleration KS {:.3}  score {:.3}",
-                    if i == c.chosen { "*" } else { " " },
-                    k.residual.as_str(),
-                    k.innovations.as_str(),
-                    k.velocity_ks,
-                    k.acceleration_ks,
-                    k.score
+                    "  {} = auto: {} (validation log-likelihood per observation: {})",
+                    st.key,
+                    st.chosen,
+                    tried.join(", ")
                 );
+            }
+            if let Some(g) = &c.settings {
+                println!(
+                    "  generation settings by {}; other than the defaults only {:.3} below theirs",
+                    g.criterion, g.margin
+                );
+                for (i, k) in g.candidates.iter().enumerate() {
+                    println!(
+                        "  {} residual {:<11} innovations {:<9}  velocity KS {:.3}  acceleration KS {:.3}  score {:.3}",
+                        if i == g.chosen { "*" } else { " " },
+                        k.residual.as_str(),
+                        k.innovations.as_str(),
+                        k.velocity_ks,
+                        k.acceleration_ks,
+                        k.score
+                    );
+                }
             }
         }
         for m in &trained.models {

@@ -26,6 +26,19 @@
 //! differences apart.
 //! The models are then trained on all the training frames with the chosen
 //! settings, and the choice and every score go in `summary.json`.
+//!
+//! # State counts
+//!
+//! A state count given as `auto` is chosen first, on the same split, by
+//! cross-validated likelihood (e.g. Celeux & Durand, *Computational
+//! Statistics* 2008): for `K` in [`STATE_GRID`] (while `K` ≤ the fitted
+//! observations / [`OBS_PER_STATE`]) the model's HMM is fitted with `K`
+//! states on the fitted frames' sequences (the appearance HMM's points, the
+//! pathlet HMM's pathlets, the JPHMM's long pathlets) and scored on the
+//! validation frames' own; the count with the highest validation
+//! log-likelihood per observation is kept. The search stops after two
+//! counts in a row score below the best. The smoothed pathlet HMM shares the
+//! pathlet HMM's count.
 
 use super::innovations::Innovations;
 use super::jphmm::Jphmm;
@@ -33,6 +46,7 @@ use super::residual::{Residual, ResidualKind};
 use super::training::{split_holdout, TrainingSet};
 use super::{BehaviourModel, Fit, ModelName, Progress, TrainOptions};
 use crate::error::{Error, Result};
+use crate::hmm::SeqSet;
 use crate::stats::ks_distance;
 use crate::track::Track;
 use serde::Serialize;
@@ -57,6 +71,50 @@ const KS_CRITICAL_5: f64 = 1.36;
 /// Shortest generated clip, seconds.
 const MIN_CLIP_SECONDS: f64 = 10.0;
 
+/// State counts tried for an `auto` count.
+pub const STATE_GRID: [usize; 16] = [
+    2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384,
+];
+/// Fitted observations per state at least (bounds [`STATE_GRID`]).
+pub const OBS_PER_STATE: usize = 10;
+
+/// One state count tried for an `auto` count.
+#[derive(Debug, Clone, Serialize)]
+pub struct StateCandidate {
+    /// Hidden states.
+    pub states: usize,
+    /// Log-likelihood per observation of the fitted sequences.
+    pub fit_log_likelihood: f64,
+    /// Log-likelihood per observation of the validation sequences.
+    pub validation_log_likelihood: f64,
+}
+
+/// The choice of one `auto` state count.
+#[derive(Debug, Clone, Serialize)]
+pub struct StateChoice {
+    /// The model whose count this is.
+    pub model: ModelName,
+    /// Its key (and, with `-` for `_`, its flag).
+    pub key: &'static str,
+    /// Every count tried, ascending.
+    pub candidates: Vec<StateCandidate>,
+    /// The count chosen.
+    pub chosen: usize,
+}
+
+/// What calibration measured and chose (`summary.json`'s `calibration`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    /// Frames the candidates were fitted on.
+    pub fit_frames: usize,
+    /// Validation frames (the end of the training part).
+    pub validation_frames: usize,
+    /// The `auto` state counts, in key order.
+    pub states: Vec<StateChoice>,
+    /// The generation settings, when `calibrate` asked for them.
+    pub settings: Option<Settings>,
+}
+
 /// One candidate's settings and scores.
 #[derive(Debug, Clone, Serialize)]
 pub struct Candidate {
@@ -72,17 +130,13 @@ pub struct Candidate {
     pub score: f64,
 }
 
-/// What calibration measured and chose (`summary.json`'s `calibration`).
+/// The generation settings' choice.
 #[derive(Debug, Clone, Serialize)]
-pub struct Calibration {
+pub struct Settings {
     /// The criterion, in words.
     pub criterion: &'static str,
     /// Share of the training frames validated on.
     pub validation_fraction: f64,
-    /// Frames the candidates were fitted on.
-    pub fit_frames: usize,
-    /// Validation frames.
-    pub validation_frames: usize,
     /// Every candidate, in [`CANDIDATES`] order.
     pub candidates: Vec<Candidate>,
     /// How far below the defaults' score a candidate must be to be chosen:
@@ -93,7 +147,7 @@ pub struct Calibration {
     pub chosen: usize,
 }
 
-impl Calibration {
+impl Settings {
     /// The chosen candidate.
     pub fn choice(&self) -> &Candidate {
         &self.candidates[self.chosen]
@@ -134,21 +188,20 @@ fn column_sd(track: &Track) -> Vec<f64> {
         .collect()
 }
 
-/// Chooses the JPHMM's generation settings on a validation split of the
-/// training frames of `track` (see the module docs) and returns `opts` with
-/// them, and the record. One unit of progress per candidate.
-pub fn calibrate(
-    track: &Track,
-    opts: &TrainOptions,
-    progress: Progress,
-) -> Result<(TrainOptions, Calibration)> {
+/// The training frames of `track` split for calibration: the fitted part
+/// (with its pathlet space) and the validation frames after it.
+struct Split {
+    data: TrainingSet,
+    valid: Track,
+}
+
+fn split(track: &Track, opts: &TrainOptions) -> Result<Split> {
     let (train, _) = split_holdout(track, opts.holdout)?;
-    let train = if train.frames() > MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4 {
+    let keep = MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4;
+    let train = if train.frames() > keep {
         // the first frames, and validation after them
-        let keep = MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4;
-        let d = train.dims();
         Track {
-            data: train.data[..keep * d].to_vec(),
+            data: train.data[..keep * train.dims()].to_vec(),
             ..train
         }
     } else {
@@ -159,22 +212,143 @@ pub fn calibrate(
             "calibration: the training frames cannot be split for validation ({e})"
         ))
     })?;
-    // the validation frames: the end of the training part
     let valid = Track {
         data: train.data[data.info.train_frames * train.dims()..].to_vec(),
         ..train.clone()
     };
+    Ok(Split { data, valid })
+}
+
+/// Resolves `auto` state counts and, with `calibrate`, the JPHMM's
+/// generation settings, on a validation split of the training frames of
+/// `track` (see the module docs). Returns `opts` with the choices and the
+/// record (`None` when there was nothing to choose). One unit of progress
+/// per `auto` count and per settings candidate.
+pub fn calibrate(
+    track: &Track,
+    opts: &TrainOptions,
+    progress: Progress,
+) -> Result<(TrainOptions, Option<Calibration>)> {
+    let auto = opts.states.auto();
+    if auto.is_empty() && !opts.calibrate {
+        return Ok((opts.clone(), None));
+    }
+    let sp = split(track, opts)?;
+    let mut out = opts.clone();
+    out.holdout = opts.validation;
+    let quiet: Progress = &|_| {};
+    let mut states = Vec::new();
+    if !auto.is_empty() {
+        let (space, points) = sp.data.space(&out, quiet)?;
+        let vpoints = space.points(&sp.valid)?;
+        for (model, key) in auto {
+            let seqs = |p: &[f64]| match model {
+                ModelName::AppearanceHmm => SeqSet {
+                    data: p.to_vec(),
+                    dim: space.point_dim(),
+                    lengths: vec![p.len() / space.point_dim()],
+                },
+                ModelName::Jphmm => space.pathlets(p, true, 2).long(),
+                _ => space.pathlets(p, true, 1),
+            };
+            let choice = choose_states(model, key, &seqs(points), &seqs(&vpoints), &out)?;
+            out.states.set(key, choice.chosen);
+            states.push(choice);
+            progress(1);
+        }
+    }
+    let settings = if opts.calibrate {
+        let (chosen, record) = choose_settings(&sp, &out, progress)?;
+        out.residual = chosen.0;
+        out.jphmm.jphmm_innovations = chosen.1;
+        Some(record)
+    } else {
+        None
+    };
+    out.holdout = opts.holdout;
+    Ok((
+        out,
+        Some(Calibration {
+            fit_frames: sp.data.info.train_frames,
+            validation_frames: sp.valid.frames(),
+            states,
+            settings,
+        }),
+    ))
+}
+
+/// Cross-validated likelihood over [`STATE_GRID`] (see the module docs).
+fn choose_states(
+    model: ModelName,
+    key: &'static str,
+    fit: &SeqSet,
+    valid: &SeqSet,
+    opts: &TrainOptions,
+) -> Result<StateChoice> {
+    let quiet: Progress = &|_| {};
+    let (nf, nv) = (fit.len().max(1) as f64, valid.len().max(1) as f64);
+    if valid.is_empty() {
+        return Err(Error::invalid(format!(
+            "calibration: {key} = auto needs validation frames that form at least one sequence; give more footage or a larger validation"
+        )));
+    }
+    let mut candidates: Vec<StateCandidate> = Vec::new();
+    let mut below = 0;
+    for &k in STATE_GRID
+        .iter()
+        .filter(|&&k| k == STATE_GRID[0] || k * OBS_PER_STATE <= fit.len())
+    {
+        let (hmm, fitted) = super::fit_hmm(model, fit, k, opts, quiet)?;
+        let v = hmm.score(&valid.view())? / nv;
+        let f = fitted.log_likelihoods.last().copied().unwrap_or(f64::NAN) / nf;
+        let best = candidates
+            .iter()
+            .map(|c| c.validation_log_likelihood)
+            .fold(f64::NEG_INFINITY, f64::max);
+        below = if v > best { 0 } else { below + 1 };
+        candidates.push(StateCandidate {
+            states: k,
+            fit_log_likelihood: f,
+            validation_log_likelihood: v,
+        });
+        if below >= 2 {
+            break;
+        }
+    }
+    let chosen = candidates
+        .iter()
+        .max_by(|a, b| {
+            a.validation_log_likelihood
+                .total_cmp(&b.validation_log_likelihood)
+        })
+        .map(|c| c.states)
+        .expect("at least one count");
+    Ok(StateChoice {
+        model,
+        key,
+        candidates,
+        chosen,
+    })
+}
+
+/// The generation settings' candidates on the split (see the module docs).
+fn choose_settings(
+    sp: &Split,
+    opts: &TrainOptions,
+    progress: Progress,
+) -> Result<((ResidualKind, Innovations), Settings)> {
+    let data = &sp.data;
+    let valid = &sp.valid;
     let mut fit_opts = opts.clone();
-    fit_opts.holdout = opts.validation;
     fit_opts.only = vec![ModelName::Jphmm];
     fit_opts.calibrate = false;
     fit_opts.jphmm.jphmm_innovations = Innovations::Empirical;
     fit_opts.residual = ResidualKind::Independent;
     let quiet: Progress = &|_| {};
-    let base = Jphmm::fit(&data, &fit_opts, quiet)?;
+    let base = Jphmm::fit(data, &fit_opts, quiet)?;
     let (space, points) = data.space(&fit_opts, quiet)?;
     let sd = column_sd(&data.train);
-    let (vv, va) = motion(&valid, &sd);
+    let (vv, va) = motion(valid, &sd);
     let seconds = (valid.frames() as f64 / valid.fps).max(MIN_CLIP_SECONDS);
     let mut candidates = Vec::with_capacity(CANDIDATES.len());
     for &(kind, innovations) in &CANDIDATES {
@@ -210,16 +384,12 @@ pub fn calibrate(
     } else {
         0
     };
-    let mut out = opts.clone();
-    out.residual = candidates[chosen].residual;
-    out.jphmm.jphmm_innovations = candidates[chosen].innovations;
+    let c = &candidates[chosen];
     Ok((
-        out,
-        Calibration {
+        (c.residual, c.innovations),
+        Settings {
             criterion: "velocity KS + acceleration KS against the validation frames",
             validation_fraction: opts.validation,
-            fit_frames: data.info.train_frames,
-            validation_frames: valid.frames(),
             candidates,
             margin,
             chosen,

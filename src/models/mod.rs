@@ -276,12 +276,7 @@ impl Trained {
 pub fn train_all(track: &Track, opts: &TrainOptions, progress: Progress) -> Result<Trained> {
     opts.check()?;
     let t_all = Instant::now();
-    let (calibrated, calibration) = if opts.calibrate {
-        let (o, c) = calibrate::calibrate(track, opts, progress)?;
-        (o, Some(c))
-    } else {
-        (opts.clone(), None)
-    };
+    let (calibrated, calibration) = calibrate::calibrate(track, opts, progress)?;
     let opts = &calibrated;
     let data = TrainingSet::new(track, opts.holdout)?;
     let mut models = Vec::new();

@@ -68,15 +68,67 @@ fn finite_non_negative(key: &'static str, what: &str, v: f64) -> Check {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
 #[serde(default)]
 pub struct StateCounts {
-    /// Hidden states of the JPHMM, at least 1 (the paper: "an HMM with 80 hidden states").
-    #[arg(long, alias = "states-jphmm", default_value_t = TrainOptions::DEFAULT_JPHMM_STATES)]
+    /// Hidden states of the JPHMM, at least 1, or `auto`: chosen by the likelihood of a validation split of the training frames (the paper: "an HMM with 80 hidden states"; docs/models.md, *Calibration*).
+    #[arg(long, alias = "states-jphmm", default_value_t = TrainOptions::DEFAULT_JPHMM_STATES, value_parser = parse_count)]
+    #[serde(with = "count")]
     pub jphmm_states: usize,
-    /// Hidden states of the appearance HMM, at least 1 (the paper: "an HMM with 300 states").
-    #[arg(long, alias = "states-appearance", default_value_t = TrainOptions::DEFAULT_APPEARANCE_HMM_STATES)]
+    /// Hidden states of the appearance HMM, at least 1, or `auto` (the paper: "an HMM with 300 states").
+    #[arg(long, alias = "states-appearance", default_value_t = TrainOptions::DEFAULT_APPEARANCE_HMM_STATES, value_parser = parse_count)]
+    #[serde(with = "count")]
     pub appearance_hmm_states: usize,
-    /// Hidden states of the pathlet HMM and of the smoothed pathlet HMM, at least 1 (the paper: "using 200 states").
-    #[arg(long, alias = "states-pathlet", default_value_t = TrainOptions::DEFAULT_PATHLET_HMM_STATES)]
+    /// Hidden states of the pathlet HMM and of the smoothed pathlet HMM, at least 1, or `auto` (the paper: "using 200 states").
+    #[arg(long, alias = "states-pathlet", default_value_t = TrainOptions::DEFAULT_PATHLET_HMM_STATES, value_parser = parse_count)]
+    #[serde(with = "count")]
     pub pathlet_hmm_states: usize,
+}
+
+/// The stored form of an `auto` state count (the one place it is decoded:
+/// [`StateCounts::auto`]).
+pub const AUTO_STATES: usize = 0;
+
+/// A state count on the command line: a number ≥ 1, or `auto`.
+fn parse_count(s: &str) -> std::result::Result<usize, String> {
+    match s.trim() {
+        "auto" => Ok(AUTO_STATES),
+        t => match t.parse::<usize>() {
+            Ok(0) => Err("the number of states must be at least 1, or auto".into()),
+            Ok(v) => Ok(v),
+            Err(_) => Err(format!("expected a number of states or auto, got {t:?}")),
+        },
+    }
+}
+
+/// A state count in a file: a number ≥ 1, or `"auto"`.
+mod count {
+    use serde::{de::Error as _, Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &usize, s: S) -> Result<S::Ok, S::Error> {
+        if *v == super::AUTO_STATES {
+            s.serialize_str("auto")
+        } else {
+            s.serialize_u64(*v as u64)
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Count {
+        N(u64),
+        S(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        match Count::deserialize(d)? {
+            Count::N(0) => Err(D::Error::custom(
+                "the number of states must be at least 1, or \"auto\"",
+            )),
+            Count::N(v) => Ok(v as usize),
+            Count::S(s) if s == "auto" => Ok(super::AUTO_STATES),
+            Count::S(s) => Err(D::Error::custom(format!(
+                "expected a number of states or \"auto\", got {s:?}"
+            ))),
+        }
+    }
 }
 
 impl Default for StateCounts {
@@ -90,21 +142,40 @@ impl Default for StateCounts {
 }
 
 impl StateCounts {
-    /// Every count at least 1.
+    /// Every count is a number ≥ 1 or `auto` ([`AUTO_STATES`]); nothing to
+    /// refuse once parsed.
     pub fn check(&self) -> Check {
-        for (key, v) in [
-            ("jphmm_states", self.jphmm_states),
-            ("appearance_hmm_states", self.appearance_hmm_states),
-            ("pathlet_hmm_states", self.pathlet_hmm_states),
-        ] {
-            if v == 0 {
-                return Err(OptionError::new(
-                    key,
-                    "the number of states must be at least 1",
-                ));
-            }
-        }
         Ok(())
+    }
+
+    /// The models whose count is `auto`, with their keys.
+    pub fn auto(&self) -> Vec<(ModelName, &'static str)> {
+        [
+            (ModelName::Jphmm, "jphmm_states", self.jphmm_states),
+            (
+                ModelName::AppearanceHmm,
+                "appearance_hmm_states",
+                self.appearance_hmm_states,
+            ),
+            (
+                ModelName::PathletHmm,
+                "pathlet_hmm_states",
+                self.pathlet_hmm_states,
+            ),
+        ]
+        .into_iter()
+        .filter(|x| x.2 == AUTO_STATES)
+        .map(|x| (x.0, x.1))
+        .collect()
+    }
+
+    /// Sets the count behind `key` (one of [`Self::auto`]'s keys).
+    pub(crate) fn set(&mut self, key: &str, v: usize) {
+        match key {
+            "jphmm_states" => self.jphmm_states = v,
+            "appearance_hmm_states" => self.appearance_hmm_states = v,
+            _ => self.pathlet_hmm_states = v,
+        }
     }
 }
 
@@ -451,11 +522,12 @@ impl TrainOptions {
                 }
             }
         }
-        let calibration = if self.calibrate {
-            super::calibrate::CANDIDATES.len() as u64
-        } else {
-            0
-        };
+        let calibration = self.states.auto().len() as u64
+            + if self.calibrate {
+                super::calibrate::CANDIDATES.len() as u64
+            } else {
+                0
+            };
         w + shared.iter().map(|s| s.units(self)).sum::<u64>() + calibration
     }
 
