@@ -316,24 +316,47 @@ pub struct ChainTable {
     pub calibration: Calibration,
 }
 
-/// Options of [`chain_table`].
-#[derive(Debug, Clone)]
+/// Options of [`chain_table`]; also `jphmm chain`'s flags (each field's
+/// first paragraph is its `--help` line), checked by [`ChainOptions::check`].
+#[derive(Debug, Clone, clap::Args)]
 pub struct ChainOptions {
     /// Generated clips of the `generated` row.
+    #[arg(long, default_value_t = 20)]
     pub clips: usize,
     /// Seconds per generated clip.
+    #[arg(long, default_value_t = 10.0)]
     pub clip_seconds: f64,
     /// Seed of every draw.
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Draws pooled in each row that draws (the residual, `hmm_gaussians`
-    /// and `conditional` rows): one draw over the footage gives a jump ratio
-    /// from about a hundred steps above the footage's 99th percentile, whose
-    /// count varies by ±10 % from draw to draw.
+    /// Draws pooled in each row that draws (residual, `hmm_gaussians`, `conditional`).
+    ///
+    /// One draw over the footage gives a jump ratio from about a hundred
+    /// steps above the footage's 99th percentile, whose count varies by
+    /// ±10 % from draw to draw.
+    #[arg(long, default_value_t = 5, long_help = None)]
     pub draws: usize,
-    /// Extra dimension caps to measure: for each, rows `pca_cap{N}` (the
-    /// pathlet PCA refitted on the training part with that cap) and
-    /// `pca_cap{N}_independent` (+ the independent residual).
+    /// Extra pathlet dimension caps to measure (rows `pca_capN`, `pca_capN_independent`), e.g. `80,150`.
+    ///
+    /// For each cap `N`, rows `pca_cap{N}` (the pathlet PCA refitted on the
+    /// training part with that cap) and `pca_cap{N}_independent` (+ the
+    /// independent residual).
+    #[arg(long, value_delimiter = ',', long_help = None)]
     pub caps: Vec<usize>,
+}
+
+impl ChainOptions {
+    /// Every cap at least 1 (the uncapped PCA is always measured); the
+    /// error names the flag.
+    pub fn check(&self) -> std::result::Result<(), crate::error::OptionError> {
+        if self.caps.contains(&0) {
+            return Err(crate::error::OptionError::flag(
+                "caps",
+                "a dimension cap to measure must be at least 1 (the uncapped PCA is always measured)",
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for ChainOptions {
@@ -664,11 +687,7 @@ fn check_chain_inputs(model: &Jphmm, track: &Track, opts: &ChainOptions) -> Resu
             info.track_frames
         )));
     }
-    if opts.caps.contains(&0) {
-        return Err(Error::invalid(
-            "a dimension cap to measure must be at least 1 (the uncapped PCA is always measured)",
-        ));
-    }
+    opts.check()?;
     if info.holdout_frames < 3 * model.space().length + 1 {
         return Err(Error::invalid(format!(
             "the model's hold-out has {} frames: too few to measure (train with a hold-out)",

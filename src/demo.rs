@@ -25,7 +25,7 @@
 //! by the hash of the `summary.json` the training wrote: what comes after
 //! depends on the models as built, so a retrain redoes figures and pools.
 
-use crate::aam::{Aam, BuildOptions};
+use crate::aam::Aam;
 use crate::actor::{ActorParams, ActorVideo};
 use crate::experiment::{BootstrapSource, DataSource, Experiment};
 use crate::pilot::{ObserverKind, PilotOptions};
@@ -72,22 +72,32 @@ fn with_bar<T>(
     r
 }
 
-/// What to run.
-#[derive(Debug, Clone)]
+/// What to run. `rebuild`, `force` and `pilot_subjects` are also `jphmm
+/// demo`'s flags (each field's doc its `--help` line); the experiment and
+/// the roots are resolved by the caller (`--quick`, `--experiment` and the
+/// shared `--work`, `--stimuli`, `--results`).
+#[derive(Debug, Clone, clap::Args)]
 pub struct DemoOptions {
     /// The experiment file.
+    #[arg(skip)]
     pub experiment: PathBuf,
     /// Redo every stage even if it is up to date.
+    #[arg(long)]
     pub rebuild: bool,
     /// Rebuild the pools even if session results refer to them (the old pool is kept aside).
+    #[arg(long)]
     pub force: bool,
-    /// Simulated pilot subjects (`None`: the experiment's planned subjects).
+    /// Number of simulated pilot subjects [default: the experiment's planned subjects].
+    #[arg(long)]
     pub pilot_subjects: Option<u32>,
     /// Root of the work directories (actor, AAM, track, models, figures).
+    #[arg(skip)]
     pub work_root: PathBuf,
     /// Root of the stimulus pools.
+    #[arg(skip)]
     pub stimuli_root: PathBuf,
     /// Root of the session results.
+    #[arg(skip)]
     pub results_root: PathBuf,
 }
 
@@ -342,11 +352,7 @@ impl Run<'_> {
 
     /// 2. The AAM. Returns its directory and key.
     fn aam(&mut self, video_dir: &Path, k_video: &str) -> crate::Result<(PathBuf, String)> {
-        let aam_opts = BuildOptions {
-            frames: self.exp.aam.frames as usize,
-            variance: self.exp.aam.variance,
-            ..BuildOptions::default()
-        };
+        let aam_opts = self.exp.aam.build_options();
         let k = stage_key(&[k_video, "aam"], &aam_opts)?;
         let aam_dir = self.work.aam_dir();
         let aam_file = crate::aam::format::model_path(&aam_dir);
@@ -387,20 +393,14 @@ impl Run<'_> {
         b: &BootstrapSource,
         k_video: &str,
     ) -> crate::Result<(PathBuf, String)> {
-        use crate::aam::bootstrap::{self, BootstrapOptions, Outcome};
+        use crate::aam::bootstrap::{self, Outcome};
         let annotations_hash = dir_hash(&b.annotations, "pts")?;
         let oracle_hash = match &b.oracle {
             Some(p) if p.is_dir() => Some(dir_hash(p, "pts")?),
             Some(p) => Some(crate::io::sha256_file(p)?),
             None => None,
         };
-        let opts = BootstrapOptions {
-            worst: b.worst as usize,
-            max_rounds: b.max_rounds as usize,
-            accept: b.accept,
-            variance: self.exp.aam.variance,
-            ..BootstrapOptions::default()
-        };
+        let opts = b.options(self.exp.aam.variance);
         let k = stage_key(
             &[k_video, "aam-bootstrap"],
             &serde_json::json!({

@@ -78,6 +78,56 @@ impl Error {
     }
 }
 
+/// An option value that cannot be used, found by an option struct's
+/// `check()`: names the command-line flag and, where the option is also an
+/// experiment-file key, the key. (The training options have their own,
+/// [`crate::models::OptionError`].)
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptionError {
+    /// The flag, without its leading `--`.
+    pub flag: &'static str,
+    /// The experiment-file key (`table.key`), where there is one.
+    pub key: Option<&'static str>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl OptionError {
+    /// An error of the option `--flag`.
+    pub fn flag(flag: &'static str, message: impl Into<String>) -> OptionError {
+        OptionError {
+            flag,
+            key: None,
+            message: message.into(),
+        }
+    }
+    /// An error of the option `--flag`, also the experiment-file key `key`.
+    pub fn keyed(flag: &'static str, key: &'static str, message: impl Into<String>) -> OptionError {
+        OptionError {
+            flag,
+            key: Some(key),
+            message: message.into(),
+        }
+    }
+}
+
+impl fmt::Display for OptionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.key {
+            Some(k) => write!(f, "flag `--{}` (key `{k}`): {}", self.flag, self.message),
+            None => write!(f, "flag `--{}`: {}", self.flag, self.message),
+        }
+    }
+}
+
+impl std::error::Error for OptionError {}
+
+impl From<OptionError> for Error {
+    fn from(e: OptionError) -> Self {
+        Error::Invalid(e.to_string())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +146,20 @@ mod tests {
         let text = format!("{e:#}");
         assert_eq!(text.matches("not found").count(), 1, "{text}");
         assert!(text.starts_with("exp.toml: "), "{text}");
+    }
+
+    #[test]
+    fn option_errors_name_the_flag_and_the_key() {
+        let e = Error::from(OptionError::keyed(
+            "max-rounds",
+            "source.max_rounds",
+            "needs at least 1 round",
+        ));
+        assert_eq!(
+            e.to_string(),
+            "flag `--max-rounds` (key `source.max_rounds`): needs at least 1 round"
+        );
+        let e = OptionError::flag("caps", "must be at least 1");
+        assert_eq!(e.to_string(), "flag `--caps`: must be at least 1");
     }
 }

@@ -202,6 +202,20 @@ pub struct BootstrapSource {
     pub oracle: Option<PathBuf>,
 }
 
+impl BootstrapSource {
+    /// The options of [`crate::aam::bootstrap::run`]: these settings, the
+    /// AAM's `variance`, and the defaults for the rest.
+    pub fn options(&self, variance: f64) -> crate::aam::bootstrap::BootstrapOptions {
+        crate::aam::bootstrap::BootstrapOptions {
+            worst: self.worst as usize,
+            max_rounds: self.max_rounds as usize,
+            accept: self.accept,
+            variance,
+            ..Default::default()
+        }
+    }
+}
+
 /// `[aam]`: the Active Appearance Model.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -210,6 +224,18 @@ pub struct AamOptions {
     pub frames: u32,
     /// Fraction of the total model variance retained (paper: 0.98, 53 dimensions).
     pub variance: f64,
+}
+
+impl AamOptions {
+    /// The options of [`crate::aam::Aam::build`]: these two, and the
+    /// defaults for the rest.
+    pub fn build_options(&self) -> crate::aam::BuildOptions {
+        crate::aam::BuildOptions {
+            frames: self.frames as usize,
+            variance: self.variance,
+            ..Default::default()
+        }
+    }
 }
 
 /// `[online]`: what an online session (`jphmm serve`) adds to the protocol.
@@ -491,15 +517,9 @@ impl Experiment {
                 }
             }
         }
-        if s.worst == Some(0) {
-            return Err(self.bad("source.worst", "needs at least 1 frame per round"));
-        }
-        if s.max_rounds == Some(0) {
-            return Err(self.bad("source.max_rounds", "needs at least 1 round"));
-        }
-        if let Some(a) = s.accept {
-            if !(a.is_finite() && a >= 0.0) {
-                return Err(self.bad("source.accept", format!("{a} must be a number ≥ 0")));
+        if let Some(b) = self.bootstrap_source() {
+            if let Err(e) = b.options(self.aam.variance).check() {
+                return Err(self.bad(e.key.unwrap_or(e.flag), e.message));
             }
         }
         Ok(())
@@ -507,12 +527,8 @@ impl Experiment {
 
     /// `[aam]`: frames and a variance fraction.
     fn check_aam(&self) -> Result<()> {
-        if self.aam.frames < 2 {
-            return Err(self.bad("aam.frames", "needs at least 2 frames"));
-        }
-        let v = self.aam.variance;
-        if !(v.is_finite() && v > 0.0 && v <= 1.0) {
-            return Err(self.bad("aam.variance", format!("{v} must be a fraction in (0, 1]")));
+        if let Err(e) = self.aam.build_options().check() {
+            return Err(self.bad(e.key.unwrap_or(e.flag), e.message));
         }
         Ok(())
     }

@@ -42,7 +42,7 @@
 
 use super::fit::{self, Fitter, SearchOptions, VideoFit};
 use super::{Aam, BuildOptions};
-use crate::error::{Error, Result};
+use crate::error::{Error, OptionError, Result};
 use crate::stats::{median, quantile};
 use crate::video::annotations;
 use crate::video::file::Landmarked;
@@ -51,20 +51,28 @@ use crate::video::Landmarks;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Options of [`run`].
-#[derive(Debug, Clone)]
+/// Options of [`run`]; `worst`, `spacing`, `max_rounds` and `accept` are
+/// also `jphmm aam bootstrap`'s flags (each field's doc its `--help` line);
+/// `variance` and `fit` are not flags and keep their defaults there.
+#[derive(Debug, Clone, clap::Args)]
 pub struct BootstrapOptions {
     /// Frames marked up per round.
+    #[arg(long, default_value_t = 10)]
     pub worst: usize,
     /// The worst frames of a round are at least this many frames apart.
+    #[arg(long, default_value_t = 25)]
     pub spacing: usize,
     /// Rounds at most.
+    #[arg(long, default_value_t = 10)]
     pub max_rounds: usize,
     /// Stop when the worst frame's matching error is below this.
+    #[arg(long, default_value_t = 0.03)]
     pub accept: f64,
     /// Combined variance the AAM keeps.
+    #[arg(skip = BootstrapOptions::default().variance)]
     pub variance: f64,
     /// Fitting options.
+    #[arg(skip)]
     pub fit: SearchOptions,
 }
 
@@ -78,6 +86,36 @@ impl Default for BootstrapOptions {
             variance: 0.98,
             fit: SearchOptions::default(),
         }
+    }
+}
+
+impl BootstrapOptions {
+    /// At least one frame per round and one round; a finite `accept` ≥ 0.
+    /// The error names the flag and the `[source]` key.
+    pub fn check(&self) -> std::result::Result<(), OptionError> {
+        if self.worst == 0 {
+            return Err(OptionError::keyed(
+                "worst",
+                "source.worst",
+                "needs at least 1 frame per round",
+            ));
+        }
+        if self.max_rounds == 0 {
+            return Err(OptionError::keyed(
+                "max-rounds",
+                "source.max_rounds",
+                "needs at least 1 round",
+            ));
+        }
+        let a = self.accept;
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(OptionError::keyed(
+                "accept",
+                "source.accept",
+                format!("{a} must be a number ≥ 0"),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -172,12 +210,7 @@ pub fn run(
     on_round: &dyn Fn(&Round),
     progress: super::Progress,
 ) -> Result<Report> {
-    if opts.worst == 0 {
-        return Err(Error::invalid("--worst must be at least 1"));
-    }
-    if opts.max_rounds == 0 {
-        return Err(Error::invalid("--max-rounds must be at least 1"));
-    }
+    opts.check()?;
     let n = frames.len();
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut rounds: Vec<Round> = Vec::new();

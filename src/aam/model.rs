@@ -43,19 +43,26 @@ use std::time::Instant;
 /// 3 × texels × modes entries).
 pub(crate) const AUTO_MAX_TEXTURE_WIDTH: f64 = 110.0;
 
-/// Options of [`Aam::build`].
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+/// Options of [`Aam::build`]; also `jphmm aam build`'s flags (each field's
+/// first paragraph is its `--help` line).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, clap::Args)]
 pub struct BuildOptions {
-    /// Number of build frames, spread over the video (default 1000).
+    /// Number of build frames, spread over the video.
+    #[arg(long, default_value_t = 1000)]
     pub frames: usize,
-    /// Fraction of the combined variance to retain (default 0.98).
+    /// Fraction of the combined variance to retain.
+    #[arg(long, default_value_t = 0.98)]
     pub variance: f64,
     /// Fraction kept by the shape and texture PCAs; `None`: `1 − (1 − variance)/4`.
+    #[arg(skip)]
     pub sub_variance: Option<f64>,
-    /// Texture reference width in pixels; `None`: the natural face width, at
-    /// most [`AUTO_MAX_TEXTURE_WIDTH`].
+    /// Texture reference width in pixels (default: natural face width, at most 110).
+    ///
+    /// `None`: the natural face width, at most [`AUTO_MAX_TEXTURE_WIDTH`].
+    #[arg(long, long_help = None)]
     pub texture_width: Option<u32>,
-    /// Number of held-out frames for the reconstruction PSNR (default 50).
+    /// Held-out frames used to measure the reconstruction PSNR.
+    #[arg(long, default_value_t = 50)]
     pub held_out: usize,
 }
 
@@ -72,6 +79,35 @@ impl Default for BuildOptions {
 }
 
 impl BuildOptions {
+    /// The fraction the shape and texture PCAs keep: `sub_variance`, or
+    /// (`None`) `1 − (1 − variance)/4`.
+    pub fn sub_variance(&self) -> f64 {
+        self.sub_variance
+            .unwrap_or(1.0 - (1.0 - self.variance) / 4.0)
+    }
+
+    /// At least 2 build frames and a variance fraction in (0, 1]; the error
+    /// names the flag and the `[aam]` key.
+    pub fn check(&self) -> std::result::Result<(), crate::error::OptionError> {
+        use crate::error::OptionError;
+        if self.frames < 2 {
+            return Err(OptionError::keyed(
+                "frames",
+                "aam.frames",
+                "needs at least 2 frames",
+            ));
+        }
+        let v = self.variance;
+        if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+            return Err(OptionError::keyed(
+                "variance",
+                "aam.variance",
+                format!("{v} must be a fraction in (0, 1]"),
+            ));
+        }
+        Ok(())
+    }
+
     /// Total progress units [`Aam::build`] reports for `video`.
     pub fn work(&self, video: &dyn VideoSource) -> u64 {
         let n = video.len();
@@ -324,24 +360,11 @@ impl Aam {
 
 /// Checks the options and the video's size; returns the sub-model variance.
 fn check_options(video: &dyn VideoSource, opts: &BuildOptions) -> Result<f64> {
-    if !(opts.variance > 0.0 && opts.variance <= 1.0) {
-        return Err(Error::invalid(format!(
-            "--variance must be in (0, 1], got {}",
-            opts.variance
-        )));
-    }
-    let sub = opts
-        .sub_variance
-        .unwrap_or(1.0 - (1.0 - opts.variance) / 4.0);
+    opts.check()?;
+    let sub = opts.sub_variance();
     if !(sub > 0.0 && sub <= 1.0) {
         return Err(Error::invalid(format!(
             "sub-model variance must be in (0, 1], got {sub}"
-        )));
-    }
-    if opts.frames < 2 {
-        return Err(Error::invalid(format!(
-            "--frames must be at least 2, got {}",
-            opts.frames
         )));
     }
     let n = video.len();

@@ -55,9 +55,9 @@ struct FitArgs {
     /// Per-frame matching error CSV (default: OUT with extension .fit.csv).
     #[arg(long)]
     errors_out: Option<PathBuf>,
-    /// Pyramid levels.
-    #[arg(long, default_value_t = 2)]
-    levels: usize,
+    /// The search.
+    #[command(flatten)]
+    search: jphmm::aam::fit::SearchOptions,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -74,18 +74,9 @@ struct BootstrapArgs {
     /// Output directory (rounds.csv, round_N/, aam/, track.track, landmarks.csv).
     #[arg(long)]
     out: PathBuf,
-    /// Frames marked up per round.
-    #[arg(long, default_value_t = 10)]
-    worst: usize,
-    /// The worst frames of a round are at least this many frames apart.
-    #[arg(long, default_value_t = 25)]
-    spacing: usize,
-    /// Rounds at most.
-    #[arg(long, default_value_t = 10)]
-    max_rounds: usize,
-    /// Stop when the worst frame's matching error is below this.
-    #[arg(long, default_value_t = 0.03)]
-    accept: f64,
+    /// The rounds.
+    #[command(flatten)]
+    options: jphmm::aam::bootstrap::BootstrapOptions,
     /// Ground-truth landmarks (landmark CSV or annotation directory) acting as
     /// the annotator.
     #[arg(long)]
@@ -123,7 +114,7 @@ fn open_frames(v: &VideoArgs) -> jphmm::Result<Opened> {
 }
 
 fn fit(a: FitArgs) -> anyhow::Result<()> {
-    use jphmm::aam::fit::{Fitter, SearchOptions};
+    use jphmm::aam::fit::Fitter;
     use jphmm::video::file;
     let aam = Aam::load(&a.aam)?;
     let (frames, beside, l0) = open_frames(&a.video)?;
@@ -149,13 +140,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let fitter = Fitter::new(
-        &aam,
-        &SearchOptions {
-            levels: a.levels,
-            ..Default::default()
-        },
-    )?;
+    let fitter = Fitter::new(&aam, &a.search)?;
     let mut map = std::collections::BTreeMap::new();
     if let Some((p, m)) = &anchors {
         for (&f, l) in m {
@@ -228,7 +213,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
 }
 
 fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
-    use jphmm::aam::bootstrap::{self, BootstrapOptions, Outcome};
+    use jphmm::aam::bootstrap::{self, Outcome};
     let (frames, _, _) = open_frames(&a.video)?;
     // Every round reads every frame: hold them in memory when that is modest.
     let frames = jphmm::video::file::InMemory::hold_if_modest(frames)?;
@@ -240,19 +225,13 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     let oracle_fn = lookup.as_ref().map(|l| move |f: usize| l.get(f));
     type Oracle<'o> = &'o (dyn Fn(usize) -> jphmm::Result<jphmm::video::Landmarks> + Sync);
     let oracle: Option<Oracle> = oracle_fn.as_ref().map(|f| f as Oracle);
-    let opts = BootstrapOptions {
-        worst: a.worst,
-        spacing: a.spacing,
-        max_rounds: a.max_rounds,
-        accept: a.accept,
-        ..Default::default()
-    };
+    let opts = &a.options;
     let json = a.json;
     let report = bootstrap::run(
         frames.as_ref(),
         &a.annotations,
         &a.out,
-        &opts,
+        opts,
         oracle,
         &|r| {
             if !json {
@@ -305,7 +284,7 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     } else {
         match &report.outcome {
             Outcome::Accepted => {
-                println!("accepted: the worst frames' error is below {}", a.accept)
+                println!("accepted: the worst frames' error is below {}", opts.accept)
             }
             Outcome::MaxRounds => println!("stopped after {} rounds", report.rounds.len()),
             Outcome::NeedsMarkup(_) => {}
@@ -356,18 +335,9 @@ struct BuildArgs {
     /// Output model directory (gets aam.aam and build.json).
     #[arg(long)]
     out: PathBuf,
-    /// Number of build frames, spread over the video.
-    #[arg(long, default_value_t = 1000)]
-    frames: usize,
-    /// Fraction of the combined variance to retain.
-    #[arg(long, default_value_t = 0.98)]
-    variance: f64,
-    /// Texture reference width in pixels (default: natural face width, at most 110).
-    #[arg(long)]
-    texture_width: Option<u32>,
-    /// Held-out frames used to measure the reconstruction PSNR.
-    #[arg(long, default_value_t = 50)]
-    held_out: usize,
+    /// The model.
+    #[command(flatten)]
+    options: BuildOptions,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -442,15 +412,9 @@ pub fn run(args: AamArgs) -> anyhow::Result<()> {
 
 fn build(a: BuildArgs) -> anyhow::Result<()> {
     let video = a.video.open()?;
-    let opts = BuildOptions {
-        frames: a.frames,
-        variance: a.variance,
-        sub_variance: None,
-        texture_width: a.texture_width,
-        held_out: a.held_out,
-    };
+    let opts = &a.options;
     let pb = super::progress(opts.work(video.as_ref()), "aam build");
-    let (aam, report) = Aam::build(video.as_ref(), &opts, &|n| pb.inc(n))?;
+    let (aam, report) = Aam::build(video.as_ref(), opts, &|n| pb.inc(n))?;
     pb.finish_and_clear();
     aam.save(&a.out)?;
     let mut summary = serde_json::to_value(&report)?;

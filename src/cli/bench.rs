@@ -247,21 +247,9 @@ pub fn pools(args: PoolsArgs) -> anyhow::Result<()> {
 /// `jphmm bench fit`: AAM fitting on the default actor.
 #[derive(Debug, clap::Args)]
 pub struct FitArgs {
-    /// Length of the actor video (s).
-    #[arg(long, default_value_t = 60.0)]
-    seconds: f64,
-    /// Image size (square).
-    #[arg(long, default_value_t = 256)]
-    size: u32,
-    /// Annotated frames the AAM is built from.
-    #[arg(long, default_value_t = 20)]
-    annotated: usize,
-    /// Pyramid levels.
-    #[arg(long, default_value_t = 2)]
-    levels: usize,
-    /// Iterations per level at most.
-    #[arg(long, default_value_t = 20)]
-    iterations: usize,
+    /// What to measure.
+    #[command(flatten)]
+    options: jphmm::aam::fit::BenchOptions,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -269,17 +257,7 @@ pub struct FitArgs {
 
 /// Runs `jphmm bench fit`.
 pub fn fit(a: FitArgs) -> anyhow::Result<()> {
-    use jphmm::aam::fit;
-    let rep = fit::bench(&fit::BenchOptions {
-        seconds: a.seconds,
-        size: a.size,
-        annotated: a.annotated,
-        fit: fit::SearchOptions {
-            levels: a.levels,
-            max_iterations: a.iterations,
-            ..Default::default()
-        },
-    })?;
+    let rep = jphmm::aam::fit::bench(&a.options)?;
     let mut v = serde_json::to_value(&rep)?;
     v["threads"] = rayon::current_num_threads().into();
     v["targets"] = serde_json::json!({"point_error_median": 0.02, "point_error_p99": 0.05,

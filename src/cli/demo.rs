@@ -16,15 +16,9 @@ pub struct DemoArgs {
     /// Experiment file [default: experiments/bmvc2003.toml, or quick.toml with --quick].
     #[arg(long)]
     pub experiment: Option<PathBuf>,
-    /// Redo every stage even if it is up to date.
-    #[arg(long)]
-    pub rebuild: bool,
-    /// Rebuild the pools even if session results refer to them (the old pool is kept aside).
-    #[arg(long)]
-    pub force: bool,
-    /// Number of simulated pilot subjects [default: the experiment's planned subjects].
-    #[arg(long)]
-    pub pilot_subjects: Option<u32>,
+    /// What is rebuilt, and the pilot's size.
+    #[command(flatten)]
+    pub options: demo::DemoOptions,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -74,12 +68,10 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     });
     let opts = demo::DemoOptions {
         experiment: exp_path.clone(),
-        rebuild: args.rebuild,
-        force: args.force,
-        pilot_subjects: args.pilot_subjects,
         work_root: args.roots.work.clone(),
         stimuli_root: args.roots.stimuli.clone(),
         results_root: args.roots.results.clone(),
+        ..args.options.clone()
     };
     let r = demo::run(&opts, &Terminal::default())?;
     if args.json {

@@ -46,27 +46,9 @@ struct DataArgs {
 struct FitArgs {
     #[command(flatten)]
     data: DataArgs,
-    /// Number of hidden states K.
-    #[arg(long)]
-    states: usize,
-    /// Maximum number of EM iterations.
-    #[arg(long, default_value_t = 20)]
-    iters: usize,
-    /// Convergence threshold on the log-likelihood gain per iteration.
-    #[arg(long, default_value_t = 1e-2)]
-    tol: f64,
-    /// Added to the diagonal of every covariance (floor).
-    #[arg(long, default_value_t = 1e-3)]
-    min_covar: f64,
-    /// Shrinkage of each state's covariance toward the pooled within-state covariance, in pseudo-observations (0: maximum likelihood, as hmmlearn).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    covariance_prior: f64,
-    /// Seed of the k-means++ initialisation.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Restarts of the k-means initialisation (greedy k-means++ and Lloyd iterations); the lowest inertia is kept.
-    #[arg(long, default_value_t = jphmm::hmm::DEFAULT_N_INIT)]
-    n_init: usize,
+    /// The fit.
+    #[command(flatten)]
+    options: FitOptions,
     /// Output model JSON.
     #[arg(long)]
     out: PathBuf,
@@ -160,16 +142,9 @@ fn check_dim(
 
 fn fit(a: FitArgs) -> anyhow::Result<()> {
     let d = load_data(&a.data)?;
-    let opts = FitOptions {
-        n_states: a.states,
-        n_iter: a.iters,
-        tol: a.tol,
-        min_covar: a.min_covar,
-        covariance_prior: a.covariance_prior,
-        seed: a.seed,
-        n_init: a.n_init,
-    };
-    let pb = super::progress(a.iters as u64, "EM");
+    let opts = a.options;
+    opts.check()?;
+    let pb = super::progress(opts.n_iter as u64, "EM");
     // (wall, CPU) clock at every E-step: their differences are full iterations.
     let mut stamps: Vec<(Instant, Option<f64>)> = Vec::new();
     let mut cb = |it: usize, ll: f64| {

@@ -156,21 +156,9 @@ pub struct ChainArgs {
     /// Models directory (its `jphmm.json` is used).
     #[arg(long)]
     pub models: PathBuf,
-    /// Generated clips of the `generated` row.
-    #[arg(long, default_value_t = 20)]
-    pub clips: usize,
-    /// Seconds per generated clip.
-    #[arg(long, default_value_t = 10.0)]
-    pub clip_seconds: f64,
-    /// Seed of every draw.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Draws pooled in each row that draws (residual, `hmm_gaussians`, `conditional`).
-    #[arg(long, default_value_t = 5)]
-    pub draws: usize,
-    /// Extra pathlet dimension caps to measure (rows `pca_capN`, `pca_capN_independent`), e.g. `80,150`.
-    #[arg(long, value_delimiter = ',')]
-    pub caps: Vec<usize>,
+    /// What is measured.
+    #[command(flatten)]
+    pub options: jphmm::chain::ChainOptions,
     /// Print the table as JSON.
     #[arg(long)]
     pub json: bool,
@@ -183,14 +171,9 @@ pub struct ChainArgs {
 pub fn chain(args: ChainArgs) -> anyhow::Result<()> {
     let model = jphmm::models::jphmm::Jphmm::load(&args.models.join(ModelName::Jphmm.file_name()))?;
     let track = Track::read(&args.track)?;
-    let opts = jphmm::chain::ChainOptions {
-        clips: args.clips,
-        clip_seconds: args.clip_seconds,
-        seed: args.seed,
-        draws: args.draws,
-        caps: args.caps.clone(),
-    };
-    let pb = super::progress(15 + 2 * args.caps.len() as u64, "chain");
+    let opts = args.options;
+    opts.check()?;
+    let pb = super::progress(15 + 2 * opts.caps.len() as u64, "chain");
     let table = jphmm::chain::chain_table(&model, &track, &opts, &|_| pb.inc(1))?;
     pb.finish_and_clear();
     if let Some(p) = &args.plot {

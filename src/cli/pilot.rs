@@ -3,7 +3,7 @@
 //! (long-run structure of each model's behaviour). See `docs/pilot.md`.
 
 use jphmm::experiment::Experiment;
-use jphmm::pilot::{self, ObserverKind, PilotOptions};
+use jphmm::pilot::{self, PilotOptions};
 use std::path::PathBuf;
 
 /// Arguments of `jphmm pilot`.
@@ -15,15 +15,9 @@ pub struct PilotArgs {
     /// Number of simulated subjects (default: the experiment's `subjects`).
     #[arg(long)]
     pub subjects: Option<u32>,
-    /// The simulated observer.
-    #[arg(long, value_enum, default_value_t = ObserverKind::DEFAULT)]
-    pub observer: ObserverKind,
-    /// Seed of the pilot (schedules, responses, calibration).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Internal noise σ of the psychometric function, nats per stimulus.
-    #[arg(long, default_value_t = pilot::psychometric::DEFAULT_NOISE)]
-    pub noise: f64,
+    /// The observer and its noise.
+    #[command(flatten)]
+    pub options: PilotOptions,
     /// Output directory (default `results/<experiment>-pilot`); must hold no session files yet.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -45,14 +39,12 @@ pub fn pilot(args: PilotArgs) -> anyhow::Result<()> {
         .unwrap_or_else(|| PathBuf::from("results").join(format!("{}-pilot", experiment.name)));
     let opts = PilotOptions {
         subjects,
-        observer: args.observer,
-        seed: args.seed,
-        noise: args.noise,
         out_dir: out.clone(),
         start_unix_ms: std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_millis() as u64)
             .unwrap_or(0),
+        ..args.options
     };
     let pb = super::progress(subjects as u64, "pilot");
     let summary = pilot::run_pilot(&experiment, &args.stimuli, &opts, &|n| pb.inc(n))?;
@@ -65,8 +57,8 @@ pub fn pilot(args: PilotArgs) -> anyhow::Result<()> {
             "experiment": experiment.name,
             "observer": summary.observer,
             "subjects": subjects,
-            "seed": args.seed,
-            "noise": args.noise,
+            "seed": opts.seed,
+            "noise": opts.noise,
             "out_dir": summary.out_dir,
             "files": summary.files,
             "trials": summary.trials,
@@ -83,8 +75,8 @@ pub fn pilot(args: PilotArgs) -> anyhow::Result<()> {
              ({} timeouts); calibrated on {} held-out frames; session files in {}",
             subjects,
             summary.observer,
-            args.noise,
-            args.seed,
+            opts.noise,
+            opts.seed,
             summary.trials,
             summary.timeouts,
             summary.heldout_frames,

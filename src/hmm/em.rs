@@ -70,36 +70,6 @@ pub(crate) fn split_buffers<'a>(
     out
 }
 
-fn check_options(opts: &FitOptions) -> Result<()> {
-    if opts.n_states == 0 {
-        return Err(Error::invalid("the number of states must be at least 1"));
-    }
-    if opts.n_init == 0 {
-        return Err(Error::invalid(
-            "the number of k-means restarts (n_init) must be at least 1",
-        ));
-    }
-    if !(opts.tol.is_finite() && opts.tol >= 0.0) {
-        return Err(Error::invalid(format!(
-            "tol must be finite and ≥ 0, got {}",
-            opts.tol
-        )));
-    }
-    if !(opts.covariance_prior.is_finite() && opts.covariance_prior >= 0.0) {
-        return Err(Error::invalid(format!(
-            "covariance_prior must be finite and ≥ 0, got {}",
-            opts.covariance_prior
-        )));
-    }
-    if !(opts.min_covar.is_finite() && opts.min_covar >= 0.0) {
-        return Err(Error::invalid(format!(
-            "min_covar must be finite and ≥ 0, got {}",
-            opts.min_covar
-        )));
-    }
-    Ok(())
-}
-
 /// The initial model: k-means means, pooled covariance + floor, uniform π and A.
 /// Also returns the k-means inertia.
 fn initial_model(seqs: &Sequences, opts: &FitOptions) -> (GaussianHmm, f64) {
@@ -147,7 +117,7 @@ pub(crate) fn fit(
 ) -> Result<(GaussianHmm, FitReport)> {
     let t0 = Instant::now();
     seqs.check()?;
-    check_options(opts)?;
+    opts.check()?;
     let k = opts.n_states;
     let n = seqs.n_obs();
     let (mut model, init_inertia) = initial_model(seqs, opts);

@@ -34,7 +34,7 @@ pub use synthetic::{random_ground_truth, sample_sequences};
 
 pub(crate) use dense::log_sum_exp;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, OptionError, Result};
 use emission::Compiled;
 use nalgebra::DMatrix;
 use rand_distr::{Distribution, StandardNormal};
@@ -177,30 +177,80 @@ impl SeqSet {
     }
 }
 
-/// Options of [`GaussianHmm::fit`].
-#[derive(Clone, Debug)]
+/// Options of [`GaussianHmm::fit`]; also `jphmm hmm fit`'s flags (each
+/// field's first paragraph is its `--help` line), with one check
+/// ([`FitOptions::check`]).
+#[derive(Clone, Debug, clap::Args)]
 pub struct FitOptions {
-    /// Number of hidden states `K`.
+    /// Number of hidden states K.
+    #[arg(long = "states", value_name = "STATES")]
     pub n_states: usize,
     /// Maximum number of EM iterations.
+    #[arg(long = "iters", value_name = "ITERS", default_value_t = FitOptions::DEFAULT_N_ITER)]
     pub n_iter: usize,
-    /// Stop when the log-likelihood gains less than this in one iteration.
+    /// Convergence threshold on the log-likelihood gain per iteration.
+    ///
+    /// EM stops when the log-likelihood gains less than this in one iteration.
+    #[arg(long, default_value_t = FitOptions::DEFAULT_TOL, long_help = None)]
     pub tol: f64,
-    /// Added to the diagonal of every covariance estimate (a floor).
+    /// Added to the diagonal of every covariance (floor).
+    #[arg(long, default_value_t = FitOptions::DEFAULT_MIN_COVAR)]
     pub min_covar: f64,
-    /// Strength `τ ≥ 0` (pseudo-observations) of the shrinkage of each
-    /// state's covariance toward the pooled within-state covariance in the
-    /// M-step (regularised discriminant analysis, Friedman 1989; see the
-    /// `em` module docs). 0 (the default) is the maximum-likelihood update,
-    /// as in hmmlearn.
+    /// Shrinkage of each state's covariance toward the pooled within-state covariance, in pseudo-observations (0: maximum likelihood, as hmmlearn).
+    ///
+    /// The strength `τ ≥ 0` of the shrinkage in the M-step (regularised
+    /// discriminant analysis, Friedman 1989; see the `em` module docs).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, long_help = None)]
     pub covariance_prior: f64,
     /// Seed of the k-means++ initialisation.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Restarts of the k-means initialisation (greedy k-means++ seeding and
-    /// Lloyd iterations); the centres of lowest inertia become the initial
-    /// means (scikit-learn's `n_init`). At least 1; default
-    /// [`DEFAULT_N_INIT`].
+    /// Restarts of the k-means initialisation (greedy k-means++ and Lloyd iterations); the lowest inertia is kept.
+    ///
+    /// The centres of lowest inertia become the initial means
+    /// (scikit-learn's `n_init`). At least 1; default [`DEFAULT_N_INIT`].
+    #[arg(long, default_value_t = DEFAULT_N_INIT, long_help = None)]
     pub n_init: usize,
+}
+
+impl FitOptions {
+    /// Default [`FitOptions::n_iter`] (hmmlearn's).
+    pub const DEFAULT_N_ITER: usize = 20;
+    /// Default [`FitOptions::tol`] (hmmlearn's).
+    pub const DEFAULT_TOL: f64 = 1e-2;
+    /// Default [`FitOptions::min_covar`].
+    pub const DEFAULT_MIN_COVAR: f64 = 1e-3;
+
+    /// At least one state and one k-means restart; `tol`, `covariance_prior`
+    /// and `min_covar` finite and ≥ 0. The error names the `jphmm hmm fit`
+    /// flag.
+    pub fn check(&self) -> std::result::Result<(), OptionError> {
+        if self.n_states == 0 {
+            return Err(OptionError::flag(
+                "states",
+                "the number of states must be at least 1",
+            ));
+        }
+        if self.n_init == 0 {
+            return Err(OptionError::flag(
+                "n-init",
+                "the number of k-means restarts must be at least 1",
+            ));
+        }
+        for (flag, v) in [
+            ("tol", self.tol),
+            ("covariance-prior", self.covariance_prior),
+            ("min-covar", self.min_covar),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(OptionError::flag(
+                    flag,
+                    format!("must be finite and ≥ 0, got {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Default [`FitOptions::n_init`]: 5 restarts. On 6-state, 8-dimensional
@@ -218,9 +268,9 @@ impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
             n_states: 8,
-            n_iter: 20,
-            tol: 1e-2,
-            min_covar: 1e-3,
+            n_iter: Self::DEFAULT_N_ITER,
+            tol: Self::DEFAULT_TOL,
+            min_covar: Self::DEFAULT_MIN_COVAR,
             covariance_prior: 0.0,
             seed: 0,
             n_init: DEFAULT_N_INIT,

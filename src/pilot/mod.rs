@@ -64,21 +64,53 @@ pub(crate) fn heldout_footage(manifest: &Manifest, pool_dir: &Path) -> Result<Cl
     Ok(Clip::from_track(&track).tail_fraction(manifest.holdout_fraction))
 }
 
-/// Options of a pilot run.
-#[derive(Debug, Clone)]
+/// Options of a pilot run. `observer`, `seed` and `noise` are also `jphmm
+/// pilot`'s flags (each field's first paragraph its `--help` line); the
+/// rest are resolved by the caller (`--subjects` and `--out` default from
+/// the experiment). Checked by [`PilotOptions::check`].
+#[derive(Debug, Clone, clap::Args)]
 pub struct PilotOptions {
     /// Number of simulated subjects (`sim-01`, `sim-02`, …).
+    #[arg(skip)]
     pub subjects: u32,
-    /// The observer every simulated subject uses.
+    /// The simulated observer.
+    #[arg(long, value_enum, default_value_t = ObserverKind::DEFAULT)]
     pub observer: ObserverKind,
-    /// Seed of the whole pilot: schedules, responses and calibration derive from it.
+    /// Seed of the pilot (schedules, responses, calibration).
+    ///
+    /// Schedules, responses and calibration derive from it.
+    #[arg(long, default_value_t = 1, long_help = None)]
     pub seed: u64,
-    /// Internal noise σ of the psychometric function (nats).
+    /// Internal noise σ of the psychometric function, nats per stimulus.
+    #[arg(long, default_value_t = psychometric::DEFAULT_NOISE)]
     pub noise: f64,
     /// Directory the session files are written to (must hold no session files yet).
+    #[arg(skip)]
     pub out_dir: std::path::PathBuf,
     /// Simulated start time of the first simulated subject's session, ms since the Unix epoch.
+    #[arg(skip)]
     pub start_unix_ms: u64,
+}
+
+impl PilotOptions {
+    /// At least one subject and a positive, finite noise; the error names
+    /// the flag.
+    pub fn check(&self) -> std::result::Result<(), crate::error::OptionError> {
+        use crate::error::OptionError;
+        if self.subjects == 0 {
+            return Err(OptionError::flag(
+                "subjects",
+                "a pilot needs at least one simulated subject",
+            ));
+        }
+        if !(self.noise.is_finite() && self.noise > 0.0) {
+            return Err(OptionError::flag(
+                "noise",
+                format!("observer noise {} must be a positive number", self.noise),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// What a pilot run did.
@@ -136,17 +168,7 @@ pub fn run_pilot(
     opts: &PilotOptions,
     progress: Progress,
 ) -> Result<PilotSummary> {
-    if opts.subjects == 0 {
-        return Err(Error::invalid(
-            "a pilot needs at least one simulated subject",
-        ));
-    }
-    if !(opts.noise.is_finite() && opts.noise > 0.0) {
-        return Err(Error::invalid(format!(
-            "observer noise {} must be a positive number",
-            opts.noise
-        )));
-    }
+    opts.check()?;
     let pool = crate::session::Pool::open(experiment, stimuli_root)?;
     let frames = experiment.stimulus_frames();
     let heldout = heldout_footage(&pool.manifest, &pool.dir)?;

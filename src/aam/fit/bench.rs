@@ -7,17 +7,38 @@ use crate::error::{Error, Result};
 use crate::stats::{median, quantile};
 use std::collections::BTreeMap;
 
-/// Options of [`bench`].
-#[derive(Debug, Clone)]
+/// Options of [`bench`] (also `jphmm bench fit`'s flags).
+#[derive(Debug, Clone, clap::Args)]
 pub struct BenchOptions {
-    /// Actor length (s).
+    /// Length of the actor video (s).
+    #[arg(long, default_value_t = 60.0)]
     pub seconds: f64,
     /// Image size (square).
+    #[arg(long, default_value_t = 256)]
     pub size: u32,
-    /// Annotated frames (spread evenly) the AAM is built from.
+    /// Annotated frames the AAM is built from.
+    ///
+    /// Spread evenly over the video.
+    #[arg(long, default_value_t = 20, long_help = None)]
     pub annotated: usize,
-    /// Fitting options.
-    pub fit: SearchOptions,
+    /// Pyramid levels.
+    #[arg(long, default_value_t = SearchOptions::default().levels)]
+    pub levels: usize,
+    /// Iterations per level at most.
+    #[arg(long, default_value_t = SearchOptions::default().max_iterations)]
+    pub iterations: usize,
+}
+
+impl BenchOptions {
+    /// The search fitted with: [`SearchOptions`]'s defaults but for
+    /// `levels` and `iterations`.
+    pub fn search(&self) -> SearchOptions {
+        SearchOptions {
+            levels: self.levels,
+            max_iterations: self.iterations,
+            ..SearchOptions::default()
+        }
+    }
 }
 
 /// What [`bench`] measured.
@@ -85,7 +106,7 @@ pub fn bench(o: &BenchOptions) -> Result<BenchReport> {
         },
         &|_| {},
     )?;
-    let fitter = Fitter::new(&aam, &o.fit)?;
+    let fitter = Fitter::new(&aam, &o.search())?;
     let cached = crate::video::file::InMemory::load(&actor)?;
     let t0 = std::time::Instant::now();
     let c0 = cpu_seconds();

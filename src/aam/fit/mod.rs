@@ -84,20 +84,30 @@ use level::Level;
 /// Number of recent good frames whose median error sets the lost-track threshold.
 pub(crate) const RECENT: usize = 25;
 
-/// Options of the AAM search ([`Fitter`]).
-#[derive(Debug, Clone, PartialEq)]
+/// Options of the AAM search ([`Fitter`]). `levels` is also `jphmm aam
+/// fit`'s flag `--levels` (its first paragraph the `--help` line); the
+/// others are not flags and keep their defaults there.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct SearchOptions {
-    /// Pyramid levels (1 = full resolution only).
+    /// Pyramid levels.
+    ///
+    /// 1 = full resolution only.
+    #[arg(long, default_value_t = 2, long_help = None)]
     pub levels: usize,
     /// Iterations per level at most.
+    #[arg(skip = SearchOptions::default().max_iterations)]
     pub max_iterations: usize,
     /// Convergence: largest vertex move (pixels of the level's image) below which the search stops.
+    #[arg(skip = SearchOptions::default().tolerance)]
     pub tolerance: f64,
     /// An error above this many times the recent median is a jump (lost track).
+    #[arg(skip = SearchOptions::default().lost_factor)]
     pub lost_factor: f64,
     /// A jump must also exceed the recent median by this much (texture variance units).
+    #[arg(skip = SearchOptions::default().lost_margin)]
     pub lost_margin: f64,
     /// Shape parameters are clamped to ± this many standard deviations.
+    #[arg(skip = SearchOptions::default().shape_limit)]
     pub shape_limit: f64,
 }
 
