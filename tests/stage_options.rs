@@ -129,6 +129,17 @@ fn each_stage_keeps_its_flags_and_defaults() {
             ],
         ),
         (
+            &["bench", "serve"],
+            &[
+                "--experiment <EXPERIMENT> [default: experiments/quick.toml]",
+                "--stimuli <STIMULI> [default: stimuli]",
+                "--participants <PARTICIPANTS> [default: 200]",
+                "--think-ms <THINK_MS> [default: 100]",
+                "--no-kill",
+                "--json",
+            ],
+        ),
+        (
             &["pilot"],
             &[
                 "--experiment <EXPERIMENT>",

@@ -273,18 +273,9 @@ pub fn fit(a: FitArgs) -> anyhow::Result<()> {
 /// Arguments of `jphmm bench serve`.
 #[derive(Debug, clap::Args)]
 pub struct ServeArgs {
-    /// Experiment file (its pool must be built).
-    #[arg(long, default_value = "experiments/quick.toml")]
-    pub experiment: PathBuf,
-    /// Stimuli root.
-    #[arg(long, default_value = "stimuli")]
-    pub stimuli: PathBuf,
-    /// Simulated participants.
-    #[arg(long, default_value_t = 200)]
-    pub participants: usize,
-    /// Pause between a participant's trials, ms.
-    #[arg(long, default_value_t = 100)]
-    pub think_ms: u64,
+    /// The load.
+    #[command(flatten)]
+    pub options: jphmm::serve::bench::LoadOptions,
     /// Do not kill and restart the server midway.
     #[arg(long)]
     pub no_kill: bool,
@@ -298,14 +289,11 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let opts = jphmm::serve::bench::LoadOptions {
         exe: std::env::current_exe()?,
-        experiment: args.experiment.clone(),
-        stimuli: args.stimuli.clone(),
         results: tmp.path().join("results"),
-        participants: args.participants,
-        think_ms: args.think_ms,
         kill_at: (!args.no_kill).then_some(0.5),
         prefix: "bench".into(),
         fetch_stimuli: true,
+        ..args.options
     };
     let r = jphmm::serve::bench::run(&opts)?;
     if args.json {

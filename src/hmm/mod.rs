@@ -222,30 +222,30 @@ impl FitOptions {
     pub const DEFAULT_MIN_COVAR: f64 = 1e-3;
 
     /// At least one state and one k-means restart; `tol`, `covariance_prior`
-    /// and `min_covar` finite and ≥ 0. The error names the `jphmm hmm fit`
-    /// flag.
+    /// and `min_covar` finite and ≥ 0. The error names the field and its
+    /// `jphmm hmm fit` flag.
     pub fn check(&self) -> std::result::Result<(), OptionError> {
         if self.n_states == 0 {
             return Err(OptionError::flag(
                 "states",
-                "the number of states must be at least 1",
+                "the number of states (n_states) must be at least 1",
             ));
         }
         if self.n_init == 0 {
             return Err(OptionError::flag(
                 "n-init",
-                "the number of k-means restarts must be at least 1",
+                "the number of k-means restarts (n_init) must be at least 1",
             ));
         }
-        for (flag, v) in [
-            ("tol", self.tol),
-            ("covariance-prior", self.covariance_prior),
-            ("min-covar", self.min_covar),
+        for (flag, field, v) in [
+            ("tol", "tol", self.tol),
+            ("covariance-prior", "covariance_prior", self.covariance_prior),
+            ("min-covar", "min_covar", self.min_covar),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(OptionError::flag(
                     flag,
-                    format!("must be finite and ≥ 0, got {v}"),
+                    format!("{field} must be finite and ≥ 0, got {v}"),
                 ));
             }
         }

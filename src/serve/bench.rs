@@ -20,27 +20,40 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// What to run.
-#[derive(Debug, Clone)]
+/// What to run. `experiment`, `stimuli`, `participants` and `think_ms` are
+/// also `jphmm bench serve`'s flags (each field's doc its `--help` line);
+/// the caller sets the rest.
+#[derive(Debug, Clone, clap::Args)]
 pub struct LoadOptions {
     /// The `jphmm` executable to run as the server.
+    #[arg(skip)]
     pub exe: PathBuf,
-    /// Experiment file.
+    /// Experiment file (its pool must be built).
+    #[arg(long, default_value = "experiments/quick.toml")]
     pub experiment: PathBuf,
     /// Stimuli root.
+    #[arg(long, default_value = "stimuli")]
     pub stimuli: PathBuf,
     /// Results root (should be empty).
+    #[arg(skip)]
     pub results: PathBuf,
     /// Simulated participants.
+    #[arg(long, default_value_t = 200)]
     pub participants: usize,
-    /// Pause between a participant's trials, ms (the shortened trial).
+    /// Pause between a participant's trials, ms.
+    ///
+    /// The shortened trial.
+    #[arg(long, default_value_t = 100, long_help = None)]
     pub think_ms: u64,
     /// Kill the server with SIGKILL once this fraction of all trials is
     /// acknowledged, then restart it (`None`: no kill).
+    #[arg(skip)]
     pub kill_at: Option<f64>,
     /// Participant ids are `<prefix>NNN`.
+    #[arg(skip)]
     pub prefix: String,
     /// Whether each participant fetches its first trial's two stimuli.
+    #[arg(skip)]
     pub fetch_stimuli: bool,
 }
 
