@@ -252,6 +252,29 @@ fn checks_name_the_flag_and_the_key() {
     jphmm(["hmm", "fit", "--data", s(&data), "--states", "0", "--out"])
         .arg(t.path().join("m.json"))
         .refused(&["flag `--states`", "at least 1"]);
+    // before any file is read
+    jphmm([
+        "aam",
+        "bootstrap",
+        "--video",
+        "no-such-video",
+        "--worst",
+        "0",
+    ])
+    .args(["--annotations", "a", "--out"])
+    .arg(t.path().join("b"))
+    .refused(&["flag `--worst` (key `source.worst`)"]);
+    jphmm([
+        "aam",
+        "build",
+        "--video",
+        "no-such-video",
+        "--variance",
+        "0",
+    ])
+    .arg("--out")
+    .arg(t.path().join("m"))
+    .refused(&["flag `--variance` (key `aam.variance`)"]);
     jphmm(["hmm", "fit", "--data", s(&data), "--states", "2"])
         .args(["--covariance-prior", "-1", "--out"])
         .arg(t.path().join("m.json"))

@@ -214,6 +214,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
 
 fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     use jphmm::aam::bootstrap::{self, Outcome};
+    a.options.check()?;
     let (frames, _, _) = open_frames(&a.video)?;
     // Every round reads every frame: hold them in memory when that is modest.
     let frames = jphmm::video::file::InMemory::hold_if_modest(frames)?;
@@ -411,6 +412,7 @@ pub fn run(args: AamArgs) -> anyhow::Result<()> {
 }
 
 fn build(a: BuildArgs) -> anyhow::Result<()> {
+    a.options.check()?;
     let video = a.video.open()?;
     let opts = &a.options;
     let pb = super::progress(opts.work(video.as_ref()), "aam build");

@@ -239,7 +239,11 @@ impl FitOptions {
         }
         for (flag, field, v) in [
             ("tol", "tol", self.tol),
-            ("covariance-prior", "covariance_prior", self.covariance_prior),
+            (
+                "covariance-prior",
+                "covariance_prior",
+                self.covariance_prior,
+            ),
             ("min-covar", "min_covar", self.min_covar),
         ] {
             if !(v.is_finite() && v >= 0.0) {
