@@ -247,21 +247,9 @@ pub fn pools(args: PoolsArgs) -> anyhow::Result<()> {
 /// `jphmm bench fit`: AAM fitting on the default actor.
 #[derive(Debug, clap::Args)]
 pub struct FitArgs {
-    /// Length of the actor video (s).
-    #[arg(long, default_value_t = 60.0)]
-    seconds: f64,
-    /// Image size (square).
-    #[arg(long, default_value_t = 256)]
-    size: u32,
-    /// Annotated frames the AAM is built from.
-    #[arg(long, default_value_t = 20)]
-    annotated: usize,
-    /// Pyramid levels.
-    #[arg(long, default_value_t = 2)]
-    levels: usize,
-    /// Iterations per level at most.
-    #[arg(long, default_value_t = 20)]
-    iterations: usize,
+    /// What to measure.
+    #[command(flatten)]
+    options: jphmm::aam::fit::BenchOptions,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -269,17 +257,7 @@ pub struct FitArgs {
 
 /// Runs `jphmm bench fit`.
 pub fn fit(a: FitArgs) -> anyhow::Result<()> {
-    use jphmm::aam::fit;
-    let rep = fit::bench(&fit::BenchOptions {
-        seconds: a.seconds,
-        size: a.size,
-        annotated: a.annotated,
-        fit: fit::SearchOptions {
-            levels: a.levels,
-            max_iterations: a.iterations,
-            ..Default::default()
-        },
-    })?;
+    let rep = jphmm::aam::fit::bench(&a.options)?;
     let mut v = serde_json::to_value(&rep)?;
     v["threads"] = rayon::current_num_threads().into();
     v["targets"] = serde_json::json!({"point_error_median": 0.02, "point_error_p99": 0.05,
@@ -295,18 +273,9 @@ pub fn fit(a: FitArgs) -> anyhow::Result<()> {
 /// Arguments of `jphmm bench serve`.
 #[derive(Debug, clap::Args)]
 pub struct ServeArgs {
-    /// Experiment file (its pool must be built).
-    #[arg(long, default_value = "experiments/quick.toml")]
-    pub experiment: PathBuf,
-    /// Stimuli root.
-    #[arg(long, default_value = "stimuli")]
-    pub stimuli: PathBuf,
-    /// Simulated participants.
-    #[arg(long, default_value_t = 200)]
-    pub participants: usize,
-    /// Pause between a participant's trials, ms.
-    #[arg(long, default_value_t = 100)]
-    pub think_ms: u64,
+    /// The load.
+    #[command(flatten)]
+    pub options: jphmm::serve::bench::LoadOptions,
     /// Do not kill and restart the server midway.
     #[arg(long)]
     pub no_kill: bool,
@@ -320,14 +289,11 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let tmp = tempfile::tempdir()?;
     let opts = jphmm::serve::bench::LoadOptions {
         exe: std::env::current_exe()?,
-        experiment: args.experiment.clone(),
-        stimuli: args.stimuli.clone(),
         results: tmp.path().join("results"),
-        participants: args.participants,
-        think_ms: args.think_ms,
         kill_at: (!args.no_kill).then_some(0.5),
         prefix: "bench".into(),
         fetch_stimuli: true,
+        ..args.options
     };
     let r = jphmm::serve::bench::run(&opts)?;
     if args.json {
