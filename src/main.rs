@@ -19,7 +19,7 @@ enum Command {
     Actor(cli::actor::ActorArgs),
     /// Active Appearance Model: build, project frames to parameters, render parameters to frames.
     Aam(cli::aam::AamArgs),
-    /// Behaviour tracks: export to CSV.
+    /// Behaviour tracks: export to CSV, join clips as segments.
     Track(cli::aam::TrackArgs),
     /// Gaussian HMM engine: fit, score, decode, sample.
     Hmm(cli::hmm::HmmArgs),

@@ -612,13 +612,24 @@ pub struct TrackArgs {
 
 #[derive(Debug, Subcommand)]
 enum TrackCmd {
-    /// Export a track to CSV: a header row `frame,<columns…>`, one row per frame.
+    /// Export a track to CSV: a header row `frame,<columns…>`, one row per
+    /// frame (a track of several segments has `frame,segment,<columns…>`).
     Export {
         /// The track file.
         track: PathBuf,
         /// Output CSV file.
         #[arg(long)]
         csv: PathBuf,
+    },
+    /// Join tracks of clips of one person (same AAM and columns) into one
+    /// track of several segments, one per clip (cuts are never crossed).
+    Concat {
+        /// The track files, in order.
+        #[arg(required = true, num_args = 2..)]
+        tracks: Vec<PathBuf>,
+        /// Output track file.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -629,10 +640,23 @@ pub fn run_track(args: TrackArgs) -> anyhow::Result<()> {
             let t = Track::read(&track)?;
             t.write_csv(&csv)?;
             println!(
-                "wrote {} frames × {} columns to {}",
+                "wrote {} frames × {} columns ({} segment(s)) to {}",
                 t.frames(),
                 t.dims(),
+                t.segment_count(),
                 csv.display()
+            );
+            Ok(())
+        }
+        TrackCmd::Concat { tracks, out } => {
+            let t = jphmm::track::concat_files(&tracks)?;
+            t.write(&out)?;
+            println!(
+                "wrote {} frames in {} segments ({:?} frames) to {}",
+                t.frames(),
+                t.segment_count(),
+                t.segment_lengths(),
+                out.display()
             );
             Ok(())
         }
