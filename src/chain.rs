@@ -599,13 +599,13 @@ pub fn chain_table(
 ) -> Result<ChainTable> {
     check_chain_inputs(model, track, opts)?;
     let info = model.training();
-    let train = track.slice(0, info.train_frames);
-    let held = track.slice(info.train_frames, info.track_frames);
+    let train = info.train_part(track);
+    let held = info.holdout_part(track);
     let (fps, frames) = (held.fps, held.frames());
     let reference = Reference::new(&held, (opts.clip_seconds * fps).round() as usize)?;
     let space = model.space();
     let pts = space.points(&held)?;
-    let seqs = space.pathlets(&pts, false, 1);
+    let seqs = space.pathlets_in(&pts, &crate::pathlet::point_lengths(&held), false, 1);
     let (_, path) = model.hmm().decode(&seqs.long().view())?;
     let mut c = Chain {
         model,
@@ -737,7 +737,9 @@ impl Chain<'_> {
         let own = self.model.residual();
         let var = match own {
             Residual::Var(v) => v.clone(),
-            _ => ResidualVar::fit_space(space, &train_pts)?,
+            _ => {
+                ResidualVar::fit_space_in(space, &train_pts, &crate::pathlet::point_lengths(train))?
+            }
         };
         rows.push(
             "residual_var",

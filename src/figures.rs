@@ -21,7 +21,7 @@
 use crate::error::{Error, Result};
 use crate::models::jphmm::Jphmm;
 use crate::models::{BehaviourModel, ModelName};
-use crate::pathlet::{pathlet_spectrum, scaled_points};
+use crate::pathlet::{pathlet_spectrum, pathlet_spectrum_in, scaled_points};
 use crate::progress::Progress;
 use crate::track::Track;
 use plotters::prelude::*;
@@ -93,6 +93,15 @@ pub fn figure3(
     let p = train.dims() + 1;
     pts.truncate(FIG3_MAX_POINTS * p);
     let m = pts.len() / p;
+    // the clips' points up to the truncation (no pathlet spans a cut)
+    let mut seg_points = Vec::new();
+    let mut left = m;
+    for k in crate::pathlet::point_lengths(train) {
+        if left > 0 {
+            seg_points.push(k.min(left));
+            left -= k.min(left);
+        }
+    }
     // random data with the same per-column variance
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let sd: Vec<f64> = (0..p)
@@ -121,7 +130,7 @@ pub fn figure3(
                 "track too short for pathlets of length {l}"
             )));
         }
-        let cd = cumulative(&pathlet_spectrum(&pts, p, l, false)?);
+        let cd = cumulative(&pathlet_spectrum_in(&pts, &seg_points, p, l, false)?);
         let cr = cumulative(&pathlet_spectrum(&rnd, p, l, false)?);
         let need = |c: &[f64]| {
             c.iter()
@@ -304,13 +313,15 @@ pub fn figure1a(model: &Jphmm, track: &Track) -> Result<Figure1a> {
     model.check_track(track)?;
     let info = model.training();
     let train = if track.frames() == info.track_frames {
-        track.slice(0, info.train_frames)
+        info.train_part(track)
     } else {
         track.clone()
     };
     let space = model.space();
     let pts = space.points(&train)?;
-    let long = space.pathlets(&pts, false, 2).long();
+    let long = space
+        .pathlets_in(&pts, &crate::pathlet::point_lengths(&train), false, 2)
+        .long();
     if long.len() < 4 {
         return Err(Error::invalid("track too short for Figure 1(a)"));
     }
@@ -558,7 +569,7 @@ pub fn write_figures(
                     ),
                 ));
             }
-            track.slice(0, m.training().train_frames)
+            m.training().train_part(&track)
         }
         None => crate::models::split_holdout(&track, holdout)?.0,
     };

@@ -160,6 +160,30 @@ impl Track {
         }
     }
 
+    /// The frames of `ranges` one after another, each range (and each cut
+    /// inside it) a segment; empty ranges are skipped. One range is
+    /// [`Track::slice`].
+    pub fn gather(&self, ranges: &[std::ops::Range<usize>]) -> Track {
+        let ranges: Vec<_> = ranges.iter().filter(|r| !r.is_empty()).collect();
+        if ranges.len() == 1 {
+            return self.slice(ranges[0].start, ranges[0].end);
+        }
+        let d = self.dims();
+        let mut out = self.slice(0, 0);
+        out.segments.clear();
+        for r in ranges {
+            let part = self.slice(r.start, r.end);
+            let at = out.frames();
+            out.segments.extend(part.segments.iter().map(|s| s + at));
+            out.data
+                .extend_from_slice(&self.data[r.start * d..r.end * d]);
+        }
+        if out.segments.is_empty() {
+            out.segments.push(0);
+        }
+        out
+    }
+
     /// Replaces the segment list (first frames of the segments); refuses an
     /// invalid one (empty, not starting at 0, not strictly increasing, or
     /// past the end).

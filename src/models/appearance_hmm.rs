@@ -53,10 +53,12 @@ impl Fit for AppearanceHmm {
     fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<AppearanceHmm> {
         let (space, points) = data.space(opts, progress)?;
         let p = space.point_dim();
+        let lengths = data.point_lengths();
+        debug_assert_eq!(lengths.iter().sum::<usize>(), points.len() / p);
         let seqs = SeqSet {
             data: points.to_vec(),
             dim: p,
-            lengths: vec![points.len() / p],
+            lengths,
         };
         let (hmm, fit) = super::fit_hmm(
             Self::NAME,

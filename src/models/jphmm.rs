@@ -281,24 +281,33 @@ impl Fit for Jphmm {
     fn fit(data: &TrainingSet, opts: &TrainOptions, progress: Progress) -> Result<Jphmm> {
         let (space, points) = data.space(opts, progress)?;
         let residual = data.residual(opts, progress)?.clone();
-        let m = Self::fit_in_space(space, points, data.info.clone(), opts, residual, progress)?;
+        let lengths = data.point_lengths();
+        let m = Self::fit_in_space(
+            space,
+            (points, &lengths),
+            data.info.clone(),
+            opts,
+            residual,
+            progress,
+        )?;
         progress(1);
         Ok(m)
     }
 }
 
 impl Jphmm {
-    /// Trains on the training points of an existing pathlet space.
+    /// Trains on the training points of an existing pathlet space (and the
+    /// number of points of each segment: no long pathlet spans two).
     fn fit_in_space(
         space: &PathletSpace,
-        points: &[f64],
+        (points, lengths): (&[f64], &[usize]),
         training: TrainingInfo,
         opts: &TrainOptions,
         residual: super::residual::Residual,
         progress: Progress,
     ) -> Result<Jphmm> {
         opts.check()?;
-        let long = space.pathlets(points, true, 2).long();
+        let long = space.pathlets_in(points, lengths, true, 2).long();
         if long.is_empty() {
             return Err(Error::invalid(
                 "jphmm: the track is too short to form long pathlets",

@@ -78,7 +78,9 @@ pub use options::{
     TrainOptions,
 };
 pub use registry::ModelName;
-pub use training::{check_track_against, fit_space, split_holdout, TrainingInfo, TrainingSet};
+pub use training::{
+    check_track_against, fit_space, segment_splits, split_holdout, TrainingInfo, TrainingSet,
+};
 
 use crate::error::{Error, Result};
 use crate::pathlet::PathletSpace;

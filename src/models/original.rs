@@ -107,7 +107,36 @@ impl Original {
             )));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        Ok(rng.gen_range(0..=n - need))
+        if self.train.segment_count() == 1 {
+            return Ok(rng.gen_range(0..=n - need));
+        }
+        // several clips: a start drawn uniformly among those whose clip
+        // holds the whole of it (no clip crosses a cut)
+        let fits: Vec<std::ops::Range<usize>> = self
+            .train
+            .segment_ranges()
+            .into_iter()
+            .filter(|r| r.len() >= need)
+            .map(|r| r.start..r.end - need + 1)
+            .collect();
+        let total: usize = fits.iter().map(|r| r.len()).sum();
+        if total == 0 {
+            return Err(Error::invalid(format!(
+                "original: a {seconds} s clip needs {need} frames but the longest clip of the training part has {}",
+                self.train.segment_lengths().into_iter().max().unwrap_or(0)
+            )));
+        }
+        let mut k = rng.gen_range(0..total);
+        fits.iter()
+            .find_map(|r| {
+                if k < r.len() {
+                    Some(r.start + k)
+                } else {
+                    k -= r.len();
+                    None
+                }
+            })
+            .ok_or_else(|| Error::invalid("original: no clip start (internal)"))
     }
 }
 

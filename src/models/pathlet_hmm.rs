@@ -69,7 +69,7 @@ impl PathletHmm {
         progress: Progress,
     ) -> Result<PathletHmm> {
         let (space, points) = data.space(opts, progress)?;
-        let seqs = space.pathlets(points, true, 1);
+        let seqs = space.pathlets_in(points, &data.point_lengths(), true, 1);
         let (hmm, fit) =
             super::fit_hmm(label, &seqs, opts.states.pathlet_hmm_states, opts, progress)?;
         let residual = data.residual(opts, progress)?;

@@ -35,7 +35,7 @@ use super::pathlet_hmm::{Body, PathletHmm};
 use super::{BehaviourModel, Fit, ModelName, Progress, TrainOptions, TrainingInfo, TrainingSet};
 use crate::error::{Error, Result};
 use crate::pathlet::spline::{
-    whittaker, whittaker_gcv, whittaker_period_for_rho, whittaker_rho_for_period, GcvPoint,
+    whittaker, whittaker_gcv_in, whittaker_period_for_rho, whittaker_rho_for_period, GcvPoint,
 };
 use crate::track::Track;
 use serde::{Deserialize, Serialize};
@@ -123,6 +123,7 @@ impl Fit for SmoothedPathletHmm {
         Ok(Self::from_pathlet_hmm_gcv(
             p,
             &behaviour_part(space, points),
+            &data.point_lengths(),
         ))
     }
 }
@@ -151,13 +152,18 @@ impl SmoothedPathletHmm {
     }
 
     /// Wraps a fitted pathlet HMM with ρ chosen by GCV on `c` (M × D, the
-    /// behaviour part of the training points; see the [module docs](self)).
-    pub(crate) fn from_pathlet_hmm_gcv(inner: PathletHmm, c: &[f64]) -> SmoothedPathletHmm {
+    /// behaviour part of the training points, in segments of `lengths`
+    /// points, each smoothed on its own; see the [module docs](self)).
+    pub(crate) fn from_pathlet_hmm_gcv(
+        inner: PathletHmm,
+        c: &[f64],
+        lengths: &[usize],
+    ) -> SmoothedPathletHmm {
         let d = inner.body.space.dims();
         if c.len() / d.max(1) < 4 {
             return Self::from_pathlet_hmm(inner, None);
         }
-        let (best, _) = whittaker_gcv(c, d);
+        let (best, _) = whittaker_gcv_in(c, d, lengths);
         SmoothedPathletHmm {
             rho: best.rho,
             period: whittaker_period_for_rho(best.rho),

@@ -28,6 +28,60 @@ pub struct TrainingInfo {
     pub columns: Vec<String>,
     /// AAM identifier of the track.
     pub aam_id: String,
+    /// Frames of each segment (clip) of the full track when it has several;
+    /// empty (and absent from files) for one. Each segment holds out its own
+    /// end ([`split_holdout`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub segment_frames: Vec<usize>,
+}
+
+impl TrainingInfo {
+    /// For each segment of the full track, its training and held-out frame
+    /// ranges (one pair for a track of one segment).
+    pub fn splits(&self) -> Vec<(std::ops::Range<usize>, std::ops::Range<usize>)> {
+        if self.segment_frames.is_empty() {
+            return vec![(0..self.train_frames, self.train_frames..self.track_frames)];
+        }
+        segment_splits(&self.segment_frames, self.holdout_fraction)
+    }
+
+    /// The training part of `track` (the full track this was split from):
+    /// the training frames of each segment, each a segment.
+    pub fn train_part(&self, track: &Track) -> Track {
+        let r: Vec<_> = self.splits().into_iter().map(|(t, _)| t).collect();
+        track.gather(&r)
+    }
+
+    /// The held-out part of `track` (the full track this was split from):
+    /// the held-out end of each segment, each a segment.
+    pub fn holdout_part(&self, track: &Track) -> Track {
+        let r: Vec<_> = self.splits().into_iter().map(|(_, h)| h).collect();
+        track.gather(&r)
+    }
+}
+
+/// The training and held-out frame ranges of each segment of a track whose
+/// segments have `lengths` frames, holding out `fraction` of each
+/// segment's end (the split of [`split_holdout`]).
+pub fn segment_splits(
+    lengths: &[usize],
+    fraction: f64,
+) -> Vec<(std::ops::Range<usize>, std::ops::Range<usize>)> {
+    let mut at = 0;
+    lengths
+        .iter()
+        .map(|&n| {
+            let hold = segment_holdout(n, fraction).min(n);
+            let r = (at..at + n - hold, at + n - hold..at + n);
+            at += n;
+            r
+        })
+        .collect()
+}
+
+/// Frames held out at the end of a segment of `n` frames.
+fn segment_holdout(n: usize, fraction: f64) -> usize {
+    (n as f64 * fraction).round() as usize
 }
 /// What every model is fitted to: the training part of a track and its
 /// provenance, plus what models share, each built once on first use: the
@@ -104,6 +158,13 @@ impl TrainingSet {
         Ok(self.residual.get().expect("set above"))
     }
 
+    /// The number of training points of each segment (see
+    /// [`crate::pathlet::point_lengths`]), in the order of the points of
+    /// [`Self::space`].
+    pub fn point_lengths(&self) -> Vec<usize> {
+        crate::pathlet::point_lengths(&self.train)
+    }
+
     /// The pathlet space, if a model has fitted it.
     pub fn fitted_space(&self) -> Option<&PathletSpace> {
         self.space.get().map(|(s, _)| s)
@@ -143,7 +204,10 @@ pub fn fit_space(train: &Track, opts: &TrainOptions) -> Result<(PathletSpace, Ve
 }
 
 /// Splits off the hold-out: returns the training part (the first
-/// `N − round(N · fraction)` frames) and its provenance record.
+/// `N − round(N · fraction)` frames) and its provenance record. A track of
+/// several segments holds out the end of each segment (`round(N_k ·
+/// fraction)` of its `N_k` frames); the training part is the rest of each,
+/// one segment per segment ([`TrainingInfo::splits`]).
 pub fn split_holdout(track: &Track, fraction: f64) -> Result<(Track, TrainingInfo)> {
     if !(0.0..0.9).contains(&fraction) {
         return Err(Error::invalid(format!(
@@ -151,12 +215,24 @@ pub fn split_holdout(track: &Track, fraction: f64) -> Result<(Track, TrainingInf
         )));
     }
     let n = track.frames();
-    let hold = (n as f64 * fraction).round() as usize;
+    let lengths = track.segment_lengths();
+    let hold: usize = lengths.iter().map(|&k| segment_holdout(k, fraction)).sum();
     let train = n - hold;
     if train < 3 {
         return Err(Error::invalid(format!(
             "track has only {n} frames: nothing left to train on"
         )));
+    }
+    if lengths.len() > 1 {
+        if let Some((k, &len)) = lengths
+            .iter()
+            .enumerate()
+            .find(|(_, &len)| len - segment_holdout(len, fraction) < 3)
+        {
+            return Err(Error::invalid(format!(
+                "segment {k} of the track has only {len} frames: each clip needs at least 3 to train on"
+            )));
+        }
     }
     let info = TrainingInfo {
         track_sha256: crate::io::sha256_hex(&track.to_bytes()),
@@ -167,6 +243,12 @@ pub fn split_holdout(track: &Track, fraction: f64) -> Result<(Track, TrainingInf
         fps: track.fps,
         columns: track.columns.clone(),
         aam_id: track.aam_id.clone(),
+        segment_frames: if lengths.len() > 1 {
+            lengths
+        } else {
+            Vec::new()
+        },
     };
-    Ok((track.slice(0, train), info))
+    let train_part = info.train_part(track);
+    Ok((train_part, info))
 }

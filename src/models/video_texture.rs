@@ -90,6 +90,15 @@
 //! the faces). No jump is drawn while a cross-fade runs unless the natural
 //! successor is a dead end.
 //!
+//! # Several clips
+//! A training track of several segments (clips) is played as footage with
+//! cuts: `D'_{a,b}` exists only where both filter windows lie inside a
+//! segment, the last frame of every segment is a dead end like the last
+//! frame of the footage (no natural successor, `M = ∞`), and the
+//! cross-fade's old continuation stops at its segment's last frame. A jump
+//! may land in another clip (frames that look alike), but playback never
+//! runs across a cut.
+//!
 //! Files: `video_texture.json` (envelope plus `settings`, `sigma`, `scale`,
 //! `jumps`, `frames_file`, `frames_sha256`, `frames`) and
 //! `video_texture.track`, the training frames. The future costs `M` are
@@ -259,6 +268,33 @@ pub struct VideoTexture {
     jumps: Vec<Vec<Jump>>,
     /// `M_j`, the best future cost from frame `j` (`∞`: a dead end).
     future: Vec<f64>,
+    /// Whether frame `j` is the last of its segment (no natural successor).
+    last: Vec<bool>,
+}
+
+/// For each frame of `t`, whether it is the last of its segment: the
+/// footage does not go on from it (the end, or a cut).
+fn last_frames(t: &Track) -> Vec<bool> {
+    let mut last = vec![false; t.frames()];
+    for r in t.segment_ranges() {
+        if !r.is_empty() {
+            last[r.end - 1] = true;
+        }
+    }
+    last
+}
+
+/// For each frame of `t`, whether the dynamics filter of half-width `m`
+/// around it (frames `j − m … j + m − 1`, and `j − 1`) lies inside its
+/// segment: `D'` rows and columns exist only there (see *Several clips*).
+fn filter_inside(t: &Track, m: usize) -> Vec<bool> {
+    let mut ok = vec![false; t.frames()];
+    for r in t.segment_ranges() {
+        for (j, o) in ok.iter_mut().enumerate().take(r.end).skip(r.start) {
+            *o = j >= r.start + m.max(1) && j + m <= r.end;
+        }
+    }
+    ok
 }
 
 /// What one generation played: the source frame of every output frame (at
@@ -324,6 +360,10 @@ fn row_candidates(row: &[f64], a: usize, lo: usize, s: &Settings, keep: usize) -
     let mut c: Vec<Jump> = Vec::new();
     for (idx, &v) in row.iter().enumerate() {
         let b = lo + idx;
+        // no destination there (its window crosses a cut)
+        if !v.is_finite() {
+            continue;
+        }
         // near the natural successor: a repeat or skip, not a jump; a short
         // jump back: a loop the loop rule forbids whenever the frames in
         // between were just played
@@ -354,14 +394,14 @@ fn row_candidates(row: &[f64], a: usize, lo: usize, s: &Settings, keep: usize) -
 /// `M = 0` (the values rise monotonically to the fixed point; a frame from
 /// which every path runs into the last frame, which has no transition, stays
 /// `∞`).
-fn future_costs(jumps: &[Vec<Jump>], alpha: f64) -> Vec<f64> {
+fn future_costs(jumps: &[Vec<Jump>], last: &[bool], alpha: f64) -> Vec<f64> {
     let n = jumps.len();
     let mut m = vec![0.0f64; n];
     for _ in 0..FUTURE_MAX_SWEEPS {
         let mut change = 0.0f64;
         // backwards, so the natural chain j → j+1 propagates in one sweep
         for j in (0..n).rev() {
-            let mut best = if j + 1 < n {
+            let mut best = if j + 1 < n && !last[j] {
                 alpha * m[j + 1]
             } else {
                 f64::INFINITY
@@ -409,6 +449,8 @@ impl VideoTexture {
             ));
         }
         let scale = column_scale(&train);
+        let last = last_frames(&train);
+        let inside = filter_inside(&train, settings.filter_half_width);
         let z: Vec<f64> = train
             .data
             .iter()
@@ -433,7 +475,17 @@ impl VideoTexture {
                 v.powf(settings.p)
             }
         };
-        let end_zone = hi.saturating_sub(settings.loop_window);
+        // the end zone of each frame's segment: the end of the footage, or a cut
+        let seg_hi: Vec<usize> = {
+            let mut v = vec![hi; n];
+            for r in train.segment_ranges() {
+                for x in &mut v[r.clone()] {
+                    *x = r.end.saturating_sub(m).min(hi);
+                }
+            }
+            v
+        };
+        let end_zone_of = |a: usize| seg_hi[a].saturating_sub(settings.loop_window);
         // A block of rows of D': the rows of D it needs (a − m … a + m − 1,
         // all columns) once, then D'_{a,b} = Σ_k w_k D_{a+k,b+k}, b in [lo, hi].
         let block = |blk: &[usize]| -> Vec<(Vec<Jump>, f64, u64)> {
@@ -449,6 +501,9 @@ impl VideoTexture {
             }
             blk.iter()
                 .map(|&a| {
+                    if !inside[a] {
+                        return (Vec::new(), 0.0, 0);
+                    }
                     let mut row = vec![0.0; hi - lo + 1];
                     for (k, wk) in w.iter().enumerate() {
                         let dk = &dr[(a + k - m - base) * n..(a + k - m - base + 1) * n];
@@ -456,14 +511,20 @@ impl VideoTexture {
                             *r += wk * dk[lo + idx + k - m];
                         }
                     }
+                    // no destination whose window crosses a cut
+                    for (idx, r) in row.iter_mut().enumerate() {
+                        if !inside[lo + idx] {
+                            *r = f64::INFINITY;
+                        }
+                    }
                     let (mut s, mut c) = (0.0, 0u64);
                     for &v in &row {
-                        if v > 0.0 {
+                        if v > 0.0 && v.is_finite() {
                             s += pow(v);
                             c += 1;
                         }
                     }
-                    let keep = if a > end_zone {
+                    let keep = if a > end_zone_of(a) {
                         END_ZONE_JUMPS * settings.max_jumps
                     } else {
                         settings.max_jumps
@@ -507,14 +568,16 @@ impl VideoTexture {
         for (k, c) in cands.into_iter().enumerate() {
             jumps[lo + k - 1] = c;
         }
-        let future = future_costs(&jumps, settings.alpha);
+        let future = future_costs(&jumps, &last, settings.alpha);
+        let end_zone: Vec<usize> = (0..n).map(end_zone_of).collect();
         let jumps = prune(
             &jumps,
             &future,
+            &last,
             sigma,
             settings.alpha,
             settings.prune_threshold,
-            end_zone,
+            &end_zone,
         );
         let vt = VideoTexture::assemble(training, train, settings, sigma, scale, jumps)?;
         Ok(vt)
@@ -530,7 +593,8 @@ impl VideoTexture {
         scale: Vec<f64>,
         jumps: Vec<Vec<Jump>>,
     ) -> Result<VideoTexture> {
-        let future = future_costs(&jumps, settings.alpha);
+        let last = last_frames(&train);
+        let future = future_costs(&jumps, &last, settings.alpha);
         let vt = VideoTexture {
             training,
             train,
@@ -539,6 +603,7 @@ impl VideoTexture {
             scale,
             jumps,
             future,
+            last,
         };
         if vt.starts().is_empty() {
             return Err(Error::invalid(
@@ -673,7 +738,10 @@ impl VideoTexture {
     /// Frames a texture may start at: `[m, n−m−1]` with a finite future.
     fn starts(&self) -> Vec<usize> {
         let (n, m) = (self.train.frames(), self.settings.filter_half_width);
-        (m..n - m).filter(|&j| self.future[j].is_finite()).collect()
+        let inside = filter_inside(&self.train, m);
+        (m..n - m)
+            .filter(|&j| self.future[j].is_finite() && inside[j] && !self.last[j])
+            .collect()
     }
 
     /// The source frames of `frames` output frames at the footage's rate
@@ -695,7 +763,8 @@ impl VideoTexture {
             let i = *source.last().expect("one frame at least");
             let recent = &source[source.len().saturating_sub(s.loop_window)..];
             let near_recent = |j: usize| recent.iter().any(|&f| f.abs_diff(j) < s.min_jump);
-            let natural = (i + 1 < n && self.future[i + 1].is_finite()).then_some(i + 1);
+            let natural =
+                (i + 1 < n && !self.last[i] && self.future[i + 1].is_finite()).then_some(i + 1);
             let may_jump = natural.is_none() || since_jump >= s.crossfade;
             let mut pick = |loop_rule: bool, to: &mut Vec<usize>, lw: &mut Vec<f64>| {
                 to.clear();
@@ -751,13 +820,16 @@ impl VideoTexture {
             .flat_map(|&i| frame(i).to_vec())
             .collect();
         let l = self.settings.crossfade;
+        let ends = self.train.segment_ranges();
         for &(t, from, _) in &play.jumps {
+            // the old continuation stops at the last frame of its clip
+            let end = ends[self.train.segment_of(from)].end.min(n);
             for k in 0..l {
                 if t + k >= play.source.len() {
                     break;
                 }
                 let beta = 1.0 - (k + 1) as f64 / (l + 1) as f64;
-                let ghost = frame((from + 1 + k).min(n - 1));
+                let ghost = frame((from + 1 + k).min(end - 1));
                 for (o, g) in out[(t + k) * d..(t + k + 1) * d].iter_mut().zip(ghost) {
                     *o = (1.0 - beta) * *o + beta * g;
                 }
@@ -773,21 +845,22 @@ impl VideoTexture {
 fn prune(
     jumps: &[Vec<Jump>],
     future: &[f64],
+    last: &[bool],
     sigma: f64,
     alpha: f64,
     threshold: f64,
-    end_zone: usize,
+    end_zone: &[usize],
 ) -> Vec<Vec<Jump>> {
     let n = jumps.len();
     jumps
         .iter()
         .enumerate()
         .map(|(i, row)| {
-            if row.is_empty() || i + 1 > end_zone {
+            if row.is_empty() || i + 1 > end_zone[(i + 1).min(n - 1)] {
                 return row.clone();
             }
             let f = |jp: &Jump| jp.cost + alpha * future[jp.to];
-            let natural = if i + 1 < n {
+            let natural = if i + 1 < n && !last[i] {
                 alpha * future[i + 1]
             } else {
                 f64::INFINITY

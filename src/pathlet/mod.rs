@@ -42,8 +42,10 @@ pub mod synthetic;
 pub mod weight;
 
 pub use crate::hmm::SeqSet;
-pub use pca::{pathlet_layout, pathlet_spectrum};
-pub use resample::{resample, scaled_points, Resampled, ARC_SUBSTEPS, MIN_STEP_FRAMES};
+pub use pca::{pathlet_layout, pathlet_layout_in, pathlet_spectrum, pathlet_spectrum_in};
+pub use resample::{
+    point_lengths, resample, scaled_points, Resampled, ARC_SUBSTEPS, MIN_STEP_FRAMES,
+};
 pub use space::{PathletSpace, SPACE_VERSION};
 
 /// Frame rate of generated tracks.
@@ -106,7 +108,7 @@ mod tests {
         for (m, l, offsets) in [(60, 10, false), (60, 10, true), (400, 4, false)] {
             let x = &pts[..m * p];
             let fast = pathlet_spectrum(x, p, l, offsets).unwrap();
-            let full = pathlet_eigen(x, p, l, offsets).unwrap().1;
+            let full = pathlet_eigen(x, &[m], p, l, offsets).unwrap().1;
             assert_eq!(fast.len(), full.len());
             let scale = full[0];
             for (a, b) in fast.iter().zip(&full) {

@@ -15,12 +15,35 @@ pub fn pathlet_layout(
     all_offsets: bool,
     min_len: usize,
 ) -> Vec<(usize, usize)> {
+    pathlet_layout_in(&[m], l, all_offsets, min_len)
+}
+
+/// [`pathlet_layout`] of points in segments of `lengths` points each (one
+/// after another): for each offset, one sequence per segment, each inside
+/// its segment, so that no pathlet spans two. Returns (first point, pathlet
+/// count) pairs; pathlet `j` of a pair `(s, c)` is
+/// `points[(s + j l)·p .. (s + (j+1) l)·p]`.
+pub fn pathlet_layout_in(
+    lengths: &[usize],
+    l: usize,
+    all_offsets: bool,
+    min_len: usize,
+) -> Vec<(usize, usize)> {
     let offs = if all_offsets { l } else { 1 };
-    (0..offs)
-        .filter(|&o| o < m)
-        .map(|o| (o, (m - o) / l))
-        .filter(|&(_, c)| c >= min_len.max(1))
-        .collect()
+    let mut out = Vec::new();
+    for o in 0..offs {
+        let mut at = 0;
+        for &m in lengths {
+            if o < m {
+                let c = (m - o) / l;
+                if c >= min_len.max(1) {
+                    out.push((at + o, c));
+                }
+            }
+            at += m;
+        }
+    }
+    out
 }
 
 /// (mean, eigenvalues descending, eigenvectors as columns, sample count).
@@ -34,12 +57,13 @@ pub(super) type Eigen = (Vec<f64>, Vec<f64>, DMatrix<f64>, usize);
 /// `(mean, covariance, pathlet count)` of [`pathlet_eigen`]), accumulated in chunks.
 fn pathlet_covariance(
     points: &[f64],
+    lengths: &[usize],
     p: usize,
     l: usize,
     all_offsets: bool,
 ) -> Result<(Vec<f64>, DMatrix<f64>, usize)> {
     let m = points.len() / p;
-    let layout = pathlet_layout(m, l, all_offsets, 1);
+    let layout = pathlet_layout_in(lengths, l, all_offsets, 1);
     let count: usize = layout.iter().map(|x| x.1).sum();
     if count < 2 {
         return Err(Error::invalid(format!(
@@ -87,11 +111,12 @@ fn pathlet_covariance(
 
 pub(super) fn pathlet_eigen(
     points: &[f64],
+    lengths: &[usize],
     p: usize,
     l: usize,
     all_offsets: bool,
 ) -> Result<Eigen> {
-    let (mean, cov, count) = pathlet_covariance(points, p, l, all_offsets)?;
+    let (mean, cov, count) = pathlet_covariance(points, lengths, p, l, all_offsets)?;
     let dim = l * p;
     let e = SymmetricEigen::new(cov);
     let mut order: Vec<usize> = (0..dim).collect();
@@ -112,9 +137,20 @@ pub(super) fn pathlet_eigen(
 /// `n − 1`), so they are appended as zeros. The cost falls from `O(d³)` to
 /// `O(n² d + n³)`.
 pub fn pathlet_spectrum(points: &[f64], p: usize, l: usize, all_offsets: bool) -> Result<Vec<f64>> {
-    let m = points.len() / p;
+    pathlet_spectrum_in(points, &[points.len() / p], p, l, all_offsets)
+}
+
+/// [`pathlet_spectrum`] of points in segments of `lengths` points each
+/// (pathlets never span two; see [`pathlet_layout_in`]).
+pub fn pathlet_spectrum_in(
+    points: &[f64],
+    lengths: &[usize],
+    p: usize,
+    l: usize,
+    all_offsets: bool,
+) -> Result<Vec<f64>> {
     let dim = l * p;
-    let layout = pathlet_layout(m, l, all_offsets, 1);
+    let layout = pathlet_layout_in(lengths, l, all_offsets, 1);
     let count: usize = layout.iter().map(|x| x.1).sum();
     let mut vals: Vec<f64> = if count >= 2 && count < dim {
         let mut x = DMatrix::<f64>::zeros(count, dim);
@@ -137,7 +173,7 @@ pub fn pathlet_spectrum(points: &[f64], p: usize, l: usize, all_offsets: bool) -
         v.resize(dim, 0.0);
         v
     } else {
-        let (_, cov, _) = pathlet_covariance(points, p, l, all_offsets)?;
+        let (_, cov, _) = pathlet_covariance(points, lengths, p, l, all_offsets)?;
         cov.symmetric_eigenvalues().iter().copied().collect()
     };
     vals.sort_by(|a, b| b.total_cmp(a));

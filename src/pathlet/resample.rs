@@ -23,9 +23,42 @@ pub struct Resampled {
     pub dims: usize,
 }
 
+/// The number of points [`resample`] gives each segment of a track: one
+/// fewer than its frames.
+pub fn point_lengths(track: &Track) -> Vec<usize> {
+    track
+        .segment_lengths()
+        .into_iter()
+        .map(|n| n.saturating_sub(1))
+        .collect()
+}
+
 /// Resamples a track at `N − 1` points equally spaced along its cubic-spline
-/// trajectory (steps 1–3 of the module docs, without the scale `a`).
+/// trajectory (steps 1–3 of the module docs, without the scale `a`). A track
+/// of several segments is resampled segment by segment (a spline of its own
+/// for each, `N_k − 1` points each, [`point_lengths`]), the points one
+/// segment after another.
 pub fn resample(track: &Track) -> Result<Resampled> {
+    if track.segment_count() == 1 {
+        return resample_one(track);
+    }
+    check_finite(track)?;
+    let mut out = Resampled {
+        c: Vec::new(),
+        t: Vec::new(),
+        dims: track.dims(),
+    };
+    for (k, seg) in track.segment_tracks().iter().enumerate() {
+        let r = resample_one(seg)
+            .map_err(|e| Error::invalid(format!("segment {k} (clip {}): {e}", k + 1)))?;
+        out.c.extend_from_slice(&r.c);
+        out.t.extend_from_slice(&r.t);
+    }
+    Ok(out)
+}
+
+/// [`resample`] of one continuous sequence.
+fn resample_one(track: &Track) -> Result<Resampled> {
     let n = track.frames();
     let d = track.dims();
     if n < 3 {

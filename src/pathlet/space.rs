@@ -2,8 +2,8 @@
 //! the PCA and its residual; pathlet coordinates of a track, and the way back
 //! from coordinates to a track.
 
-use super::pca::{pathlet_eigen, pathlet_layout};
-use super::resample::{join_points, resample, scaled_points};
+use super::pca::{pathlet_eigen, pathlet_layout_in};
+use super::resample::{join_points, point_lengths, resample, scaled_points};
 use super::weight::VarianceWeighting;
 use super::{spline, SeqSet};
 use crate::error::{Error, Result};
@@ -106,7 +106,8 @@ impl PathletSpace {
             )));
         }
         let p = d + 1;
-        let (mean, vals, vecs, count) = pathlet_eigen(&points, p, length, true)?;
+        let (mean, vals, vecs, count) =
+            pathlet_eigen(&points, &point_lengths(track), p, length, true)?;
         let total: f64 = vals.iter().sum();
         let k = modes_for_fraction(&vals, total, variance_fraction)
             .min(max_dims.unwrap_or(usize::MAX))
@@ -242,9 +243,28 @@ impl PathletSpace {
     /// offset (all `l` offsets when `all_offsets`, else offset 0), each with at
     /// least `min_len` pathlets.
     pub fn pathlets(&self, points: &[f64], all_offsets: bool, min_len: usize) -> SeqSet {
+        self.pathlets_in(
+            points,
+            &[points.len() / self.point_dim()],
+            all_offsets,
+            min_len,
+        )
+    }
+
+    /// [`Self::pathlets`] of points in segments of `lengths` points each (a
+    /// track's [`super::point_lengths`]): one sequence per offset and
+    /// segment, so that no pathlet (and no long pathlet of
+    /// [`SeqSet::long`]) spans two segments.
+    pub fn pathlets_in(
+        &self,
+        points: &[f64],
+        lengths: &[usize],
+        all_offsets: bool,
+        min_len: usize,
+    ) -> SeqSet {
         let p = self.point_dim();
         let l = self.length;
-        let layout = pathlet_layout(points.len() / p, l, all_offsets, min_len);
+        let layout = pathlet_layout_in(lengths, l, all_offsets, min_len);
         let k = self.dim();
         let raw = l * p;
         let basis = self.pca.basis(); // raw × k
@@ -419,7 +439,7 @@ impl PathletSpace {
     /// pathlets → PCA coordinates → points → track at the track's frame rate.
     pub fn round_trip(&self, track: &Track) -> Result<Track> {
         let pts = self.points(track)?;
-        let seqs = self.pathlets(&pts, false, 1);
+        let seqs = self.pathlets_in(&pts, &point_lengths(track), false, 1);
         let back = self.decode_sequence(&seqs.data);
         self.points_to_track(&back, track.fps, Some(track.frames()))
     }

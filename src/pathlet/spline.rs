@@ -356,13 +356,27 @@ pub struct GcvPoint {
 /// functions", Numer. Math. 31, 1979; for the Whittaker smoother, Eilers, "A
 /// perfect smoother", Anal. Chem. 75, 2003). One banded factorisation, one
 /// solve per column and the O(n) trace: O(n·d) per ρ.
-pub(crate) fn whittaker_gcv_at(y: &[f64], d: usize, rho: f64) -> GcvPoint {
-    let n = y.len() / d;
-    let f = WhittakerLdl::new(n, rho.max(0.0));
-    let mut z = y.to_vec();
-    f.solve(&mut z, d);
-    let rss: f64 = y.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum();
-    let edf = f.trace_inverse();
+///
+/// The rows are in segments of `lengths` rows each (one after another),
+/// each smoothed on its own: the hat matrix is block diagonal, so `RSS` and
+/// `tr H` are the segments' sums and `n` their total.
+pub(crate) fn whittaker_gcv_at_in(y: &[f64], d: usize, lengths: &[usize], rho: f64) -> GcvPoint {
+    let n: usize = lengths.iter().sum();
+    let (mut rss, mut edf) = (0.0, 0.0);
+    let mut at = 0;
+    for &len in lengths {
+        let ys = &y[at * d..(at + len) * d];
+        at += len;
+        let f = WhittakerLdl::new(len, rho.max(0.0));
+        let mut z = ys.to_vec();
+        f.solve(&mut z, d);
+        rss += ys
+            .iter()
+            .zip(&z)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>();
+        edf += f.trace_inverse();
+    }
     let nf = n as f64;
     GcvPoint {
         rho,
@@ -376,15 +390,21 @@ pub(crate) fn whittaker_gcv_at(y: &[f64], d: usize, rho: f64) -> GcvPoint {
 pub(crate) const GCV_LOG10_RHO: [f64; 2] = [-2.0, 8.0];
 
 /// Chooses the Whittaker ρ for `y` (n × d) by generalised cross-validation:
-/// [`whittaker_gcv_at`] on a grid of `log10 ρ` over [`GCV_LOG10_RHO`] in
+/// [`whittaker_gcv_at_in`] on a grid of `log10 ρ` over [`GCV_LOG10_RHO`] in
 /// steps of 0.25, then golden-section search on `log10 ρ` between the grid
 /// neighbours of the grid minimum (to 0.001 decade). Returns the minimum and
 /// the grid. Needs n ≥ 4.
 pub fn whittaker_gcv(y: &[f64], d: usize) -> (GcvPoint, Vec<GcvPoint>) {
+    whittaker_gcv_in(y, d, &[y.len() / d])
+}
+
+/// [`whittaker_gcv`] of rows in segments of `lengths` rows each, each
+/// smoothed on its own ([`whittaker_gcv_at_in`]): one ρ for all.
+pub fn whittaker_gcv_in(y: &[f64], d: usize, lengths: &[usize]) -> (GcvPoint, Vec<GcvPoint>) {
     let [lo, hi] = GCV_LOG10_RHO;
     let steps = ((hi - lo) / 0.25).round() as usize;
     let grid: Vec<GcvPoint> = (0..=steps)
-        .map(|k| whittaker_gcv_at(y, d, 10f64.powf(lo + 0.25 * k as f64)))
+        .map(|k| whittaker_gcv_at_in(y, d, lengths, 10f64.powf(lo + 0.25 * k as f64)))
         .collect();
     let kbest = (0..grid.len())
         .min_by(|&a, &b| grid[a].gcv.total_cmp(&grid[b].gcv))
@@ -393,7 +413,7 @@ pub fn whittaker_gcv(y: &[f64], d: usize) -> (GcvPoint, Vec<GcvPoint>) {
         lo + 0.25 * kbest.saturating_sub(1) as f64,
         lo + 0.25 * (kbest + 1).min(steps) as f64,
     );
-    let eval = |x: f64| whittaker_gcv_at(y, d, 10f64.powf(x));
+    let eval = |x: f64| whittaker_gcv_at_in(y, d, lengths, 10f64.powf(x));
     let g = (5f64.sqrt() - 1.0) / 2.0;
     let (mut c, mut e) = (b - g * (b - a), a + g * (b - a));
     let (mut fc, mut fe) = (eval(c), eval(e));

@@ -61,7 +61,31 @@ pub(crate) fn heldout_footage(manifest: &Manifest, pool_dir: &Path) -> Result<Cl
         ));
     }
     let track = Track::read(&manifest.training_track_path(pool_dir))?;
-    Ok(Clip::from_track(&track).tail_fraction(manifest.holdout_fraction))
+    Ok(split_clips(&track, manifest.holdout_fraction).1)
+}
+
+/// A training track as (training part, held-out part): the last `fraction`
+/// of its frames held out, or of each clip's for a track of several
+/// segments ([`crate::models::segment_splits`], the models' split; the
+/// parts are the clips' parts one after another).
+pub(crate) fn split_clips(track: &Track, fraction: f64) -> (Clip, Clip) {
+    let all = Clip::from_track(track);
+    if track.segment_count() == 1 {
+        let held = all.tail_fraction(fraction);
+        let train = all.slice(0, all.frames() - held.frames());
+        return (train, held);
+    }
+    let splits = crate::models::segment_splits(&track.segment_lengths(), fraction);
+    let (mut train, mut held) = (all.slice(0, 0), all.slice(0, 0));
+    for (t, h) in splits {
+        let d = all.dims;
+        train
+            .data
+            .extend_from_slice(&all.data[t.start * d..t.end * d]);
+        held.data
+            .extend_from_slice(&all.data[h.start * d..h.end * d]);
+    }
+    (train, held)
 }
 
 /// Options of a pilot run.

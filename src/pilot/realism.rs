@@ -145,8 +145,7 @@ pub struct RealismTable {
 pub(crate) fn split_training_track(manifest: &Manifest, pool_dir: &Path) -> Result<(Clip, Clip)> {
     let held = super::heldout_footage(manifest, pool_dir)?;
     let track = Track::read(&manifest.training_track_path(pool_dir))?;
-    let all = Clip::from_track(&track);
-    let train = all.slice(0, all.frames() - held.frames());
+    let (train, _) = super::split_clips(&track, manifest.holdout_fraction);
     Ok((train, held))
 }
 

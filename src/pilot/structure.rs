@@ -297,8 +297,8 @@ pub fn structure_table(
             models_dir.display()
         )));
     }
-    let held = track.slice(info.train_frames, info.track_frames);
-    let train = track.slice(0, info.train_frames);
+    let held = info.holdout_part(track);
+    let train = info.train_part(track);
     if (held.frames() as f64) < 4.0 * opts.max_lag as f64 {
         return Err(Error::invalid(format!(
             "the held-out footage has {} frames, too few for lags up to {}: train with a larger --holdout",

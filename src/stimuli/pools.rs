@@ -146,6 +146,17 @@ fn now_unix_ms() -> u64 {
 
 /// Per-dimension mean and standard deviation of the training part of a track.
 fn training_ranges(track: &Track, holdout: f64) -> (Vec<f64>, Vec<f64>) {
+    if track.segment_count() > 1 {
+        // the models' split: each clip's training part
+        let parts: Vec<_> = crate::models::segment_splits(&track.segment_lengths(), holdout)
+            .into_iter()
+            .map(|(t, _)| t)
+            .collect();
+        // the statistics are of frames, not of sequences: one segment
+        let mut train = track.gather(&parts);
+        train.segments = vec![0];
+        return training_ranges(&train, 0.0);
+    }
     let n = ((track.frames() as f64) * (1.0 - holdout)).floor().max(1.0) as usize;
     let d = track.dims();
     let mut mean = vec![0.0; d];

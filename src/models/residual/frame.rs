@@ -123,8 +123,16 @@ impl ResidualVar {
         track: &Track,
     ) -> Result<ResidualVar> {
         let d = space.dims();
-        let (mut res, rec) = frame_residual(space, points, track)?;
-        let speeds = frame_speeds(&rec, d);
+        // each segment on its own: its points, frames and speeds
+        let (mut res, mut speeds, mut rows) = (Vec::new(), Vec::new(), Vec::new());
+        let lengths = crate::pathlet::point_lengths(track);
+        let segs = super::segment_points(points, &lengths, space.point_dim());
+        for (pts, seg) in segs.zip(track.segment_tracks()) {
+            let (r, rec) = frame_residual(space, pts, &seg)?;
+            rows.push(r.len() / d);
+            res.extend_from_slice(&r);
+            speeds.extend(frame_speeds(&rec, d));
+        }
         if speeds.len() < 10 * SPEED_BINS {
             return Err(Error::invalid(format!(
                 "residual: {} frames are too few to fit the frame residual (at least {})",
@@ -139,13 +147,13 @@ impl ResidualVar {
                 *v /= s;
             }
         }
-        let mut v = ResidualVar::fit(&res, d, VAR_ORDER)?;
+        let mut v = ResidualVar::fit_in(&res, d, VAR_ORDER, &rows)?;
         v.speed_scale = Some(sc);
         Ok(v)
     }
 }
 
-/// The frame residual of a training track: its frames minus their pathlet
+/// The frame residual of a training track of one segment: its frames minus their pathlet
 /// reconstruction (`frames × D`, row-major, over the frames the offset-0
 /// pathlets cover). The reconstruction decodes the behaviour columns of each
 /// point from its pathlet's PCA coordinates but keeps the point's own time

@@ -127,7 +127,40 @@ impl std::str::FromStr for ResidualKind {
 /// The reconstruction residual of a point sequence (`M × (D+1)`) in a
 /// pathlet space: the behaviour columns of `x_i − x̂_i` for the points of
 /// the offset-0 pathlets, in point order (`⌊M/l⌋·l × D`, row-major).
-pub(crate) fn reconstruction_residual(space: &PathletSpace, points: &[f64]) -> Vec<f64> {
+///
+/// The points are in segments of `lengths` points (a track's
+/// [`crate::pathlet::point_lengths`]), each segment on its own: returns the
+/// residual rows and the number of rows of each segment.
+pub(crate) fn reconstruction_residual_in(
+    space: &PathletSpace,
+    points: &[f64],
+    lengths: &[usize],
+) -> (Vec<f64>, Vec<usize>) {
+    let p = space.point_dim();
+    let mut res = Vec::new();
+    let mut rows = Vec::with_capacity(lengths.len());
+    for seg in segment_points(points, lengths, p) {
+        let r = reconstruction_residual_one(space, seg);
+        rows.push(r.len() / space.dims().max(1));
+        res.extend_from_slice(&r);
+    }
+    (res, rows)
+}
+
+/// The points of each segment of `lengths` points (`p` values each).
+pub(crate) fn segment_points<'a>(
+    points: &'a [f64],
+    lengths: &'a [usize],
+    p: usize,
+) -> impl Iterator<Item = &'a [f64]> + 'a {
+    lengths.iter().scan(0usize, move |at, &m| {
+        let s = &points[*at * p..(*at + m) * p];
+        *at += m;
+        Some(s)
+    })
+}
+
+fn reconstruction_residual_one(space: &PathletSpace, points: &[f64]) -> Vec<f64> {
     let p = space.point_dim();
     let d = space.dims();
     let seqs = space.pathlets(points, false, 1);
@@ -165,7 +198,8 @@ impl Residual {
         }
     }
     /// Fits the residual of `kind` on a space's training points and the
-    /// training track they were resampled from.
+    /// training track they were resampled from (each of its segments on its
+    /// own: nothing is fitted across a cut).
     pub fn fit(
         kind: ResidualKind,
         space: &PathletSpace,
@@ -174,7 +208,11 @@ impl Residual {
     ) -> Result<Residual> {
         Ok(match kind {
             ResidualKind::Independent => Residual::Independent,
-            ResidualKind::Var => Residual::Var(ResidualVar::fit_space(space, points)?),
+            ResidualKind::Var => Residual::Var(ResidualVar::fit_space_in(
+                space,
+                points,
+                &crate::pathlet::point_lengths(track),
+            )?),
             ResidualKind::Frame => Residual::Frame(ResidualVar::fit_frames(space, points, track)?),
             ResidualKind::Paced => Residual::Paced(PacedResidual::fit(space, points, track)?),
         })

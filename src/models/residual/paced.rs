@@ -2,8 +2,8 @@
 //! and the resampling's frame residual by the points' spacing.
 
 use super::frame::{SpeedScale, SPEED_BINS};
-use super::reconstruction_residual;
 use super::var::{ResidualVar, VAR_ORDER};
+use super::{reconstruction_residual_in, segment_points};
 use crate::error::{Error, Result};
 use crate::pathlet::PathletSpace;
 use crate::track::Track;
@@ -49,7 +49,7 @@ impl PacedResidual {
     /// training track they were resampled from.
     ///
     /// **The points' part.** `u_{i,j} = r_{i,j} / σ_{(i mod l),j}` is the
-    /// reconstruction residual ([`reconstruction_residual`]) over the
+    /// reconstruction residual ([`super::reconstruction_residual_in`]) over the
     /// independent residual's own standard deviation at that pathlet
     /// coordinate (`space.residual_sd`), so `u` has unit variance. Modelled
     /// as an Ornstein–Uhlenbeck process sampled at the points' times,
@@ -65,9 +65,13 @@ impl PacedResidual {
     /// points). Its per-column rms in each decile bin of the frames' point
     /// spacing gives the scale (as [`SpeedScale::fit`]), and the rescaled
     /// residual gets the order-[`VAR_ORDER`] autoregression.
+    ///
+    /// A track of several segments: each segment's points and frames on
+    /// their own (no pair of points, no frame lag across a cut).
     pub fn fit(space: &PathletSpace, points: &[f64], track: &Track) -> Result<PacedResidual> {
         let (p, d, l) = (space.point_dim(), space.dims(), space.length);
-        let res = reconstruction_residual(space, points);
+        let lengths = crate::pathlet::point_lengths(track);
+        let (res, rows) = reconstruction_residual_in(space, points, &lengths);
         let n = res.len() / d.max(1);
         if space.residual_sd.len() != l * p || n < 2 {
             return Err(Error::invalid(
@@ -75,9 +79,19 @@ impl PacedResidual {
             ));
         }
         let step = |i: usize| space.log_step(&points[i * p..(i + 1) * p]).exp();
+        // successive pairs inside each segment: (residual row, its point,
+        // the point's index in its segment); a segment's residual row q is
+        // its point q, at pathlet coordinate q mod l
+        let mut pair_rows = Vec::with_capacity(n);
+        let (mut at_row, mut at_point) = (0usize, 0usize);
+        for (&r, &m) in rows.iter().zip(&lengths) {
+            pair_rows.extend((0..r.saturating_sub(1)).map(|q| (at_row + q, at_point + q, q)));
+            at_row += r;
+            at_point += m;
+        }
         let mut pairs = Vec::with_capacity(n);
-        for i in 0..n - 1 {
-            let (a, b) = (i % l, (i + 1) % l);
+        for &(i, pi, q) in &pair_rows {
+            let (a, b) = (q % l, (q + 1) % l);
             let (mut xy, mut xx, mut yy, mut k) = (0.0, 0.0, 0.0, 0.0);
             for j in 0..d {
                 let (sa, sb) = (space.residual_sd[a * p + j], space.residual_sd[b * p + j]);
@@ -90,7 +104,7 @@ impl PacedResidual {
                 }
             }
             if k > 0.0 {
-                pairs.push((step(i), xy, xx, yy, k));
+                pairs.push((step(pi), xy, xx, yy, k));
             }
         }
         if pairs.is_empty() {
@@ -100,20 +114,26 @@ impl PacedResidual {
         }
         let correlation_frames = max_log_tau(&pairs);
 
-        let rs = space.points_to_track(points, track.fps, Some(track.frames()))?;
-        let nf = rs.frames().min(track.frames());
+        let (mut fr, mut keys, mut frame_rows) = (Vec::new(), Vec::new(), Vec::new());
+        for (pts, seg) in segment_points(points, &lengths, p).zip(track.segment_tracks()) {
+            let rs = space.points_to_track(pts, seg.fps, Some(seg.frames()))?;
+            let nf = rs.frames().min(seg.frames());
+            fr.extend(
+                seg.data[..nf * d]
+                    .iter()
+                    .zip(&rs.data[..nf * d])
+                    .map(|(a, b)| a - b),
+            );
+            keys.extend(space.frame_log_steps(pts, seg.fps, nf));
+            frame_rows.push(nf);
+        }
+        let nf = keys.len();
         if nf < 10 * SPEED_BINS {
             return Err(Error::invalid(format!(
                 "residual: {nf} frames are too few to fit the paced residual (at least {})",
                 10 * SPEED_BINS
             )));
         }
-        let mut fr: Vec<f64> = track.data[..nf * d]
-            .iter()
-            .zip(&rs.data[..nf * d])
-            .map(|(a, b)| a - b)
-            .collect();
-        let keys = space.frame_log_steps(points, track.fps, nf);
         let spacing_scale = SpeedScale::fit(&fr, d, &keys);
         for (t, row) in fr.chunks_mut(d).enumerate() {
             for (v, s) in row
@@ -125,7 +145,7 @@ impl PacedResidual {
         }
         Ok(PacedResidual {
             correlation_frames,
-            frames: ResidualVar::fit(&fr, d, VAR_ORDER)?,
+            frames: ResidualVar::fit_in(&fr, d, VAR_ORDER, &frame_rows)?,
             spacing_scale,
         })
     }

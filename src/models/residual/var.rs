@@ -30,7 +30,7 @@
 //! processes the AR memory is a few points).
 
 use super::frame::{frame_speeds, SpeedScale};
-use super::reconstruction_residual;
+use super::reconstruction_residual_in;
 use crate::error::{Error, Result};
 use crate::pathlet::PathletSpace;
 use nalgebra::{DMatrix, DVector};
@@ -69,7 +69,20 @@ pub struct ResidualVar {
 impl ResidualVar {
     /// Fits the autoregression to a residual sequence (`n × dims`, row-major).
     pub fn fit(res: &[f64], dims: usize, order: usize) -> Result<ResidualVar> {
-        if dims == 0 || res.len() % dims != 0 {
+        let n = res.len().checked_div(dims).unwrap_or(0);
+        ResidualVar::fit_in(res, dims, order, &[n])
+    }
+
+    /// [`Self::fit`] to residual sequences of `lengths` rows each, one after
+    /// another: one mean, variance and autoregression for all, but every
+    /// lag stays inside its sequence.
+    pub fn fit_in(
+        res: &[f64],
+        dims: usize,
+        order: usize,
+        lengths: &[usize],
+    ) -> Result<ResidualVar> {
+        if dims == 0 || res.len() % dims != 0 || lengths.iter().sum::<usize>() * dims != res.len() {
             return Err(Error::invalid(
                 "residual: data is not a whole number of rows",
             ));
@@ -90,11 +103,26 @@ impl ResidualVar {
         let variance: Vec<f64> = (0..dims)
             .map(|j| (0..n).map(|t| y(t, j).powi(2)).sum::<f64>() / n as f64)
             .collect();
+        // the rows `t` with `order` predecessors in their own sequence
+        let lagged: Vec<std::ops::Range<usize>> = lengths
+            .iter()
+            .scan(0usize, |at, &len| {
+                let r = *at + order.min(len)..*at + len;
+                *at += len;
+                Some(r)
+            })
+            .collect();
+        let rows: usize = lagged.iter().map(|r| r.len()).sum();
+        if rows == 0 {
+            return Err(Error::invalid(format!(
+                "residual: no sequence is longer than the order-{order} autoregression"
+            )));
+        }
         let mut coef = Vec::with_capacity(dims);
         for j in 0..dims {
             let mut g = DMatrix::<f64>::zeros(order, order);
             let mut b = DVector::<f64>::zeros(order);
-            for t in order..n {
+            for t in lagged.iter().flat_map(|r| r.clone()) {
                 for k in 0..order {
                     let yk = y(t - k - 1, j);
                     b[k] += y(t, j) * yk;
@@ -123,8 +151,7 @@ impl ResidualVar {
         // innovation covariance
         let mut s = DMatrix::<f64>::zeros(dims, dims);
         let mut e = DVector::<f64>::zeros(dims);
-        let rows = n - order;
-        for t in order..n {
+        for t in lagged.iter().flat_map(|r| r.clone()) {
             for j in 0..dims {
                 let pred: f64 = (0..order).map(|k| coef[j][k] * y(t - k - 1, j)).sum();
                 e[j] = y(t, j) - pred;
@@ -164,8 +191,18 @@ impl ResidualVar {
     /// projected and decoded, and the behaviour columns of `x_i − x̂_i`, in
     /// point order, are the residual sequence.
     pub fn fit_space(space: &PathletSpace, points: &[f64]) -> Result<ResidualVar> {
-        let res = reconstruction_residual(space, points);
-        ResidualVar::fit(&res, space.dims(), VAR_ORDER)
+        ResidualVar::fit_space_in(space, points, &[points.len() / space.point_dim()])
+    }
+
+    /// [`Self::fit_space`] on points in segments of `lengths` points (a
+    /// track's [`crate::pathlet::point_lengths`]), each its own sequence.
+    pub fn fit_space_in(
+        space: &PathletSpace,
+        points: &[f64],
+        lengths: &[usize],
+    ) -> Result<ResidualVar> {
+        let (res, rows) = reconstruction_residual_in(space, points, lengths);
+        ResidualVar::fit_in(&res, space.dims(), VAR_ORDER, &rows)
     }
 
     /// Checks the shapes and values of a deserialised model.
