@@ -113,6 +113,10 @@ fn no_point_or_pathlet_spans_two_clips() {
         pathlet_layout_in(&[999], 5, true, 2),
         pathlet_layout(999, 5, true, 2)
     );
+    // the variance weighting keeps the clips apart too
+    let (ws, wpts) = PathletSpace::fit(&t, 5, 0.99, Some(8), None, Some(1.0)).unwrap();
+    assert_eq!(wpts.len(), (999 + 749) * p);
+    assert_eq!(ws.points(&t).unwrap().len(), wpts.len());
     // and so does every long pathlet: each decodes to points of one clip
     let seqs = space.pathlets_in(&pts, &lengths, true, 2);
     let long = seqs.long();

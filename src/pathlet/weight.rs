@@ -103,7 +103,7 @@ impl VarianceWeighting {
         self.mean.len()
     }
 
-    /// The track in weighted coordinates (same columns, fps and AAM).
+    /// The track in weighted coordinates (same columns, fps, AAM and segments).
     pub(crate) fn forward(&self, track: &Track) -> Track {
         let d = self.dims();
         let mut data = Vec::with_capacity(track.data.len());
@@ -117,7 +117,9 @@ impl VarianceWeighting {
                 data.push(s * z);
             }
         }
-        Track::new(track.fps, track.columns.clone(), data, track.aam_id.clone())
+        let mut out = Track::new(track.fps, track.columns.clone(), data, track.aam_id.clone());
+        out.segments = track.segments.clone();
+        out
     }
 
     /// One weighted vector `z` back to behaviour coordinates, into `out` (D).
