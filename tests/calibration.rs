@@ -277,3 +277,24 @@ fn auto_state_counts_are_chosen_by_validation_likelihood() {
     ])
     .fails_with("auto");
 }
+
+#[test]
+fn calibration_validates_on_the_end_of_every_clip() {
+    let a = actor_track(50.0, 5);
+    let b = actor_track(40.0, 6);
+    let mut t = a.clone();
+    t.data.extend_from_slice(&b.data);
+    t.set_segments(vec![0, a.frames()]).unwrap();
+    let mut opts = small();
+    opts.calibrate = false;
+    opts.states.jphmm_states = jphmm::models::options::AUTO_STATES;
+    let (_, rec) = calibrate(&t, &opts, &|_| {}).unwrap();
+    let rec = rec.unwrap();
+    // each clip: 20 % held out, then 20 % of the rest validated on
+    let per = |n: usize| {
+        let train = n - (n as f64 * 0.2).round() as usize;
+        (train as f64 * 0.2).round() as usize
+    };
+    assert_eq!(rec.validation_frames, per(a.frames()) + per(b.frames()));
+    assert_eq!(rec.states.len(), 1);
+}

@@ -47,6 +47,7 @@ use super::training::{split_holdout, TrainingSet};
 use super::{BehaviourModel, Fit, ModelName, Progress, TrainOptions};
 use crate::error::{Error, Result};
 use crate::hmm::SeqSet;
+use crate::pathlet::point_lengths;
 use crate::stats::ks_distance;
 use crate::track::Track;
 use serde::Serialize;
@@ -154,8 +155,19 @@ impl Settings {
     }
 }
 
-/// Speeds and accelerations of `track` in units of `sd`.
+/// Speeds and accelerations of `track` in units of `sd`, clip by clip.
 fn motion(track: &Track, sd: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let (mut v, mut a) = (Vec::new(), Vec::new());
+    for clip in track.segment_tracks() {
+        let (cv, ca) = clip_motion(&clip, sd);
+        v.extend(cv);
+        a.extend(ca);
+    }
+    (v, a)
+}
+
+/// [`motion`] of one clip.
+fn clip_motion(track: &Track, sd: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let d = track.dims();
     let n = track.frames();
     let scaled = |t: usize, c: usize| track.frame(t)[c] / sd[c];
@@ -198,12 +210,9 @@ struct Split {
 fn split(track: &Track, opts: &TrainOptions) -> Result<Split> {
     let (train, _) = split_holdout(track, opts.holdout)?;
     let keep = MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4;
+    // the first frames, and validation after them (at the end of each clip)
     let train = if train.frames() > keep {
-        // the first frames, and validation after them
-        Track {
-            data: train.data[..keep * train.dims()].to_vec(),
-            ..train
-        }
+        train.gather(&[0..keep])
     } else {
         train
     };
@@ -212,10 +221,7 @@ fn split(track: &Track, opts: &TrainOptions) -> Result<Split> {
             "calibration: the training frames cannot be split for validation ({e})"
         ))
     })?;
-    let valid = Track {
-        data: train.data[data.info.train_frames * train.dims()..].to_vec(),
-        ..train.clone()
-    };
+    let valid = data.info.holdout_part(&train);
     Ok(Split { data, valid })
 }
 
@@ -241,17 +247,25 @@ pub fn calibrate(
     if !auto.is_empty() {
         let (space, points) = sp.data.space(&out, quiet)?;
         let vpoints = space.points(&sp.valid)?;
+        let (lengths, vlengths) = (sp.data.point_lengths(), point_lengths(&sp.valid));
         for (model, key) in auto {
-            let seqs = |p: &[f64]| match model {
+            // each model's own sequences, one per clip (and offset)
+            let seqs = |p: &[f64], lens: &[usize]| match model {
                 ModelName::AppearanceHmm => SeqSet {
                     data: p.to_vec(),
                     dim: space.point_dim(),
-                    lengths: vec![p.len() / space.point_dim()],
+                    lengths: lens.to_vec(),
                 },
-                ModelName::Jphmm => space.pathlets(p, true, 2).long(),
-                _ => space.pathlets(p, true, 1),
+                ModelName::Jphmm => space.pathlets_in(p, lens, true, 2).long(),
+                _ => space.pathlets_in(p, lens, true, 1),
             };
-            let choice = choose_states(model, key, &seqs(points), &seqs(&vpoints), &out)?;
+            let choice = choose_states(
+                model,
+                key,
+                &seqs(points, &lengths),
+                &seqs(&vpoints, &vlengths),
+                &out,
+            )?;
             out.states.set(key, choice.chosen);
             states.push(choice);
             progress(1);
