@@ -680,8 +680,29 @@ mod tests {
             "{e}"
         );
         let mut o = TrainOptions::default();
-        o.states.appearance_hmm_states = 0;
-        assert_eq!(o.check().unwrap_err().key, "appearance_hmm_states");
+        o.validation = 0.9;
+        assert_eq!(o.check().unwrap_err().key, "validation");
         assert!(TrainOptions::default().check().is_ok());
+    }
+
+    #[test]
+    fn state_counts_are_numbers_or_auto() {
+        assert_eq!(parse_count("12"), Ok(12));
+        assert_eq!(parse_count("auto"), Ok(AUTO_STATES));
+        assert!(parse_count("0").unwrap_err().contains("auto"));
+        assert!(parse_count("-3").is_err());
+        let mut o = TrainOptions::default();
+        o.states.pathlet_hmm_states = AUTO_STATES;
+        assert_eq!(
+            o.states.auto(),
+            vec![(ModelName::PathletHmm, "pathlet_hmm_states")]
+        );
+        let v = serde_json::to_value(&o.states).unwrap();
+        assert_eq!(v["pathlet_hmm_states"], "auto");
+        assert_eq!(v["jphmm_states"], 80);
+        let back: StateCounts = serde_json::from_value(v).unwrap();
+        assert_eq!(back, o.states);
+        let zero = serde_json::json!({"jphmm_states": 0});
+        assert!(serde_json::from_value::<StateCounts>(zero).is_err());
     }
 }
