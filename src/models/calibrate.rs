@@ -212,7 +212,7 @@ fn split(track: &Track, opts: &TrainOptions) -> Result<Split> {
     let keep = MAX_FIT_FRAMES + MAX_FIT_FRAMES / 4;
     // the first frames, and validation after them (at the end of each clip)
     let train = if train.frames() > keep {
-        train.gather(&[0..keep])
+        train.slice(0, keep)
     } else {
         train
     };

@@ -679,8 +679,10 @@ mod tests {
             e.contains("`models.pathlet_time_share`") && e.contains("`--pathlet-time-share`"),
             "{e}"
         );
-        let mut o = TrainOptions::default();
-        o.validation = 0.9;
+        let o = TrainOptions {
+            validation: 0.9,
+            ..Default::default()
+        };
         assert_eq!(o.check().unwrap_err().key, "validation");
         assert!(TrainOptions::default().check().is_ok());
     }
