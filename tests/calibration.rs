@@ -9,13 +9,8 @@ use jphmm::models::innovations::Innovations;
 use jphmm::models::{train_all, ModelName, TrainOptions};
 use jphmm::track::Track;
 
-/// The actor's ground-truth behaviour signals as a track.
 fn actor_track(seconds: f64, seed: u64) -> Track {
-    use jphmm::actor::behaviour::{simulate, N_SIGNALS};
-    let tl = simulate(seed, seconds, 25.0);
-    let data = tl.signals.iter().flat_map(|r| r.iter().copied()).collect();
-    let columns = (0..N_SIGNALS).map(|i| format!("signal_{i}")).collect();
-    Track::new(25.0, columns, data, "actor-signals")
+    common::scenario::actor_signals(seconds, seed)
 }
 
 fn small() -> TrainOptions {

@@ -596,16 +596,8 @@ fn jphmm_joins_are_continuous_and_pathlet_hmm_joins_are_not() {
     assert!((ji / oi - 1.0).abs() < 0.5, "inside step {ji} vs data {oi}");
 }
 
-/// Autocorrelation of column `j` at lags 1..=max_lag frames.
-/// The actor's ground-truth behaviour signals (`jphmm::actor::behaviour`) as
-/// a track: the shipped talking head's blinks, mouth movements and head
-/// turns, without the rendering and AAM in between.
 fn actor_track(seconds: f64, seed: u64) -> Track {
-    use jphmm::actor::behaviour::{simulate, N_SIGNALS};
-    let tl = simulate(seed, seconds, 25.0);
-    let data = tl.signals.iter().flat_map(|r| r.iter().copied()).collect();
-    let columns = (0..N_SIGNALS).map(|i| format!("signal_{i}")).collect();
-    Track::new(25.0, columns, data, "actor-signals")
+    common::scenario::actor_signals(seconds, seed)
 }
 
 fn column(t: &Track, j: usize) -> Vec<f64> {

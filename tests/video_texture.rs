@@ -9,15 +9,8 @@ use jphmm::models::ModelName;
 use jphmm::track::Track;
 use std::path::Path;
 
-/// The actor's ground-truth behaviour signals (`jphmm::actor::behaviour`)
-/// as a track: blinks, mouth movements and head turns of the shipped
-/// talking head, without the rendering and AAM in between.
 fn actor_track(seconds: f64, seed: u64) -> Track {
-    use jphmm::actor::behaviour::{simulate, N_SIGNALS};
-    let tl = simulate(seed, seconds, 25.0);
-    let data = tl.signals.iter().flat_map(|r| r.iter().copied()).collect();
-    let columns = (0..N_SIGNALS).map(|i| format!("signal_{i}")).collect();
-    Track::new(25.0, columns, data, "actor-signals")
+    common::scenario::actor_signals(seconds, seed)
 }
 
 #[test]

@@ -8,6 +8,17 @@ use jphmm::video::file;
 use jphmm::video::VideoSource;
 use std::path::{Path, PathBuf};
 
+/// The actor's ground-truth behaviour signals (`jphmm::actor::behaviour`) as
+/// a track: the shipped talking head's blinks, mouth movements and head
+/// turns, without the rendering and AAM in between.
+pub fn actor_signals(seconds: f64, seed: u64) -> jphmm::track::Track {
+    use jphmm::actor::behaviour::{simulate, N_SIGNALS};
+    let tl = simulate(seed, seconds, 25.0);
+    let data = tl.signals.iter().flat_map(|r| r.iter().copied()).collect();
+    let columns = (0..N_SIGNALS).map(|i| format!("signal_{i}")).collect();
+    jphmm::track::Track::new(25.0, columns, data, "actor-signals")
+}
+
 /// Writes a synthetic pathlet track (`seconds` at 25 fps, `dims` components,
 /// noise 0.02, `seed`) to `path` and returns the path.
 pub fn synthetic_track(path: PathBuf, seconds: f64, dims: usize, seed: u64) -> PathBuf {
