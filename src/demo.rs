@@ -27,7 +27,7 @@
 
 use crate::aam::Aam;
 use crate::actor::{ActorParams, ActorVideo};
-use crate::experiment::{BootstrapSource, DataSource, Experiment};
+use crate::experiment::{BootstrapSource, DataSource, Experiment, PathList};
 use crate::pilot::{ObserverKind, PilotOptions};
 use crate::progress::Progress;
 use crate::stimuli::layout::WorkDir;
@@ -243,6 +243,49 @@ pub fn open_video(
     )?))
 }
 
+/// Opens the experiment's video ([`open_video`]), or its clips joined one
+/// after another ([`crate::video::clips::Clips`]): one AAM over all of
+/// them, a track with a segment per clip.
+pub fn open_videos(
+    paths: &PathList,
+    fps: Option<f64>,
+) -> crate::Result<Box<dyn crate::video::VideoSource>> {
+    if let Some(p) = paths.single() {
+        return open_video(p, fps, None);
+    }
+    let parts = paths
+        .paths()
+        .iter()
+        .map(|p| open_video(p, fps, None))
+        .collect::<crate::Result<Vec<_>>>()?;
+    Ok(Box::new(crate::video::clips::Clips::new_landmarked(parts)?))
+}
+
+/// Opens the frames of a video to bootstrap (a video file's frames, or the
+/// frames of [`open_video`]), or of its clips joined one after another.
+pub fn open_frames(
+    paths: &PathList,
+    fps: Option<f64>,
+) -> crate::Result<Box<dyn crate::video::FrameSource>> {
+    use crate::video::{file, FrameSource};
+    let open = |p: &Path| -> crate::Result<Box<dyn FrameSource>> {
+        Ok(if file::is_video_file(p) {
+            Box::new(file::VideoFile::open(p, fps)?)
+        } else {
+            open_video(p, fps, None)?
+        })
+    };
+    if let Some(p) = paths.single() {
+        return open(p);
+    }
+    let parts = paths
+        .paths()
+        .iter()
+        .map(|p| open(p))
+        .collect::<crate::Result<Vec<_>>>()?;
+    Ok(Box::new(crate::video::clips::Clips::new(parts)?))
+}
+
 /// The files `dir/*.EXT`, sorted by name.
 fn files_with(dir: &Path, ext: &str) -> crate::Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -314,10 +357,10 @@ struct Run<'a> {
 }
 
 impl Run<'_> {
-    /// 1. The video: the actor, or the experiment's image-sequence directory.
+    /// 1. The video: the actor, or the experiment's video (or clips).
     ///
-    /// Returns its directory and key.
-    fn video(&mut self) -> crate::Result<(PathBuf, String)> {
+    /// Returns its paths (one per clip) and key.
+    fn video(&mut self) -> crate::Result<(PathList, String)> {
         let version = env!("CARGO_PKG_VERSION");
         match self.exp.data_source() {
             DataSource::Actor { seed, seconds } => {
@@ -341,7 +384,7 @@ impl Run<'_> {
                             actor.write_with_progress(&dir, p)
                         })
                     })?;
-                Ok((dir, k))
+                Ok((PathList::one(dir), k))
             }
             DataSource::Video(dir) => {
                 let k = stage_key(&[version, "video"], &dir)?;
@@ -351,14 +394,14 @@ impl Run<'_> {
     }
 
     /// 2. The AAM. Returns its directory and key.
-    fn aam(&mut self, video_dir: &Path, k_video: &str) -> crate::Result<(PathBuf, String)> {
+    fn aam(&mut self, video_dir: &PathList, k_video: &str) -> crate::Result<(PathBuf, String)> {
         let aam_opts = self.exp.aam.build_options();
         let k = stage_key(&[k_video, "aam"], &aam_opts)?;
         let aam_dir = self.work.aam_dir();
         let aam_file = crate::aam::format::model_path(&aam_dir);
         let (ui, fps) = (self.ui, self.exp.fps);
         self.stages.run(ui, "aam", &k, &aam_file, || {
-            let video = open_video(video_dir, Some(fps), None)?;
+            let video = open_videos(video_dir, Some(fps))?;
             let (aam, report) = with_bar(ui, "aam build", aam_opts.work(video.as_ref()), |p| {
                 Aam::build(video.as_ref(), &aam_opts, p)
             })?;
@@ -393,11 +436,32 @@ impl Run<'_> {
         b: &BootstrapSource,
         k_video: &str,
     ) -> crate::Result<(PathBuf, String)> {
-        use crate::aam::bootstrap::{self, Outcome};
-        let annotations_hash = dir_hash(&b.annotations, "pts")?;
+        use crate::aam::bootstrap::{self, clips, Outcome};
+        // One clip keys as a plain path always has; several as lists.
+        let one_or_list = |v: Vec<String>| match v.as_slice() {
+            [one] => serde_json::json!(one),
+            _ => serde_json::json!(v),
+        };
+        let annotations_hash = one_or_list(
+            b.annotations
+                .paths()
+                .iter()
+                .map(|d| dir_hash(d, "pts"))
+                .collect::<crate::Result<_>>()?,
+        );
         let oracle_hash = match &b.oracle {
-            Some(p) if p.is_dir() => Some(dir_hash(p, "pts")?),
-            Some(p) => Some(crate::io::sha256_file(p)?),
+            Some(ps) => Some(one_or_list(
+                ps.paths()
+                    .iter()
+                    .map(|p| {
+                        if p.is_dir() {
+                            dir_hash(p, "pts")
+                        } else {
+                            crate::io::sha256_file(p)
+                        }
+                    })
+                    .collect::<crate::Result<_>>()?,
+            )),
             None => None,
         };
         let opts = b.options(self.exp.aam.variance);
@@ -415,23 +479,25 @@ impl Run<'_> {
         let out = self.work.root.join("bootstrap");
         let (ui, fps, exp_file) = (self.ui, self.exp.fps, &self.opts.experiment);
         self.stages.run(ui, "aam", &k, &aam_file, || {
-            use crate::video::{file, FrameSource};
-            let frames: Box<dyn FrameSource> = if file::is_video_file(&b.video) {
-                Box::new(file::VideoFile::open(&b.video, Some(fps))?)
-            } else {
-                open_video(&b.video, Some(fps), None)?
-            };
+            use crate::video::file;
+            let frames = open_frames(&b.video, Some(fps))?;
             // Every round reads every frame: hold them in memory when that is modest.
             let frames = file::InMemory::hold_if_modest(frames)?;
             let work_ann = out.join("annotations");
             if work_ann.exists() {
                 std::fs::remove_dir_all(&work_ann).map_err(|e| crate::Error::io(&work_ann, e))?;
             }
-            copy_files(&b.annotations, &work_ann, "pts")?;
+            match b.annotations.single() {
+                Some(a) => copy_files(a, &work_ann, "pts")?,
+                // Each clip's mark-up, under its frame numbers in the join.
+                None => {
+                    clips::join_annotations(frames.as_ref(), b.annotations.paths(), &work_ann)?;
+                }
+            }
             let lookup = b
                 .oracle
-                .as_deref()
-                .map(file::LandmarkLookup::read)
+                .as_ref()
+                .map(|o| clips::JoinedOracle::read(frames.as_ref(), o.paths()))
                 .transpose()?;
             let oracle_fn = lookup.as_ref().map(|l| move |f: usize| l.get(f));
             type Oracle<'o> = &'o (dyn Fn(usize) -> crate::Result<crate::video::Landmarks> + Sync);
@@ -463,18 +529,39 @@ impl Run<'_> {
             })?;
             if let Outcome::NeedsMarkup(dir) = &report.outcome {
                 let last = report.rounds.last().expect("a round");
-                let fr: Vec<String> = last.worst_frames.iter().map(|f| f.to_string()).collect();
-                return Err(crate::Error::invalid(format!(
+                let head = format!(
                     "{}: the worst frames need mark-up (worst matching error {:.4}, accept {}); \
-                     mark them up, then rerun the demo:\n  jphmm annotate --video {} --frames {} --start {} --out {}",
+                     mark them up, then rerun the demo:",
                     exp_file.display(),
                     last.max_error,
                     opts.accept,
-                    b.video.display(),
-                    fr.join(","),
-                    dir.display(),
-                    b.annotations.display()
-                )));
+                );
+                let command = |video: &Path, frames: &[usize], start: &Path, to: &Path| {
+                    let fr: Vec<String> = frames.iter().map(|f| f.to_string()).collect();
+                    format!(
+                        "\n  jphmm annotate --video {} --frames {} --start {} --out {}",
+                        video.display(),
+                        fr.join(","),
+                        start.display(),
+                        to.display()
+                    )
+                };
+                let commands = match (b.video.single(), b.annotations.single()) {
+                    (Some(v), Some(a)) => command(v, &last.worst_frames, dir, a),
+                    // One command per clip, with the clip's own files and frame numbers.
+                    _ => clips::split_markup(frames.as_ref(), dir, &last.worst_frames)?
+                        .iter()
+                        .map(|m| {
+                            command(
+                                &b.video.paths()[m.clip],
+                                &m.frames,
+                                &m.dir,
+                                &b.annotations.paths()[m.clip],
+                            )
+                        })
+                        .collect(),
+                };
+                return Err(crate::Error::invalid(format!("{head}{commands}")));
             }
             Aam::load(&out.join("aam"))?.save(&aam_dir)?;
             Ok(())
@@ -496,12 +583,17 @@ impl Run<'_> {
     }
 
     /// 3. The behaviour track. Returns its key.
-    fn track(&mut self, video_dir: &Path, aam_dir: &Path, k_aam: &str) -> crate::Result<String> {
+    fn track(
+        &mut self,
+        video_dir: &PathList,
+        aam_dir: &Path,
+        k_aam: &str,
+    ) -> crate::Result<String> {
         let k = stage_key(&[k_aam, "track"], &())?;
         let track_path = self.work.track();
         let (ui, fps) = (self.ui, self.exp.fps);
         self.stages.run(ui, "track", &k, &track_path, || {
-            let video = open_video(video_dir, Some(fps), None)?;
+            let video = open_videos(video_dir, Some(fps))?;
             let aam = Aam::load(aam_dir)?;
             let track = with_bar(ui, "aam project", video.len() as u64, |p| {
                 aam.project(video.as_ref(), p)

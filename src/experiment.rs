@@ -158,16 +158,19 @@ pub struct SourceOptions {
     /// `"generic"`; see [`crate::actor::TrackerNoise`]); only with the actor.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tracker_noise: Option<crate::actor::TrackerNoise>,
-    /// A video directory (actor dir or image sequence with landmarks) instead of
-    /// the synthetic actor; relative paths are relative to the experiment file.
+    /// A video directory (actor dir or image sequence with landmarks) or
+    /// video file instead of the synthetic actor, or a list of them: clips
+    /// of one person, one after another, each its own segment of the track;
+    /// relative paths are relative to the experiment file.
     #[serde(default)]
-    pub video: Option<PathBuf>,
+    pub video: Option<PathList>,
     /// An annotation directory (1-based `.pts` named by 0-based frame number)
-    /// for `video`: the AAM is then bootstrapped from these frames
+    /// for `video` (a list of them, one per clip, with a list of videos): the
+    /// AAM is then bootstrapped from these frames
     /// ([`crate::aam::bootstrap`]) instead of built from landmarks of every
     /// frame; relative to the experiment file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub annotations: Option<PathBuf>,
+    pub annotations: Option<PathList>,
     /// Bootstrap: frames marked up per round (default 10, the paper's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worst: Option<u32>,
@@ -178,28 +181,121 @@ pub struct SourceOptions {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub accept: Option<f64>,
     /// Bootstrap: ground-truth landmarks (a landmark CSV or annotation
-    /// directory) that mark up the worst frames instead of a person;
-    /// relative to the experiment file.
+    /// directory) that mark up the worst frames instead of a person (a list,
+    /// one per clip, with a list of videos); relative to the experiment file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub oracle: Option<PathBuf>,
+    pub oracle: Option<PathList>,
+}
+
+/// One path, or a list of paths (one per clip): the `video`,
+/// `annotations` and `oracle` keys of `[source]`. One path is written (and
+/// serialised, so stage keys are those of a plain path) as a string, several
+/// as a list.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathList(Vec<PathBuf>);
+
+impl PathList {
+    /// The list of `paths`; `None` when it is empty.
+    pub fn new(paths: Vec<PathBuf>) -> Option<PathList> {
+        (!paths.is_empty()).then_some(PathList(paths))
+    }
+    /// One path.
+    pub fn one(path: impl Into<PathBuf>) -> PathList {
+        PathList(vec![path.into()])
+    }
+    /// The paths, one per clip.
+    pub fn paths(&self) -> &[PathBuf] {
+        &self.0
+    }
+    /// Number of paths (at least 1).
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+    /// Always false: a list holds at least one path.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+    /// The path when there is exactly one.
+    pub fn single(&self) -> Option<&Path> {
+        match self.0.as_slice() {
+            [p] => Some(p),
+            _ => None,
+        }
+    }
+    /// The first path.
+    pub fn first(&self) -> &Path {
+        &self.0[0]
+    }
+    /// Every path resolved against `base` (absolute paths are kept).
+    pub fn resolved(&self, base: &Path) -> PathList {
+        PathList(
+            self.0
+                .iter()
+                .map(|p| {
+                    if p.is_absolute() {
+                        p.clone()
+                    } else {
+                        base.join(p)
+                    }
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Serialize for PathList {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self.single() {
+            Some(p) => p.serialize(s),
+            None => self.0.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for PathList {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = PathList;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a path or a non-empty list of paths")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<PathList, E> {
+                Ok(PathList::one(v))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<PathList, A::Error> {
+                let mut v = Vec::new();
+                while let Some(p) = seq.next_element::<String>()? {
+                    v.push(PathBuf::from(p));
+                }
+                PathList::new(v).ok_or_else(|| {
+                    serde::de::Error::invalid_length(0, &"a non-empty list of paths")
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// The bootstrap of a `[source]` that names a video with annotations, its
 /// paths resolved against the experiment file's directory.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BootstrapSource {
-    /// The video (a file, or an image-sequence directory).
-    pub video: PathBuf,
-    /// The annotation directory.
-    pub annotations: PathBuf,
+    /// The video (a file, or an image-sequence directory), or one per clip.
+    pub video: PathList,
+    /// The annotation directory, or one per clip.
+    pub annotations: PathList,
     /// Frames marked up per round.
     pub worst: u32,
     /// Rounds at most.
     pub max_rounds: u32,
     /// Acceptable worst-frame matching error.
     pub accept: f64,
-    /// Ground-truth landmarks marking up the worst frames, if any.
-    pub oracle: Option<PathBuf>,
+    /// Ground-truth landmarks marking up the worst frames, if any (one per clip).
+    pub oracle: Option<PathList>,
 }
 
 impl BootstrapSource {
@@ -311,8 +407,9 @@ pub enum DataSource {
         /// Video length, seconds.
         seconds: f64,
     },
-    /// A video directory (absolute, or relative to the current directory).
-    Video(PathBuf),
+    /// A video directory or file (absolute, or relative to the current
+    /// directory), or several: clips of one person, one after another.
+    Video(PathList),
 }
 
 impl Experiment {
@@ -584,13 +681,7 @@ impl Experiment {
     pub fn bootstrap_source(&self) -> Option<BootstrapSource> {
         let s = &self.source;
         let base = self.path.parent().unwrap_or(Path::new(""));
-        let resolve = |p: &PathBuf| {
-            if p.is_absolute() {
-                p.clone()
-            } else {
-                base.join(p)
-            }
-        };
+        let resolve = |p: &PathList| p.resolved(base);
         let d = crate::aam::bootstrap::BootstrapOptions::default();
         Some(BootstrapSource {
             video: resolve(s.video.as_ref()?),
@@ -611,14 +702,7 @@ impl Experiment {
     /// experiment file's directory.
     pub fn data_source(&self) -> DataSource {
         match &self.source.video {
-            Some(v) => {
-                let base = self.path.parent().unwrap_or(Path::new(""));
-                DataSource::Video(if v.is_absolute() {
-                    v.clone()
-                } else {
-                    base.join(v)
-                })
-            }
+            Some(v) => DataSource::Video(v.resolved(self.path.parent().unwrap_or(Path::new("")))),
             None => DataSource::Actor {
                 seed: self.source.actor_seed.unwrap_or_default(),
                 seconds: self.source.actor_seconds.unwrap_or_default(),
@@ -667,6 +751,37 @@ fn key_error(path: &Path, text: &str, section: Option<&str>, key: &str, msg: Str
     }
 }
 
+/// `[source]`'s `annotations` and `oracle` are lists of the length of a
+/// `video` list (one per clip), or single paths with a single `video`.
+/// Errors name the key and its line.
+fn check_clip_lists(src: &toml::Table, text: &str, path: &Path) -> Result<()> {
+    let clips = |v: &toml::Value| match v {
+        toml::Value::Array(a) => Some(a.len()),
+        _ => None,
+    };
+    let Some(video) = src.get("video") else {
+        return Ok(());
+    };
+    let n = clips(video);
+    for key in ["annotations", "oracle"] {
+        let Some(v) = src.get(key) else { continue };
+        let msg = match (n, clips(v)) {
+            (Some(n), Some(m)) if n != m => format!(
+                "key `source.{key}`: lists {m} path(s), but `source.video` lists {n} clips; give one per clip"
+            ),
+            (Some(n), None) => format!(
+                "key `source.{key}`: is one path, but `source.video` lists {n} clips; give a list of one per clip"
+            ),
+            (None, Some(m)) => format!(
+                "key `source.{key}`: lists {m} paths, but `source.video` is one path; give one path, or list the clips in `video`"
+            ),
+            _ => continue,
+        };
+        return Err(key_error(path, text, Some("source"), key, msg));
+    }
+    Ok(())
+}
+
 /// The checks serde cannot make, before the file is parsed into an
 /// [`Experiment`]: `[models]` has only the keys of [`TrainOptions::keys`]
 /// (its groups are flattened, which `deny_unknown_fields` does not support)
@@ -698,6 +813,9 @@ fn check_keys(table: &toml::Table, text: &str, path: &Path) -> Result<()> {
                 ));
             }
         }
+    }
+    if let Some(toml::Value::Table(src)) = table.get("source") {
+        check_clip_lists(src, text, path)?;
     }
     let name = |key: &str, v: &toml::Value| -> Result<()> {
         match v.as_str().map(ModelName::parse) {
@@ -844,10 +962,13 @@ mod tests {
         )
         .unwrap();
         let b = x.bootstrap_source().unwrap();
-        assert_eq!(b.video, Path::new("exp/talk.mkv"));
-        assert_eq!(b.annotations, Path::new("exp/talk.ann"));
+        assert_eq!(b.video.single(), Some(Path::new("exp/talk.mkv")));
+        assert_eq!(b.annotations.single(), Some(Path::new("exp/talk.ann")));
         assert_eq!((b.worst, b.max_rounds, b.accept), (4, 10, 0.0));
-        assert_eq!(b.oracle.as_deref(), Some(Path::new("/t.csv")));
+        assert_eq!(
+            b.oracle.as_ref().and_then(PathList::single),
+            Some(Path::new("/t.csv"))
+        );
         let x = Experiment::from_toml_str(&with(""), Path::new("x.toml")).unwrap();
         assert_eq!(x.bootstrap_source(), None);
         let e = err(&with("worst = 3"));
@@ -863,6 +984,104 @@ mod tests {
         assert!(e.contains("`source.accept`"), "{e}");
         let e = err(&base().replacen("actor_seed = ", "annotations = \"a\"\nactor_seed = ", 1));
         assert!(e.contains("`source.annotations`"), "{e}");
+    }
+
+    /// `base()` with `[source]` replaced by `source`.
+    fn with_source(source: &str) -> String {
+        let b = base();
+        let i = b.find("[source]").unwrap();
+        let j = b.find("[aam]").unwrap();
+        format!("{}[source]\n{source}\n{}", &b[..i], &b[j..])
+    }
+
+    #[test]
+    fn source_paths_are_one_path_or_one_per_clip() {
+        // A list: every path resolved against the experiment's directory.
+        let x = Experiment::from_toml_str(
+            &with_source(
+                "video = [\"a.mp4\", \"/abs/b.mp4\"]\nannotations = [\"a.ann\", \"b.ann\"]\noracle = [\"a.csv\", \"b.csv\"]",
+            ),
+            Path::new("exp/x.toml"),
+        )
+        .unwrap();
+        let b = x.bootstrap_source().unwrap();
+        assert_eq!(
+            b.video.paths(),
+            [PathBuf::from("exp/a.mp4"), PathBuf::from("/abs/b.mp4")]
+        );
+        assert_eq!(
+            b.annotations.paths(),
+            [PathBuf::from("exp/a.ann"), PathBuf::from("exp/b.ann")]
+        );
+        assert_eq!(b.oracle.as_ref().unwrap().len(), 2);
+        assert_eq!(b.video.single(), None);
+        assert!(matches!(x.data_source(), DataSource::Video(v) if v.len() == 2));
+        // serialised: one path as a string (as a plain path), several as a list
+        assert_eq!(
+            serde_json::to_string(&PathList::one("a/b.mp4")).unwrap(),
+            serde_json::to_string(Path::new("a/b.mp4")).unwrap()
+        );
+        assert_eq!(
+            serde_json::to_string(&b.annotations).unwrap(),
+            r#"["exp/a.ann","exp/b.ann"]"#
+        );
+        // a list of one is one path
+        let x = Experiment::from_toml_str(
+            &with_source("video = [\"a.mp4\"]\nannotations = [\"a.ann\"]"),
+            Path::new("x.toml"),
+        )
+        .unwrap();
+        assert_eq!(
+            x.bootstrap_source().unwrap().video.single(),
+            Some(Path::new("a.mp4"))
+        );
+        // lengths that differ, a list against one path, and the reverse: the key and its line
+        let line_of = |t: &str, key: &str| {
+            t.lines()
+                .position(|l| l.starts_with(key))
+                .map(|i| format!("x.toml:{}:", i + 1))
+                .unwrap()
+        };
+        for (src, key) in [
+            (
+                "video = [\"a.mp4\", \"b.mp4\"]\nannotations = [\"a.ann\"]",
+                "annotations",
+            ),
+            (
+                "video = [\"a.mp4\", \"b.mp4\"]\nannotations = \"a.ann\"",
+                "annotations",
+            ),
+            (
+                "video = \"a.mp4\"\nannotations = [\"a.ann\", \"b.ann\"]",
+                "annotations",
+            ),
+            (
+                "video = [\"a.mp4\", \"b.mp4\"]\nannotations = [\"a.ann\", \"b.ann\"]\noracle = [\"a.csv\", \"b.csv\", \"c.csv\"]",
+                "oracle",
+            ),
+        ] {
+            let t = with_source(src);
+            let e = err(&t);
+            assert!(
+                e.starts_with(&line_of(&t, key))
+                    && e.contains(&format!("`source.{key}`"))
+                    && !e.contains('\n'),
+                "{src}: {e}"
+            );
+        }
+        // not a path, an empty list
+        let t = with_source("video = 3");
+        let e = err(&t);
+        assert!(
+            e.starts_with(&line_of(&t, "video")) && e.contains("path"),
+            "{e}"
+        );
+        let t = with_source("video = []");
+        let e = err(&t);
+        assert!(e.starts_with(&line_of(&t, "video")), "{e}");
+        let t = with_source("video = [\"a\", 2]");
+        let e = err(&t);
+        assert!(e.starts_with(&line_of(&t, "video")), "{e}");
     }
 
     #[test]

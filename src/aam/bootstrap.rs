@@ -40,6 +40,8 @@
 //! without one). With an oracle, `OUT/round_N/point_error.csv`
 //! (`frame,point_error`) holds every frame's point error.
 
+pub mod clips;
+
 use super::fit::{self, Fitter, SearchOptions, VideoFit};
 use super::{Aam, BuildOptions};
 use crate::error::{Error, OptionError, Result};

@@ -110,7 +110,8 @@ impl Aam {
     }
 
     /// Projects every frame of `video` (in parallel, [`BATCH`] frames at a
-    /// time) into a behaviour [`Track`] tagged with this model's [`Aam::id`].
+    /// time) into a behaviour [`Track`] tagged with this model's [`Aam::id`],
+    /// with a segment per clip when `video` joins several ([`crate::video::clips`]).
     /// `progress` receives one unit per frame.
     pub fn project(&self, video: &dyn VideoSource, progress: Progress) -> Result<Track> {
         let n = video.len();
@@ -165,6 +166,11 @@ impl Aam {
             })?;
         let mut t = Track::new(video.fps(), self.column_names(), data, self.id.clone());
         t.meta = serde_json::json!({ "source": video.describe(), "aam_id": self.id });
+        // Clips joined into one source: one segment per clip.
+        let starts = video.clip_starts();
+        if starts.len() > 1 {
+            t.set_segments(starts)?;
+        }
         Ok(t)
     }
 }

@@ -55,6 +55,7 @@ pub struct InMemory {
     fps: f64,
     size: (u32, u32),
     what: String,
+    clip_starts: Vec<usize>,
 }
 
 impl InMemory {
@@ -84,6 +85,7 @@ impl InMemory {
             fps: src.fps(),
             size: src.size(),
             what: src.describe(),
+            clip_starts: src.clip_starts(),
         })
     }
     /// Bytes `load` would hold for `src`.
@@ -111,6 +113,9 @@ impl FrameSource for InMemory {
     }
     fn describe(&self) -> String {
         self.what.clone()
+    }
+    fn clip_starts(&self) -> Vec<usize> {
+        self.clip_starts.clone()
     }
 }
 
@@ -748,6 +753,21 @@ where
                 self.note
             )
         }
+    }
+    /// The view frames where the underlying clips start (a clip with no
+    /// frame in the view has none).
+    fn clip_starts(&self) -> Vec<usize> {
+        let mut out: Vec<usize> = Vec::new();
+        for s in self.frames.clip_starts() {
+            let i = self.index.partition_point(|&f| f < s);
+            if i < self.index.len() && out.last() != Some(&i) {
+                out.push(i);
+            }
+        }
+        if out.first() != Some(&0) {
+            out.insert(0, 0);
+        }
+        out
     }
 }
 

@@ -18,6 +18,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub mod annotations;
+pub mod clips;
 pub mod file;
 pub mod sequence;
 
@@ -48,6 +49,12 @@ pub trait FrameSource: Sync {
     /// mark up).
     fn has_frame(&self, i: usize) -> bool {
         i < self.len()
+    }
+    /// The first frame of each clip when the source joins several clips
+    /// ([`clips::Clips`]): tracking never carries across a clip's start, and
+    /// a projected track has a segment per clip. One clip: `[0]`.
+    fn clip_starts(&self) -> Vec<usize> {
+        vec![0]
     }
 }
 

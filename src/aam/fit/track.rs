@@ -144,27 +144,41 @@ impl Fitter {
         if let Some(p) = init {
             self.check_start(p, frames.size(), "--init")?;
         }
-        // Segments: (start points, start error, frames in order).
+        // Runs: (anchor it starts from, frames in order). A run never
+        // crosses the start of a clip (a cut): each clip is tracked on its
+        // own, from its own anchors.
         type Seg = (Option<usize>, Vec<usize>);
         let mut segs: Vec<Seg> = Vec::new();
-        let keys: Vec<usize> = anchors.keys().copied().collect();
-        if keys.is_empty() {
-            let p = init.ok_or_else(|| {
-                Error::invalid(format!(
-                    "{}: no annotated frame and no --init: nothing to start the search from",
-                    frames.describe()
-                ))
-            })?;
-            self.check_start(p, frames.size(), "--init")?;
-            segs.push((None, (0..n).collect()));
-        } else {
-            if keys[0] > 0 {
-                segs.push((Some(keys[0]), (0..keys[0]).rev().collect()));
-            }
-            for (j, &a) in keys.iter().enumerate() {
-                let end = keys.get(j + 1).copied().unwrap_or(n);
-                if a + 1 < end {
-                    segs.push((Some(a), (a + 1..end).collect()));
+        let starts = frames.clip_starts();
+        for (c, &s) in starts.iter().enumerate() {
+            let e = starts.get(c + 1).copied().unwrap_or(n);
+            let keys: Vec<usize> = anchors.range(s..e).map(|(&k, _)| k).collect();
+            if keys.is_empty() {
+                let p = init.ok_or_else(|| {
+                    Error::invalid(if starts.len() == 1 {
+                        format!(
+                            "{}: no annotated frame and no --init: nothing to start the search from",
+                            frames.describe()
+                        )
+                    } else {
+                        format!(
+                            "{}: clip {} (frames {s}..{e}) has no annotated frame and there is no --init: nothing to start its search from",
+                            frames.describe(),
+                            c + 1
+                        )
+                    })
+                })?;
+                self.check_start(p, frames.size(), "--init")?;
+                segs.push((None, (s..e).collect()));
+            } else {
+                if keys[0] > s {
+                    segs.push((Some(keys[0]), (s..keys[0]).rev().collect()));
+                }
+                for (j, &a) in keys.iter().enumerate() {
+                    let end = keys.get(j + 1).copied().unwrap_or(e);
+                    if a + 1 < end {
+                        segs.push((Some(a), (a + 1..end).collect()));
+                    }
                 }
             }
         }
