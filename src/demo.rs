@@ -795,6 +795,41 @@ mod tests {
     }
 
     #[test]
+    fn one_clip_keys_as_a_plain_path() {
+        // The keys of the `video` and bootstrap `aam` stages of a `[source]`
+        // naming one video are those of its plain paths.
+        let video = crate::experiment::PathList::one("exp/talk.mkv");
+        assert_eq!(
+            stage_key(&["v", "video"], &video).unwrap(),
+            stage_key(&["v", "video"], &PathBuf::from("exp/talk.mkv")).unwrap()
+        );
+        let b = BootstrapSource {
+            video,
+            annotations: crate::experiment::PathList::one("exp/talk.ann"),
+            worst: 10,
+            max_rounds: 4,
+            accept: 0.03,
+            oracle: Some(crate::experiment::PathList::one("/t.csv")),
+        };
+        let plain = serde_json::json!({
+            "video": "exp/talk.mkv",
+            "annotations": "exp/talk.ann",
+            "worst": 10,
+            "max_rounds": 4,
+            "accept": 0.03,
+            "oracle": "/t.csv",
+        });
+        assert_eq!(
+            stage_key(&["v", "aam-bootstrap"], &serde_json::json!({ "source": b })).unwrap(),
+            stage_key(
+                &["v", "aam-bootstrap"],
+                &serde_json::json!({ "source": plain })
+            )
+            .unwrap()
+        );
+    }
+
+    #[test]
     fn stages_skip_what_is_up_to_date_and_redo_what_failed() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("stages.json");

@@ -21,15 +21,21 @@ pub fn ffmpeg(args: &[&str]) {
 /// Writes frames `0..n` of `a` as PNGs under `dir` and encodes them
 /// losslessly (FFV1, 25 fps) to `out`.
 pub fn encode(a: &dyn VideoSource, n: usize, dir: &Path, out: &Path) {
+    encode_range(a, 0..n, dir, out)
+}
+
+/// Writes frames `range` of `a` as PNGs under `dir` and encodes them
+/// losslessly (FFV1, 25 fps) to `out` (its frame 0 is `range.start`).
+pub fn encode_range(a: &dyn VideoSource, range: std::ops::Range<usize>, dir: &Path, out: &Path) {
     let frames = dir.join(format!(
         "png_{}",
         out.file_stem().unwrap().to_string_lossy()
     ));
     std::fs::create_dir_all(&frames).unwrap();
-    for i in 0..n {
+    for (j, i) in range.enumerate() {
         a.image(i)
             .unwrap()
-            .save(frames.join(format!("{i:06}.png")))
+            .save(frames.join(format!("{j:06}.png")))
             .unwrap();
     }
     let pattern = frames.join("%06d.png");

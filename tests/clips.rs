@@ -1,0 +1,198 @@
+//! An experiment whose `[source]` lists several clips of one person: one AAM
+//! is bootstrapped from every clip's mark-up, each clip is tracked from its
+//! own annotated frames, and the track has a segment per clip. Without an
+//! oracle the demo asks for each clip's worst frames under the clip's own
+//! path and frame numbers.
+
+mod common;
+
+use common::scenario::demo;
+use jphmm::actor::ActorVideo;
+use jphmm::video::{annotations, VideoSource};
+use std::path::{Path, PathBuf};
+
+const SIZE: u32 = 128;
+/// Frames of the two clips (different, so that a segment cannot match the wrong clip).
+const LENGTHS: [usize; 2] = [160, 130];
+
+/// Clip `k` of the actor: its video `clipK.mkv`, annotation directory
+/// `clipK.annotations` (`marked`, clip frame numbers) and truth `clipK.csv`.
+fn clip(dir: &Path, a: &ActorVideo, k: usize, marked: &[usize]) {
+    let start: usize = LENGTHS[..k].iter().sum();
+    let range = start..start + LENGTHS[k];
+    common::video::encode_range(a, range.clone(), dir, &dir.join(format!("clip{k}.mkv")));
+    let ann = dir.join(format!("clip{k}.annotations"));
+    for &f in marked {
+        annotations::write_pts(
+            &annotations::pts_path(&ann, f),
+            &a.landmarks(start + f).unwrap(),
+        )
+        .unwrap();
+    }
+    let truth: Vec<Vec<[f64; 2]>> = range.map(|i| a.landmarks(i).unwrap()).collect();
+    jphmm::aam::fit::write_landmarks_csv(&dir.join(format!("clip{k}.csv")), &truth).unwrap();
+}
+
+/// A small experiment on the two clips with `source_extra` added to `[source]`.
+fn experiment(dir: &Path, name: &str, source_extra: &str) -> PathBuf {
+    let head = common::experiment::Head {
+        name,
+        stimulus_seconds: 2.0,
+        response_seconds: 3.0,
+        neutral_seconds: 0.5,
+        break_seconds: 10.0,
+        blocks: "[2, 2]",
+        rest_seconds: 5.0,
+        subjects: 1,
+    }
+    .toml();
+    let text = format!(
+        r#"{head}
+[pool]
+size = 3
+seed = 42
+allow_repeats = true
+
+[source]
+video = ["clip0.mkv", "clip1.mkv"]
+annotations = [
+    "clip0.annotations",
+    "clip1.annotations",
+]
+worst = 4
+max_rounds = 2
+accept = 0.0
+{source_extra}
+
+[aam]
+frames = 8
+variance = 0.98
+
+[models]
+jphmm_states = 3
+appearance_hmm_states = 4
+pathlet_hmm_states = 3
+pathlet_length = 10
+pathlet_variance = 0.99
+pathlet_max_dims = 6
+holdout = 0.2
+seed = 7
+"#
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn demo_bootstraps_one_aam_over_two_clips_with_a_segment_each() {
+    let t = common::tmp();
+    let d = t.path();
+    let a = common::video::actor(LENGTHS.iter().sum::<usize>() as f64 / 25.0, SIZE);
+    clip(d, &a, 0, &[5, 60, 120]);
+    clip(d, &a, 1, &[10, 70, 125]);
+
+    // Without an oracle: one annotate command per clip, with the clip's own
+    // video, frame numbers, mark-up directory and annotation directory.
+    let exp = experiment(d, "markup", "");
+    let err = demo(d, &exp).fails_with("need mark-up").stderr;
+    let round0 = jphmm::aam::bootstrap::round_dir(&d.join("work/markup/bootstrap"), 0);
+    let mut asked = 0;
+    for k in 0..2 {
+        let dir = round0.join(format!("clip_{}", k + 1));
+        let frames: Vec<usize> = annotations::read_dir(&dir, Some(68), true)
+            .unwrap()
+            .into_keys()
+            .collect();
+        assert!(frames.iter().all(|&f| f < LENGTHS[k]), "{frames:?}");
+        for &f in &frames {
+            assert!(annotations::png_path(&dir, f).is_file());
+        }
+        if !frames.is_empty() {
+            let video = d.join(format!("clip{k}.mkv"));
+            let ann = d.join(format!("clip{k}.annotations"));
+            let line = err
+                .lines()
+                .find(|l| l.contains(&format!("--video {} ", video.display())))
+                .unwrap_or_else(|| panic!("no command for clip {k}: {err}"));
+            let listed: Vec<usize> = line
+                .split("--frames ")
+                .nth(1)
+                .unwrap()
+                .split(' ')
+                .next()
+                .unwrap()
+                .split(',')
+                .map(|f| f.parse().unwrap())
+                .collect();
+            let mut sorted = listed.clone();
+            sorted.sort();
+            assert_eq!(sorted, frames, "{line}");
+            assert!(
+                line.contains(&format!("--start {}", dir.display()))
+                    && line.ends_with(&format!("--out {}", ann.display())),
+                "{line}"
+            );
+        }
+        asked += frames.len();
+    }
+    assert_eq!(asked, 4, "the round's worst frames: {err}");
+
+    // With an oracle per clip: the whole pipeline, one AAM, a segment per clip.
+    let exp = experiment(d, "oracle", r#"oracle = ["clip0.csv", "clip1.csv"]"#);
+    demo(d, &exp)
+        .ok()
+        .has(&["round 0: 6 annotated", "round 1: 10 annotated"]);
+    let track = jphmm::track::Track::read(&d.join("work/oracle/track.track")).unwrap();
+    assert_eq!(track.segment_lengths(), LENGTHS);
+    assert_eq!(track.segments, [0, LENGTHS[0]]);
+    // The oracle's mark-up went into the joined copy, under joined frame numbers;
+    // the clips' own annotations are unchanged.
+    let joined =
+        annotations::read_dir(&d.join("work/oracle/bootstrap/annotations"), None, false).unwrap();
+    assert_eq!(joined.len(), 10);
+    for (k, start) in [(0, 0), (1, LENGTHS[0])] {
+        let own =
+            annotations::read_dir(&d.join(format!("clip{k}.annotations")), None, false).unwrap();
+        assert_eq!(own.len(), 3);
+        for (f, l) in own {
+            assert_eq!(joined[&(start + f)], l, "clip {k} frame {f}");
+        }
+    }
+}
+
+#[test]
+fn each_clip_is_tracked_from_its_own_annotations() {
+    // Tracking never crosses into the next clip: a clip without an annotated
+    // frame has nothing to start from, even when the clip before it does.
+    let t = common::tmp();
+    let d = t.path();
+    let a = common::video::actor(LENGTHS.iter().sum::<usize>() as f64 / 25.0, SIZE);
+    clip(d, &a, 0, &[5, 60, 120]);
+    clip(d, &a, 1, &[]);
+    std::fs::create_dir_all(d.join("clip1.annotations")).unwrap();
+    let exp = experiment(d, "unmarked", "");
+    let err = demo(d, &exp).fails_with("clip 2").stderr;
+    assert!(
+        err.contains(&format!(
+            "frames {}..{}",
+            LENGTHS[0],
+            LENGTHS[0] + LENGTHS[1]
+        )) && err.contains("no annotated frame"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_clip_of_another_size_is_refused_naming_it() {
+    let t = common::tmp();
+    let d = t.path();
+    let a = common::video::actor(LENGTHS.iter().sum::<usize>() as f64 / 25.0, SIZE);
+    clip(d, &a, 0, &[5, 60]);
+    let b = common::video::actor(2.0, 96);
+    common::video::encode_range(&b, 0..40, d, &d.join("clip1.mkv"));
+    std::fs::create_dir_all(d.join("clip1.annotations")).unwrap();
+    let exp = experiment(d, "sizes", "");
+    let err = demo(d, &exp).fails_with("clip 2").stderr;
+    assert!(err.contains("clip1.mkv") && err.contains("96×96"), "{err}");
+}
