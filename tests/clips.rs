@@ -98,13 +98,13 @@ fn demo_bootstraps_one_aam_over_two_clips_with_a_segment_each() {
     let err = demo(d, &exp).fails_with("need mark-up").stderr;
     let round0 = jphmm::aam::bootstrap::round_dir(&d.join("work/markup/bootstrap"), 0);
     let mut asked = 0;
-    for k in 0..2 {
+    for (k, &len) in LENGTHS.iter().enumerate() {
         let dir = round0.join(format!("clip_{}", k + 1));
         let frames: Vec<usize> = annotations::read_dir(&dir, Some(68), true)
             .unwrap()
             .into_keys()
             .collect();
-        assert!(frames.iter().all(|&f| f < LENGTHS[k]), "{frames:?}");
+        assert!(frames.iter().all(|&f| f < len), "{frames:?}");
         for &f in &frames {
             assert!(annotations::png_path(&dir, f).is_file());
         }
@@ -195,4 +195,61 @@ fn a_clip_of_another_size_is_refused_naming_it() {
     let exp = experiment(d, "sizes", "");
     let err = demo(d, &exp).fails_with("clip 2").stderr;
     assert!(err.contains("clip1.mkv") && err.contains("96×96"), "{err}");
+}
+
+#[test]
+fn aam_bootstrap_takes_several_videos() {
+    let t = common::tmp();
+    let d = t.path();
+    let a = common::video::actor(LENGTHS.iter().sum::<usize>() as f64 / 25.0, SIZE);
+    clip(d, &a, 0, &[5, 60, 120]);
+    clip(d, &a, 1, &[10, 70, 125]);
+    let p = |name: &str| d.join(name).display().to_string();
+    let (v0, v1, a0, a1) = (
+        p("clip0.mkv"),
+        p("clip1.mkv"),
+        p("clip0.annotations"),
+        p("clip1.annotations"),
+    );
+    let bootstrap = |out: &str, extra: &[&str]| {
+        common::jphmm(["aam", "bootstrap", "--video", &v0, "--video", &v1])
+            .args(["--annotations", &format!("{a0},{a1}"), "--out", &p(out)])
+            .args(["--worst", "4", "--max-rounds", "2", "--accept", "0"])
+            .args(extra)
+    };
+    // Without an oracle: one annotate command per clip with worst frames.
+    let o = bootstrap("boot", &[]).ok();
+    let asked: Vec<&str> = o
+        .stdout
+        .lines()
+        .filter(|l| l.contains("jphmm annotate"))
+        .collect();
+    assert!(!asked.is_empty(), "{}", o.stdout);
+    for l in &asked {
+        let k = if l.contains(&v0) { 0 } else { 1 };
+        assert!(
+            l.contains(&format!("clip_{}", k + 1))
+                && l.ends_with(&format!("--out {}", [&a0, &a1][k])),
+            "{l}"
+        );
+    }
+    // With an oracle per clip: its mark-up lands in each clip's own directory,
+    // and the track has a segment per clip.
+    let oracle = format!("{},{}", p("clip0.csv"), p("clip1.csv"));
+    bootstrap("boot2", &["--oracle", &oracle]).ok();
+    let track = jphmm::track::Track::read(&d.join("boot2/track.track")).unwrap();
+    assert_eq!(track.segment_lengths(), LENGTHS);
+    let own: usize = [&a0, &a1]
+        .iter()
+        .map(|dir| {
+            annotations::read_dir(Path::new(dir), None, false)
+                .unwrap()
+                .len()
+        })
+        .sum();
+    assert_eq!(own, 10, "6 marked up, 4 added by the oracle");
+    // One annotation directory for two videos is refused, naming the flag.
+    bootstrap("boot3", &[])
+        .args(["--annotations", &a0])
+        .fails_with("--annotations");
 }

@@ -65,12 +65,22 @@ struct FitArgs {
 
 #[derive(Debug, clap::Args)]
 struct BootstrapArgs {
-    #[command(flatten)]
-    video: VideoArgs,
-    /// Annotation directory (1-based .pts named by 0-based frame number); the
-    /// oracle, if given, adds its mark-up here.
+    /// Video: an actor directory, an image sequence with landmarks, or a video
+    /// file; several clips of one person (repeat `--video`, or a comma list)
+    /// make one AAM, each clip tracked on its own.
+    #[arg(long, required = true, value_delimiter = ',')]
+    video: Vec<PathBuf>,
+    /// Frame rate of an image sequence (else read from video.json).
     #[arg(long)]
-    annotations: PathBuf,
+    fps: Option<f64>,
+    /// `.pts` coordinates are 0-based (default: 1-based, the iBUG/Matlab
+    /// convention; overrides `pts_one_based` in video.json).
+    #[arg(long)]
+    pts_zero_based: bool,
+    /// Annotation directory (1-based .pts named by 0-based frame number), one
+    /// per `--video`; the oracle, if given, adds its mark-up here.
+    #[arg(long, required = true, value_delimiter = ',')]
+    annotations: Vec<PathBuf>,
     /// Output directory (rounds.csv, round_N/, aam/, track.track, landmarks.csv).
     #[arg(long)]
     out: PathBuf,
@@ -78,9 +88,9 @@ struct BootstrapArgs {
     #[command(flatten)]
     options: jphmm::aam::bootstrap::BootstrapOptions,
     /// Ground-truth landmarks (landmark CSV or annotation directory) acting as
-    /// the annotator.
-    #[arg(long)]
-    oracle: Option<PathBuf>,
+    /// the annotator, one per `--video`.
+    #[arg(long, value_delimiter = ',')]
+    oracle: Vec<PathBuf>,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -213,16 +223,51 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
 }
 
 fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
-    use jphmm::aam::bootstrap::{self, Outcome};
+    use jphmm::aam::bootstrap::{self, clips, Outcome};
     a.options.check()?;
-    let (frames, _, _) = open_frames(&a.video)?;
+    // One annotation directory (and oracle, if any) per video.
+    let n = a.video.len();
+    for (flag, given) in [
+        ("--annotations", a.annotations.len()),
+        ("--oracle", a.oracle.len()),
+    ] {
+        if given != n && !(flag == "--oracle" && given == 0) {
+            anyhow::bail!("{flag}: {given} given for {n} --video: give one per video");
+        }
+    }
+    let clip_args = |v: &PathBuf| VideoArgs {
+        video: v.clone(),
+        fps: a.fps,
+        pts_zero_based: a.pts_zero_based,
+    };
+    let frames = match a.video.as_slice() {
+        [v] => open_frames(&clip_args(v))?.0,
+        vs => {
+            let parts = vs
+                .iter()
+                .map(|v| Ok(open_frames(&clip_args(v))?.0))
+                .collect::<jphmm::Result<Vec<_>>>()?;
+            Box::new(jphmm::video::clips::Clips::new(parts)?)
+        }
+    };
     // Every round reads every frame: hold them in memory when that is modest.
     let frames = jphmm::video::file::InMemory::hold_if_modest(frames)?;
-    let lookup = a
-        .oracle
-        .as_deref()
-        .map(jphmm::video::file::LandmarkLookup::read)
-        .transpose()?;
+    // Several clips: their annotations joined into OUT/annotations.
+    let joined = a.out.join("annotations");
+    let annotations_dir = match a.annotations.as_slice() {
+        [one] => one.clone(),
+        dirs => {
+            if joined.exists() {
+                std::fs::remove_dir_all(&joined).map_err(|e| jphmm::Error::io(&joined, e))?;
+            }
+            clips::join_annotations(frames.as_ref(), dirs, &joined)?;
+            joined.clone()
+        }
+    };
+    let lookup = match a.oracle.as_slice() {
+        [] => None,
+        os => Some(clips::JoinedOracle::read(frames.as_ref(), os)?),
+    };
     let oracle_fn = lookup.as_ref().map(|l| move |f: usize| l.get(f));
     type Oracle<'o> = &'o (dyn Fn(usize) -> jphmm::Result<jphmm::video::Landmarks> + Sync);
     let oracle: Option<Oracle> = oracle_fn.as_ref().map(|f| f as Oracle);
@@ -230,7 +275,7 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
     let json = a.json;
     let report = bootstrap::run(
         frames.as_ref(),
-        &a.annotations,
+        &annotations_dir,
         &a.out,
         opts,
         oracle,
@@ -252,6 +297,10 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
         },
         &|_| {},
     )?;
+    if a.annotations.len() > 1 {
+        // The oracle's mark-up, into each clip's own directory (as with one video).
+        clips::write_back(frames.as_ref(), &joined, &a.annotations)?;
+    }
     // The bootstrap command again, as given (the program's own path, absolute paths).
     let rerun = {
         let mut args: Vec<String> = std::env::args().collect();
@@ -263,17 +312,28 @@ fn bootstrap(a: BootstrapArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(" ")
     };
+    let command = |video: &Path, frames: &[usize], start: &Path, to: &Path| {
+        let fr: Vec<String> = frames.iter().map(|f| f.to_string()).collect();
+        format!(
+            "jphmm annotate --video {} --frames {} --start {} --out {}",
+            video.display(),
+            fr.join(","),
+            start.display(),
+            to.display()
+        )
+    };
     let next = match &report.outcome {
         Outcome::NeedsMarkup(dir) => {
             let last = report.rounds.last().expect("a round");
-            let fr: Vec<String> = last.worst_frames.iter().map(|f| f.to_string()).collect();
-            Some(format!(
-                "jphmm annotate --video {} --frames {} --start {} --out {}",
-                a.video.video.display(),
-                fr.join(","),
-                dir.display(),
-                a.annotations.display()
-            ))
+            Some(match (a.video.as_slice(), a.annotations.as_slice()) {
+                ([v], [to]) => command(v, &last.worst_frames, dir, to),
+                // One command per clip, with the clip's own files and frame numbers.
+                _ => clips::split_markup(frames.as_ref(), dir, &last.worst_frames)?
+                    .iter()
+                    .map(|m| command(&a.video[m.clip], &m.frames, &m.dir, &a.annotations[m.clip]))
+                    .collect::<Vec<_>>()
+                    .join("\n  "),
+            })
         }
         _ => None,
     };

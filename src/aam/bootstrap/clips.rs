@@ -160,3 +160,36 @@ pub fn split_markup(
     }
     Ok(out)
 }
+
+/// Copies the frames annotated in the joined directory `joined` (an
+/// oracle's mark-up, under joined frame numbers) that clip `k`'s own
+/// directory `dirs[k]` lacks into it, under the clip's frame numbers: the
+/// clips' directories then hold every frame the loop was given. Returns the
+/// number of frames copied.
+pub fn write_back(frames: &dyn FrameSource, joined: &Path, dirs: &[PathBuf]) -> Result<usize> {
+    check_count(frames, dirs, "annotation directories")?;
+    let starts = frames.clip_starts();
+    let mut copied = 0;
+    let mut entries: Vec<(usize, PathBuf)> = Vec::new();
+    for e in std::fs::read_dir(joined).map_err(|e| Error::io(joined, e))? {
+        let p = e.map_err(|e| Error::io(joined, e))?.path();
+        if let Some(f) = annotations::frame_of(&p, "pts") {
+            entries.push((f, p));
+        }
+    }
+    entries.sort();
+    for (f, p) in entries {
+        if f >= frames.len() {
+            continue;
+        }
+        let (k, j) = locate(&starts, f);
+        let own = annotations::read_dir(&dirs[k], None, true)?;
+        if own.contains_key(&j) {
+            continue;
+        }
+        let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+        crate::io::write_bytes_atomic(&annotations::pts_path(&dirs[k], j), &bytes)?;
+        copied += 1;
+    }
+    Ok(copied)
+}
