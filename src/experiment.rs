@@ -763,6 +763,15 @@ fn check_clip_lists(src: &toml::Table, text: &str, path: &Path) -> Result<()> {
         return Ok(());
     };
     let n = clips(video);
+    if n == Some(0) {
+        return Err(key_error(
+            path,
+            text,
+            Some("source"),
+            "video",
+            "key `source.video`: the list names no clips".into(),
+        ));
+    }
     for key in ["annotations", "oracle"] {
         let Some(v) = src.get(key) else { continue };
         let msg = match (n, clips(v)) {
@@ -1076,9 +1085,11 @@ mod tests {
             e.starts_with(&line_of(&t, "video")) && e.contains("path"),
             "{e}"
         );
-        let t = with_source("video = []");
-        let e = err(&t);
-        assert!(e.starts_with(&line_of(&t, "video")), "{e}");
+        for src in ["video = []", "video = []\nannotations = \"a.ann\""] {
+            let t = with_source(src);
+            let e = err(&t);
+            assert!(e.starts_with(&line_of(&t, "video")), "{e}");
+        }
         let t = with_source("video = [\"a\", 2]");
         let e = err(&t);
         assert!(e.starts_with(&line_of(&t, "video")), "{e}");
