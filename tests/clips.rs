@@ -184,6 +184,40 @@ fn each_clip_is_tracked_from_its_own_annotations() {
 }
 
 #[test]
+fn landmarked_clips_build_one_aam_and_a_track_with_a_segment_each() {
+    // `[source]` listing two landmarked videos (actor directories, no
+    // annotations): the AAM is built over both, the track projected with a
+    // segment per clip.
+    let t = common::tmp();
+    let d = t.path();
+    for (k, (seed, len)) in [(1, LENGTHS[0]), (2, LENGTHS[1])].into_iter().enumerate() {
+        ActorVideo::new(jphmm::actor::ActorParams {
+            seed,
+            seconds: len as f64 / 25.0,
+            fps: 25.0,
+            width: 96,
+            height: 96,
+            ..jphmm::actor::ActorParams::default()
+        })
+        .write(&d.join(format!("actor{k}")))
+        .unwrap();
+    }
+    let exp = experiment(d, "landmarked", "");
+    let text = std::fs::read_to_string(&exp).unwrap();
+    let i = text.find("[source]").unwrap();
+    let j = text.find("[aam]").unwrap();
+    let text = format!(
+        "{}[source]\nvideo = [\"actor0\", \"actor1\"]\n\n{}",
+        &text[..i],
+        &text[j..]
+    );
+    std::fs::write(&exp, text).unwrap();
+    demo(d, &exp).ok();
+    let track = jphmm::track::Track::read(&d.join("work/landmarked/track.track")).unwrap();
+    assert_eq!(track.segment_lengths(), LENGTHS);
+}
+
+#[test]
 fn a_clip_of_another_size_is_refused_naming_it() {
     let t = common::tmp();
     let d = t.path();

@@ -198,6 +198,17 @@ mod tests {
             vec![Box::new(Flat(3, (4, 4), 1)), Box::new(Flat(2, (4, 5), 2))];
         let e = Clips::new(bad).err().unwrap().to_string();
         assert!(e.contains("clip 2 (flat2)") && e.contains("4×5"), "{e}");
+        // A view over some frames keeps the clips' starts, in view frames.
+        let map: std::collections::BTreeMap<usize, Landmarks> = [1, 2, 4]
+            .into_iter()
+            .map(|f| (f, vec![[1.0, 1.0]]))
+            .collect();
+        let view = crate::video::file::Landmarked::new(&c, &map, "test").unwrap();
+        assert_eq!(view.clip_starts(), vec![0, 2]);
+        let map: std::collections::BTreeMap<usize, Landmarks> =
+            [3, 4].into_iter().map(|f| (f, vec![[1.0, 1.0]])).collect();
+        let view = crate::video::file::Landmarked::new(&c, &map, "test").unwrap();
+        assert_eq!(view.clip_starts(), vec![0], "one clip in the view");
         let empty: Vec<Box<dyn FrameSource>> =
             vec![Box::new(Flat(3, (4, 4), 1)), Box::new(Flat(0, (4, 4), 2))];
         let e = Clips::new(empty).err().unwrap().to_string();
