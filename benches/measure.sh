@@ -46,6 +46,7 @@ SECTIONS=(
   "chain|slow|the paper-scale demo's models and track"
   "structure|slow|the paper-scale demo's models and track; cargo test --release --test models"
   "real-video|slow|benches/webcam_walk.sh: ../shared/data/webcam/cap12.mp4, dlib"
+  "real-video-clips|slow|benches/webcam_walk.sh on cap12.mp4 and cap13.mp4 (experiments/webcam2.toml), dlib"
   "tracker-noise|cheap|cargo test --release --test actor_noise (a test build)"
   "gcv-quick|cheap|two quick demos (about a minute each)"
   "generic-tracker|slow|jphmm demo --experiment experiments/generic_tracker.toml (about 25 min idle)"
@@ -235,8 +236,15 @@ sec_structure() {
   run structure "$JP" structure --models "$M/work/bmvc2003/models" --track "$M/work/bmvc2003/track.track" --json
   runsh structure_test "cargo test --release --test models jphmm_reproduces_temporal_structure -- --nocapture 2>&1"
 }
+# The walk's WORK is work/webcam: the experiment files' [source] names the mark-up there.
 sec_real_video() {
-  run walk env JP="$JP" VENV="$VENV_DLIB" WORK="$M/webcam" benches/webcam_walk.sh
+  run walk env JP="$JP" VENV="$VENV_DLIB" benches/webcam_walk.sh
+}
+sec_real_video_clips() {
+  run walk env JP="$JP" VENV="$VENV_DLIB" CLIPS="cap12 cap13" ANNOTATED="20 12" \
+    EXPERIMENT=experiments/webcam2.toml benches/webcam_walk.sh
+  run rounds cat work/webcam2/bootstrap/rounds.csv
+  run segments "$JP" track export work/webcam2/track.track --csv /dev/null
 }
 sec_tracker_noise() {
   runsh noise_test "cargo test --release --test actor_noise -- --nocapture 2>&1"

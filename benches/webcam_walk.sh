@@ -14,24 +14,33 @@
 #    runs the pilot; then `jphmm realism` and `jphmm analyse`.
 #
 # Usage: benches/webcam_walk.sh
-# Env:   CLIP=cap12 DATA=../shared/data/webcam ANNOTATED=20 VENV=/tmp/dlibvenv
+# Env:   CLIPS="cap12" ANNOTATED="20" (frames marked up per clip, in CLIPS order)
+#        EXPERIMENT=experiments/webcam.toml (its [source] names WORK's mark-up and oracles)
+#        DATA=../shared/data/webcam VENV=/tmp/dlibvenv
 #        WORK=work/webcam  JP=<prebuilt jphmm binary, skips the release build>
+# Several clips: CLIPS="cap12 cap13" ANNOTATED="20 12" EXPERIMENT=experiments/webcam2.toml
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . benches/common.sh
-CLIP=${CLIP:-cap12}
+CLIPS=${CLIPS:-cap12}
 DATA=${DATA:-../shared/data/webcam}
-ANNOTATED=${ANNOTATED:-20}
+read -r -a ANNOTATED_LIST <<<"${ANNOTATED:-20}"
 VENV=${VENV:-/tmp/dlibvenv}
 WORK=${WORK:-work/webcam}
 mkdir -p "$WORK"
 command -v ffmpeg >/dev/null || { echo "ffmpeg is needed: run ./scripts/test, which installs it" >&2; exit 1; }
-[ -f "$DATA/$CLIP.mp4" ] || { echo "$DATA/$CLIP.mp4: no such clip (see ../shared/data/webcam/README.md)" >&2; exit 1; }
+for CLIP in $CLIPS; do
+  [ -f "$DATA/$CLIP.mp4" ] || { echo "$DATA/$CLIP.mp4: no such clip (see ../shared/data/webcam/README.md)" >&2; exit 1; }
+done
 
 dlib_setup "$VENV" "$WORK"
 jphmm_binary
 export JPHMM_NO_PROGRESS=1
 
+I=0
+for CLIP in $CLIPS; do
+ANNOTATED=${ANNOTATED_LIST[$I]:-${ANNOTATED_LIST[0]}}
+I=$((I + 1))
 ORACLE="$WORK/$CLIP.dlib.csv"
 if [ ! -f "$ORACLE" ]; then
   mkdir -p "$WORK/$CLIP.frames"
@@ -64,17 +73,19 @@ for r in rows:
 os.rename(out + ".tmp", out)
 PYEOF
 fi
+done
 
-EXP=experiments/webcam.toml
+EXP=${EXPERIMENT:-experiments/webcam.toml}
+TRACK="work/$(basename "$EXP" .toml)/track.track"
 "$JP" demo --experiment "$EXP"
 "$JP" realism --experiment "$EXP"
 
 # Model seeds 7, 8 and 9 (the experiment's is 7), each with its own pool, under
 # both observers: the medians in docs/measurements.md.
 for S in 7 8 9; do
-  R="$WORK/seed$S"
+  R="$WORK/$(basename "$EXP" .toml)-seed$S"
   if [ ! -f "$R/models/summary.json" ]; then
-    "$JP" train --track "work/webcam/track.track" --out "$R/models" --seed "$S" \
+    "$JP" train --track "$TRACK" --out "$R/models" --seed "$S" \
       --jphmm-states auto --appearance-hmm-states auto --pathlet-hmm-states auto \
       --pathlet-max-dims 60 --holdout 0.25 --calibrate > /dev/null
   fi
