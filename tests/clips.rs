@@ -35,53 +35,11 @@ fn clip(dir: &Path, a: &ActorVideo, k: usize, marked: &[usize]) {
 
 /// A small experiment on the two clips with `source_extra` added to `[source]`.
 fn experiment(dir: &Path, name: &str, source_extra: &str) -> PathBuf {
-    let head = common::experiment::Head {
+    common::experiment::video_bootstrap(
+        dir,
         name,
-        stimulus_seconds: 2.0,
-        response_seconds: 3.0,
-        neutral_seconds: 0.5,
-        break_seconds: 10.0,
-        blocks: "[2, 2]",
-        rest_seconds: 5.0,
-        subjects: 1,
-    }
-    .toml();
-    let text = format!(
-        r#"{head}
-[pool]
-size = 3
-seed = 42
-allow_repeats = true
-
-[source]
-video = ["clip0.mkv", "clip1.mkv"]
-annotations = [
-    "clip0.annotations",
-    "clip1.annotations",
-]
-worst = 4
-max_rounds = 2
-accept = 0.0
-{source_extra}
-
-[aam]
-frames = 8
-variance = 0.98
-
-[models]
-jphmm_states = 3
-appearance_hmm_states = 4
-pathlet_hmm_states = 3
-pathlet_length = 10
-pathlet_variance = 0.99
-pathlet_max_dims = 6
-holdout = 0.2
-seed = 7
-"#
-    );
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, text).unwrap();
-    p
+        &format!("video = [\"clip0.mkv\", \"clip1.mkv\"]\nannotations = [\"clip0.annotations\", \"clip1.annotations\"]\n{source_extra}"),
+    )
 }
 
 #[test]
