@@ -43,8 +43,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::features::{
-    mean_sd, window_feature_len, window_feature_names, window_features, window_starts, Clip,
-    Projected, Space,
+    mean_sd, window_feature_len, window_feature_names, window_features, Clip, Projected, Space,
 };
 use super::observer::{Observer, ObserverKind};
 use crate::error::{Error, Result};
@@ -106,7 +105,14 @@ impl DiscriminatorObserver {
         let space = Space::fit(heldout)?;
         let p = space.project(heldout)?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let starts = window_starts(p.frames(), window, (window / 10).max(1));
+        let starts = p.window_starts(window, (window / 10).max(1));
+        if starts.len() < 5 {
+            return Err(Error::invalid(format!(
+                "the held-out footage's clips hold {} whole discriminator windows of {window} frames, fewer than 5: \
+                 hold out more of the training track (models.holdout)",
+                starts.len()
+            )));
+        }
         let mut feats: Vec<Vec<f64>> = Vec::new();
         let mut labels: Vec<f64> = Vec::new();
         for &s in &starts {
@@ -164,7 +170,7 @@ impl DiscriminatorObserver {
         }
         let p = self.space.project(clip)?;
         let w = self.window.min(p.frames());
-        Ok(window_starts(p.frames(), w, (w / 2).max(1))
+        Ok(p.window_starts(w, (w / 2).max(1))
             .into_iter()
             .map(|s| standardise(&window_features(&p.slice(s, s + w)), &self.mean, &self.sd))
             .collect())
@@ -274,9 +280,14 @@ impl SurrogateStats {
         for j in 0..p.k {
             let s = p.series(j);
             let (m, sd) = mean_sd(&s);
-            let c = if sd > 0.0 {
-                s.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>()
-                    / ((s.len() - 1) as f64 * sd * sd)
+            // lag-1 pairs within segments only
+            let pairs: Vec<(f64, f64)> = (1..s.len())
+                .filter(|&t| p.continuous_at(t))
+                .map(|t| (s[t - 1], s[t]))
+                .collect();
+            let c = if sd > 0.0 && !pairs.is_empty() {
+                pairs.iter().map(|(a, b)| (a - m) * (b - m)).sum::<f64>()
+                    / (pairs.len() as f64 * sd * sd)
             } else {
                 0.0
             };
@@ -287,6 +298,16 @@ impl SurrogateStats {
         }
         SurrogateStats { rho, mean, vel_rms }
     }
+}
+
+/// A uniformly drawn start of `w` consecutive frames of `p` inside one
+/// segment (`p` must have such a run).
+fn random_start(p: &Projected, w: usize, rng: &mut ChaCha8Rng) -> usize {
+    if p.segments.len() <= 1 {
+        return rng.gen_range(0..=p.frames() - w);
+    }
+    let starts = p.window_starts(w, 1);
+    starts[rng.gen_range(0..starts.len())]
 }
 
 /// One surrogate window of `w` frames of kind `SURROGATES[kind]` made from `p`.
@@ -300,7 +321,7 @@ fn surrogate(
     let n = p.frames();
     let k = p.k;
     let normal = Normal::new(0.0, 1.0).expect("valid normal");
-    let start = rng.gen_range(0..=n - w);
+    let start = random_start(p, w, rng);
     let base = p.slice(start, start + w);
     let mut y = Vec::with_capacity(w * k);
     match SURROGATES[kind] {
@@ -326,7 +347,7 @@ fn surrogate(
         "spliced" => {
             while y.len() < w * k {
                 let len = rng.gen_range(3..=12).min(w);
-                let s = rng.gen_range(0..=n - len);
+                let s = random_start(p, len, rng);
                 for t in s..s + len {
                     if y.len() < w * k {
                         y.extend_from_slice(p.row(t));
@@ -379,7 +400,12 @@ fn surrogate(
         }
     }
     debug_assert_eq!(y.len(), w * k);
-    Projected { fps: p.fps, k, y }
+    Projected {
+        fps: p.fps,
+        k,
+        y,
+        segments: vec![0],
+    }
 }
 
 /// Replaces the phase of each Fourier coefficient `j = 1…T/2` of `x` by

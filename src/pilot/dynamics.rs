@@ -40,8 +40,8 @@
 //! shifts (5); lost long-term structure shows in (5)–(7).
 
 use super::features::{
-    band_fractions, episode_durations, episode_thresholds, ks_distance, mean_sd, quantile,
-    window_starts, Clip, Gaussian, Projected, Space,
+    band_fractions, episode_durations, episode_thresholds, ks_distance, mean_sd, quantile, Clip,
+    Gaussian, Projected, Space,
 };
 use super::observer::{Observer, ObserverKind};
 use crate::error::{Error, Result};
@@ -107,7 +107,12 @@ impl DynamicsObserver {
         let ma: Vec<f64> = (0..a.frames()).map(|t| acc.mahal2(a.row(t))).collect();
         let thresholds = episode_thresholds(&p);
         let durations = episode_durations(&p, &thresholds);
-        let starts = window_starts(p.frames(), window, (window / 10).max(1));
+        let starts = p.window_starts(window, (window / 10).max(1));
+        if starts.is_empty() {
+            return Err(Error::invalid(format!(
+                "no held-out clip has {window} frames (one stimulus): hold out more of the training track (models.holdout)"
+            )));
+        }
         let mut obs = DynamicsObserver {
             space,
             vel,
@@ -247,6 +252,49 @@ mod tests {
         // A frozen face is atypical too.
         let frozen = Clip::new(25.0, 4, fresh.row(0).repeat(100)).unwrap();
         assert!(obs.score(&frozen).unwrap() < s_fresh - 10.0);
+    }
+
+    #[test]
+    fn a_cut_between_held_out_clips_is_not_a_step() {
+        // two recordings, the second far from the first: in either order the
+        // observer sees the same velocities, windows and episodes
+        let a = smooth_clip(600, 4, 21);
+        let mut b = smooth_clip(600, 4, 22);
+        b.data.iter_mut().for_each(|v| *v += 40.0);
+        let join = |x: &Clip, y: &Clip| {
+            let mut j = x.slice(0, 0);
+            j.append_segment(x);
+            j.append_segment(y);
+            j
+        };
+        let (ab, ba) = (join(&a, &b), join(&b, &a));
+        assert_eq!(ab.segments, vec![0, 600]);
+        let probe = smooth_clip(100, 4, 23);
+        let s_ab = DynamicsObserver::fit(&ab, 100)
+            .unwrap()
+            .score(&probe)
+            .unwrap();
+        let s_ba = DynamicsObserver::fit(&ba, 100)
+            .unwrap()
+            .score(&probe)
+            .unwrap();
+        assert!(
+            (s_ab - s_ba).abs() < 1e-6 * s_ab.abs().max(1.0),
+            "{s_ab} vs {s_ba}"
+        );
+        // read as one sequence, the cut is a step of 40 and the orders differ
+        let (mut ab1, mut ba1) = (ab.clone(), ba.clone());
+        ab1.segments = vec![0];
+        ba1.segments = vec![0];
+        let t_ab = DynamicsObserver::fit(&ab1, 100)
+            .unwrap()
+            .score(&probe)
+            .unwrap();
+        let t_ba = DynamicsObserver::fit(&ba1, 100)
+            .unwrap()
+            .score(&probe)
+            .unwrap();
+        assert!((t_ab - t_ba).abs() > 1e-3, "{t_ab} vs {t_ba}");
     }
 
     #[test]

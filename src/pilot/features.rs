@@ -16,9 +16,9 @@ use crate::error::{Error, Result};
 use crate::linalg::Pca;
 use nalgebra::{DMatrix, DVector};
 
-/// A behaviour clip as the observer sees it: the numbers of a track and its
-/// frame rate — nothing else (no model name, seed, column names or metadata),
-/// so an observer is blind by construction.
+/// A behaviour clip as the observer sees it: the numbers of a track, its
+/// frame rate and where it is cut — nothing else (no model name, seed, column
+/// names or metadata), so an observer is blind by construction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clip {
     /// Frames per second.
@@ -27,6 +27,46 @@ pub struct Clip {
     pub dims: usize,
     /// Row-major values, `frames × dims`.
     pub data: Vec<f64>,
+    /// First frame of each segment (`[0]` for one continuous clip): the
+    /// held-out footage of several recordings is their held-out ends one after
+    /// another, and no velocity, window or episode spans a cut.
+    pub segments: Vec<usize>,
+}
+
+/// The segment starts of frames `from..to` of a series cut at `segments`.
+fn slice_segments(segments: &[usize], from: usize, to: usize) -> Vec<usize> {
+    let mut out = vec![0];
+    out.extend(
+        segments
+            .iter()
+            .filter(|&&s| s > from && s < to)
+            .map(|s| s - from),
+    );
+    out
+}
+
+/// The frame ranges of a series of `n` frames cut at `segments`.
+fn segment_ranges(segments: &[usize], n: usize) -> Vec<std::ops::Range<usize>> {
+    segments
+        .iter()
+        .enumerate()
+        .map(|(k, &s)| s.min(n)..segments.get(k + 1).copied().unwrap_or(n).min(n))
+        .collect()
+}
+
+/// Window starts as [`window_starts`], within each segment (no window spans a cut).
+fn segment_window_starts(segments: &[usize], n: usize, w: usize, stride: usize) -> Vec<usize> {
+    if segments.len() <= 1 {
+        return window_starts(n, w, stride);
+    }
+    segment_ranges(segments, n)
+        .into_iter()
+        .flat_map(|r| {
+            window_starts(r.len(), w, stride)
+                .into_iter()
+                .map(move |s| s + r.start)
+        })
+        .collect()
 }
 
 impl Clip {
@@ -50,7 +90,12 @@ impl Clip {
                 i % dims
             )));
         }
-        Ok(Clip { fps, dims, data })
+        Ok(Clip {
+            fps,
+            dims,
+            data,
+            segments: vec![0],
+        })
     }
     /// The numbers of a track (its metadata is deliberately dropped).
     pub fn from_track(t: &crate::track::Track) -> Clip {
@@ -58,6 +103,7 @@ impl Clip {
             fps: t.fps,
             dims: t.dims(),
             data: t.data.clone(),
+            segments: t.segments.clone(),
         }
     }
     /// Number of frames.
@@ -74,7 +120,19 @@ impl Clip {
             fps: self.fps,
             dims: self.dims,
             data: self.data[from * self.dims..to * self.dims].to_vec(),
+            segments: slice_segments(&self.segments, from, to),
         }
+    }
+    /// Appends `other`'s frames as a new segment (same frame rate and dims).
+    pub fn append_segment(&mut self, other: &Clip) {
+        debug_assert_eq!(self.dims, other.dims);
+        let at = self.frames();
+        if at == 0 {
+            self.segments = other.segments.clone();
+        } else if other.frames() > 0 {
+            self.segments.extend(other.segments.iter().map(|s| s + at));
+        }
+        self.data.extend_from_slice(&other.data);
     }
     /// The last `fraction` of the frames (at least one frame): the held-out
     /// part of a training track (the models hold out the track's end).
@@ -100,6 +158,8 @@ pub struct Projected {
     pub k: usize,
     /// Row-major values.
     pub y: Vec<f64>,
+    /// First frame of each segment (`[0]` for one continuous series), as [`Clip::segments`].
+    pub segments: Vec<usize>,
 }
 
 impl Projected {
@@ -117,21 +177,41 @@ impl Projected {
             fps: self.fps,
             k: self.k,
             y: self.y[from * self.k..to * self.k].to_vec(),
+            segments: slice_segments(&self.segments, from, to),
         }
     }
-    /// Differences of consecutive rows: velocities (or, applied twice, accelerations).
+    /// Start frames of windows of `w` frames with stride `stride` inside each
+    /// segment ([`window_starts`] per segment; no window spans a cut).
+    pub fn window_starts(&self, w: usize, stride: usize) -> Vec<usize> {
+        segment_window_starts(&self.segments, self.frames(), w, stride)
+    }
+    /// Whether frames `t − 1` and `t` are consecutive (no cut between them).
+    pub fn continuous_at(&self, t: usize) -> bool {
+        t > 0 && !self.segments[1..].contains(&t)
+    }
+    /// Differences of consecutive rows within each segment: velocities (or,
+    /// applied twice, accelerations). A segment of `m` frames gives `m − 1`
+    /// rows; no difference spans a cut.
     pub fn diff(&self) -> Projected {
         let n = self.frames();
         let mut y = Vec::with_capacity(n.saturating_sub(1) * self.k);
-        for t in 1..n {
-            for (a, b) in self.row(t).iter().zip(self.row(t - 1)) {
-                y.push(a - b);
+        let mut segments = vec![0];
+        for r in segment_ranges(&self.segments, n) {
+            let at = y.len() / self.k;
+            if at > 0 && r.len() > 1 {
+                segments.push(at);
+            }
+            for t in r.start + 1..r.end {
+                for (a, b) in self.row(t).iter().zip(self.row(t - 1)) {
+                    y.push(a - b);
+                }
             }
         }
         Projected {
             fps: self.fps,
             k: self.k,
             y,
+            segments,
         }
     }
     /// Component `j` as a series.
@@ -201,6 +281,7 @@ impl Space {
             fps: clip.fps,
             k: self.k(),
             y,
+            segments: clip.segments.clone(),
         })
     }
 }
@@ -357,6 +438,10 @@ pub(crate) fn episode_durations(p: &Projected, thresholds: &[f64]) -> Vec<f64> {
     for (j, &th) in thresholds.iter().enumerate().take(p.k) {
         let mut run = 0usize;
         for t in 0..p.frames() {
+            if run > 0 && !p.continuous_at(t) {
+                out.push(run as f64 / p.fps);
+                run = 0;
+            }
             if p.y[t * p.k + j] > th {
                 run += 1;
             } else if run > 0 {
@@ -486,6 +571,7 @@ mod tests {
             fps: 25.0,
             k,
             y: (0..n * k).map(|_| nd.sample(&mut rng)).collect(),
+            segments: vec![0],
         }
     }
 
@@ -512,7 +598,12 @@ mod tests {
         let y: Vec<f64> = (0..200)
             .map(|t| (2.0 * std::f64::consts::PI * 2.0 * t as f64 / 25.0).sin())
             .collect();
-        let b = band_fractions(&Projected { fps: 25.0, k: 1, y });
+        let b = band_fractions(&Projected {
+            fps: 25.0,
+            k: 1,
+            y,
+            segments: vec![0],
+        });
         assert!(b[1] > 0.95, "{b:?}");
         assert!((b.iter().sum::<f64>() - 1.0).abs() < 1e-9);
     }
@@ -549,6 +640,7 @@ mod tests {
             fps: 25.0,
             k: 1,
             y: (0..50).map(|t| (t as f64 * 0.2).sin()).collect(),
+            segments: vec![0],
         };
         let mut jumped = smooth.clone();
         for t in 25..50 {
@@ -567,11 +659,42 @@ mod tests {
             fps: 10.0,
             k: 1,
             y: vec![0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0],
+            segments: vec![0],
         };
         let d = episode_durations(&p, &[0.5]);
         assert_eq!(d, vec![0.2, 0.1, 0.3]);
         assert_eq!(window_starts(10, 4, 3), vec![0, 3, 6]);
         assert_eq!(window_starts(10, 4, 4), vec![0, 4, 6]);
         assert!(window_starts(3, 4, 1).is_empty());
+    }
+
+    #[test]
+    fn no_velocity_window_or_episode_spans_a_cut() {
+        // two clips, 0..5 and 5..10, the second far from the first
+        let mut y: Vec<f64> = vec![0.0, 1.0, 1.0, 1.0, 1.0];
+        y.extend([100.0, 101.0, 101.0, 0.0, 0.0]);
+        let p = Projected {
+            fps: 10.0,
+            k: 1,
+            y,
+            segments: vec![0, 5],
+        };
+        let v = p.diff();
+        assert_eq!(v.y, vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -101.0, 0.0]);
+        assert_eq!(v.segments, vec![0, 4]);
+        let a = v.diff();
+        assert_eq!(a.y, vec![-1.0, 0.0, 0.0, -1.0, -101.0, 101.0]);
+        assert_eq!(a.segments, vec![0, 3]);
+        assert_eq!(p.window_starts(4, 1), vec![0, 1, 5, 6]);
+        assert!(p.window_starts(6, 1).is_empty());
+        assert_eq!(p.slice(3, 8).segments, vec![0, 2]);
+        // the run 1,1,1,1 | 100,101,101 above 0.5 is two episodes, not one
+        assert_eq!(episode_durations(&p, &[0.5]), vec![0.4, 0.3]);
+        // a clip split and appended again keeps its cut
+        let c = Clip::new(10.0, 1, p.y.clone()).unwrap();
+        let mut joined = c.slice(0, 5);
+        joined.append_segment(&c.slice(5, 10));
+        assert_eq!(joined.segments, vec![0, 5]);
+        assert_eq!(joined.data, c.data);
     }
 }

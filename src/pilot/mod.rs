@@ -78,12 +78,8 @@ pub(crate) fn split_clips(track: &Track, fraction: f64) -> (Clip, Clip) {
     let splits = crate::models::segment_splits(&track.segment_lengths(), fraction);
     let (mut train, mut held) = (all.slice(0, 0), all.slice(0, 0));
     for (t, h) in splits {
-        let d = all.dims;
-        train
-            .data
-            .extend_from_slice(&all.data[t.start * d..t.end * d]);
-        held.data
-            .extend_from_slice(&all.data[h.start * d..h.end * d]);
+        train.append_segment(&all.slice(t.start, t.end));
+        held.append_segment(&all.slice(h.start, h.end));
     }
     (train, held)
 }

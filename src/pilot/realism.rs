@@ -48,7 +48,7 @@ use super::discriminator::DiscriminatorObserver;
 use super::dynamics::{DynamicsObserver, STATISTICS};
 use super::features::{
     band_fractions, episode_durations, episode_thresholds, ks_distance, mean_sd, norms, quantile,
-    window_features, window_starts, Clip, Projected, Space,
+    window_features, Clip, Projected, Space,
 };
 use crate::error::{Error, Result};
 use crate::models::ModelName;
@@ -150,7 +150,7 @@ pub(crate) fn split_training_track(manifest: &Manifest, pool_dir: &Path) -> Resu
 }
 
 fn nn_vectors(p: &Projected, w: usize, stride: usize) -> Vec<Vec<f32>> {
-    window_starts(p.frames(), w, stride)
+    p.window_starts(w, stride)
         .into_iter()
         .map(|s| {
             (s..s + w)
@@ -344,7 +344,7 @@ pub fn realism_table(
 /// clip's length if shorter) at stride `w/2`, as the discriminator scores.
 fn window_feature_rows(p: &Projected, w: usize) -> Vec<Vec<f64>> {
     let w = w.min(p.frames());
-    window_starts(p.frames(), w, (w / 2).max(1))
+    p.window_starts(w, (w / 2).max(1))
         .into_iter()
         .map(|s| window_features(&p.slice(s, s + w)))
         .collect()
@@ -361,7 +361,7 @@ fn pooled_bands(clips: &[Projected], w: usize) -> [f64; 3] {
     let mut n = 0usize;
     for p in clips {
         let w = w.min(p.frames());
-        for s in window_starts(p.frames(), w, w) {
+        for s in p.window_starts(w, w) {
             let b = band_fractions(&p.slice(s, s + w));
             for (a, v) in acc.iter_mut().zip(b) {
                 *a += v;

@@ -150,16 +150,33 @@ pub(crate) const FORMAT: &str = "jphmm-structure";
 
 /// `ρ(τ)` for `τ = 1..=max_lag` of one series (0 for a constant series).
 pub fn autocorrelation(x: &[f64], max_lag: usize) -> Vec<f64> {
+    autocorrelation_in(x, &[0], max_lag)
+}
+
+/// [`autocorrelation`] of a series cut at `segments` (first frames of its
+/// segments): the lagged products pair frames of one segment only, over the
+/// whole series' mean and variance.
+pub fn autocorrelation_in(x: &[f64], segments: &[usize], max_lag: usize) -> Vec<f64> {
     let n = x.len();
     let mu = x.iter().sum::<f64>() / n.max(1) as f64;
     let var: f64 = x.iter().map(|v| (v - mu).powi(2)).sum();
+    let ends: Vec<(usize, usize)> = segments
+        .iter()
+        .enumerate()
+        .map(|(k, &s)| (s.min(n), segments.get(k + 1).copied().unwrap_or(n).min(n)))
+        .collect();
     (1..=max_lag)
         .map(|lag| {
             if lag >= n || var <= 0.0 {
                 return 0.0;
             }
-            (0..n - lag)
-                .map(|i| (x[i] - mu) * (x[i + lag] - mu))
+            ends.iter()
+                .filter(|(a, b)| b - a > lag)
+                .map(|&(a, b)| {
+                    (a..b - lag)
+                        .map(|i| (x[i] - mu) * (x[i + lag] - mu))
+                        .sum::<f64>()
+                })
                 .sum::<f64>()
                 / var
         })
@@ -177,7 +194,7 @@ struct Reference {
 impl Reference {
     fn acfs(&self, p: &features::Projected) -> Vec<Vec<f64>> {
         (0..p.k)
-            .map(|j| autocorrelation(&p.series(j), self.max_lag))
+            .map(|j| autocorrelation_in(&p.series(j), &p.segments, self.max_lag))
             .collect()
     }
 
@@ -567,6 +584,18 @@ mod tests {
         assert!((r[1] - 0.98).abs() < 1e-12, "{r:?}");
         assert_eq!(autocorrelation(&[2.0; 10], 3), vec![0.0; 3]);
         assert_eq!(autocorrelation(&[1.0, 2.0], 3)[2], 0.0);
+    }
+
+    #[test]
+    fn autocorrelation_pairs_no_frames_across_a_cut() {
+        // mean 6, Σ(x − 6)² = 154; lag-1 products within the clips 30 + 20 + 20 + 30,
+        // across the cut (2 − 6)(10 − 6) = −16
+        let x = [0.0, 1.0, 2.0, 10.0, 11.0, 12.0];
+        let cut = autocorrelation_in(&x, &[0, 3], 1);
+        let whole = autocorrelation(&x, 1);
+        assert!((cut[0] - 100.0 / 154.0).abs() < 1e-12, "{cut:?}");
+        assert!((whole[0] - 84.0 / 154.0).abs() < 1e-12, "{whole:?}");
+        assert_eq!(autocorrelation_in(&x, &[0], 2), autocorrelation(&x, 2));
     }
 
     #[test]
