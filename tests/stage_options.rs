@@ -166,6 +166,56 @@ fn each_stage_keeps_its_flags_and_defaults() {
                 "--work <WORK> [default: work]",
             ],
         ),
+        (
+            &["actor"],
+            &[
+                "--seconds <SECONDS> [default: 3600]",
+                "--seed <SEED> [default: 1]",
+                "--out <OUT>",
+                "--fps <FPS> [default: 25]",
+                "--size <SIZE> [default: 256]",
+                "--png-frames <FROM..TO>",
+                "--gif <FILE>",
+                "--gif-frames <FROM..TO>",
+                "--true-landmarks <FILE>",
+                "--json",
+                "--annotations <DIR>",
+                "--annotated-frames <ANNOTATED_FRAMES> [default: 20]",
+                "--tracker-noise <TRACKER_NOISE> [default: model_based]",
+            ],
+        ),
+        (
+            &["analyse"],
+            &[
+                "--format <FORMAT> [default: text]",
+                "--plot <FILE.png>",
+                "--include-practice",
+                "--by-subject",
+                "--skip-bad",
+                "--complete-only",
+                "--mixed",
+                "--side",
+                "--plot-effects <FILE.png>",
+            ],
+        ),
+        (
+            &["power"],
+            &[
+                "--experiment <EXPERIMENT>",
+                "--from <DIR>",
+                "--subjects <SUBJECTS>",
+                "--stimuli <STIMULI>",
+                "--effect <EFFECT>",
+                "--sd-subject <SD_SUBJECT>",
+                "--sd-jphmm-stimulus <SD_JPHMM_STIMULUS>",
+                "--sd-comparison-stimulus <SD_COMPARISON_STIMULUS>",
+                "--simulations <SIMULATIONS> [default: 200]",
+                "--alpha <ALPHA> [default: 0.05]",
+                "--seed <SEED> [default: 1]",
+                "--plot <FILE.png>",
+                "--json",
+            ],
+        ),
     ];
     for (args, want) in cases {
         assert_eq!(flags(args), *want, "jphmm {}", args.join(" "));
@@ -180,9 +230,12 @@ struct Flags<T: clap::Args> {
 
 /// Parses `args` as the flags of `T`.
 fn parse<T: clap::Args>(args: &[&str]) -> T {
-    Flags::<T>::try_parse_from(std::iter::once("x").chain(args.iter().copied()))
-        .unwrap()
-        .options
+    try_parse(args).unwrap()
+}
+
+/// Parses `args` as the flags of `T`, or clap's error.
+fn try_parse<T: clap::Args>(args: &[&str]) -> Result<T, clap::Error> {
+    Flags::<T>::try_parse_from(std::iter::once("x").chain(args.iter().copied())).map(|f| f.options)
 }
 
 fn same<T: Debug>(a: T, b: T) {
@@ -210,6 +263,37 @@ fn the_flags_default_to_the_structs_defaults() {
     let b = parse::<jphmm::aam::fit::BenchOptions>(&["--levels", "3", "--iterations", "7"]);
     assert_eq!((b.search().levels, b.search().max_iterations), (3, 7));
     assert_eq!(b.search().tolerance, SearchOptions::default().tolerance);
+    use jphmm::actor::{ActorOptions, ActorParams};
+    use jphmm::analyse::{mixed::MixedFlags, power::SimulationOptions, AnalyseOptions};
+    same(parse::<ActorOptions>(&[]), ActorOptions::default());
+    assert_eq!(parse::<ActorOptions>(&[]).params(), ActorParams::default());
+    let o = parse::<ActorOptions>(&["--size", "64", "--tracker-noise", "generic"]);
+    let p = o.params();
+    assert_eq!(
+        (p.width, p.height, p.tracker_noise.as_str()),
+        (64, 64, "generic")
+    );
+    same(parse::<AnalyseOptions>(&[]), AnalyseOptions::default());
+    same(parse::<MixedFlags>(&[]), MixedFlags::default());
+    same(
+        parse::<SimulationOptions>(&[]),
+        SimulationOptions::default(),
+    );
+    let o = parse::<SimulationOptions>(&["--subjects", "4,8", "--stimuli", "6"]);
+    assert_eq!((o.subjects, o.stimuli), (vec![4, 8], vec![6]));
+    // the mixed model is fitted with --mixed or --plot-effects, with --side if given
+    assert_eq!(parse::<MixedFlags>(&[]).options(), None);
+    let o = parse::<MixedFlags>(&["--mixed", "--side"])
+        .options()
+        .unwrap();
+    assert!(o.side);
+    let o = parse::<MixedFlags>(&["--plot-effects", "e.png"]).options();
+    assert_eq!(o.map(|o| o.side), Some(false));
+    // the flags that need another keep needing it
+    let e = try_parse::<AnalyseOptions>(&["--side"]).unwrap_err();
+    assert!(e.to_string().contains("--mixed"), "{e}");
+    let e = try_parse::<ActorOptions>(&["--annotated-frames", "3"]).unwrap_err();
+    assert!(e.to_string().contains("--annotations"), "{e}");
     // the sentinel: no sub-model variance given is 1 − (1 − variance)/4
     let o = parse::<BuildOptions>(&["--variance", "0.96"]);
     assert!((o.sub_variance() - 0.99).abs() < 1e-12);
@@ -279,4 +363,110 @@ fn checks_name_the_flag_and_the_key() {
         .args(["--covariance-prior", "-1", "--out"])
         .arg(t.path().join("m.json"))
         .refused(&["flag `--covariance-prior`", "-1"]);
+}
+
+/// `jphmm actor`, `jphmm analyse` and `jphmm power`: each `check()` names
+/// the flag, and the command line prints it before anything is written.
+#[test]
+fn actor_analyse_and_power_checks_name_the_flag() {
+    use jphmm::actor::ActorOptions;
+    use jphmm::analyse::{power::SimulationOptions, AnalyseOptions};
+    for (args, flag) in [
+        (&["--size", "8"][..], "size"),
+        (&["--fps", "0"], "fps"),
+        (&["--seconds", "nan"], "seconds"),
+        (&["--seconds", "2", "--png-frames", "40..51"], "png-frames"),
+        (&["--seconds", "2", "--gif-frames", "0..5"], "gif-frames"),
+        (
+            &["--seconds", "2", "--gif", "g.gif", "--gif-frames", "0..51"],
+            "gif-frames",
+        ),
+        (
+            &[
+                "--seconds",
+                "2",
+                "--annotations",
+                "a",
+                "--annotated-frames",
+                "0",
+            ],
+            "annotated-frames",
+        ),
+    ] {
+        let e = parse::<ActorOptions>(args).check().unwrap_err();
+        assert_eq!(e.flag, flag, "{args:?}: {e}");
+        assert!(
+            e.to_string().starts_with(&format!("flag `--{flag}`")),
+            "{e}"
+        );
+    }
+    assert!(parse::<ActorOptions>(&["--seconds", "2", "--gif", "g.gif"])
+        .check()
+        .is_ok());
+    for (args, flag) in [
+        (&["--effect", "1.5"][..], "effect"),
+        (&["--effect", "nan"], "effect"),
+        (&["--sd-subject=-1"], "sd-subject"),
+        (&["--sd-jphmm-stimulus", "inf"], "sd-jphmm-stimulus"),
+        (
+            &["--sd-comparison-stimulus", "nan"],
+            "sd-comparison-stimulus",
+        ),
+        (&["--subjects", "8,1"], "subjects"),
+        (&["--stimuli", "0"], "stimuli"),
+        (&["--simulations", "0"], "simulations"),
+        (&["--alpha", "1"], "alpha"),
+    ] {
+        let e = parse::<SimulationOptions>(args).check().unwrap_err();
+        assert_eq!(e.flag, flag, "{args:?}: {e}");
+    }
+    assert!(parse::<SimulationOptions>(&["--effect", "0.54"])
+        .check()
+        .is_ok());
+    let t = common::tmp();
+    let e = parse::<AnalyseOptions>(&["--plot-effects", "e.jpg"])
+        .check(t.path())
+        .unwrap_err();
+    assert_eq!(e.flag, "plot-effects");
+    let inside = t.path().join("e.png");
+    let e = parse::<AnalyseOptions>(&["--plot-effects", s(&inside)])
+        .check(t.path())
+        .unwrap_err();
+    assert!(e.to_string().contains("refusing"), "{e}");
+    assert!(parse::<AnalyseOptions>(&["--plot-effects", "e.png"])
+        .check(t.path())
+        .is_ok());
+    // the command line prints them, before anything is written
+    let out = t.path().join("actor");
+    jphmm(["actor", "--seconds", "2", "--size", "8", "--out", s(&out)])
+        .refused(&["flag `--size`", "8x8"]);
+    jphmm([
+        "actor",
+        "--seconds",
+        "2",
+        "--png-frames",
+        "0..60",
+        "--out",
+        s(&out),
+    ])
+    .refused(&["flag `--png-frames`", "only 50 frames"]);
+    assert!(!out.exists());
+    let q = "experiments/quick.toml";
+    jphmm(["power", "--experiment", q, "--effect", "0.6"])
+        .arg("--sd-jphmm-stimulus=-1")
+        .refused(&["flag `--sd-jphmm-stimulus`", "SD must be"]);
+    jphmm([
+        "power",
+        "--experiment",
+        q,
+        "--effect",
+        "0.6",
+        "--alpha",
+        "0",
+    ])
+    .refused(&["flag `--alpha`"]);
+    let plot = t.path().join("effects.jpg");
+    jphmm(["analyse", s(t.path()), "--plot-effects", s(&plot)])
+        .refused(&["flag `--plot-effects`", ".png"]);
+    jphmm(["analyse", s(t.path()), "--plot", s(&inside)]).refused(&["flag `--plot`", "refusing"]);
 }

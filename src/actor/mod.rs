@@ -29,6 +29,7 @@ pub mod behaviour;
 pub mod events;
 pub mod head;
 pub mod io;
+pub mod options;
 pub mod render;
 
 use crate::error::{Error, Result};
@@ -36,6 +37,7 @@ use crate::video::{FrameSource, Landmarks, VideoSource};
 use behaviour::{Timeline, N_SIGNALS};
 pub use events::{Event, EventKind};
 use image::RgbImage;
+pub use options::{ActorOptions, FrameRange};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -164,25 +166,37 @@ pub(crate) const MAX_SECONDS: f64 = 86_400.0;
 impl ActorParams {
     /// Checks the parameters, describing what is wrong.
     pub fn validate(&self) -> std::result::Result<(), String> {
+        self.problem().map_or(Ok(()), |(_, m)| Err(m))
+    }
+
+    /// What is wrong, if anything, with the field concerned (`seconds`,
+    /// `fps` or `size` for either side).
+    pub(crate) fn problem(&self) -> Option<(&'static str, String)> {
         if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= MAX_SECONDS) {
-            return Err(format!(
-                "seconds must be in (0, {MAX_SECONDS}], got {}",
-                self.seconds
+            return Some((
+                "seconds",
+                format!(
+                    "seconds must be in (0, {MAX_SECONDS}], got {}",
+                    self.seconds
+                ),
             ));
         }
         if !(self.fps.is_finite() && self.fps >= 1.0 && self.fps <= 240.0) {
-            return Err(format!("fps must be in [1, 240], got {}", self.fps));
+            return Some(("fps", format!("fps must be in [1, 240], got {}", self.fps)));
         }
         if !(32..=4096).contains(&self.width) || !(32..=4096).contains(&self.height) {
-            return Err(format!(
-                "image size must be 32..=4096 pixels a side, got {}x{}",
-                self.width, self.height
+            return Some((
+                "size",
+                format!(
+                    "image size must be 32..=4096 pixels a side, got {}x{}",
+                    self.width, self.height
+                ),
             ));
         }
         if (self.seconds * self.fps).round() < 1.0 {
-            return Err("the actor must have at least one frame".into());
+            return Some(("seconds", "the actor must have at least one frame".into()));
         }
-        Ok(())
+        None
     }
 
     /// Number of frames, `round(seconds · fps)`.

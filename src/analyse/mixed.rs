@@ -43,6 +43,31 @@ pub struct MixedOptions {
     pub side: bool,
 }
 
+/// `jphmm analyse`'s flags of the mixed model (each field's doc its `--help`
+/// line): whether it is fitted, and the [`MixedOptions`] it is fitted with
+/// ([`MixedFlags::options`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
+pub struct MixedFlags {
+    /// Also fit, per comparison, the logistic mixed model with crossed random
+    /// intercepts for subject, JPHMM stimulus and comparison stimulus (Laplace, as lme4::glmer).
+    #[arg(long)]
+    pub mixed: bool,
+    /// With --mixed: add the side the JPHMM was shown on as a fixed effect.
+    #[arg(long, requires = "mixed")]
+    pub side: bool,
+    /// Draw the mixed model's random effects (conditional modes with 95% intervals,
+    /// per subject and per stimulus) to this PNG file (outside DIR); implies --mixed.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot_effects: Option<std::path::PathBuf>,
+}
+
+impl MixedFlags {
+    /// The model to fit: with `--mixed` or `--plot-effects`, none otherwise.
+    pub fn options(&self) -> Option<MixedOptions> {
+        (self.mixed || self.plot_effects.is_some()).then_some(MixedOptions { side: self.side })
+    }
+}
+
 /// One comparison's trials, as the model sees them.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trials {

@@ -75,17 +75,47 @@ pub struct Analysis {
     pub excluded_incomplete_sessions: usize,
 }
 
-/// What [`analyse_dir_with`] analyses.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// What [`analyse_dir_with`] analyses: also flags of `jphmm analyse` (each
+/// field's doc its `--help` line), with one check
+/// ([`AnalyseOptions::check`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
 pub struct AnalyseOptions {
-    /// Analyse practice trials too (`--include-practice`).
+    /// Analyse practice trials too (they are dropped by default).
+    #[arg(long)]
     pub include_practice: bool,
-    /// Exclude bad files and rows, listing them, instead of failing (`--skip-bad`).
+    /// Exclude bad files and rows (counted and listed) instead of failing.
+    #[arg(long)]
     pub skip_bad: bool,
-    /// Analyse only sessions whose sidecar says they were completed (`--complete-only`).
+    /// Analyse only sessions whose sidecar says they were completed (leaving
+    /// out interrupted sessions and sessions without a sidecar, counted).
+    #[arg(long)]
     pub complete_only: bool,
-    /// Fit the mixed-effects model of each comparison too (`--mixed`).
-    pub mixed: Option<mixed::MixedOptions>,
+    /// Whether the mixed-effects model of each comparison is fitted too, and how.
+    #[command(flatten)]
+    pub mixed: mixed::MixedFlags,
+}
+
+impl AnalyseOptions {
+    /// The options that fit the mixed model of each comparison too (`--mixed`).
+    pub fn with_mixed() -> AnalyseOptions {
+        AnalyseOptions {
+            mixed: mixed::MixedFlags {
+                mixed: true,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
+    /// The effects plot ([`mixed::MixedFlags::plot_effects`]) is a PNG file
+    /// outside the results directory `dir` ([`plot::check_path`]). The
+    /// error names the flag.
+    pub fn check(&self, dir: &Path) -> std::result::Result<(), crate::error::OptionError> {
+        match &self.mixed.plot_effects {
+            Some(p) => plot::check_path(Some(dir), p, "plot-effects"),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Reads and analyses every session CSV under `dir` (see the module docs).
@@ -98,7 +128,7 @@ pub fn analyse_dir(dir: &Path, include_practice: bool, skip_bad: bool) -> Result
             include_practice,
             skip_bad,
             complete_only: false,
-            mixed: None,
+            mixed: Default::default(),
         },
     )
 }
@@ -109,8 +139,9 @@ pub fn analyse_dir_with(dir: &Path, opts: &AnalyseOptions) -> Result<Analysis> {
         include_practice,
         skip_bad,
         complete_only,
-        mixed,
+        ..
     } = *opts;
+    let mixed = opts.mixed.options();
     let mut loaded = load::load_dir(dir, skip_bad)?;
     // A directory holding both real and simulated sessions (e.g. `results/`
     // with `results/<exp>-pilot/` inside) is analysed on the real ones; a

@@ -2,10 +2,53 @@
 //! the 50 % (no preference) line; one panel per experiment.
 
 use super::Analysis;
-use crate::error::{Error, Result};
+use crate::error::{Error, OptionError, Result};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use std::path::Path;
+
+/// Checks a plot file given as `--flag`: its name ends in `.png`, and it is
+/// not inside the results directory `results` (the analysis never writes
+/// there). A results directory that cannot be resolved is left to the
+/// analysis to report.
+pub fn check_path(
+    results: Option<&Path>,
+    plot: &Path,
+    flag: &'static str,
+) -> std::result::Result<(), OptionError> {
+    if !plot
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        return Err(OptionError::flag(
+            flag,
+            format!(
+                "{}: the plot is written as PNG; give a file name ending in .png",
+                plot.display()
+            ),
+        ));
+    }
+    let Some(dir) = results.and_then(|d| std::fs::canonicalize(d).ok()) else {
+        return Ok(());
+    };
+    let parent = match plot.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if let Ok(parent) = std::fs::canonicalize(parent) {
+        if parent.starts_with(&dir) {
+            return Err(OptionError::flag(
+                flag,
+                format!(
+                    "{}: refusing to write inside the results directory {} (analyse never writes there)",
+                    plot.display(),
+                    dir.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
 
 /// Panel size in pixels.
 const PANEL: (u32, u32) = (900, 520);

@@ -28,7 +28,8 @@
 use super::glmm::GlmmOutputs;
 use super::mixed::{self, MixedOptions, Trials};
 use super::stats;
-use crate::error::{Error, Result};
+use crate::error::{Error, OptionError, Result};
+use crate::experiment::Experiment;
 use crate::progress::Progress;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -73,6 +74,265 @@ pub struct Design {
     pub alpha: f64,
     /// Seed.
     pub seed: u64,
+}
+
+/// Default SDs without results to estimate them from (`--from`): subject,
+/// JPHMM stimulus, comparison stimulus.
+pub const DEFAULT_SD: [f64; 3] = [0.5, 0.25, 0.25];
+
+/// What `jphmm power` simulates: also its flags (each field's doc its
+/// `--help` line), with one check ([`SimulationOptions::check`]). With an
+/// experiment file they make the [`Design`] ([`SimulationOptions::design`])
+/// and, with or without results to estimate from, the scenarios
+/// ([`scenarios`]).
+#[derive(Clone, Debug, PartialEq, clap::Args)]
+pub struct SimulationOptions {
+    /// Subject counts to simulate, comma-separated (default: half, once and
+    /// twice the experiment's `subjects`).
+    #[arg(long, value_delimiter = ',')]
+    pub subjects: Vec<u32>,
+    /// Pool sizes (stimuli per model type), comma-separated (default: the experiment's pool size).
+    #[arg(long, value_delimiter = ',')]
+    pub stimuli: Vec<u32>,
+    /// The proportion of trials preferring the JPHMM for a typical subject and
+    /// stimulus, e.g. 0.54 (overrides --from's estimates).
+    #[arg(long)]
+    pub effect: Option<f64>,
+    /// SD of the subject intercepts, log-odds (overrides --from; default 0.5 without --from).
+    #[arg(long)]
+    pub sd_subject: Option<f64>,
+    /// SD of the JPHMM-stimulus intercepts, log-odds (overrides --from; default 0.25 without --from).
+    #[arg(long)]
+    pub sd_jphmm_stimulus: Option<f64>,
+    /// SD of the comparison-stimulus intercepts, log-odds (overrides --from; default 0.25 without --from).
+    #[arg(long)]
+    pub sd_comparison_stimulus: Option<f64>,
+    /// Simulated studies per design and comparison.
+    #[arg(long, default_value_t = SimulationOptions::DEFAULT_SIMULATIONS)]
+    pub simulations: u32,
+    /// Significance level: a study is significant when p < ALPHA (0.05 is the paper's 0.95).
+    #[arg(long, default_value_t = SimulationOptions::DEFAULT_ALPHA)]
+    pub alpha: f64,
+    /// Seed of the simulations.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl Default for SimulationOptions {
+    /// The experiment's subjects and pool size, no effect given, the SDs
+    /// estimated or [`DEFAULT_SD`], 200 studies, α = 0.05, seed 1.
+    fn default() -> Self {
+        SimulationOptions {
+            subjects: Vec::new(),
+            stimuli: Vec::new(),
+            effect: None,
+            sd_subject: None,
+            sd_jphmm_stimulus: None,
+            sd_comparison_stimulus: None,
+            simulations: Self::DEFAULT_SIMULATIONS,
+            alpha: Self::DEFAULT_ALPHA,
+            seed: 1,
+        }
+    }
+}
+
+impl SimulationOptions {
+    /// Default [`SimulationOptions::simulations`].
+    pub const DEFAULT_SIMULATIONS: u32 = 200;
+    /// Default [`SimulationOptions::alpha`]: the paper's "significant at 0.95".
+    pub const DEFAULT_ALPHA: f64 = 0.05;
+
+    /// The SD options in model order (subject, JPHMM stimulus, comparison
+    /// stimulus), with their flags.
+    fn sds(&self) -> [(&'static str, Option<f64>); 3] {
+        [
+            ("sd-subject", self.sd_subject),
+            ("sd-jphmm-stimulus", self.sd_jphmm_stimulus),
+            ("sd-comparison-stimulus", self.sd_comparison_stimulus),
+        ]
+    }
+
+    /// At least 2 subjects and 1 stimulus in every design, at least one
+    /// study, α in (0, 1), the effect a proportion strictly between 0 and 1,
+    /// every SD finite and ≥ 0. The error names the flag.
+    pub fn check(&self) -> std::result::Result<(), OptionError> {
+        if let Some(s) = self.subjects.iter().find(|&&s| s < 2) {
+            return Err(OptionError::flag(
+                "subjects",
+                format!(
+                    "{s} subject(s) is too few (at least 2; the subject variance needs {} to be estimated)",
+                    mixed::MIN_LEVELS
+                ),
+            ));
+        }
+        if let Some(s) = self.stimuli.iter().find(|&&s| s < 1) {
+            return Err(OptionError::flag(
+                "stimuli",
+                format!("a pool of {s} stimuli is empty"),
+            ));
+        }
+        if self.simulations == 0 {
+            return Err(OptionError::flag(
+                "simulations",
+                "the number of simulated studies must be at least 1",
+            ));
+        }
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(OptionError::flag(
+                "alpha",
+                format!("{} is not in (0, 1)", self.alpha),
+            ));
+        }
+        if let Some(p) = self.effect {
+            if !(p > 0.0 && p < 1.0) {
+                return Err(OptionError::flag(
+                    "effect",
+                    format!(
+                        "{p}: give the proportion preferring the JPHMM, strictly between 0 and 1 (e.g. 0.54)"
+                    ),
+                ));
+            }
+        }
+        for (flag, v) in self.sds() {
+            if let Some(x) = v {
+                if !(x.is_finite() && x >= 0.0) {
+                    return Err(OptionError::flag(
+                        flag,
+                        format!("{x}: an SD must be a finite number ≥ 0"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The design of `experiment`'s studies: its recorded trials per
+    /// subject and comparisons; the subject counts and pool sizes given, or
+    /// by default half, once and twice its `subjects` (at least 3 each) and
+    /// its pool size.
+    pub fn design(&self, experiment: &Experiment) -> Design {
+        let subjects = if self.subjects.is_empty() {
+            let n = experiment.subjects;
+            let mut v = vec![(n / 2).max(3), n.max(3), (2 * n).max(3)];
+            v.dedup();
+            v
+        } else {
+            self.subjects.clone()
+        };
+        Design {
+            trials_per_subject: experiment.recorded_trials(),
+            comparisons: experiment.comparisons.len(),
+            subjects,
+            stimuli: if self.stimuli.is_empty() {
+                vec![experiment.pool.size]
+            } else {
+                self.stimuli.clone()
+            },
+            simulations: self.simulations,
+            alpha: self.alpha,
+            seed: self.seed,
+        }
+    }
+
+    /// The effect as log-odds, where one is given.
+    fn log_odds(&self) -> Option<f64> {
+        self.effect.map(|p| (p / (1.0 - p)).ln())
+    }
+}
+
+/// The scenarios to simulate, and notes on how they were made: without
+/// `from`, one from `opts`' effect (required) and SDs (by default
+/// [`DEFAULT_SD`]); with `from`, one per comparison of the mixed model fitted
+/// to the results in that directory (`--from`), `opts`' effect and SDs
+/// overriding the estimates. The results of `experiment` are used, or the
+/// directory's only experiment's (with a note).
+pub fn scenarios(
+    opts: &SimulationOptions,
+    from: Option<&std::path::Path>,
+    experiment: &Experiment,
+) -> Result<(Vec<Scenario>, Vec<String>)> {
+    opts.check()?;
+    let sds = opts.sds().map(|(_, v)| v);
+    let effect = opts.log_odds();
+    let mut notes = Vec::new();
+    let Some(dir) = from else {
+        let Some(b0) = effect else {
+            return Err(Error::invalid(
+                "give --from DIR (results to estimate the effects from) or --effect P (e.g. 0.54)",
+            ));
+        };
+        let sd = [0, 1, 2].map(|k| sds[k].unwrap_or(DEFAULT_SD[k]));
+        return Ok((
+            vec![Scenario {
+                comparison: "any".into(),
+                label: "Any comparison".into(),
+                log_odds: b0,
+                sd,
+            }],
+            notes,
+        ));
+    };
+    let a = super::analyse_dir_with(dir, &super::AnalyseOptions::with_mixed())?;
+    let report = match a
+        .experiments
+        .iter()
+        .find(|e| e.experiment == experiment.name)
+    {
+        Some(e) => e,
+        None if a.experiments.len() == 1 => {
+            notes.push(format!(
+                "--from {} holds experiment {:?}, not {:?}: its estimates are used with {}'s design",
+                dir.display(),
+                a.experiments[0].experiment,
+                experiment.name,
+                experiment.path.display()
+            ));
+            &a.experiments[0]
+        }
+        None => {
+            return Err(Error::invalid(format!(
+                "--from {}: no results of experiment {:?} (found {})",
+                dir.display(),
+                experiment.name,
+                a.experiments
+                    .iter()
+                    .map(|e| e.experiment.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )))
+        }
+    };
+    let mut out = Vec::new();
+    for c in report.mixed.iter().flatten() {
+        let m = &c.row;
+        for n in m.notes.split("; ").filter(|n| !n.is_empty()) {
+            notes.push(format!("estimates for {}: {n}", c.label));
+        }
+        let Some(b0) = effect.or(m
+            .log_odds
+            .filter(|b| b.abs() < super::glmm::BETA_BOUND - 1e-6))
+        else {
+            notes.push(format!(
+                "{} left out: its results give no finite effect (pass --effect to set one)",
+                c.label
+            ));
+            continue;
+        };
+        let fitted = [m.sd_subject, m.sd_jphmm_stimulus, m.sd_comparison_stimulus];
+        out.push(Scenario {
+            comparison: c.comparison.to_string(),
+            label: c.label.clone(),
+            log_odds: b0,
+            sd: [0, 1, 2].map(|k| sds[k].or(fitted[k]).unwrap_or(0.0)),
+        });
+    }
+    if out.is_empty() {
+        return Err(Error::invalid(format!(
+            "--from {}: no comparison gives an effect to simulate",
+            dir.display()
+        )));
+    }
+    Ok((out, notes))
 }
 
 /// The estimated power of one scenario under one design.

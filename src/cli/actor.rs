@@ -1,155 +1,49 @@
 //! `jphmm actor`: synthesise the default talking-head actor.
 
 use anyhow::Context;
-use jphmm::actor::{ActorParams, ActorVideo};
+use jphmm::actor::{ActorOptions, ActorVideo, FrameRange};
 use jphmm::video::FrameSource;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-
-/// A half-open frame range `FROM..TO` (frames FROM, FROM+1, …, TO−1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FrameRange {
-    /// First frame.
-    pub from: usize,
-    /// One past the last frame.
-    pub to: usize,
-}
-
-impl std::str::FromStr for FrameRange {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (a, b) = s
-            .split_once("..")
-            .ok_or_else(|| format!("expected FROM..TO (e.g. 0..100), got {s:?}"))?;
-        let from: usize = a
-            .trim()
-            .parse()
-            .map_err(|_| format!("FROM in {s:?} is not a frame number"))?;
-        let to: usize = b
-            .trim()
-            .parse()
-            .map_err(|_| format!("TO in {s:?} is not a frame number"))?;
-        if to <= from {
-            return Err(format!("empty range {s:?}: TO must be greater than FROM"));
-        }
-        Ok(FrameRange { from, to })
-    }
-}
 
 /// Synthesise the actor: writes DIR/actor.json, landmarks.csv, events.csv and
 /// signals.csv; optionally PNG frames and a GIF preview.
 #[derive(Debug, clap::Args)]
 pub struct ActorArgs {
-    /// Length in seconds (default: an hour, the paper's scale).
-    #[arg(long, default_value_t = 3600.0)]
-    pub seconds: f64,
-    /// Random seed.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// The actor and its extra outputs.
+    #[command(flatten)]
+    pub actor: ActorOptions,
     /// Output directory.
-    #[arg(long)]
+    // in --help after --seed (see `ActorOptions`)
+    #[arg(long, display_order = 2)]
     pub out: PathBuf,
-    /// Frames per second.
-    #[arg(long, default_value_t = 25.0)]
-    pub fps: f64,
-    /// Image width and height in pixels.
-    #[arg(long, default_value_t = 256)]
-    pub size: u32,
-    /// Also write frames FROM..TO (TO exclusive) as DIR/frames/frame_NNNNNN.png.
-    #[arg(long, value_name = "FROM..TO")]
-    pub png_frames: Option<FrameRange>,
-    /// Also write a GIF preview of --gif-frames to this file.
-    #[arg(long, value_name = "FILE")]
-    pub gif: Option<PathBuf>,
-    /// Frames of the GIF preview (default 0..250, ten seconds at 25 fps).
-    #[arg(long, value_name = "FROM..TO")]
-    pub gif_frames: Option<FrameRange>,
-    /// Also write the landmarks of the true geometry (no tracker jitter) of
-    /// every frame to this CSV (`frame,x0,y0,…,x67,y67`, 0-based pixels), the
-    /// ground truth tracker benchmarks measure against.
-    #[arg(long, value_name = "FILE")]
-    pub true_landmarks: Option<PathBuf>,
     /// Print a JSON summary on stdout.
-    #[arg(long)]
+    #[arg(long, display_order = 9)]
     pub json: bool,
-    /// Also write a mark-up of `--annotated-frames` frames, spread evenly over
-    /// the video, to this directory: one 1-based iBUG `NNNNNN.pts` per frame
-    /// (0-based frame number) holding the true geometry, as a careful
-    /// annotator would mark it (the `annotations` of an experiment's
-    /// `[source]`, docs/aam.md "Tracking a video").
-    #[arg(long, value_name = "DIR")]
-    pub annotations: Option<PathBuf>,
-    /// Number of frames `--annotations` marks up.
-    #[arg(long, default_value_t = 20, requires = "annotations")]
-    pub annotated_frames: usize,
-    /// The tracker noise on the landmarks: `model_based` (a shape-model
-    /// tracker's feature-correlated jitter) or `generic` (a 68-point
-    /// detector's independent, heavy-tailed per-point error; docs/actor.md).
-    #[arg(long, value_enum, default_value = "model_based")]
-    pub tracker_noise: jphmm::actor::TrackerNoise,
 }
 
 /// Runs `jphmm actor`.
 pub fn run(args: ActorArgs) -> anyhow::Result<()> {
-    let params = ActorParams {
-        seed: args.seed,
-        seconds: args.seconds,
-        fps: args.fps,
-        width: args.size,
-        height: args.size,
-        tracker_noise: args.tracker_noise,
-    };
-    params
-        .validate()
-        .map_err(|m| anyhow::anyhow!("invalid actor parameters: {m}"))?;
-    if args.gif_frames.is_some() && args.gif.is_none() {
-        anyhow::bail!("--gif-frames needs --gif FILE");
-    }
-    let actor = ActorVideo::new(params);
+    let opts = &args.actor;
+    opts.check()?;
+    let actor = ActorVideo::new(opts.params());
     let n = actor.len();
-    let check = |r: FrameRange, flag: &str| -> anyhow::Result<()> {
-        if r.to > n {
-            anyhow::bail!(
-                "{flag} {}..{}: the actor has only {n} frames (0..{n})",
-                r.from,
-                r.to
-            );
-        }
-        Ok(())
-    };
-    if let Some(r) = args.png_frames {
-        check(r, "--png-frames")?;
-    }
-    let gif_range = args.gif.as_ref().map(|_| {
-        args.gif_frames.unwrap_or(FrameRange {
-            from: 0,
-            to: n.min(250),
-        })
-    });
-    if let Some(r) = gif_range {
-        check(r, "--gif-frames")?;
-    }
+    let gif_range = opts.gif_range(n);
 
     let pb = super::progress(n as u64, "landmarks");
     actor.write_with_progress(&args.out, &|k| pb.inc(k))?;
     pb.finish_and_clear();
 
-    if let Some(path) = &args.true_landmarks {
+    if let Some(path) = &opts.true_landmarks {
         let truth = (0..n)
             .map(|i| Ok(actor.face(i)?.lm.to_vec()))
             .collect::<jphmm::Result<Vec<_>>>()?;
         jphmm::aam::fit::write_landmarks_csv(path, &truth)?;
     }
-    if let Some(dir) = &args.annotations {
-        let k = args.annotated_frames;
-        if k < 1 || k > n {
-            anyhow::bail!("--annotated-frames {k}: must be in 1..={n} (the actor's frames)");
-        }
+    if let Some(dir) = &opts.annotations {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
-        for j in 0..k {
-            // the centre of the j-th of k equal parts
-            let f = (2 * j + 1) * n / (2 * k);
+        for f in opts.annotated(n) {
             let lm = actor.face(f)?.lm.to_vec();
             jphmm::video::annotations::write_pts(
                 &jphmm::video::annotations::pts_path(dir, f),
@@ -158,10 +52,10 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
         }
     }
     let mut pngs = 0;
-    if let Some(r) = args.png_frames {
+    if let Some(r) = opts.png_frames {
         pngs = write_pngs(&actor, r, &args.out.join("frames"))?;
     }
-    if let (Some(path), Some(r)) = (&args.gif, gif_range) {
+    if let (Some(path), Some(r)) = (&opts.gif, gif_range) {
         write_gif(&actor, r, path)?;
     }
 
@@ -169,15 +63,15 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
     if args.json {
         let mut v = serde_json::to_value(&s)?;
         let o = v.as_object_mut().expect("summary is an object");
-        o.insert("seed".into(), args.seed.into());
-        o.insert("width".into(), args.size.into());
-        o.insert("height".into(), args.size.into());
+        o.insert("seed".into(), opts.seed.into());
+        o.insert("width".into(), opts.size.into());
+        o.insert("height".into(), opts.size.into());
         o.insert("events".into(), actor.events().len().into());
         o.insert("out".into(), args.out.display().to_string().into());
         o.insert("png_frames".into(), pngs.into());
         o.insert(
             "gif".into(),
-            args.gif.as_ref().map(|p| p.display().to_string()).into(),
+            opts.gif.as_ref().map(|p| p.display().to_string()).into(),
         );
         super::print_json(&v);
     } else {
@@ -186,8 +80,8 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
             s.frames,
             s.seconds,
             s.fps,
-            args.size,
-            args.size,
+            opts.size,
+            opts.size,
             args.out.display()
         );
         println!(
@@ -208,7 +102,7 @@ pub fn run(args: ActorArgs) -> anyhow::Result<()> {
                 args.out.join("frames").display()
             );
         }
-        if let Some(p) = &args.gif {
+        if let Some(p) = &opts.gif {
             println!("  GIF preview {}", p.display());
         }
     }
