@@ -4,8 +4,9 @@
 mod common;
 
 use common::{jphmm, s};
-use jphmm::models::calibrate::{calibrate, CANDIDATES};
+use jphmm::models::calibrate::{calibrate, candidates_for, CANDIDATES};
 use jphmm::models::innovations::Innovations;
+use jphmm::models::residual::ResidualKind;
 use jphmm::models::{train_all, ModelName, TrainOptions};
 use jphmm::track::Track;
 
@@ -83,6 +84,36 @@ fn calibration_scores_every_candidate_and_never_reads_the_held_out_frames() {
         .settings
         .unwrap();
     assert_ne!(moved.candidates[0].score, record.candidates[0].score);
+}
+
+#[test]
+fn the_configured_settings_are_the_baseline_calibration_must_beat() {
+    let mut opts = small();
+    assert_eq!(candidates_for(&opts).to_vec(), CANDIDATES.to_vec());
+    opts.residual = ResidualKind::Paced;
+    opts.jphmm.jphmm_innovations = Innovations::Empirical;
+    let order = candidates_for(&opts);
+    assert_eq!(order[0], (ResidualKind::Paced, Innovations::Empirical));
+    assert_eq!(order.len(), CANDIDATES.len());
+    for c in CANDIDATES {
+        assert_eq!(order.iter().filter(|&&o| o == c).count(), 1, "{c:?}");
+    }
+    let track = actor_track(80.0, 5);
+    let record = calibrate(&track, &opts, &|_| {})
+        .unwrap()
+        .1
+        .unwrap()
+        .settings
+        .unwrap();
+    let first = &record.candidates[0];
+    assert_eq!(
+        (first.residual, first.innovations),
+        (ResidualKind::Paced, Innovations::Empirical)
+    );
+    let c = record.choice();
+    if record.chosen != 0 {
+        assert!(c.score < first.score - record.margin);
+    }
 }
 
 #[test]

@@ -19,11 +19,12 @@
 //! to those of the validation frames: how the motion is distributed, not
 //! only its size, so footage that is mostly still with rare large steps and
 //! smooth steady motion of the same rms score apart. The lowest score wins
-//! if it beats the library's defaults (the first candidate) by more than the
-//! KS distance's sampling noise, the 5 % critical value
-//! `1.36·√((n+m)/(nm))` for `n` validation and `m` generated frames;
-//! otherwise the defaults stay: a short validation split cannot tell small
-//! differences apart.
+//! if it beats the configured settings (the experiment file's or the flags'
+//! `residual` and `jphmm_innovations`, the library's defaults where they are
+//! not given; always the first candidate) by more than the KS distance's
+//! sampling noise, the 5 % critical value `1.36·√((n+m)/(nm))` for `n`
+//! validation and `m` generated frames; otherwise the configured settings
+//! stay: a short validation split cannot tell small differences apart.
 //! The models are then trained on all the training frames with the chosen
 //! settings, and the choice and every score go in `summary.json`.
 //!
@@ -52,7 +53,8 @@ use crate::stats::ks_distance;
 use crate::track::Track;
 use serde::Serialize;
 
-/// The candidates, defaults first: every residual kind with each innovation law.
+/// The candidates, the library's defaults first: every residual kind with each
+/// innovation law ([`candidates_for`] puts the configured settings first).
 pub const CANDIDATES: [(ResidualKind, Innovations); 8] = [
     (ResidualKind::Independent, Innovations::Gaussian),
     (ResidualKind::Var, Innovations::Gaussian),
@@ -345,6 +347,16 @@ fn choose_states(
     })
 }
 
+/// [`CANDIDATES`] with the configured `(residual, innovations)` first and
+/// the others in their order: the first is what calibration keeps unless
+/// another is clearly closer to the validation frames.
+pub fn candidates_for(opts: &TrainOptions) -> Vec<(ResidualKind, Innovations)> {
+    let configured = (opts.residual, opts.jphmm.jphmm_innovations);
+    std::iter::once(configured)
+        .chain(CANDIDATES.into_iter().filter(|&c| c != configured))
+        .collect()
+}
+
 /// The generation settings' candidates on the split (see the module docs).
 fn choose_settings(
     sp: &Split,
@@ -365,7 +377,7 @@ fn choose_settings(
     let (vv, va) = motion(valid, &sd);
     let seconds = (valid.frames() as f64 / valid.fps).max(MIN_CLIP_SECONDS);
     let mut candidates = Vec::with_capacity(CANDIDATES.len());
-    for &(kind, innovations) in &CANDIDATES {
+    for (kind, innovations) in candidates_for(opts) {
         let residual = Residual::fit(kind, space, points, &data.train)?;
         let model = base.with_generation(residual, innovations)?;
         let (mut gv, mut ga) = (Vec::new(), Vec::new());
