@@ -14,9 +14,10 @@
 //!
 //! `S = KS(‖v_t‖, ‖v_t^V‖) + KS(‖a_t‖, ‖a_t^V‖)`,
 //!
-//! the Kolmogorov–Smirnov distances of the frame speeds and accelerations
-//! (every column in units of its standard deviation over the fitted frames)
-//! to those of the validation frames: how the motion is distributed, not
+//! the Kolmogorov–Smirnov distances of the frame speeds and accelerations to
+//! those of the validation frames, measured in the fitted frames' leading
+//! principal components, each at unit variance ([`MotionSpace`], the
+//! construction of the observers' perceptual space): how the motion is distributed, not
 //! only its size, so footage that is mostly still with rare large steps and
 //! smooth steady motion of the same rms score apart. The lowest score wins
 //! if it beats the configured settings (the experiment file's or the flags'
@@ -157,49 +158,61 @@ impl Settings {
     }
 }
 
-/// Speeds and accelerations of `track` in units of `sd`, clip by clip.
-fn motion(track: &Track, sd: &[f64]) -> (Vec<f64>, Vec<f64>) {
+/// Frame speeds `‖v_t‖` and accelerations `‖a_t‖` of `track` in `space`,
+/// within each of its segments.
+fn motion(track: &Track, space: &MotionSpace) -> (Vec<f64>, Vec<f64>) {
     let (mut v, mut a) = (Vec::new(), Vec::new());
     for clip in track.segment_tracks() {
-        let (cv, ca) = clip_motion(&clip, sd);
-        v.extend(cv);
-        a.extend(ca);
+        let y: Vec<Vec<f64>> = (0..clip.frames())
+            .map(|t| space.coords(clip.frame(t)))
+            .collect();
+        let norm =
+            |f: &dyn Fn(usize) -> f64| (0..space.k()).map(f).map(|v| v * v).sum::<f64>().sqrt();
+        v.extend((1..y.len()).map(|t| norm(&|c| y[t][c] - y[t - 1][c])));
+        a.extend((2..y.len()).map(|t| norm(&|c| y[t][c] - 2.0 * y[t - 1][c] + y[t - 2][c])));
     }
     (v, a)
 }
 
-/// [`motion`] of one clip.
-fn clip_motion(track: &Track, sd: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    let d = track.dims();
-    let n = track.frames();
-    let scaled = |t: usize, c: usize| track.frame(t)[c] / sd[c];
-    let norm = |f: &dyn Fn(usize) -> f64| (0..d).map(f).map(|v| v * v).sum::<f64>().sqrt();
-    let v = (1..n)
-        .map(|t| norm(&|c| scaled(t, c) - scaled(t - 1, c)))
-        .collect();
-    let a = (2..n)
-        .map(|t| norm(&|c| scaled(t, c) - 2.0 * scaled(t - 1, c) + scaled(t - 2, c)))
-        .collect();
-    (v, a)
+/// Variance the motion space keeps of the fitted frames, and its most modes.
+const MOTION_VARIANCE: f64 = 0.95;
+/// Most modes of the motion space.
+const MOTION_MODES: usize = 6;
+
+/// Where calibration measures motion: the leading principal components of
+/// the fitted frames ([`MOTION_VARIANCE`] of their variance, at most
+/// [`MOTION_MODES`]), each scaled to unit variance, the construction of the
+/// observers' perceptual space. The footage's dominant modes carry what a
+/// viewer sees; in every column at its own sd, the many small, mostly
+/// tracker-noise columns of an AAM would outweigh them.
+struct MotionSpace {
+    pca: crate::linalg::Pca,
+    inv_sd: Vec<f64>,
 }
 
-/// Column standard deviations of `track` (a constant column counts as 1).
-fn column_sd(track: &Track) -> Vec<f64> {
-    let (n, d) = (track.frames() as f64, track.dims());
-    (0..d)
-        .map(|c| {
-            let mean = (0..track.frames()).map(|t| track.frame(t)[c]).sum::<f64>() / n;
-            let var = (0..track.frames())
-                .map(|t| (track.frame(t)[c] - mean).powi(2))
-                .sum::<f64>()
-                / n;
-            if var > 0.0 {
-                var.sqrt()
-            } else {
-                1.0
-            }
-        })
-        .collect()
+impl MotionSpace {
+    fn fit(track: &Track) -> MotionSpace {
+        let m = nalgebra::DMatrix::from_row_slice(track.frames(), track.dims(), &track.data);
+        let pca = crate::linalg::Pca::fit(&m, MOTION_VARIANCE, Some(MOTION_MODES));
+        let top = pca.variances.first().copied().unwrap_or(0.0).max(1e-300);
+        let inv_sd = pca
+            .variances
+            .iter()
+            .map(|&v| 1.0 / v.max(1e-6 * top).sqrt())
+            .collect();
+        MotionSpace { pca, inv_sd }
+    }
+    fn k(&self) -> usize {
+        self.inv_sd.len()
+    }
+    fn coords(&self, frame: &[f64]) -> Vec<f64> {
+        self.pca
+            .project(frame)
+            .iter()
+            .zip(&self.inv_sd)
+            .map(|(b, s)| b * s)
+            .collect()
+    }
 }
 
 /// The training frames of `track` split for calibration: the fitted part
@@ -373,8 +386,8 @@ fn choose_settings(
     let quiet: Progress = &|_| {};
     let base = Jphmm::fit(data, &fit_opts, quiet)?;
     let (space, points) = data.space(&fit_opts, quiet)?;
-    let sd = column_sd(&data.train);
-    let (vv, va) = motion(valid, &sd);
+    let space_m = MotionSpace::fit(&data.train);
+    let (vv, va) = motion(valid, &space_m);
     let seconds = (valid.frames() as f64 / valid.fps).max(MIN_CLIP_SECONDS);
     let mut candidates = Vec::with_capacity(CANDIDATES.len());
     for (kind, innovations) in candidates_for(opts) {
@@ -383,7 +396,7 @@ fn choose_settings(
         let (mut gv, mut ga) = (Vec::new(), Vec::new());
         for c in 0..CLIPS {
             let clip = model.generate(seconds, opts.hmm.seed.wrapping_add(1000 + c as u64))?;
-            let (v, a) = motion(&clip, &sd);
+            let (v, a) = motion(&clip, &space_m);
             gv.extend(v);
             ga.extend(a);
         }
