@@ -50,6 +50,7 @@ SECTIONS=(
   "tracker-noise|cheap|cargo test --release --test actor_noise (a test build)"
   "gcv-quick|cheap|two quick demos (about a minute each)"
   "generic-tracker|slow|jphmm demo --experiment experiments/generic_tracker.toml (about 25 min idle)"
+  "footage-length|slow|benches/footage_length.sh: the default actor at 67, 240 and 900 s under webcam.toml's and bmvc2003.toml's [models] (about 15 min idle)"
 )
 
 list() {
@@ -278,6 +279,10 @@ sec_generic_tracker() {
   run discriminator "$JP" pilot --experiment "$e" --stimuli "$M/stimuli" --observer discriminator --seed 7 \
     --out "$M/results/generic_tracker-pilot-discriminator" --json
   run realism "$JP" realism --experiment "$e" --stimuli "$M/stimuli" --json
+}
+
+sec_footage_length() {
+  run lengths env JP="$JP" OUT="$M/footage-length" benches/footage_length.sh
 }
 
 for s in "${WANT[@]}"; do
