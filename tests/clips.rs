@@ -34,12 +34,18 @@ fn clip(dir: &Path, a: &ActorVideo, k: usize, marked: &[usize]) {
 }
 
 /// A small experiment on the two clips with `source_extra` added to `[source]`.
+/// Each clip holds out 40 % of its frames, so that each held-out end holds a
+/// whole stimulus (the observers never read across a cut).
 fn experiment(dir: &Path, name: &str, source_extra: &str) -> PathBuf {
-    common::experiment::video_bootstrap(
+    let p = common::experiment::video_bootstrap(
         dir,
         name,
         &format!("video = [\"clip0.mkv\", \"clip1.mkv\"]\nannotations = [\"clip0.annotations\", \"clip1.annotations\"]\n{source_extra}"),
-    )
+    );
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(text.contains("\nholdout = 0.2\n"), "{text}");
+    std::fs::write(&p, text.replace("\nholdout = 0.2\n", "\nholdout = 0.4\n")).unwrap();
+    p
 }
 
 #[test]
