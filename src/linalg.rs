@@ -116,6 +116,16 @@ impl Pca {
             1.0
         }
     }
+    /// Whitening scales `1/√λ_k` of the retained modes, each variance floored
+    /// at 1e-6 of the leading one (a degenerate mode must not blow up to
+    /// infinity).
+    pub fn whitening(&self) -> Vec<f64> {
+        let top = self.variances.first().copied().unwrap_or(0.0).max(1e-300);
+        self.variances
+            .iter()
+            .map(|&v| 1.0 / v.max(1e-6 * top).sqrt())
+            .collect()
+    }
     /// Parameters `b = Pᵀ(x − x̄)`.
     pub fn project(&self, x: &[f64]) -> Vec<f64> {
         self.components

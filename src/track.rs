@@ -105,6 +105,29 @@ fn check_segments(segments: &[usize], frames: usize) -> std::result::Result<(), 
     Ok(())
 }
 
+/// The segment starts (first frames, the first 0) of frames `from..to` of a
+/// series of `n` frames cut at `segments`.
+pub(crate) fn segments_within(segments: &[usize], from: usize, to: usize) -> Vec<usize> {
+    let mut out = vec![0];
+    out.extend(
+        segments
+            .iter()
+            .filter(|&&s| s > from && s < to)
+            .map(|s| s - from),
+    );
+    out
+}
+
+/// The frame range of each segment of a series of `n` frames cut at
+/// `segments` (first frames, the first 0).
+pub(crate) fn segment_ranges(segments: &[usize], n: usize) -> Vec<std::ops::Range<usize>> {
+    segments
+        .iter()
+        .enumerate()
+        .map(|(k, &s)| s.min(n)..segments.get(k + 1).copied().unwrap_or(n).min(n))
+        .collect()
+}
+
 impl Track {
     /// A track from row-major data. Panics if `data.len()` is not a multiple of
     /// the column count (a programming error, not a user one).
@@ -143,13 +166,7 @@ impl Track {
     /// A copy of frames `from..to`, with the segments that fall in it.
     pub fn slice(&self, from: usize, to: usize) -> Track {
         let d = self.dims();
-        let mut segments = vec![0];
-        segments.extend(
-            self.segments
-                .iter()
-                .filter(|&&s| s > from && s < to)
-                .map(|s| s - from),
-        );
+        let segments = segments_within(&self.segments, from, to);
         Track {
             fps: self.fps,
             columns: self.columns.clone(),
@@ -200,12 +217,7 @@ impl Track {
 
     /// The frame range of each segment.
     pub fn segment_ranges(&self) -> Vec<std::ops::Range<usize>> {
-        let n = self.frames();
-        self.segments
-            .iter()
-            .enumerate()
-            .map(|(k, &s)| s..self.segments.get(k + 1).copied().unwrap_or(n))
-            .collect()
+        segment_ranges(&self.segments, self.frames())
     }
 
     /// The number of frames of each segment.

@@ -194,12 +194,7 @@ impl MotionSpace {
     fn fit(track: &Track) -> MotionSpace {
         let m = nalgebra::DMatrix::from_row_slice(track.frames(), track.dims(), &track.data);
         let pca = crate::linalg::Pca::fit(&m, MOTION_VARIANCE, Some(MOTION_MODES));
-        let top = pca.variances.first().copied().unwrap_or(0.0).max(1e-300);
-        let inv_sd = pca
-            .variances
-            .iter()
-            .map(|&v| 1.0 / v.max(1e-6 * top).sqrt())
-            .collect();
+        let inv_sd = pca.whitening();
         MotionSpace { pca, inv_sd }
     }
     fn k(&self) -> usize {

@@ -33,26 +33,7 @@ pub struct Clip {
     pub segments: Vec<usize>,
 }
 
-/// The segment starts of frames `from..to` of a series cut at `segments`.
-fn slice_segments(segments: &[usize], from: usize, to: usize) -> Vec<usize> {
-    let mut out = vec![0];
-    out.extend(
-        segments
-            .iter()
-            .filter(|&&s| s > from && s < to)
-            .map(|s| s - from),
-    );
-    out
-}
-
-/// The frame ranges of a series of `n` frames cut at `segments`.
-fn segment_ranges(segments: &[usize], n: usize) -> Vec<std::ops::Range<usize>> {
-    segments
-        .iter()
-        .enumerate()
-        .map(|(k, &s)| s.min(n)..segments.get(k + 1).copied().unwrap_or(n).min(n))
-        .collect()
-}
+use crate::track::{segment_ranges, segments_within as slice_segments};
 
 /// Window starts as [`window_starts`], within each segment (no window spans a cut).
 fn segment_window_starts(segments: &[usize], n: usize, w: usize, stride: usize) -> Vec<usize> {
@@ -246,13 +227,7 @@ impl Space {
                 "the held-out footage does not move (zero variance)",
             ));
         }
-        // Floor each scale at 1e-6 of the leading variance (a degenerate mode
-        // must not blow up to infinity).
-        let inv_sd = pca
-            .variances
-            .iter()
-            .map(|&v| 1.0 / v.max(1e-6 * top).sqrt())
-            .collect();
+        let inv_sd = pca.whitening();
         Ok(Space { pca, inv_sd })
     }
     /// Number of components.

@@ -160,20 +160,17 @@ pub fn autocorrelation_in(x: &[f64], segments: &[usize], max_lag: usize) -> Vec<
     let n = x.len();
     let mu = x.iter().sum::<f64>() / n.max(1) as f64;
     let var: f64 = x.iter().map(|v| (v - mu).powi(2)).sum();
-    let ends: Vec<(usize, usize)> = segments
-        .iter()
-        .enumerate()
-        .map(|(k, &s)| (s.min(n), segments.get(k + 1).copied().unwrap_or(n).min(n)))
-        .collect();
+    let ranges = crate::track::segment_ranges(segments, n);
     (1..=max_lag)
         .map(|lag| {
             if lag >= n || var <= 0.0 {
                 return 0.0;
             }
-            ends.iter()
-                .filter(|(a, b)| b - a > lag)
-                .map(|&(a, b)| {
-                    (a..b - lag)
+            ranges
+                .iter()
+                .filter(|r| r.len() > lag)
+                .map(|r| {
+                    (r.start..r.end - lag)
                         .map(|i| (x[i] - mu) * (x[i + lag] - mu))
                         .sum::<f64>()
                 })
